@@ -1,1 +1,23 @@
-//! estimator
+//! The maximum-likelihood estimator of the eight systematic disturbances (seed: "Maximum likelihood";
+//! `shared/design/model.md`).
+//!
+//! # Layout
+//! - [`measurement`]: one INS − meter difference and its validation.
+//! - [`accumulator`]: per-measurement information-form sums Aᵀ Ψ⁻¹ A, Aᵀ Ψ⁻¹ L (O(n²) memory).
+//! - [`prior`]: a priori σ or covariance (MAP).
+//! - [`observability`]: numerical rank and the unobservable combinations named in parameter terms.
+//! - [`solve`]: the once-per-cycle solve: F̃, Ψ_F̃, χ², consider covariance.
+//! - [`offline`]: the `estimator offline` command (CSV in, JSON out).
+
+pub mod accumulator;
+pub mod measurement;
+pub mod observability;
+pub mod offline;
+pub mod prior;
+pub mod solve;
+
+pub use accumulator::Accumulator;
+pub use measurement::{Measurement, MeasurementError};
+pub use observability::{Combination, Observability};
+pub use prior::{Prior, PriorError};
+pub use solve::{Consider, Matrix8, Solution, SolveError, solve, solve_with_consider};

@@ -64,13 +64,12 @@ impl FromStr for MeasurementKind {
 
 /// The three rows of A at time `t_s` after the cycle origin, indexed `[kind.index()][param.index()]`.
 ///
-/// One `sin_cos` serves all three rows; 1 − C is computed as 2 sin²(ωt/2) to avoid cancellation near t = 0.
+/// One `sin_cos` serves all three rows; 1 − C is computed without cancellation near t = 0 ([`one_minus_cos`]).
 pub fn measurement_rows(t_s: f64) -> [[f64; PARAM_COUNT]; 3] {
     let w = SCHULER_RADPS;
     let r = EARTH_RADIUS_M;
     let (s, c) = (w * t_s).sin_cos();
-    let half = (0.5 * w * t_s).sin();
-    let one_minus_c = 2.0 * half * half;
+    let one_minus_c = one_minus_cos(s, c);
     let velocity = [s / w, -r * one_minus_c, c, -(GRAVITY_MPS2 / w) * s, 0.0, -1.0, 0.0, 0.0];
     let angle = [0.0, -t_s, 0.0, -1.0, 1.0 / r, 0.0, -1.0, 0.0];
     let position = [one_minus_c / (w * w), r * (s / w - t_s), s / w, -r * one_minus_c, 1.0, 0.0, 0.0, -1.0];
@@ -85,4 +84,11 @@ pub fn measurement_row(kind: MeasurementKind, t_s: f64) -> [f64; PARAM_COUNT] {
 /// The noise-free measurement a·F of one kind at `t_s` after the origin, for disturbances `params` (SI).
 pub fn predicted_measurement(kind: MeasurementKind, t_s: f64, params: &[f64; PARAM_COUNT]) -> f64 {
     measurement_row(kind, t_s).iter().zip(params).map(|(a, f)| a * f).sum()
+}
+
+/// 1 − cos x from (sin x, cos x) without cancellation: S²/(1 + C) where C > 0 (near x = 0, where 1 − C would lose
+/// digits), 1 − C elsewhere.
+#[inline]
+pub fn one_minus_cos(s: f64, c: f64) -> f64 {
+    if c > 0.0 { s * s / (1.0 + c) } else { 1.0 - c }
 }

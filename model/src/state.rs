@@ -15,6 +15,7 @@
 //! ```
 
 use crate::constants::{EARTH_RADIUS_M, GRAVITY_MPS2, SCHULER_RADPS};
+use crate::measurement::one_minus_cos;
 
 /// The INS error (δv, φ, δs) at one time.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -60,8 +61,7 @@ pub fn closed_form_state(t_s: f64, accel_bias_mps2: f64, gyro_drift_radps: f64, 
     let r = EARTH_RADIUS_M;
     let g = GRAVITY_MPS2;
     let (s, c) = (w * t_s).sin_cos();
-    let half = (0.5 * w * t_s).sin();
-    let one_minus_c = 2.0 * half * half;
+    let one_minus_c = one_minus_cos(s, c);
     let (f1, eps) = (accel_bias_mps2, gyro_drift_radps);
     let (f3, f4, f5) = (initial.velocity_mps, initial.tilt_rad, initial.position_m);
     ErrorState {
