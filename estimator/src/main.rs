@@ -1,1 +1,61 @@
-fn main() {}
+//! The `estimator` command: `offline` estimates one cycle from a CSV file.
+
+use clap::{Parser, Subcommand};
+use estimator::offline::{OfflineRequest, run};
+use model::ParamSet;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "estimator", about = "Maximum-likelihood estimator of the eight systematic disturbances")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Estimate one cycle from a CSV file (header t_s,kind,value,sigma) and print one JSON object.
+    Offline {
+        /// Measurements: t_s,kind,value,sigma (kind velocity|angle|position; value INS − meter, SI).
+        #[arg(long)]
+        input: PathBuf,
+        /// full, reduced (f3,f4,f5), or a comma-separated list of names or aliases f1..f8.
+        #[arg(long, default_value = "full")]
+        params: String,
+        /// TOML file with a [prior] table of 1σ values keyed by parameter name (SI).
+        #[arg(long)]
+        prior: Option<PathBuf>,
+        /// Skip malformed lines instead of refusing the file; the report counts and lists them.
+        #[arg(long)]
+        skip_invalid: bool,
+        /// Cycle origin t0 [s]: the initial errors are estimated at this time.
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        origin_s: f64,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Offline { input, params, prior, skip_invalid, origin_s } => {
+            let params = match ParamSet::parse(&params) {
+                Ok(p) if !p.is_empty() => p,
+                Ok(_) => return fail(2, "estimator: --params: empty parameter list".to_string()),
+                Err(e) => return fail(2, format!("estimator: --params: {e}")),
+            };
+            match run(&OfflineRequest { input, params, prior, skip_invalid, origin_s }) {
+                Ok(report) => {
+                    println!("{report}");
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(e.exit_code() as u8, format!("estimator: {e}")),
+            }
+        }
+    }
+}
+
+fn fail(code: u8, message: String) -> ExitCode {
+    eprintln!("{message}");
+    ExitCode::from(code)
+}
