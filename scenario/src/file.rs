@@ -1,0 +1,102 @@
+//! The scenario file format, as it is written: TOML, SI units, one struct per table.
+//!
+//! The doc comment of each field is the documentation of its key. Unknown keys are an error
+//! (`deny_unknown_fields`); values keep their place in the file ([`Spanned`]) so that validation errors
+//! can point at them. Validation itself is in [`crate::scenario`].
+//!
+//! ```toml
+//! [run]                 # the clock of the run
+//! [noise]               # 1σ of each external meter
+//! [truth]               # true values of f1..f8 at t = 0
+//! [prior]               # 1σ a priori of f1..f8 (full mode)
+//! [[fault]]             # zero or more changes of a true value during the run
+//! [sprt]                # sequential-test settings, passed to the supervisor as they are
+//! [vehicle]             # optional true motion
+//! ```
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use toml::Spanned;
+
+/// The whole file. `[run]`, `[noise]` and `[prior]` are required; the other tables are optional.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// The run's clock: duration, sample rate, speed, cycle length, seed and mode.
+    pub run: Spanned<RunTable>,
+    /// 1σ of the white noise of each external meter.
+    pub noise: Spanned<NoiseTable>,
+    /// True disturbances at t = 0, by parameter name (SI name or alias f1..f8); missing ones are 0.
+    #[serde(default)]
+    pub truth: BTreeMap<Spanned<String>, Spanned<f64>>,
+    /// 1σ a priori of each of the eight disturbances, by parameter name (SI name or alias f1..f8); all eight
+    /// are required. The full-mode estimator needs them: without a prior the full problem has rank 6
+    /// (`model.md`, "Observability").
+    pub prior: Spanned<BTreeMap<Spanned<String>, Spanned<f64>>>,
+    /// Changes of a true disturbance during the run (`[[fault]]`, zero or more).
+    #[serde(default)]
+    pub fault: Vec<Spanned<FaultTable>>,
+    /// Settings of the sequential test, kept as written and validated by the supervisor
+    /// (e.g. `alpha = 1e-3`, `beta = 1e-2`, `d_sigma = 3`). Optional: an absent table is empty.
+    #[serde(default)]
+    pub sprt: toml::Table,
+    /// The vehicle's true motion. Optional: an absent table means the vehicle stands still.
+    #[serde(default)]
+    pub vehicle: Option<Spanned<VehicleTable>>,
+}
+
+/// `[run]`: the clock of the run.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunTable {
+    /// Simulated length of the run [s], > 0. The run has ⌊duration_s·rate_hz⌋ samples.
+    pub duration_s: Spanned<f64>,
+    /// Sample rate of the INS and the meters [Hz], > 0 and finite; sample k is at t = k / rate_hz.
+    pub rate_hz: Spanned<f64>,
+    /// Simulated seconds per wall-clock second, ≥ 0; 0 (the default) runs as fast as the pipeline allows.
+    pub speed: Option<Spanned<f64>>,
+    /// Length of one estimation cycle [s], > 0 and ≤ duration_s; must hold at least one sample.
+    pub cycle_s: Spanned<f64>,
+    /// Seed of the meters' noise (an integer ≥ 0); the same seed gives the same samples.
+    pub seed: Spanned<u64>,
+    /// Estimator mode: "auto" (the default: the supervisor decides), "full" or "reduced" (pinned).
+    pub mode: Option<Spanned<String>>,
+}
+
+/// `[noise]`: 1σ of the zero-mean white Gaussian noise of each external meter; each > 0 and finite.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseTable {
+    /// Velocity meter noise [m/s].
+    pub velocity_mps: Spanned<f64>,
+    /// Angle meter noise [rad].
+    pub angle_rad: Spanned<f64>,
+    /// Position meter noise [m].
+    pub position_m: Spanned<f64>,
+}
+
+/// `[[fault]]`: from `at_s` on, the true value of `param` is its `[truth]` value plus
+/// `step + ramp_per_s·(min(t, until_s) − at_s)`. Several faults on one parameter add up.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultTable {
+    /// Time the fault starts [s], within [0, duration_s].
+    pub at_s: Spanned<f64>,
+    /// The disturbance it changes: a parameter name or alias. Only the constants can change: f1, f2 (the
+    /// sensors) and f6, f7, f8 (the meter biases); f3, f4, f5 are the error state at t = 0 and are rejected.
+    pub param: Spanned<String>,
+    /// Added to the true value from `at_s` on, in the parameter's SI unit (default 0).
+    pub step: Option<Spanned<f64>>,
+    /// Added per second after `at_s`, in the parameter's SI unit per second (default 0).
+    pub ramp_per_s: Option<Spanned<f64>>,
+    /// Optional end of the ramp [s], > at_s: the ramp stops growing there and its value stays.
+    pub until_s: Option<Spanned<f64>>,
+}
+
+/// `[vehicle]`: the vehicle's true motion along the channel, kept simple.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleTable {
+    /// Constant ground speed [m/s], finite (default 0); position = velocity·t, angle = position / R.
+    pub velocity_mps: Option<Spanned<f64>>,
+}

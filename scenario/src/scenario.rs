@@ -1,0 +1,394 @@
+//! The validated scenario: parsing, the validation rules, and accessors in column order (`Param::index`).
+//!
+//! # Validation rules
+//! Every rule's error names the file, line, column, table, key and the value as written:
+//! - `[run]`: duration_s > 0 and finite; rate_hz > 0 and finite; the run holds at least one sample
+//!   (duration_s·rate_hz ≥ 1); speed ≥ 0 and finite; 0 < cycle_s ≤ duration_s, and a cycle holds at least one
+//!   sample (cycle_s·rate_hz ≥ 1); mode is "auto", "full" or "reduced".
+//! - `[noise]`: each σ > 0 and finite.
+//! - `[truth]`: names are parameter names or aliases, each parameter at most once, values finite.
+//! - `[prior]`: the same names, all eight present, each σ > 0 and finite.
+//! - `[[fault]]`: 0 ≤ at_s ≤ duration_s; param a valid name and not f3, f4, f5 (see [`crate::fault`]); step and
+//!   ramp_per_s finite; until_s finite and > at_s.
+//! - `[vehicle]`: velocity_mps finite.
+//! - Anywhere: unknown keys and tables are errors; a missing required key is an error.
+
+use crate::error::{Location, ScenarioError};
+use crate::fault::Fault;
+use crate::file::{FaultTable, ScenarioFile};
+use crate::locate::{array_entry_name, from_toml_error};
+use model::{ErrorState, PARAM_COUNT, Param};
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::Path;
+use toml::Spanned;
+
+/// How the estimator's mode is chosen (`[run] mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RunMode {
+    /// The supervisor decides (the default).
+    #[default]
+    Auto,
+    /// Pinned to the full estimator (all eight disturbances, with priors).
+    Full,
+    /// Pinned to the reduced estimator (f3, f4, f5).
+    Reduced,
+}
+
+impl RunMode {
+    pub const ALL: [RunMode; 3] = [RunMode::Auto, RunMode::Full, RunMode::Reduced];
+
+    /// The name used in the file: "auto", "full" or "reduced".
+    pub fn name(self) -> &'static str {
+        match self {
+            RunMode::Auto => "auto",
+            RunMode::Full => "full",
+            RunMode::Reduced => "reduced",
+        }
+    }
+}
+
+impl fmt::Display for RunMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// `[run]`, validated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Run {
+    /// Simulated length of the run [s].
+    pub duration_s: f64,
+    /// Sample rate [Hz].
+    pub rate_hz: f64,
+    /// Simulated seconds per wall-clock second; 0 = as fast as possible.
+    pub speed: f64,
+    /// Estimation cycle length [s].
+    pub cycle_s: f64,
+    /// Noise seed.
+    pub seed: u64,
+    /// How the estimator's mode is chosen.
+    pub mode: RunMode,
+}
+
+/// `[noise]`, validated: 1σ of each meter's white noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Noise {
+    pub velocity_mps: f64,
+    pub angle_rad: f64,
+    pub position_m: f64,
+}
+
+impl Noise {
+    /// The three σ in measurement order (velocity, angle, position = `MeasurementKind::index`).
+    pub fn sigmas(&self) -> [f64; 3] {
+        [self.velocity_mps, self.angle_rad, self.position_m]
+    }
+}
+
+/// `[vehicle]`, validated: the true motion.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Vehicle {
+    /// Constant ground speed [m/s].
+    pub velocity_mps: f64,
+}
+
+/// A validated scenario. Built only by [`Scenario::from_file`] or [`Scenario::from_str`], so every value in it
+/// has passed the rules of this module.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    origin: String,
+    run: Run,
+    noise: Noise,
+    truth: [f64; PARAM_COUNT],
+    prior_sigma: [f64; PARAM_COUNT],
+    faults: Vec<Fault>,
+    sprt: toml::Table,
+    vehicle: Vehicle,
+}
+
+impl Scenario {
+    /// Reads and validates the scenario file at `path`; errors name `path`.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
+        let path = path.as_ref();
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read { origin: origin.clone(), source })?;
+        Scenario::from_str(&text, &origin)
+    }
+
+    /// Parses and validates scenario `text`; `origin` (a path or a name) starts every error message.
+    pub fn from_str(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| from_toml_error(origin, text, &e))?;
+        Checker { origin, text }.scenario(file)
+    }
+
+    /// The file path or name the scenario was read from.
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
+    pub fn run(&self) -> &Run {
+        &self.run
+    }
+
+    pub fn noise(&self) -> &Noise {
+        &self.noise
+    }
+
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    pub fn faults(&self) -> &[Fault] {
+        &self.faults
+    }
+
+    /// The `[sprt]` table as written (empty if absent); the supervisor validates it.
+    pub fn sprt(&self) -> &toml::Table {
+        &self.sprt
+    }
+
+    /// True f1..f8 at t = 0 (SI, column order `Param::index`), before any fault.
+    pub fn truth(&self) -> [f64; PARAM_COUNT] {
+        self.truth
+    }
+
+    /// A priori 1σ of f1..f8 (SI, column order).
+    pub fn prior_sigma(&self) -> [f64; PARAM_COUNT] {
+        self.prior_sigma
+    }
+
+    /// The true error state at t = 0: (δv, φ, δs) = (f3, f4, f5) of `[truth]`.
+    pub fn initial_state(&self) -> ErrorState {
+        let t = &self.truth;
+        ErrorState { velocity_mps: t[2], tilt_rad: t[3], position_m: t[4] }
+    }
+
+    /// True f1..f8 at `t_s` with the faults applied: `[truth]` + Σ Δf(t) (see [`crate::fault`]). The entries
+    /// f3, f4, f5 stay the t = 0 state (faults cannot touch them).
+    pub fn true_params_at(&self, t_s: f64) -> [f64; PARAM_COUNT] {
+        let mut params = self.truth;
+        for fault in &self.faults {
+            params[fault.param.index()] += fault.offset_at(t_s);
+        }
+        params
+    }
+
+    /// d/dt of [`Scenario::true_params_at`] at `t_s` (the sum of the growing ramps; at a breakpoint, the rate
+    /// just after it).
+    pub fn true_param_rates_at(&self, t_s: f64) -> [f64; PARAM_COUNT] {
+        let mut rates = [0.0; PARAM_COUNT];
+        for fault in &self.faults {
+            rates[fault.param.index()] += fault.rate_at(t_s);
+        }
+        rates
+    }
+
+    /// The sorted, distinct times where a true parameter or its rate jumps (every at_s and until_s).
+    pub fn breakpoints_s(&self) -> Vec<f64> {
+        let mut times: Vec<f64> = self.faults.iter().flat_map(Fault::breakpoints_s).collect();
+        times.sort_by(f64::total_cmp);
+        times.dedup();
+        times
+    }
+
+    /// Number of samples N = ⌊duration_s·rate_hz⌋ (≥ 1); samples are k = 0..N, t_k = k / rate_hz < duration_s.
+    pub fn sample_count(&self) -> u64 {
+        sample_count(self.run.duration_s, self.run.rate_hz)
+    }
+
+    /// Time of sample `seq`: t = seq / rate_hz [s].
+    pub fn sample_time_s(&self, seq: u64) -> f64 {
+        seq as f64 / self.run.rate_hz
+    }
+
+    /// Number of cycles ⌈duration_s / cycle_s⌉ (the last one may be shorter).
+    pub fn cycle_count(&self) -> u64 {
+        (self.run.duration_s / self.run.cycle_s - 1e-9).ceil().max(1.0) as u64
+    }
+}
+
+/// ⌊duration·rate⌋, tolerant to rounding (100 s at 0.1 Hz is 10 samples, not 9).
+fn sample_count(duration_s: f64, rate_hz: f64) -> u64 {
+    (duration_s * rate_hz * (1.0 + 1e-12)).floor() as u64
+}
+
+/// Validation of a parsed file, with what is needed to name places in it.
+struct Checker<'a> {
+    origin: &'a str,
+    text: &'a str,
+}
+
+impl Checker<'_> {
+    fn location<T>(&self, spanned: &Spanned<T>) -> Location {
+        Location::of_offset(self.text, spanned.span().start)
+    }
+
+    /// `Ok(value)` if `ok(value)`, else an `Invalid` error quoting the value as written.
+    fn check(&self, table: &str, key: &str, value: &Spanned<f64>, ok: bool, rule: &str) -> Result<f64, ScenarioError> {
+        if ok {
+            Ok(*value.get_ref())
+        } else {
+            Err(self.invalid(table, key, value, rule))
+        }
+    }
+
+    fn invalid<T>(&self, table: &str, key: &str, value: &Spanned<T>, rule: &str) -> ScenarioError {
+        ScenarioError::Invalid {
+            origin: self.origin.to_string(),
+            location: self.location(value),
+            table: table.to_string(),
+            key: key.to_string(),
+            value: self.text[value.span()].trim().to_string(),
+            rule: rule.to_string(),
+        }
+    }
+
+    fn positive(&self, table: &str, key: &str, value: &Spanned<f64>) -> Result<f64, ScenarioError> {
+        let v = *value.get_ref();
+        self.check(table, key, value, v > 0.0 && v.is_finite(), "must be > 0 and finite")
+    }
+
+    fn finite(&self, table: &str, key: &str, value: &Spanned<f64>) -> Result<f64, ScenarioError> {
+        self.check(table, key, value, value.get_ref().is_finite(), "must be finite")
+    }
+
+    fn scenario(&self, file: ScenarioFile) -> Result<Scenario, ScenarioError> {
+        let run = self.run(&file)?;
+        let raw_noise = file.noise.get_ref();
+        let noise = Noise {
+            velocity_mps: self.positive("[noise]", "velocity_mps", &raw_noise.velocity_mps)?,
+            angle_rad: self.positive("[noise]", "angle_rad", &raw_noise.angle_rad)?,
+            position_m: self.positive("[noise]", "position_m", &raw_noise.position_m)?,
+        };
+        let truth = self.params("[truth]", &file.truth)?.map(|v| v.map_or(Ok(0.0), |v| self.finite("[truth]", v.0, v.1)));
+        let truth = collect(truth)?;
+        let prior = self.params("[prior]", file.prior.get_ref())?;
+        let prior = collect(Param::ALL.map(|p| match prior[p.index()] {
+            Some((name, value)) => self.positive("[prior]", name, value),
+            None => Err(self.missing("[prior]", &format!("{} (or {})", p.name(), p.seed_name()), &file.prior)),
+        }))?;
+        let faults = file
+            .fault
+            .iter()
+            .enumerate()
+            .map(|(i, f)| self.fault(&array_entry_name("fault", i), f.get_ref(), &run))
+            .collect::<Result<Vec<_>, _>>()?;
+        let vehicle = match &file.vehicle {
+            Some(v) => Vehicle {
+                velocity_mps: v.get_ref().velocity_mps.as_ref().map_or(Ok(0.0), |v| self.finite("[vehicle]", "velocity_mps", v))?,
+            },
+            None => Vehicle::default(),
+        };
+        Ok(Scenario {
+            origin: self.origin.to_string(),
+            run,
+            noise,
+            truth,
+            prior_sigma: prior,
+            faults,
+            sprt: file.sprt,
+            vehicle,
+        })
+    }
+
+    fn run(&self, file: &ScenarioFile) -> Result<Run, ScenarioError> {
+        let raw = file.run.get_ref();
+        let t = "[run]";
+        let duration_s = self.positive(t, "duration_s", &raw.duration_s)?;
+        let rate_hz = self.positive(t, "rate_hz", &raw.rate_hz)?;
+        if sample_count(duration_s, rate_hz) == 0 {
+            return Err(self.invalid(t, "rate_hz", &raw.rate_hz, &format!("the run of duration_s = {duration_s} holds no sample (needs duration_s·rate_hz ≥ 1)")));
+        }
+        let speed = match &raw.speed {
+            Some(s) => self.check(t, "speed", s, *s.get_ref() >= 0.0 && s.get_ref().is_finite(), "must be ≥ 0 and finite (0 = as fast as possible)")?,
+            None => 0.0,
+        };
+        let c = &raw.cycle_s;
+        let cycle_s = self.check(t, "cycle_s", c, *c.get_ref() > 0.0 && *c.get_ref() <= duration_s, &format!("must be > 0 and ≤ duration_s = {duration_s}"))?;
+        if sample_count(cycle_s, rate_hz) == 0 {
+            return Err(self.invalid(t, "cycle_s", c, &format!("a cycle holds no sample at rate_hz = {rate_hz} (needs cycle_s·rate_hz ≥ 1)")));
+        }
+        let mode = match &raw.mode {
+            Some(m) => RunMode::ALL
+                .into_iter()
+                .find(|mode| mode.name() == m.get_ref())
+                .ok_or_else(|| self.invalid(t, "mode", m, "must be \"auto\", \"full\" or \"reduced\""))?,
+            None => RunMode::Auto,
+        };
+        Ok(Run { duration_s, rate_hz, speed, cycle_s, seed: *raw.seed.get_ref(), mode })
+    }
+
+    /// The entries of a parameter table by column: (name as written, value). Unknown names and a parameter given
+    /// twice (e.g. as `f2` and as `gyro_drift_radps`) are errors.
+    fn params<'t>(
+        &self,
+        table: &str,
+        entries: &'t BTreeMap<Spanned<String>, Spanned<f64>>,
+    ) -> Result<[Option<(&'t str, &'t Spanned<f64>)>; PARAM_COUNT], ScenarioError> {
+        let mut columns = [None; PARAM_COUNT];
+        let mut in_file_order: Vec<_> = entries.iter().collect();
+        in_file_order.sort_by_key(|(name, _)| name.span().start);
+        for (name, value) in in_file_order {
+            let param: Param = name.get_ref().parse().map_err(|_| ScenarioError::UnknownKey {
+                origin: self.origin.to_string(),
+                location: self.location(name),
+                table: table.to_string(),
+                key: name.get_ref().clone(),
+                expected: "a parameter name: ".to_string() + &param_names(),
+            })?;
+            if let Some((first, _)) = columns[param.index()] {
+                return Err(self.invalid(table, name.get_ref(), value, &format!("{param} is already given as '{first}'")));
+            }
+            columns[param.index()] = Some((name.get_ref().as_str(), value));
+        }
+        Ok(columns)
+    }
+
+    fn missing<T>(&self, table: &str, key: &str, at: &Spanned<T>) -> ScenarioError {
+        ScenarioError::MissingKey {
+            origin: self.origin.to_string(),
+            location: self.location(at),
+            table: table.to_string(),
+            key: key.to_string(),
+        }
+    }
+
+    fn fault(&self, table: &str, raw: &FaultTable, run: &Run) -> Result<Fault, ScenarioError> {
+        let at = &raw.at_s;
+        let at_s = self.check(table, "at_s", at, (0.0..=run.duration_s).contains(at.get_ref()), &format!("must be within [0, duration_s = {}]", run.duration_s))?;
+        let param: Param = raw
+            .param
+            .get_ref()
+            .parse()
+            .map_err(|_| self.invalid(table, "param", &raw.param, &format!("unknown parameter (expected {})", param_names())))?;
+        if param.is_initial_error() {
+            return Err(self.invalid(
+                table,
+                "param",
+                &raw.param,
+                &format!("{param} is an initial error (the state at t = 0), not a constant a fault can change; faults apply to f1, f2, f6, f7, f8"),
+            ));
+        }
+        let step = raw.step.as_ref().map_or(Ok(0.0), |s| self.finite(table, "step", s))?;
+        let ramp_per_s = raw.ramp_per_s.as_ref().map_or(Ok(0.0), |r| self.finite(table, "ramp_per_s", r))?;
+        let until_s = match &raw.until_s {
+            Some(u) => Some(self.check(table, "until_s", u, *u.get_ref() > at_s && u.get_ref().is_finite(), &format!("must be finite and > at_s = {at_s}"))?),
+            None => None,
+        };
+        Ok(Fault { at_s, param, step, ramp_per_s, until_s })
+    }
+}
+
+fn collect<const N: usize>(values: [Result<f64, ScenarioError>; N]) -> Result<[f64; N], ScenarioError> {
+    let mut out = [0.0; N];
+    for (slot, value) in out.iter_mut().zip(values) {
+        *slot = value?;
+    }
+    Ok(out)
+}
+
+fn param_names() -> String {
+    let names: Vec<&str> = Param::ALL.iter().map(|p| p.name()).collect();
+    format!("{}, or f1..f8", names.join(", "))
+}
