@@ -63,22 +63,30 @@ impl FromStr for MeasurementKind {
 }
 
 /// The three rows of A at time `t_s` after the cycle origin, indexed `[kind.index()][param.index()]`.
-///
-/// One `sin_cos` serves all three rows; 1 − C is computed without cancellation near t = 0 ([`one_minus_cos`]).
 pub fn measurement_rows(t_s: f64) -> [[f64; PARAM_COUNT]; 3] {
-    let w = SCHULER_RADPS;
-    let r = EARTH_RADIUS_M;
-    let (s, c) = (w * t_s).sin_cos();
-    let one_minus_c = one_minus_cos(s, c);
-    let velocity = [s / w, -r * one_minus_c, c, -(GRAVITY_MPS2 / w) * s, 0.0, -1.0, 0.0, 0.0];
-    let angle = [0.0, -t_s, 0.0, -1.0, 1.0 / r, 0.0, -1.0, 0.0];
-    let position = [one_minus_c / (w * w), r * (s / w - t_s), s / w, -r * one_minus_c, 1.0, 0.0, 0.0, -1.0];
-    [velocity, angle, position]
+    MeasurementKind::ALL.map(|kind| measurement_row(kind, t_s))
 }
 
 /// The row of A for one measurement kind at time `t_s` after the cycle origin.
+///
+/// The angle row needs no trigonometry; the others one `sin_cos`, with 1 − C computed without cancellation
+/// near t = 0 ([`one_minus_cos`]). This is the estimator's per-measurement hot path.
+#[inline]
 pub fn measurement_row(kind: MeasurementKind, t_s: f64) -> [f64; PARAM_COUNT] {
-    measurement_rows(t_s)[kind.index()]
+    let w = SCHULER_RADPS;
+    let r = EARTH_RADIUS_M;
+    match kind {
+        MeasurementKind::Angle => [0.0, -t_s, 0.0, -1.0, 1.0 / r, 0.0, -1.0, 0.0],
+        MeasurementKind::Velocity => {
+            let (s, c) = (w * t_s).sin_cos();
+            [s / w, -r * one_minus_cos(s, c), c, -(GRAVITY_MPS2 / w) * s, 0.0, -1.0, 0.0, 0.0]
+        }
+        MeasurementKind::Position => {
+            let (s, c) = (w * t_s).sin_cos();
+            let one_minus_c = one_minus_cos(s, c);
+            [one_minus_c / (w * w), r * (s / w - t_s), s / w, -r * one_minus_c, 1.0, 0.0, 0.0, -1.0]
+        }
+    }
 }
 
 /// The noise-free measurement a·F of one kind at `t_s` after the origin, for disturbances `params` (SI).
