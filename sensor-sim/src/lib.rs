@@ -1,1 +1,24 @@
-//! sensor-sim
+//! The sensor simulator: the truth of a scenario, integrated numerically, and what the INS and the external
+//! meters indicate.
+//!
+//! The estimator predicts the INS error with the closed form of `shared/design/model.md` ("Rows of A"); the
+//! simulator deliberately does not use it: it integrates the dynamics ("State and dynamics") with RK4, so the
+//! two check each other (`tests/simulator.rs` compares them to 1e-9).
+//!
+//! # Layout
+//! - [`integrate`]: one RK4 step of the error dynamics, and the truth propagated between two times through the
+//!   scenario's fault breakpoints.
+//! - [`noise`]: counter-based meter noise: sample k's noise depends only on (seed, k).
+//! - [`simulate`]: [`Simulator`] (the sample iterator, resumable at any sample) and [`SimSample`].
+//! - [`csv`]: the `dump` format, one row per sample.
+//! - [`check`]: the one-line summary printed by `sensor-sim check`.
+//!
+//! The IPC publisher (iceoryx2, `protocol` crate) is not here yet; `main.rs` offers `check` and `dump`.
+
+pub mod check;
+pub mod csv;
+pub mod integrate;
+pub mod noise;
+pub mod simulate;
+
+pub use simulate::{SimSample, Simulator};
