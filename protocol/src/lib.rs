@@ -1,1 +1,208 @@
-//! protocol
+//! The IPC contract of selforg: what the processes sensor-sim, estimator, supervisor,
+//! compensator and recorder exchange over iceoryx2 0.10, and a small safe API to do it.
+//!
+//! # Layout
+//!
+//! | module | what lives there |
+//! |---|---|
+//! | [`payloads`] | the five `#[repr(C)]` payload types, their bit and mode constants, layout checks |
+//! | [`services`] | the service names (the only place they are spelled) and each one's settings |
+//! | `bus` | [`Bus`]/[`BusConfig`]: one iceoryx2 node per process under a prefix; port factory |
+//! | `port` | [`Sender`] (publisher + notifier), [`Receiver`] (subscriber + listener), [`Backpressure`] |
+//! | `waiter` | [`Waiter`]: block on several receivers (WaitSet) or busy-poll; stop handling |
+//! | `stop` | [`stop_requested`] / [`request_stop`]: SIGINT, SIGTERM |
+//! | `prefix` | prefix validation, [`prefix_from_env_or`], dead-node cleanup, [`shm_entries_for_prefix`] |
+//! | `clock` | [`monotonic_ns`] |
+//! | `error` | [`BusError`] |
+//! | `bin/selforg-bus` | a tool: `cleanup`, `entries`, and probe roles used by the tests |
+//!
+//! # Using it from a process
+//!
+//! ```no_run
+//! use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, services};
+//! # fn main() -> Result<(), protocol::BusError> {
+//! let bus = Bus::open(BusConfig::from_env("selforg"), "compensator")?;
+//! let raw = bus.subscriber(services::RAW)?;
+//! let estimates = bus.subscriber(services::ESTIMATE)?;
+//! let nav = bus.publisher(services::NAV, Backpressure::Block)?;
+//! let mut waiter = bus.waiter(&[&raw, &estimates])?;
+//! while waiter.wait()? != WaitOutcome::Stop {
+//!     estimates.drain(|e| { /* take e.compensation */ })?;
+//!     while let Some(sample) = raw.try_recv()? {
+//!         let mut out = protocol::payloads::NavSample::zeroed();
+//!         out.seq = sample.seq;
+//!         out.origin_ns = sample.origin_ns;
+//!         out.published_ns = protocol::monotonic_ns();
+//!         nav.send(out)?;
+//!     }
+//! }
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! Dropping the ports and the bus at the end of the loop leaves nothing behind in shared memory.
+//!
+//! # The protocol, for a process written without this crate
+//!
+//! ## Isolation: the prefix
+//!
+//! All processes of one pipeline use the same prefix (`--prefix`, else `SELFORG_PREFIX`, else
+//! `selforg`): ASCII letters, digits and `-`. Each process clones iceoryx2's global config
+//! (`Config::global_config()`), sets `config.global.prefix` to `<prefix>_` and creates its node
+//! with that config, named after the process (`sensor-sim`, `estimator`, …). Processes with
+//! different prefixes never see each other.
+//!
+//! ## Services
+//!
+//! Every data service is a publish-subscribe service (`ipc::Service`) plus an event service
+//! named `<name>/event`. Each has exactly one publisher; a second one is refused. All processes
+//! open both with the settings below (`open_or_create`; the settings are requirements when the
+//! service exists, so they must match). The event service has `max_notifiers` 1 and
+//! `max_listeners` 8.
+//!
+//! | service | payload (type name) | publisher | subscribers | history | subscriber buffer | safe overflow | max subscribers |
+//! |---|---|---|---|---|---|---|---|
+//! | `selforg/raw` | `selforg.RawSample.v1` | sensor-sim | estimator, compensator, recorder | 0 | 1024 | off | 8 |
+//! | `selforg/truth` | `selforg.TruthSample.v1` | sensor-sim | recorder | 0 | 1024 | off | 8 |
+//! | `selforg/estimate` | `selforg.Estimate.v1` | estimator | supervisor, compensator, recorder | 1 | 64 | on | 8 |
+//! | `selforg/mode` | `selforg.ModeCommand.v1` | supervisor | estimator, recorder | 1 | 16 | on | 8 |
+//! | `selforg/nav` | `selforg.NavSample.v1` | compensator | recorder | 0 | 1024 | off | 8 |
+//!
+//! - Subscribers request a buffer of the "subscriber buffer" size and a history of the
+//!   "history" size.
+//! - `raw`, `truth`, `nav`: safe overflow off, so the publisher chooses. An as-fast-as-possible
+//!   run publishes with `RetryUntilDelivered` and a backpressure handler that yields, then
+//!   sleeps 50 µs per retry: nothing is lost, and a blocked publisher leaves the CPU to its
+//!   consumer. A paced run may use `DiscardData`: a full subscriber then misses samples and
+//!   sees a gap in `seq`.
+//! - `estimate`, `mode`: history 1, so a process that (re)starts receives the latest estimate
+//!   or command at once. iceoryx2 delivers history when the *publisher* updates its
+//!   connections, which a send does implicitly; a publisher that sends rarely must call
+//!   `update_connections()` on every loop turn (upstream issue #1641) and notify when a new
+//!   subscriber appeared ([`Sender::update_connections`] does both).
+//!
+//! ## Sending and waking: the event pairing and the drain-after-wake rule
+//!
+//! - Sender: loan a sample, write the payload, send it, then `notify()` the event service
+//!   (skipped when the sample reached no subscriber). iceoryx2 coalesces notifications: a
+//!   notify costs a system call only when the listener has consumed the previous one.
+//! - Receiver: attach the listener to a `WaitSet` (or use `Listener::timed_wait`). After each
+//!   wake-up, **first** consume the listener's notifications (`try_wait`), **then** receive
+//!   from the subscriber **until it is empty**. Samples left in the buffer do not trigger a
+//!   new wake-up; in this order no wake-up is lost. Also drain once right after creating the
+//!   ports (samples may have arrived before the listener existed). [`Waiter`] does the
+//!   listener part; the caller drains the receivers.
+//!
+//! ## Payloads
+//!
+//! `#[repr(C)]`, little-endian as the machine, SI units, f64 unless noted, no implicit
+//! padding (explicit `_pad` fields, always zero). iceoryx2 compares the type name, size and
+//! alignment (8) when a service is opened; the `.v1` in the type name is bumped on every
+//! incompatible change, so mismatched builds refuse to connect instead of misreading bytes.
+//! Disturbance vectors are indexed f1..f8 → 0..7 (f1 accelerometer bias m/s², f2 gyro drift
+//! rad/s, f3 initial velocity error m/s, f4 initial tilt rad, f5 initial position error m,
+//! f6 velocity-meter bias m/s, f7 angle-meter bias rad, f8 position-meter bias m); matrices
+//! are 8×8 row-major. Every `*_ns` field is `CLOCK_MONOTONIC` in nanoseconds
+//! ([`monotonic_ns`]); every `*_s` field is simulated time in seconds.
+//!
+//! [`RawSample`](payloads::RawSample), 120 bytes:
+//!
+//! | offset | field | type | unit / meaning |
+//! |---|---|---|---|
+//! | 0 | `seq` | u64 | 0, 1, 2, … per sensor-sim run |
+//! | 8 | `t_s` | f64 | simulated time, s |
+//! | 16 | `ins_velocity_mps` | f64 | INS velocity, m/s |
+//! | 24 | `ins_angle_rad` | f64 | INS angle, rad |
+//! | 32 | `ins_position_m` | f64 | INS position, m |
+//! | 40 | `meter_velocity_mps` | f64 | velocity meter, m/s |
+//! | 48 | `meter_angle_rad` | f64 | angle meter, rad |
+//! | 56 | `meter_position_m` | f64 | position meter, m |
+//! | 64 | `sigma_velocity_mps` | f64 | 1σ velocity meter, m/s |
+//! | 72 | `sigma_angle_rad` | f64 | 1σ angle meter, rad |
+//! | 80 | `sigma_position_m` | f64 | 1σ position meter, m |
+//! | 88 | `meters_present` | u8 | bit0 velocity, bit1 angle, bit2 position |
+//! | 89 | `_pad` | \[u8; 7\] | zero |
+//! | 96 | `sensor_instance` | u64 | random id per sensor-sim start |
+//! | 104 | `origin_ns` | u64 | ns, just before publishing |
+//! | 112 | `intended_ns` | u64 | ns, intended send time (paced runs), else `origin_ns` |
+//!
+//! [`TruthSample`](payloads::TruthSample), 136 bytes: `seq` u64 @0, `t_s` @8,
+//! `error_velocity_mps` @16, `error_tilt_rad` @24, `error_position_m` @32 (true INS error),
+//! `vehicle_velocity_mps` @40, `vehicle_angle_rad` @48, `vehicle_position_m` @56 (true motion),
+//! `params` \[f64; 8\] @64 (true f1..f8, SI), `origin_ns` u64 @128.
+//!
+//! [`Estimate`](payloads::Estimate), 1512 bytes:
+//!
+//! | offset | field | type | unit / meaning |
+//! |---|---|---|---|
+//! | 0 | `cycle` | u64 | estimator cycle counter |
+//! | 8 | `mode` | u8 | 0 full, 1 reduced |
+//! | 9 | `active_mask` | u8 | bit i = f(i+1) estimated |
+//! | 10 | `rank` | u8 | rank of the information matrix |
+//! | 11 | `n_unobservable` | u8 | valid rows of `unobservable` (0..2) |
+//! | 12 | `_pad` | \[u8; 4\] | zero |
+//! | 16 | `t0_s` | f64 | cycle start, s |
+//! | 24 | `t1_s` | f64 | cycle end, s |
+//! | 32 | `n_measurements` | u64 | scalar measurements in the cycle |
+//! | 40 | `delta` | \[f64; 8\] | ΔF relative to t0, SI, 0 where inactive |
+//! | 104 | `sigma` | \[f64; 8\] | 1σ of ΔF |
+//! | 168 | `covariance` | \[f64; 64\] | cov(ΔF), row-major |
+//! | 680 | `consider_sigma` | \[f64; 8\] | 1σ including the dropped parameters |
+//! | 744 | `unobservable` | \[f64; 16\] | two null-space combinations, 8 weights each |
+//! | 872 | `residual_chi2` | f64 | weighted residual sum of squares |
+//! | 880 | `dof` | f64 | its degrees of freedom |
+//! | 888 | `compensation_origin_s` | f64 | time the compensation refers to, s |
+//! | 896 | `compensation` | \[f64; 8\] | cumulative compensation C ⊕ ΔF, SI |
+//! | 960 | `compensation_covariance` | \[f64; 64\] | its covariance, row-major |
+//! | 1472 | `compensation_id` | u64 | id of that compensation state |
+//! | 1480 | `mode_command_seq` | u64 | last `ModeCommand::seq` applied (0 none) |
+//! | 1488 | `last_raw_seq` | u64 | last raw `seq` in the cycle |
+//! | 1496 | `last_raw_origin_ns` | u64 | its `origin_ns` |
+//! | 1504 | `published_ns` | u64 | ns, just before publishing |
+//!
+//! [`ModeCommand`](payloads::ModeCommand), 64 bytes: `seq` u64 @0 (from 1), `mode` u8 @8,
+//! `active_mask` u8 @9, `forget_prior` u8 @10 (1 = drop priors of re-activated parameters),
+//! `_pad` \[u8; 5\] @11, `decided_at_cycle` u64 @16, `monitored_param` i32 @24 (0..7, -1 none),
+//! `reason_code` u32 @28, `statistic` @32, `threshold_low` @40, `threshold_high` @48,
+//! `decided_ns` u64 @56.
+//!
+//! [`NavSample`](payloads::NavSample), 104 bytes: `seq` u64 @0 (the raw `seq`), `t_s` @8,
+//! `velocity_mps` @16, `angle_rad` @24, `position_m` @32 (compensated), `sigma_velocity_mps`
+//! @40, `sigma_angle_rad` @48, `sigma_position_m` @56, `compensation_id` u64 @64, `degraded` u8
+//! @72, `_pad` \[u8; 7\] @73, `origin_ns` u64 @80 (of the raw sample), `received_ns` u64 @88,
+//! `published_ns` u64 @96.
+//!
+//! ## Stopping, crashing, restarting
+//!
+//! - SIGINT/SIGTERM: iceoryx2's handler (installed by [`Bus::open`]) turns them into a stop
+//!   request; [`Waiter::wait`] returns [`WaitOutcome::Stop`], the loop ends and the ports drop.
+//!   A clean exit leaves no file of the prefix, except iceoryx2's by-design
+//!   `<prefix>_…global_mgmt` node counter in `/dev/shm`.
+//! - A process killed with SIGKILL leaves its node and ports behind, including its publisher
+//!   slot. The next [`Bus::open`] under the prefix removes them (`Node::list` → `NodeState::Dead`
+//!   → `try_remove_stale_resources`), so the restarted process can publish again.
+//!   `selforg-bus cleanup --prefix P` does the same from a script. Never delete files in
+//!   `/dev/shm` by hand.
+
+pub mod payloads;
+pub mod services;
+
+mod bus;
+mod clock;
+mod error;
+mod port;
+mod prefix;
+mod stop;
+mod waiter;
+
+pub use bus::{Bus, BusConfig};
+pub use clock::monotonic_ns;
+pub use error::BusError;
+pub use port::{BLOCK_SLEEP, BLOCK_YIELDS, Backpressure, Payload, Receiver, SendStats, Sender, Wakeable};
+pub use prefix::{
+    CleanupReport, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV, cleanup_dead_nodes,
+    iceoryx2_config, prefix_from_env_or, shm_entries_for_prefix, validate_prefix,
+};
+pub use services::ServiceSpec;
+pub use stop::{request_stop, stop_requested};
+pub use waiter::{WaitOutcome, Waiter};

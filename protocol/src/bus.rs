@@ -1,0 +1,416 @@
+//! [`Bus`]: one iceoryx2 node per process, isolated by its prefix, and the factory of
+//! [`Sender`]s, [`Receiver`]s and the [`Waiter`].
+
+use std::borrow::Borrow;
+use std::cell::Cell;
+use std::sync::Arc;
+use std::sync::atomic::AtomicU64;
+
+use iceoryx2::config::Config;
+use iceoryx2::port::listener::ListenerCreateError;
+use iceoryx2::port::notifier::NotifierCreateError;
+use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::port::subscriber::SubscriberCreateError;
+use iceoryx2::prelude::{
+    BackpressureStrategy, MessagingPattern, Node, NodeBuilder, NodeName, ServiceName, WaitSet,
+    WaitSetBuilder, ZeroCopySend, ipc,
+};
+use iceoryx2::service::Service as _;
+use iceoryx2::service::builder::event::EventOpenOrCreateError;
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+use crate::error::BusError;
+use crate::port::{Backpressure, Payload, Receiver, Sender, Wakeable, blocking_handler};
+use crate::prefix::{self, CleanupReport};
+use crate::services::ServiceSpec;
+use crate::stop;
+use crate::waiter::Waiter;
+
+/// How a process joins the bus.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BusConfig {
+    /// Isolates a pipeline: only processes with the same prefix see each other. ASCII letters,
+    /// digits and `-` (see [`validate_prefix`](crate::validate_prefix)).
+    pub prefix: String,
+    /// Spin on the receivers instead of sleeping in a WaitSet: lowest latency, one core busy.
+    pub busy_poll: bool,
+}
+
+impl BusConfig {
+    /// A blocking (not busy-polling) configuration for `prefix`.
+    pub fn new(prefix: impl Into<String>) -> Self {
+        Self {
+            prefix: prefix.into(),
+            busy_poll: false,
+        }
+    }
+
+    /// The prefix from `SELFORG_PREFIX`, else `default_prefix`; blocking.
+    pub fn from_env(default_prefix: &str) -> Self {
+        Self::new(prefix::prefix_from_env_or(default_prefix))
+    }
+
+    /// Sets [`BusConfig::busy_poll`].
+    pub fn with_busy_poll(mut self, busy_poll: bool) -> Self {
+        self.busy_poll = busy_poll;
+        self
+    }
+}
+
+impl Default for BusConfig {
+    fn default() -> Self {
+        Self::new(prefix::DEFAULT_PREFIX)
+    }
+}
+
+/// A process's connection to the bus: an iceoryx2 node named after the process, under the
+/// configured prefix. Drop it (after its ports) to leave the bus cleanly.
+pub struct Bus {
+    waitset: WaitSet<ipc::Service>,
+    waiter_active: Cell<bool>,
+    node: Node<ipc::Service>,
+    config: Config,
+    prefix: String,
+    process: String,
+    busy_poll: bool,
+    cleanup: CleanupReport,
+}
+
+impl Bus {
+    /// Joins the bus of `cfg.prefix` as `process_name` (e.g. `"estimator"`).
+    ///
+    /// First removes what dead processes of the prefix left behind (a SIGKILLed publisher
+    /// would otherwise keep its single-publisher slot) and logs how many it cleaned; then
+    /// creates the node and installs the SIGINT/SIGTERM handling behind
+    /// [`stop_requested`](crate::stop_requested). iceoryx2's own log level is set to `Error`
+    /// unless `IOX2_LOG_LEVEL` says otherwise.
+    pub fn open(cfg: impl Borrow<BusConfig>, process_name: &str) -> Result<Bus, BusError> {
+        let cfg = cfg.borrow();
+        let config = prefix::iceoryx2_config(&cfg.prefix)?;
+        let name = NodeName::new(process_name).map_err(|e| BusError::InvalidProcessName {
+            value: process_name.to_string(),
+            cause: format!("{e:?}"),
+        })?;
+
+        let cleanup = prefix::cleanup_dead_nodes_with(&config, &cfg.prefix)?;
+        if cleanup.removed > 0 || cleanup.failed > 0 {
+            eprintln!(
+                "{process_name}: removed the stale resources of {} dead process(es) under \
+                 prefix '{}'{}",
+                cleanup.removed,
+                cfg.prefix,
+                if cleanup.failed > 0 {
+                    format!(" ({} could not be cleaned)", cleanup.failed)
+                } else {
+                    String::new()
+                }
+            );
+        }
+
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .create::<ipc::Service>()
+            .map_err(|e| BusError::NodeCreation {
+                process: process_name.to_string(),
+                prefix: cfg.prefix.clone(),
+                cause: format!("{e:?}"),
+            })?;
+        stop::install_signal_handler();
+        let waitset = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| BusError::Wait {
+                cause: format!("cannot create the WaitSet: {e:?}"),
+            })?;
+
+        Ok(Bus {
+            waitset,
+            waiter_active: Cell::new(false),
+            node,
+            config,
+            prefix: cfg.prefix.clone(),
+            process: process_name.to_string(),
+            busy_poll: cfg.busy_poll,
+            cleanup,
+        })
+    }
+
+    /// Creates the sending end of `spec`: its publisher and the notifier of its event service.
+    ///
+    /// Fails with [`BusError::PublisherExists`] if the service already has its one publisher,
+    /// and with [`BusError::IncompatiblePayload`] if the service exists with another payload
+    /// type or layout.
+    pub fn publisher<T: Payload>(
+        &self,
+        spec: ServiceSpec<T>,
+        backpressure: Backpressure,
+    ) -> Result<Sender<T>, BusError> {
+        let pubsub = self.open_pubsub(&spec)?;
+        let retries = Arc::new(AtomicU64::new(0));
+        let builder = pubsub.publisher_builder();
+        let builder = match backpressure {
+            Backpressure::Block => builder
+                .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                .set_backpressure_handler(blocking_handler(retries.clone())),
+            Backpressure::Discard => {
+                builder.backpressure_strategy(BackpressureStrategy::DiscardData)
+            }
+        };
+        let publisher = builder.create().map_err(|e| match e {
+            PublisherCreateError::ExceedsMaxSupportedPublishers => self.publisher_exists(&spec),
+            e => self.port_error("publisher", spec.name, e),
+        })?;
+
+        let event = self.open_event(&spec)?;
+        let notifier = event.notifier_builder().create().map_err(|e| match e {
+            NotifierCreateError::ExceedsMaxSupportedNotifiers => self.publisher_exists(&spec),
+            e => self.port_error("notifier", spec.event_name, e),
+        })?;
+
+        Ok(Sender {
+            service: spec.name,
+            publisher,
+            notifier,
+            pubsub,
+            _event: event,
+            history: spec.history_size > 0,
+            subscribers_seen: Cell::new(0),
+            sent: Cell::new(0),
+            undelivered: Cell::new(0),
+            retries,
+        })
+    }
+
+    /// Creates the receiving end of `spec`: its subscriber (buffer and history as in the spec)
+    /// and the listener of its event service.
+    pub fn subscriber<T: Payload>(&self, spec: ServiceSpec<T>) -> Result<Receiver<T>, BusError> {
+        let pubsub = self.open_pubsub(&spec)?;
+        let subscriber = pubsub
+            .subscriber_builder()
+            .buffer_size(spec.subscriber_buffer_size)
+            .history_request(spec.history_size)
+            .create()
+            .map_err(|e| match e {
+                SubscriberCreateError::ExceedsMaxSupportedSubscribers => {
+                    BusError::TooManySubscribers {
+                        service: spec.name.to_string(),
+                        prefix: self.prefix.clone(),
+                        max: spec.max_subscribers,
+                    }
+                }
+                e => self.port_error("subscriber", spec.name, e),
+            })?;
+
+        let event = self.open_event(&spec)?;
+        let listener = event.listener_builder().create().map_err(|e| match e {
+            ListenerCreateError::ExceedsMaxSupportedListeners => BusError::TooManySubscribers {
+                service: spec.event_name.to_string(),
+                prefix: self.prefix.clone(),
+                max: spec.max_subscribers,
+            },
+            e => self.port_error("listener", spec.event_name, e),
+        })?;
+
+        Ok(Receiver {
+            service: spec.name,
+            subscriber,
+            listener,
+            _pubsub: pubsub,
+            _event: event,
+            received: Cell::new(0),
+        })
+    }
+
+    /// A [`Waiter`] on `receivers`. One waiter may exist per bus at a time.
+    pub fn waiter<'a>(&'a self, receivers: &[&'a dyn Wakeable]) -> Result<Waiter<'a>, BusError> {
+        if self.waiter_active.replace(true) {
+            return Err(BusError::WaiterInUse {
+                process: self.process.clone(),
+            });
+        }
+        Waiter::new(self, &self.waitset, receivers).inspect_err(|_| self.release_waiter())
+    }
+
+    pub(crate) fn release_waiter(&self) {
+        self.waiter_active.set(false);
+    }
+
+    /// The prefix this bus runs under.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// The process (node) name given to [`Bus::open`].
+    pub fn process_name(&self) -> &str {
+        &self.process
+    }
+
+    /// Whether waiters spin instead of blocking.
+    pub fn busy_poll(&self) -> bool {
+        self.busy_poll
+    }
+
+    /// What [`Bus::open`] cleaned up after dead processes of the prefix.
+    pub fn cleanup_report(&self) -> CleanupReport {
+        self.cleanup
+    }
+
+    /// Same as [`stop_requested`](crate::stop_requested).
+    pub fn stop_requested(&self) -> bool {
+        stop::stop_requested()
+    }
+
+    fn open_pubsub<T: Payload>(
+        &self,
+        spec: &ServiceSpec<T>,
+    ) -> Result<publish_subscribe::PortFactory<ipc::Service, T, ()>, BusError> {
+        let name = self.service_name(spec.name)?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(spec.history_size)
+            .subscriber_max_buffer_size(spec.subscriber_buffer_size)
+            .enable_safe_overflow(spec.safe_overflow)
+            .max_publishers(spec.max_publishers)
+            .max_subscribers(spec.max_subscribers)
+            .open_or_create()
+            .map_err(|e| self.pubsub_error(spec, &name, e))
+    }
+
+    fn open_event<T>(
+        &self,
+        spec: &ServiceSpec<T>,
+    ) -> Result<event::PortFactory<ipc::Service>, BusError> {
+        let name = self.service_name(spec.event_name)?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(spec.max_publishers)
+            .max_listeners(spec.max_subscribers)
+            .open_or_create()
+            .map_err(|e| match e {
+                EventOpenOrCreateError::EventOpenError(open) => {
+                    self.settings_error(spec, spec.event_name, open)
+                }
+                e => BusError::OpenService {
+                    service: spec.event_name.to_string(),
+                    prefix: self.prefix.clone(),
+                    cause: format!("{e:?}"),
+                },
+            })
+    }
+
+    fn service_name(&self, name: &str) -> Result<ServiceName, BusError> {
+        ServiceName::new(name).map_err(|e| BusError::InvalidServiceName {
+            service: name.to_string(),
+            cause: format!("{e:?}"),
+        })
+    }
+
+    fn pubsub_error<T: Payload>(
+        &self,
+        spec: &ServiceSpec<T>,
+        name: &ServiceName,
+        e: PublishSubscribeOpenOrCreateError,
+    ) -> BusError {
+        use PublishSubscribeOpenError as Open;
+        match e {
+            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(Open::IncompatibleTypes) => {
+                BusError::IncompatiblePayload {
+                    service: spec.name.to_string(),
+                    prefix: self.prefix.clone(),
+                    // SAFETY: `type_name` is unsafe to implement, not to call.
+                    expected: unsafe { <T as ZeroCopySend>::type_name() }.to_string(),
+                    expected_size: size_of::<T>(),
+                    found: self.existing_payload(name),
+                    cause: format!("{e:?}"),
+                }
+            }
+            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                Open::IncompatibleOverflowBehavior
+                | Open::IncompatibleAttributes
+                | Open::DoesNotSupportRequestedMinBufferSize
+                | Open::DoesNotSupportRequestedMinHistorySize
+                | Open::DoesNotSupportRequestedMinSubscriberBorrowedSamples
+                | Open::DoesNotSupportRequestedAmountOfPublishers
+                | Open::DoesNotSupportRequestedAmountOfSubscribers
+                | Open::DoesNotSupportRequestedAmountOfNodes,
+            ) => self.settings_error(spec, spec.name, e),
+            e => BusError::OpenService {
+                service: spec.name.to_string(),
+                prefix: self.prefix.clone(),
+                cause: format!("{e:?}"),
+            },
+        }
+    }
+
+    /// The payload type of an existing publish-subscribe service, read from its static config.
+    fn existing_payload(&self, name: &ServiceName) -> String {
+        match ipc::Service::details(name, &self.config, MessagingPattern::PublishSubscribe) {
+            Ok(Some(details)) => {
+                let payload = &details
+                    .static_details
+                    .publish_subscribe()
+                    .message_type_details()
+                    .payload;
+                format!(
+                    "{}, {} bytes, alignment {}",
+                    payload.type_name(),
+                    payload.size(),
+                    payload.alignment()
+                )
+            }
+            Ok(None) => "a service that has disappeared since".to_string(),
+            Err(e) => format!("a type that cannot be read ({e:?})"),
+        }
+    }
+
+    fn settings_error<T>(
+        &self,
+        spec: &ServiceSpec<T>,
+        service: &str,
+        e: impl std::fmt::Debug,
+    ) -> BusError {
+        BusError::IncompatibleSettings {
+            service: service.to_string(),
+            prefix: self.prefix.clone(),
+            history: spec.history_size,
+            buffer: spec.subscriber_buffer_size,
+            safe_overflow: spec.safe_overflow,
+            max_publishers: spec.max_publishers,
+            max_subscribers: spec.max_subscribers,
+            cause: format!("{e:?}"),
+        }
+    }
+
+    fn publisher_exists<T>(&self, spec: &ServiceSpec<T>) -> BusError {
+        BusError::PublisherExists {
+            service: spec.name.to_string(),
+            process: spec.publisher_process.to_string(),
+            prefix: self.prefix.clone(),
+        }
+    }
+
+    fn port_error(&self, port: &'static str, service: &str, e: impl std::fmt::Debug) -> BusError {
+        BusError::CreatePort {
+            port,
+            service: service.to_string(),
+            prefix: self.prefix.clone(),
+            cause: format!("{e:?}"),
+        }
+    }
+}
+
+impl std::fmt::Debug for Bus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bus")
+            .field("prefix", &self.prefix)
+            .field("process", &self.process)
+            .field("busy_poll", &self.busy_poll)
+            .field("cleanup", &self.cleanup)
+            .finish_non_exhaustive()
+    }
+}

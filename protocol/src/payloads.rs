@@ -1,0 +1,351 @@
+//! The payload types that travel over the bus, one `#[repr(C)]` struct per service.
+//!
+//! Rules every type here follows, so that a process written in another language (or another
+//! Rust crate) can share them byte for byte:
+//!
+//! - `#[repr(C)]`, only fixed-size numbers and arrays of numbers, no pointers, no `bool`.
+//! - Every implicit gap is filled by an explicit `_pad` field (always written as zero), so
+//!   `size_of` equals the sum of the field sizes and the layout is pinned by the `const`
+//!   assertions at the end of this file.
+//! - The iceoryx2 type name carries a version (`selforg.<Name>.v1`). iceoryx2 compares the
+//!   type name, size and alignment when a service is opened, so a process built against an
+//!   incompatible layout is refused instead of misreading bytes. Bump the version whenever a
+//!   field is added, removed, reordered or changes its meaning.
+//! - All quantities are SI and every field name ends in its unit: `_s` seconds of simulated
+//!   time, `_ns` nanoseconds of `CLOCK_MONOTONIC`, `_mps` m/s, `_rad` radians, `_m` metres.
+//!
+//! The eight disturbances f1..f8 are always in this order (index 0..7), in SI:
+//! f1 accelerometer bias \[m/s²\], f2 gyro drift \[rad/s\], f3 initial velocity error \[m/s\],
+//! f4 initial tilt \[rad\], f5 initial position error \[m\], f6 velocity-meter bias \[m/s\],
+//! f7 angle-meter bias \[rad\], f8 position-meter bias \[m\].
+
+use core::mem::{offset_of, size_of};
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Number of disturbance parameters f1..f8 carried in every vector.
+pub const PARAM_COUNT: usize = 8;
+
+/// Bit of [`RawSample::meters_present`]: the velocity meter reading is valid.
+pub const METER_VELOCITY: u8 = 1 << 0;
+/// Bit of [`RawSample::meters_present`]: the angle meter reading is valid.
+pub const METER_ANGLE: u8 = 1 << 1;
+/// Bit of [`RawSample::meters_present`]: the position meter reading is valid.
+pub const METER_POSITION: u8 = 1 << 2;
+/// All three meter bits.
+pub const METERS_ALL: u8 = METER_VELOCITY | METER_ANGLE | METER_POSITION;
+
+/// Value of [`Estimate::mode`] / [`ModeCommand::mode`]: all eight disturbances estimated.
+pub const MODE_FULL: u8 = 0;
+/// Value of [`Estimate::mode`] / [`ModeCommand::mode`]: only the parameters in the active mask.
+pub const MODE_REDUCED: u8 = 1;
+
+/// Active mask with all eight parameters f1..f8 (bit i = f(i+1)).
+pub const ACTIVE_ALL: u8 = 0xff;
+
+/// Value of [`ModeCommand::monitored_param`] when no single parameter is monitored.
+pub const NO_MONITORED_PARAM: i32 = -1;
+
+/// One sensor epoch: the INS indications and the external meter readings at simulated time
+/// `t_s`. Published by sensor-sim on [`RAW`](crate::services::RAW), one per simulation step.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("selforg.RawSample.v1")]
+pub struct RawSample {
+    /// Sample counter, 0, 1, 2, … within one sensor-sim run (restarts with `sensor_instance`).
+    pub seq: u64,
+    /// Simulated time of the epoch \[s\].
+    pub t_s: f64,
+    /// INS velocity indication \[m/s\].
+    pub ins_velocity_mps: f64,
+    /// INS angle (heading/track) indication \[rad\].
+    pub ins_angle_rad: f64,
+    /// INS position indication \[m\].
+    pub ins_position_m: f64,
+    /// External velocity meter reading \[m/s\]; valid when bit 0 of `meters_present` is set.
+    pub meter_velocity_mps: f64,
+    /// External angle meter reading \[rad\]; valid when bit 1 of `meters_present` is set.
+    pub meter_angle_rad: f64,
+    /// External position meter reading \[m\]; valid when bit 2 of `meters_present` is set.
+    pub meter_position_m: f64,
+    /// 1σ noise of the velocity meter \[m/s\].
+    pub sigma_velocity_mps: f64,
+    /// 1σ noise of the angle meter \[rad\].
+    pub sigma_angle_rad: f64,
+    /// 1σ noise of the position meter \[m\].
+    pub sigma_position_m: f64,
+    /// Which meter readings are valid: bit 0 velocity, bit 1 angle, bit 2 position
+    /// ([`METER_VELOCITY`], [`METER_ANGLE`], [`METER_POSITION`]).
+    pub meters_present: u8,
+    /// Explicit padding to the next 8-byte boundary; always zero.
+    pub _pad: [u8; 7],
+    /// Random id drawn once per sensor-sim process start; a change means `seq` restarted.
+    pub sensor_instance: u64,
+    /// `CLOCK_MONOTONIC` \[ns\] taken just before publishing (see [`crate::monotonic_ns`]).
+    pub origin_ns: u64,
+    /// Intended send time \[ns, `CLOCK_MONOTONIC`\] in paced/open-loop runs; equals `origin_ns`
+    /// otherwise. `origin_ns - intended_ns` is the sender's own lateness.
+    pub intended_ns: u64,
+}
+
+/// The true state behind one [`RawSample`] (same `seq` and `t_s`), for evaluation only.
+/// Published by sensor-sim on [`TRUTH`](crate::services::TRUTH); no estimating process may read it.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("selforg.TruthSample.v1")]
+pub struct TruthSample {
+    /// The `seq` of the raw sample this truth belongs to.
+    pub seq: u64,
+    /// Simulated time \[s\].
+    pub t_s: f64,
+    /// True INS velocity error δv \[m/s\].
+    pub error_velocity_mps: f64,
+    /// True INS platform tilt φ \[rad\].
+    pub error_tilt_rad: f64,
+    /// True INS position error δs \[m\].
+    pub error_position_m: f64,
+    /// True vehicle velocity \[m/s\].
+    pub vehicle_velocity_mps: f64,
+    /// True vehicle angle \[rad\].
+    pub vehicle_angle_rad: f64,
+    /// True vehicle position \[m\].
+    pub vehicle_position_m: f64,
+    /// True disturbances f1..f8 in SI (units in the module doc).
+    pub params: [f64; PARAM_COUNT],
+    /// `CLOCK_MONOTONIC` \[ns\] taken just before publishing.
+    pub origin_ns: u64,
+}
+
+/// The result of one estimator cycle. Published by the estimator on
+/// [`ESTIMATE`](crate::services::ESTIMATE) once per cycle (service history 1: a late joiner
+/// gets the latest one).
+///
+/// Vectors are indexed by parameter (0 = f1 … 7 = f8); matrices are 8×8 row-major
+/// (`m[row * 8 + col]`). Entries of inactive parameters are 0.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("selforg.Estimate.v1")]
+pub struct Estimate {
+    /// Cycle counter of the estimator, 0, 1, 2, … (survives estimator restarts via checkpoint).
+    pub cycle: u64,
+    /// Mode used for this cycle: [`MODE_FULL`] (0) or [`MODE_REDUCED`] (1).
+    pub mode: u8,
+    /// Parameters estimated in this cycle: bit i set = f(i+1) active.
+    pub active_mask: u8,
+    /// Numerical rank of the information matrix of the active parameters.
+    pub rank: u8,
+    /// Number of valid null-space combinations in `unobservable` (0, 1 or 2).
+    pub n_unobservable: u8,
+    /// Explicit padding to the next 8-byte boundary; always zero.
+    pub _pad: [u8; 4],
+    /// Simulated start of the cycle t0 \[s\]; `delta` is relative to this origin.
+    pub t0_s: f64,
+    /// Simulated end of the cycle t1 \[s\].
+    pub t1_s: f64,
+    /// Number of scalar measurements accumulated in the cycle.
+    pub n_measurements: u64,
+    /// ΔF: the correction of f1..f8 estimated in this cycle, relative to t0 (SI; 0 where inactive).
+    pub delta: [f64; PARAM_COUNT],
+    /// 1σ of each ΔF component (SI; 0 where inactive).
+    pub sigma: [f64; PARAM_COUNT],
+    /// Covariance of ΔF, 8×8 row-major (SI², 0 in inactive rows/columns).
+    pub covariance: [f64; PARAM_COUNT * PARAM_COUNT],
+    /// 1σ of each ΔF component including the uncertainty of the dropped (inactive) parameters
+    /// (consider covariance); equals `sigma` in full mode.
+    pub consider_sigma: [f64; PARAM_COUNT],
+    /// Up to two unobservable combinations (null-space vectors), 8 weights each:
+    /// `[0..8]` first, `[8..16]` second; only the first `n_unobservable` are valid.
+    pub unobservable: [f64; 2 * PARAM_COUNT],
+    /// Weighted residual sum of squares χ² of the cycle (dimensionless).
+    pub residual_chi2: f64,
+    /// Degrees of freedom of `residual_chi2` (measurements minus rank).
+    pub dof: f64,
+    /// Simulated time the cumulative compensation refers to \[s\].
+    pub compensation_origin_s: f64,
+    /// Cumulative compensation C ⊕ ΔF after this cycle, f1..f8 in SI.
+    pub compensation: [f64; PARAM_COUNT],
+    /// Covariance of the cumulative compensation, 8×8 row-major (SI²).
+    pub compensation_covariance: [f64; PARAM_COUNT * PARAM_COUNT],
+    /// Id of the compensation state after this cycle; consumers tag what they compute with it.
+    pub compensation_id: u64,
+    /// `seq` of the last [`ModeCommand`] applied (0 when none was ever applied).
+    pub mode_command_seq: u64,
+    /// `seq` of the last raw sample accumulated in this cycle.
+    pub last_raw_seq: u64,
+    /// `origin_ns` of that raw sample \[ns\].
+    pub last_raw_origin_ns: u64,
+    /// `CLOCK_MONOTONIC` \[ns\] taken just before publishing this estimate.
+    pub published_ns: u64,
+}
+
+/// A mode switch decided by the supervisor. Published on [`MODE`](crate::services::MODE)
+/// (service history 1: a restarted estimator gets the latest command). The estimator applies it
+/// at the next cycle boundary and echoes `seq` in [`Estimate::mode_command_seq`].
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("selforg.ModeCommand.v1")]
+pub struct ModeCommand {
+    /// Command counter of the supervisor, starting at 1 (0 means "no command" in an Estimate).
+    pub seq: u64,
+    /// Commanded mode: [`MODE_FULL`] (0) or [`MODE_REDUCED`] (1).
+    pub mode: u8,
+    /// Parameters to estimate: bit i set = f(i+1) active ([`ACTIVE_ALL`] in full mode).
+    pub active_mask: u8,
+    /// 1 = the estimator shall drop its prior for the newly activated parameters, 0 = keep it.
+    pub forget_prior: u8,
+    /// Explicit padding to the next 8-byte boundary; always zero.
+    pub _pad: [u8; 5],
+    /// `Estimate::cycle` of the estimate that triggered the decision.
+    pub decided_at_cycle: u64,
+    /// Index 0..7 of the parameter whose test triggered the decision, or -1
+    /// ([`NO_MONITORED_PARAM`]).
+    pub monitored_param: i32,
+    /// Supervisor-defined reason of the decision (documented by the supervisor; 0 = unspecified).
+    pub reason_code: u32,
+    /// Value of the test statistic at the decision (dimensionless).
+    pub statistic: f64,
+    /// Lower decision threshold of the test (dimensionless).
+    pub threshold_low: f64,
+    /// Upper decision threshold of the test (dimensionless).
+    pub threshold_high: f64,
+    /// `CLOCK_MONOTONIC` \[ns\] when the decision was taken (just before publishing).
+    pub decided_ns: u64,
+}
+
+/// The compensated navigation solution for one raw sample. Published by the compensator on
+/// [`NAV`](crate::services::NAV), one per [`RawSample`].
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("selforg.NavSample.v1")]
+pub struct NavSample {
+    /// The `seq` of the raw sample this solution was computed from.
+    pub seq: u64,
+    /// Simulated time \[s\].
+    pub t_s: f64,
+    /// Compensated velocity (INS indication − predicted INS error) \[m/s\].
+    pub velocity_mps: f64,
+    /// Compensated angle \[rad\].
+    pub angle_rad: f64,
+    /// Compensated position \[m\].
+    pub position_m: f64,
+    /// 1σ of the compensated velocity \[m/s\].
+    pub sigma_velocity_mps: f64,
+    /// 1σ of the compensated angle \[rad\].
+    pub sigma_angle_rad: f64,
+    /// 1σ of the compensated position \[m\].
+    pub sigma_position_m: f64,
+    /// `Estimate::compensation_id` of the compensation applied (0 = none yet).
+    pub compensation_id: u64,
+    /// 1 = degraded (no compensation yet, or it is stale); 0 = nominal.
+    pub degraded: u8,
+    /// Explicit padding to the next 8-byte boundary; always zero.
+    pub _pad: [u8; 7],
+    /// `origin_ns` of the raw sample \[ns\] (end-to-end latency = `published_ns - origin_ns`).
+    pub origin_ns: u64,
+    /// `CLOCK_MONOTONIC` \[ns\] when the compensator received the raw sample.
+    pub received_ns: u64,
+    /// `CLOCK_MONOTONIC` \[ns\] taken just before publishing this sample.
+    pub published_ns: u64,
+}
+
+/// Every payload type starts as all zeros: counters 0, values 0.0, flags cleared, padding zero.
+macro_rules! zeroed_default {
+    ($($ty:ty),* $(,)?) => {$(
+        impl $ty {
+            /// All fields zero (numbers 0, flags cleared, padding zero).
+            pub const fn zeroed() -> Self {
+                // SAFETY: the type is `repr(C)` and consists only of integers, floats and arrays
+                // of them, for which the all-zero bit pattern is a valid value.
+                unsafe { core::mem::zeroed() }
+            }
+        }
+
+        impl Default for $ty {
+            fn default() -> Self {
+                Self::zeroed()
+            }
+        }
+    )*};
+}
+
+zeroed_default!(RawSample, TruthSample, Estimate, NavSample);
+
+impl ModeCommand {
+    /// All fields zero (numbers 0, flags cleared, padding zero). Note that `monitored_param` 0
+    /// means f1; [`ModeCommand::default`] sets it to [`NO_MONITORED_PARAM`] instead.
+    pub const fn zeroed() -> Self {
+        // SAFETY: as for the other payloads: only integers and floats, all-zero is valid.
+        unsafe { core::mem::zeroed() }
+    }
+}
+
+impl Default for ModeCommand {
+    /// A full-mode command with all parameters active and no monitored parameter.
+    fn default() -> Self {
+        Self {
+            mode: MODE_FULL,
+            active_mask: ACTIVE_ALL,
+            monitored_param: NO_MONITORED_PARAM,
+            ..Self::zeroed()
+        }
+    }
+}
+
+impl RawSample {
+    /// Whether the meter bit(s) in `bit` ([`METER_VELOCITY`], …) are all set.
+    pub fn has_meter(&self, bit: u8) -> bool {
+        self.meters_present & bit == bit
+    }
+}
+
+impl Estimate {
+    /// Whether parameter index `param` (0 = f1 … 7 = f8) was active in this cycle.
+    pub fn is_active(&self, param: usize) -> bool {
+        param < PARAM_COUNT && self.active_mask & (1 << param) != 0
+    }
+
+    /// Element (`row`, `col`) of the row-major ΔF covariance.
+    pub fn covariance_at(&self, row: usize, col: usize) -> f64 {
+        self.covariance[row * PARAM_COUNT + col]
+    }
+
+    /// The valid null-space combinations (0, 1 or 2 slices of 8 weights).
+    pub fn unobservable_combinations(&self) -> impl Iterator<Item = &[f64]> {
+        self.unobservable
+            .chunks_exact(PARAM_COUNT)
+            .take(usize::from(self.n_unobservable.min(2)))
+    }
+}
+
+// Compile-time layout checks: sizes are pinned, and a few offsets on either side of each
+// explicit padding prove that no implicit padding crept in. A failing assertion here means the
+// layout changed: bump the `type_name` version and update the numbers and the crate docs.
+const _: () = assert!(size_of::<RawSample>() == 120);
+const _: () = assert!(offset_of!(RawSample, meters_present) == 88);
+const _: () = assert!(offset_of!(RawSample, sensor_instance) == 96);
+const _: () = assert!(offset_of!(RawSample, intended_ns) == 112);
+
+const _: () = assert!(size_of::<TruthSample>() == 136);
+const _: () = assert!(offset_of!(TruthSample, params) == 64);
+const _: () = assert!(offset_of!(TruthSample, origin_ns) == 128);
+
+const _: () = assert!(size_of::<Estimate>() == 1512);
+const _: () = assert!(offset_of!(Estimate, mode) == 8);
+const _: () = assert!(offset_of!(Estimate, t0_s) == 16);
+const _: () = assert!(offset_of!(Estimate, delta) == 40);
+const _: () = assert!(offset_of!(Estimate, covariance) == 168);
+const _: () = assert!(offset_of!(Estimate, residual_chi2) == 872);
+const _: () = assert!(offset_of!(Estimate, compensation) == 896);
+const _: () = assert!(offset_of!(Estimate, compensation_id) == 1472);
+const _: () = assert!(offset_of!(Estimate, published_ns) == 1504);
+
+const _: () = assert!(size_of::<ModeCommand>() == 64);
+const _: () = assert!(offset_of!(ModeCommand, decided_at_cycle) == 16);
+const _: () = assert!(offset_of!(ModeCommand, monitored_param) == 24);
+const _: () = assert!(offset_of!(ModeCommand, statistic) == 32);
+const _: () = assert!(offset_of!(ModeCommand, decided_ns) == 56);
+
+const _: () = assert!(size_of::<NavSample>() == 104);
+const _: () = assert!(offset_of!(NavSample, degraded) == 72);
+const _: () = assert!(offset_of!(NavSample, origin_ns) == 80);
+const _: () = assert!(offset_of!(NavSample, published_ns) == 96);

@@ -1,0 +1,284 @@
+//! The two ends of a data service: [`Sender`] (publisher + notifier) and [`Receiver`]
+//! (subscriber + listener). Both are created by [`Bus`](crate::Bus).
+
+use std::cell::Cell;
+use std::fmt::Debug;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::prelude::{ZeroCopySend, ipc};
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+use crate::error::BusError;
+use crate::stop;
+
+/// What a payload type must be to travel over the bus: the types of
+/// [`payloads`](crate::payloads) are.
+pub trait Payload: Debug + Copy + ZeroCopySend + 'static {}
+
+impl<T: Debug + Copy + ZeroCopySend + 'static> Payload for T {}
+
+/// What a [`Sender`] does when a subscriber's buffer is full. Only matters on services with safe
+/// overflow off (`raw`, `truth`, `nav`); on the others the oldest sample is overwritten.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backpressure {
+    /// Wait until the subscriber has made room, so nothing is lost (as-fast-as-possible runs).
+    /// The wait yields a few times, then sleeps [`BLOCK_SLEEP`] per retry, so a blocked sender
+    /// leaves the CPU to its consumer. A stop request (SIGINT/SIGTERM) ends the wait and drops
+    /// the sample for that subscriber.
+    Block,
+    /// Never wait: a subscriber whose buffer is full misses this sample (real-time pacing).
+    Discard,
+}
+
+/// Sleep per retry of a [`Backpressure::Block`] sender after its first [`BLOCK_YIELDS`] retries.
+pub const BLOCK_SLEEP: Duration = Duration::from_micros(50);
+
+/// Retries of a [`Backpressure::Block`] sender that only yield the CPU before it starts sleeping.
+pub const BLOCK_YIELDS: u64 = 8;
+
+/// Counters of a [`Sender`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SendStats {
+    /// Samples sent.
+    pub sent: u64,
+    /// Times a blocked send retried because a subscriber's buffer was full.
+    pub retries: u64,
+    /// Samples that reached no subscriber at all (nobody subscribed, or all were full and the
+    /// sender discards).
+    pub undelivered: u64,
+}
+
+/// The sending end of one service: a publisher and the notifier of the paired event service.
+///
+/// [`Sender::send`] writes the sample straight into shared memory, delivers it to every
+/// subscriber and then wakes their listeners.
+pub struct Sender<T: Payload> {
+    pub(crate) service: &'static str,
+    pub(crate) publisher: Publisher<ipc::Service, T, ()>,
+    pub(crate) notifier: Notifier<ipc::Service>,
+    pub(crate) pubsub: publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    pub(crate) _event: event::PortFactory<ipc::Service>,
+    pub(crate) history: bool,
+    pub(crate) subscribers_seen: Cell<u128>,
+    pub(crate) sent: Cell<u64>,
+    pub(crate) undelivered: Cell<u64>,
+    pub(crate) retries: Arc<AtomicU64>,
+}
+
+impl<T: Payload> Sender<T> {
+    /// Publishes `value` and notifies the listeners. Returns how many subscribers received it.
+    ///
+    /// With [`Backpressure::Block`] this waits while a subscriber's buffer is full.
+    pub fn send(&self, value: T) -> Result<usize, BusError> {
+        let sample = self.publisher.loan_uninit().map_err(|e| self.send_error(e))?;
+        let sample = sample.write_payload(value);
+        let delivered = sample.send().map_err(|e| self.send_error(e))?;
+        self.sent.set(self.sent.get() + 1);
+        if delivered == 0 {
+            self.undelivered.set(self.undelivered.get() + 1);
+        } else {
+            // Costs a system call only when a listener has drained its previous notification;
+            // while the consumer is still busy, iceoryx2 coalesces notifications.
+            self.notifier.notify().map_err(|e| self.send_error(e))?;
+        }
+        Ok(delivered)
+    }
+
+    /// Connects subscribers that joined since the last send and, on services with history,
+    /// delivers the history to them and wakes them. Call it on every loop turn of a process
+    /// that publishes rarely (`estimate`, `mode`): iceoryx2 otherwise connects late subscribers
+    /// only at the next send (upstream issue #1641). Cheap when nothing changed.
+    pub fn update_connections(&self) -> Result<(), BusError> {
+        self.publisher
+            .update_connections()
+            .map_err(|e| self.send_error(e))?;
+        if self.history {
+            let fingerprint = self.subscriber_fingerprint();
+            if fingerprint != self.subscribers_seen.replace(fingerprint) {
+                self.notifier.notify().map_err(|e| self.send_error(e))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Sent / retried / undelivered counts so far.
+    pub fn stats(&self) -> SendStats {
+        SendStats {
+            sent: self.sent.get(),
+            retries: self.retries.load(Ordering::Relaxed),
+            undelivered: self.undelivered.get(),
+        }
+    }
+
+    /// Number of subscribers currently connected to the service.
+    pub fn subscriber_count(&self) -> usize {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        self.pubsub.dynamic_config().number_of_subscribers()
+    }
+
+    /// Name of the service this sender publishes on.
+    pub fn service_name(&self) -> &'static str {
+        self.service
+    }
+
+    fn subscriber_fingerprint(&self) -> u128 {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        let mut fingerprint = 0u128;
+        self.pubsub.dynamic_config().list_subscribers(|details| {
+            fingerprint = fingerprint
+                .wrapping_mul(31)
+                .wrapping_add(details.subscriber_id.value());
+            iceoryx2::prelude::CallbackProgression::Continue
+        });
+        fingerprint
+    }
+
+    fn send_error(&self, e: impl Debug) -> BusError {
+        BusError::Send {
+            service: self.service.to_string(),
+            cause: format!("{e:?}"),
+        }
+    }
+}
+
+impl<T: Payload> Debug for Sender<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sender")
+            .field("service", &self.service)
+            .field("stats", &self.stats())
+            .finish_non_exhaustive()
+    }
+}
+
+/// The backpressure handler of a [`Backpressure::Block`] publisher: called by iceoryx2 on every
+/// retry while a subscriber's buffer is full.
+pub(crate) fn blocking_handler(
+    retries: Arc<AtomicU64>,
+) -> impl Fn(&BackpressureInfo) -> BackpressureAction + Send + 'static {
+    move |info: &BackpressureInfo| {
+        retries.fetch_add(1, Ordering::Relaxed);
+        if stop::stop_requested() {
+            return BackpressureAction::DiscardData;
+        }
+        if info.retries < BLOCK_YIELDS {
+            std::thread::yield_now();
+        } else {
+            std::thread::sleep(BLOCK_SLEEP);
+        }
+        BackpressureAction::Retry
+    }
+}
+
+/// The receiving end of one service: a subscriber and the listener of the paired event service.
+///
+/// After every wake-up of a [`Waiter`](crate::Waiter), drain it: call [`Receiver::try_recv`]
+/// until it returns `Ok(None)` (or use [`Receiver::drain`]). Samples left in the buffer do not
+/// wake the waiter again.
+pub struct Receiver<T: Payload> {
+    pub(crate) service: &'static str,
+    pub(crate) subscriber: Subscriber<ipc::Service, T, ()>,
+    pub(crate) listener: Listener<ipc::Service>,
+    pub(crate) _pubsub: publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    pub(crate) _event: event::PortFactory<ipc::Service>,
+    pub(crate) received: Cell<u64>,
+}
+
+impl<T: Payload> Receiver<T> {
+    /// The oldest pending sample, copied out of shared memory, or `None` when the buffer is
+    /// empty.
+    pub fn try_recv(&self) -> Result<Option<T>, BusError> {
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => {
+                self.received.set(self.received.get() + 1);
+                Ok(Some(*sample.payload()))
+            }
+            Ok(None) => Ok(None),
+            Err(e) => Err(self.receive_error(e)),
+        }
+    }
+
+    /// Calls `f` for every pending sample, oldest first, until the buffer is empty; returns how
+    /// many there were.
+    pub fn drain(&self, mut f: impl FnMut(T)) -> Result<usize, BusError> {
+        let mut n = 0;
+        while let Some(value) = self.try_recv()? {
+            f(value);
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// Whether a sample is pending (without taking it).
+    pub fn has_pending(&self) -> Result<bool, BusError> {
+        self.subscriber
+            .has_samples()
+            .map_err(|e| self.receive_error(e))
+    }
+
+    /// Samples received so far.
+    pub fn received(&self) -> u64 {
+        self.received.get()
+    }
+
+    /// Name of the service this receiver subscribes to.
+    pub fn service_name(&self) -> &'static str {
+        self.service
+    }
+
+    fn receive_error(&self, e: impl Debug) -> BusError {
+        BusError::Receive {
+            service: self.service.to_string(),
+            cause: format!("{e:?}"),
+        }
+    }
+}
+
+impl<T: Payload> Debug for Receiver<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Receiver")
+            .field("service", &self.service)
+            .field("received", &self.received.get())
+            .finish_non_exhaustive()
+    }
+}
+
+/// Anything a [`Waiter`](crate::Waiter) can wait on: every [`Receiver`], whatever its payload.
+/// Sealed: only this crate implements it.
+pub trait Wakeable: private::Sealed {
+    /// Name of the service, for error messages.
+    #[doc(hidden)]
+    fn wake_service(&self) -> &'static str;
+    /// The listener to attach to a WaitSet.
+    #[doc(hidden)]
+    fn wake_listener(&self) -> &Listener<ipc::Service>;
+    /// Whether a sample is pending (for busy polling).
+    #[doc(hidden)]
+    fn wake_pending(&self) -> Result<bool, BusError>;
+}
+
+impl<T: Payload> Wakeable for Receiver<T> {
+    fn wake_service(&self) -> &'static str {
+        self.service
+    }
+
+    fn wake_listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    fn wake_pending(&self) -> Result<bool, BusError> {
+        self.has_pending()
+    }
+}
+
+mod private {
+    pub trait Sealed {}
+    impl<T: super::Payload> Sealed for super::Receiver<T> {}
+}

@@ -1,0 +1,235 @@
+//! Service names and their quality-of-service settings: the only place a service name is spelled.
+//!
+//! Every data service is an iceoryx2 publish-subscribe service paired with an event service of
+//! its own name plus `/event`. The sender publishes a sample, then notifies the event service;
+//! a receiver blocks on the event service (through a [`Waiter`](crate::Waiter)) and, once woken,
+//! drains the publish-subscribe service until it is empty. [`Bus`](crate::Bus) does the pairing;
+//! a process written without this crate must do the same (see the crate docs).
+//!
+//! | service | payload | publisher | subscribers | history | buffer | safe overflow |
+//! |---|---|---|---|---|---|---|
+//! | `selforg/raw` | [`RawSample`] | sensor-sim | estimator, compensator, recorder | 0 | 1024 | off |
+//! | `selforg/truth` | [`TruthSample`] | sensor-sim | recorder | 0 | 1024 | off |
+//! | `selforg/estimate` | [`Estimate`] | estimator | supervisor, compensator, recorder | 1 | 64 | on |
+//! | `selforg/mode` | [`ModeCommand`] | supervisor | estimator, recorder | 1 | 16 | on |
+//! | `selforg/nav` | [`NavSample`] | compensator | recorder | 0 | 1024 | off |
+//!
+//! Each service admits exactly one publisher (a second one is refused) and up to
+//! [`MAX_SUBSCRIBERS`] subscribers.
+
+use core::fmt;
+use core::marker::PhantomData;
+
+use crate::payloads::{Estimate, ModeCommand, NavSample, RawSample, TruthSample};
+
+/// Subscribers per service: the three consumers of `raw` plus the recorder, tests and tools.
+pub const MAX_SUBSCRIBERS: usize = 8;
+
+/// Buffer of the high-rate services (`raw`, `truth`, `nav`): deep enough that an
+/// as-fast-as-possible producer rarely has to wait for its consumer.
+pub const STREAM_BUFFER: usize = 1024;
+
+/// Name of the raw-sample service.
+pub const RAW_NAME: &str = "selforg/raw";
+/// Name of the event service paired with [`RAW_NAME`].
+pub const RAW_EVENT_NAME: &str = "selforg/raw/event";
+/// Name of the truth service.
+pub const TRUTH_NAME: &str = "selforg/truth";
+/// Name of the event service paired with [`TRUTH_NAME`].
+pub const TRUTH_EVENT_NAME: &str = "selforg/truth/event";
+/// Name of the estimate service.
+pub const ESTIMATE_NAME: &str = "selforg/estimate";
+/// Name of the event service paired with [`ESTIMATE_NAME`].
+pub const ESTIMATE_EVENT_NAME: &str = "selforg/estimate/event";
+/// Name of the mode-command service.
+pub const MODE_NAME: &str = "selforg/mode";
+/// Name of the event service paired with [`MODE_NAME`].
+pub const MODE_EVENT_NAME: &str = "selforg/mode/event";
+/// Name of the navigation-solution service.
+pub const NAV_NAME: &str = "selforg/nav";
+/// Name of the event service paired with [`NAV_NAME`].
+pub const NAV_EVENT_NAME: &str = "selforg/nav/event";
+
+/// All publish-subscribe service names, in data-flow order.
+pub const ALL_NAMES: [&str; 5] = [RAW_NAME, TRUTH_NAME, ESTIMATE_NAME, MODE_NAME, NAV_NAME];
+
+/// `selforg/raw`: INS indications and meter readings, one [`RawSample`] per simulation step.
+///
+/// - Publisher: sensor-sim (exactly one).
+/// - Subscribers: estimator, compensator, recorder.
+/// - No history: a late joiner starts with the next sample.
+/// - Buffer 1024, safe overflow off: the publisher chooses. With
+///   [`Backpressure::Block`](crate::Backpressure::Block) (as-fast-as-possible runs) nothing is
+///   lost: the publisher waits, yielding then sleeping, while a subscriber's buffer is full.
+///   With [`Backpressure::Discard`](crate::Backpressure::Discard) (real-time pacing) a full
+///   subscriber misses the newest sample and sees a gap in `seq`.
+pub const RAW: ServiceSpec<RawSample> = ServiceSpec::new(RAW_NAME, RAW_EVENT_NAME, "sensor-sim")
+    .history_size(0)
+    .subscriber_buffer_size(STREAM_BUFFER)
+    .safe_overflow(false);
+
+/// `selforg/truth`: the true error state and disturbances behind each raw sample.
+///
+/// - Publisher: sensor-sim (exactly one). Subscribers: recorder only (never an estimator).
+/// - Same settings as [`RAW`]: no history, buffer 1024, safe overflow off.
+pub const TRUTH: ServiceSpec<TruthSample> =
+    ServiceSpec::new(TRUTH_NAME, TRUTH_EVENT_NAME, "sensor-sim")
+        .history_size(0)
+        .subscriber_buffer_size(STREAM_BUFFER)
+        .safe_overflow(false);
+
+/// `selforg/estimate`: one [`Estimate`] per estimator cycle (ΔF, covariance, cumulative
+/// compensation).
+///
+/// - Publisher: estimator (exactly one).
+/// - Subscribers: supervisor, compensator, recorder.
+/// - History 1: a subscriber that (re)joins receives the latest estimate, so a restarted
+///   compensator knows the current compensation at once. Delivery of the history happens when
+///   the publisher updates its connections: the estimator calls
+///   [`Sender::update_connections`](crate::Sender::update_connections) on every loop turn.
+/// - Buffer 64, safe overflow on: the estimator never blocks on a stuck consumer; a consumer
+///   more than 64 cycles behind loses the oldest estimates, never the newest.
+pub const ESTIMATE: ServiceSpec<Estimate> =
+    ServiceSpec::new(ESTIMATE_NAME, ESTIMATE_EVENT_NAME, "estimator")
+        .history_size(1)
+        .subscriber_buffer_size(64)
+        .safe_overflow(true);
+
+/// `selforg/mode`: [`ModeCommand`]s of the supervisor.
+///
+/// - Publisher: supervisor (exactly one).
+/// - Subscribers: estimator, recorder.
+/// - History 1: a restarted estimator receives the latest command.
+/// - Buffer 16, safe overflow on (commands are rare; the newest is the one that counts).
+pub const MODE: ServiceSpec<ModeCommand> =
+    ServiceSpec::new(MODE_NAME, MODE_EVENT_NAME, "supervisor")
+        .history_size(1)
+        .subscriber_buffer_size(16)
+        .safe_overflow(true);
+
+/// `selforg/nav`: the compensated solution, one [`NavSample`] per raw sample.
+///
+/// - Publisher: compensator (exactly one). Subscribers: recorder, tools.
+/// - Same settings as [`RAW`]: no history, buffer 1024, safe overflow off, so an
+///   as-fast-as-possible run is lossless end to end when every publisher blocks.
+pub const NAV: ServiceSpec<NavSample> = ServiceSpec::new(NAV_NAME, NAV_EVENT_NAME, "compensator")
+    .history_size(0)
+    .subscriber_buffer_size(STREAM_BUFFER)
+    .safe_overflow(false);
+
+/// Everything needed to open one data service and its paired event service, typed by its
+/// payload so that `bus.publisher(RAW, ..)` can only ever send [`RawSample`]s.
+///
+/// The settings are requirements when a service already exists: every process must use the
+/// same spec (take it from this module), or opening fails with an incompatibility error.
+pub struct ServiceSpec<T> {
+    /// Name of the publish-subscribe service, e.g. `selforg/raw`.
+    pub name: &'static str,
+    /// Name of the paired event service, e.g. `selforg/raw/event`.
+    pub event_name: &'static str,
+    /// The process expected to publish (used in error messages only).
+    pub publisher_process: &'static str,
+    /// Samples the service keeps for subscribers that join later.
+    pub history_size: usize,
+    /// Capacity of each subscriber's receive buffer.
+    pub subscriber_buffer_size: usize,
+    /// Publishers allowed at once; 1 means a second publisher is refused.
+    pub max_publishers: usize,
+    /// Subscribers allowed at once.
+    pub max_subscribers: usize,
+    /// On: a full subscriber buffer drops its oldest sample. Off: the publisher decides
+    /// (block until there is room, or drop the new sample for that subscriber).
+    pub safe_overflow: bool,
+    _payload: PhantomData<fn() -> T>,
+}
+
+impl<T> ServiceSpec<T> {
+    /// A spec with one publisher, [`MAX_SUBSCRIBERS`] subscribers, no history, a buffer of 16
+    /// and safe overflow on; adjust with the `const` setters.
+    pub const fn new(
+        name: &'static str,
+        event_name: &'static str,
+        publisher_process: &'static str,
+    ) -> Self {
+        Self {
+            name,
+            event_name,
+            publisher_process,
+            history_size: 0,
+            subscriber_buffer_size: 16,
+            max_publishers: 1,
+            max_subscribers: MAX_SUBSCRIBERS,
+            safe_overflow: true,
+            _payload: PhantomData,
+        }
+    }
+
+    /// Sets [`ServiceSpec::history_size`].
+    pub const fn history_size(mut self, value: usize) -> Self {
+        self.history_size = value;
+        self
+    }
+
+    /// Sets [`ServiceSpec::subscriber_buffer_size`].
+    pub const fn subscriber_buffer_size(mut self, value: usize) -> Self {
+        self.subscriber_buffer_size = value;
+        self
+    }
+
+    /// Sets [`ServiceSpec::max_publishers`].
+    pub const fn max_publishers(mut self, value: usize) -> Self {
+        self.max_publishers = value;
+        self
+    }
+
+    /// Sets [`ServiceSpec::max_subscribers`].
+    pub const fn max_subscribers(mut self, value: usize) -> Self {
+        self.max_subscribers = value;
+        self
+    }
+
+    /// Sets [`ServiceSpec::safe_overflow`].
+    pub const fn safe_overflow(mut self, value: bool) -> Self {
+        self.safe_overflow = value;
+        self
+    }
+
+    /// The same settings for another payload type (tests use it to provoke a type mismatch).
+    pub const fn with_payload<U>(self) -> ServiceSpec<U> {
+        ServiceSpec {
+            name: self.name,
+            event_name: self.event_name,
+            publisher_process: self.publisher_process,
+            history_size: self.history_size,
+            subscriber_buffer_size: self.subscriber_buffer_size,
+            max_publishers: self.max_publishers,
+            max_subscribers: self.max_subscribers,
+            safe_overflow: self.safe_overflow,
+            _payload: PhantomData,
+        }
+    }
+}
+
+impl<T> Clone for ServiceSpec<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for ServiceSpec<T> {}
+
+impl<T> fmt::Debug for ServiceSpec<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("ServiceSpec")
+            .field("name", &self.name)
+            .field("event_name", &self.event_name)
+            .field("payload", &core::any::type_name::<T>())
+            .field("publisher_process", &self.publisher_process)
+            .field("history_size", &self.history_size)
+            .field("subscriber_buffer_size", &self.subscriber_buffer_size)
+            .field("max_publishers", &self.max_publishers)
+            .field("max_subscribers", &self.max_subscribers)
+            .field("safe_overflow", &self.safe_overflow)
+            .finish()
+    }
+}
