@@ -5,8 +5,8 @@ use std::fmt;
 /// A 1-based line and column in a scenario file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Location {
-    pub line: usize,
-    pub column: usize,
+    pub line: u32,
+    pub column: u32,
 }
 
 impl Location {
@@ -15,7 +15,9 @@ impl Location {
         let offset = offset.min(text.len());
         let before = &text[..floor_char_boundary(text, offset)];
         let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-        Location { line: before.matches('\n').count() + 1, column: before[line_start..].chars().count() + 1 }
+        let line = before.matches('\n').count() + 1;
+        let column = before[line_start..].chars().count() + 1;
+        Location { line: line.try_into().unwrap_or(u32::MAX), column: column.try_into().unwrap_or(u32::MAX) }
     }
 }
 
@@ -55,7 +57,7 @@ pub enum ScenarioError {
     MissingKey { origin: String, location: Location, table: String, key: String },
     /// A value that breaks a validation rule; `value` is the text as written in the file.
     #[error("{origin}:{location}: {table} {key} = {value}: {rule}")]
-    Invalid { origin: String, location: Location, table: String, key: String, value: String, rule: String },
+    Invalid { origin: String, location: Location, table: String, key: String, value: String, rule: Box<str> },
 }
 
 impl ScenarioError {

@@ -112,7 +112,8 @@ impl Scenario {
     pub fn from_file(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
         let path = path.as_ref();
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read { origin: origin.clone(), source })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ScenarioError::Read { origin: origin.clone(), source })?;
         Scenario::from_str(&text, &origin)
     }
 
@@ -213,6 +214,9 @@ fn sample_count(duration_s: f64, rate_hz: f64) -> u64 {
     (duration_s * rate_hz * (1.0 + 1e-12)).floor() as u64
 }
 
+/// One entry of a parameter table: the name as written and its value.
+type Entry<'t> = (&'t str, &'t Spanned<f64>);
+
 /// Validation of a parsed file, with what is needed to name places in it.
 struct Checker<'a> {
     origin: &'a str,
@@ -226,11 +230,7 @@ impl Checker<'_> {
 
     /// `Ok(value)` if `ok(value)`, else an `Invalid` error quoting the value as written.
     fn check(&self, table: &str, key: &str, value: &Spanned<f64>, ok: bool, rule: &str) -> Result<f64, ScenarioError> {
-        if ok {
-            Ok(*value.get_ref())
-        } else {
-            Err(self.invalid(table, key, value, rule))
-        }
+        if ok { Ok(*value.get_ref()) } else { Err(self.invalid(table, key, value, rule)) }
     }
 
     fn invalid<T>(&self, table: &str, key: &str, value: &Spanned<T>, rule: &str) -> ScenarioError {
@@ -240,7 +240,7 @@ impl Checker<'_> {
             table: table.to_string(),
             key: key.to_string(),
             value: self.text[value.span()].trim().to_string(),
-            rule: rule.to_string(),
+            rule: rule.into(),
         }
     }
 
@@ -261,7 +261,8 @@ impl Checker<'_> {
             angle_rad: self.positive("[noise]", "angle_rad", &raw_noise.angle_rad)?,
             position_m: self.positive("[noise]", "position_m", &raw_noise.position_m)?,
         };
-        let truth = self.params("[truth]", &file.truth)?.map(|v| v.map_or(Ok(0.0), |v| self.finite("[truth]", v.0, v.1)));
+        let truth =
+            self.params("[truth]", &file.truth)?.map(|v| v.map_or(Ok(0.0), |v| self.finite("[truth]", v.0, v.1)));
         let truth = collect(truth)?;
         let prior = self.params("[prior]", file.prior.get_ref())?;
         let prior = collect(Param::ALL.map(|p| match prior[p.index()] {
@@ -276,7 +277,11 @@ impl Checker<'_> {
             .collect::<Result<Vec<_>, _>>()?;
         let vehicle = match &file.vehicle {
             Some(v) => Vehicle {
-                velocity_mps: v.get_ref().velocity_mps.as_ref().map_or(Ok(0.0), |v| self.finite("[vehicle]", "velocity_mps", v))?,
+                velocity_mps: v
+                    .get_ref()
+                    .velocity_mps
+                    .as_ref()
+                    .map_or(Ok(0.0), |v| self.finite("[vehicle]", "velocity_mps", v))?,
             },
             None => Vehicle::default(),
         };
@@ -298,16 +303,38 @@ impl Checker<'_> {
         let duration_s = self.positive(t, "duration_s", &raw.duration_s)?;
         let rate_hz = self.positive(t, "rate_hz", &raw.rate_hz)?;
         if sample_count(duration_s, rate_hz) == 0 {
-            return Err(self.invalid(t, "rate_hz", &raw.rate_hz, &format!("the run of duration_s = {duration_s} holds no sample (needs duration_s·rate_hz ≥ 1)")));
+            return Err(self.invalid(
+                t,
+                "rate_hz",
+                &raw.rate_hz,
+                &format!("the run of duration_s = {duration_s} holds no sample (needs duration_s·rate_hz ≥ 1)"),
+            ));
         }
         let speed = match &raw.speed {
-            Some(s) => self.check(t, "speed", s, *s.get_ref() >= 0.0 && s.get_ref().is_finite(), "must be ≥ 0 and finite (0 = as fast as possible)")?,
+            Some(s) => self.check(
+                t,
+                "speed",
+                s,
+                *s.get_ref() >= 0.0 && s.get_ref().is_finite(),
+                "must be ≥ 0 and finite (0 = as fast as possible)",
+            )?,
             None => 0.0,
         };
         let c = &raw.cycle_s;
-        let cycle_s = self.check(t, "cycle_s", c, *c.get_ref() > 0.0 && *c.get_ref() <= duration_s, &format!("must be > 0 and ≤ duration_s = {duration_s}"))?;
+        let cycle_s = self.check(
+            t,
+            "cycle_s",
+            c,
+            *c.get_ref() > 0.0 && *c.get_ref() <= duration_s,
+            &format!("must be > 0 and ≤ duration_s = {duration_s}"),
+        )?;
         if sample_count(cycle_s, rate_hz) == 0 {
-            return Err(self.invalid(t, "cycle_s", c, &format!("a cycle holds no sample at rate_hz = {rate_hz} (needs cycle_s·rate_hz ≥ 1)")));
+            return Err(self.invalid(
+                t,
+                "cycle_s",
+                c,
+                &format!("a cycle holds no sample at rate_hz = {rate_hz} (needs cycle_s·rate_hz ≥ 1)"),
+            ));
         }
         let mode = match &raw.mode {
             Some(m) => RunMode::ALL
@@ -325,7 +352,7 @@ impl Checker<'_> {
         &self,
         table: &str,
         entries: &'t BTreeMap<Spanned<String>, Spanned<f64>>,
-    ) -> Result<[Option<(&'t str, &'t Spanned<f64>)>; PARAM_COUNT], ScenarioError> {
+    ) -> Result<[Option<Entry<'t>>; PARAM_COUNT], ScenarioError> {
         let mut columns = [None; PARAM_COUNT];
         let mut in_file_order: Vec<_> = entries.iter().collect();
         in_file_order.sort_by_key(|(name, _)| name.span().start);
@@ -338,7 +365,12 @@ impl Checker<'_> {
                 expected: "a parameter name: ".to_string() + &param_names(),
             })?;
             if let Some((first, _)) = columns[param.index()] {
-                return Err(self.invalid(table, name.get_ref(), value, &format!("{param} is already given as '{first}'")));
+                return Err(self.invalid(
+                    table,
+                    name.get_ref(),
+                    value,
+                    &format!("{param} is already given as '{first}'"),
+                ));
             }
             columns[param.index()] = Some((name.get_ref().as_str(), value));
         }
@@ -356,12 +388,16 @@ impl Checker<'_> {
 
     fn fault(&self, table: &str, raw: &FaultTable, run: &Run) -> Result<Fault, ScenarioError> {
         let at = &raw.at_s;
-        let at_s = self.check(table, "at_s", at, (0.0..=run.duration_s).contains(at.get_ref()), &format!("must be within [0, duration_s = {}]", run.duration_s))?;
-        let param: Param = raw
-            .param
-            .get_ref()
-            .parse()
-            .map_err(|_| self.invalid(table, "param", &raw.param, &format!("unknown parameter (expected {})", param_names())))?;
+        let at_s = self.check(
+            table,
+            "at_s",
+            at,
+            (0.0..=run.duration_s).contains(at.get_ref()),
+            &format!("must be within [0, duration_s = {}]", run.duration_s),
+        )?;
+        let param: Param = raw.param.get_ref().parse().map_err(|_| {
+            self.invalid(table, "param", &raw.param, &format!("unknown parameter (expected {})", param_names()))
+        })?;
         if param.is_initial_error() {
             return Err(self.invalid(
                 table,
@@ -373,7 +409,13 @@ impl Checker<'_> {
         let step = raw.step.as_ref().map_or(Ok(0.0), |s| self.finite(table, "step", s))?;
         let ramp_per_s = raw.ramp_per_s.as_ref().map_or(Ok(0.0), |r| self.finite(table, "ramp_per_s", r))?;
         let until_s = match &raw.until_s {
-            Some(u) => Some(self.check(table, "until_s", u, *u.get_ref() > at_s && u.get_ref().is_finite(), &format!("must be finite and > at_s = {at_s}"))?),
+            Some(u) => Some(self.check(
+                table,
+                "until_s",
+                u,
+                *u.get_ref() > at_s && u.get_ref().is_finite(),
+                &format!("must be finite and > at_s = {at_s}"),
+            )?),
             None => None,
         };
         Ok(Fault { at_s, param, step, ramp_per_s, until_s })

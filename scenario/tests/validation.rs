@@ -109,7 +109,13 @@ fn unknown_parameter_names_are_unknown_keys() {
 
 #[test]
 fn a_parameter_given_twice_is_rejected() {
-    let line = assert_names(&with("f1 = 2e-4", "f1 = 2e-4\naccel_bias_mps2 = 3e-4"), "14:19", "[truth]", "accel_bias_mps2", "3e-4");
+    let line = assert_names(
+        &with("f1 = 2e-4", "f1 = 2e-4\naccel_bias_mps2 = 3e-4"),
+        "14:19",
+        "[truth]",
+        "accel_bias_mps2",
+        "3e-4",
+    );
     assert!(line.contains("already given as 'f1'"), "{line}");
 }
 
@@ -256,7 +262,9 @@ fn ramps_and_steps_add_up_and_stop_at_until() {
 
 #[test]
 fn sprt_table_is_kept_as_written() {
-    let s = Scenario::from_str(&plus("\n[sprt]\nalpha = 1e-3\nbeta = 1e-2\nd_sigma = 3\nanything = \"else\"\n"), ORIGIN).unwrap();
+    let s =
+        Scenario::from_str(&plus("\n[sprt]\nalpha = 1e-3\nbeta = 1e-2\nd_sigma = 3\nanything = \"else\"\n"), ORIGIN)
+            .unwrap();
     assert_eq!(s.sprt()["alpha"].as_float(), Some(1e-3));
     assert_eq!(s.sprt()["d_sigma"].as_integer(), Some(3));
     assert_eq!(s.sprt()["anything"].as_str(), Some("else"));

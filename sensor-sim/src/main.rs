@@ -46,7 +46,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let file = std::fs::File::create(&out).with_context(|| format!("cannot create {}", out.display()))?;
             let mut writer = std::io::BufWriter::new(file);
             let mut sim = Simulator::resume_at(&scenario, start_seq);
-            let rows = sensor_sim::csv::write_csv(&mut sim, &mut writer).with_context(|| format!("cannot write {}", out.display()))?;
+            let rows = sensor_sim::csv::write_csv(&mut sim, &mut writer)
+                .with_context(|| format!("cannot write {}", out.display()))?;
             eprintln!("{}: {rows} samples written to {}", scenario.origin(), out.display());
         }
     }

@@ -116,7 +116,8 @@ impl Simulator {
         let t_s = self.scenario.sample_time_s(seq);
         let e = self.state;
         let true_params = self.scenario.true_params_at(t_s);
-        let bias = [Param::VelocityMeterBias, Param::AngleMeterBias, Param::PositionMeterBias].map(|p| true_params[p.index()]);
+        let bias =
+            [Param::VelocityMeterBias, Param::AngleMeterBias, Param::PositionMeterBias].map(|p| true_params[p.index()]);
         let velocity_mps = self.scenario.vehicle().velocity_mps;
         let position_m = velocity_mps * t_s;
         let vehicle = [velocity_mps, position_m / EARTH_RADIUS_M, position_m];
