@@ -7,6 +7,7 @@
 //! - [`prior`]: a priori σ or covariance (MAP).
 //! - [`observability`]: numerical rank and the unobservable combinations named in parameter terms.
 //! - [`solve`]: the once-per-cycle solve: F̃, Ψ_F̃, χ², consider covariance.
+//! - [`runner`]: the estimator process's logic without IPC: cycles, modes, compensation, carried prior.
 //! - [`offline`]: the `estimator offline` command (CSV in, JSON out).
 
 pub mod accumulator;
@@ -14,6 +15,7 @@ pub mod measurement;
 pub mod observability;
 pub mod offline;
 pub mod prior;
+pub mod runner;
 pub mod solve;
 
 pub use accumulator::Accumulator;

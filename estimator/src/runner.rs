@@ -1,0 +1,352 @@
+//! The estimator process's logic without IPC: cycles, modes, residuals against the cumulative compensation,
+//! the carried prior and the consider covariance (`architecture.md`, "Cycles and compensation" and "Modes";
+//! `model.md`, "Closing the loop").
+//!
+//! - Cycle j spans simulated time [t0, t1) with t0 = j·cycle_s. A sample with t ≥ t1 first closes the cycle
+//!   (solve, apply ΔF to the compensation, report), then opens the next one.
+//! - Every measurement is accumulated as the residual l' = (INS − meter) − A(t − t_c)·C against the
+//!   cumulative compensation C, over all eight parameters, so any mode can be solved and the reduced mode
+//!   can add the consider covariance of the dropped parameters.
+//! - full: all eight with a prior. The first full cycle (and the first after a new systematic error was
+//!   declared) uses the scenario's prior σ; later full cycles use the previous full cycle's posterior
+//!   covariance, propagated to the new origin (the constants stay, the initial errors become the state at t0).
+//! - reduced: the reduced set without prior; its σ for the supervisor includes K·P_c·Kᵀ, P_c the compensation
+//!   covariance of the dropped parameters.
+//! - A mode command is applied at the next cycle boundary; one that would make the active set unobservable
+//!   is refused with a reason.
+
+use crate::{Accumulator, Consider, Matrix8, Measurement, MeasurementError, Prior, Solution, SolveError, solve_with_consider};
+use model::{Compensation, ErrorState, MeasurementKind, PARAM_COUNT, ParamSet, closed_form_state};
+use serde::{Deserialize, Serialize};
+
+/// What the runner needs from the scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunnerConfig {
+    pub cycle_s: f64,
+    /// The scenario's a priori 1σ of f1..f8 (SI) for the full mode.
+    pub prior_sigmas: [f64; PARAM_COUNT],
+    /// The reduced set (default f3, f4, f5).
+    pub reduced: ParamSet,
+    /// The set of the first cycle.
+    pub initial_active: ParamSet,
+}
+
+/// One epoch of INS indications and meter readings, as the process receives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Epoch {
+    pub seq: u64,
+    pub t_s: f64,
+    /// INS indications (velocity m/s, angle rad, position m).
+    pub ins: [f64; 3],
+    /// Meter readings, same order and units.
+    pub meter: [f64; 3],
+    /// Meter 1σ, same order and units.
+    pub sigma: [f64; 3],
+    /// Bit k set: meter k present.
+    pub present: u8,
+}
+
+/// A mode command as the runner sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ModeRequest {
+    pub seq: u64,
+    pub active_mask: u8,
+    pub forget_prior: bool,
+}
+
+/// Why an epoch or one of its measurements was not used.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum EpochRejection {
+    #[error("sample seq {seq} at t = {t_s} s is not after the last accepted sample (t = {last_t_s} s): out of order or duplicate")]
+    NotAfterLast { seq: u64, t_s: f64, last_t_s: f64 },
+    #[error("sample seq {seq}: {error}")]
+    BadMeasurement { seq: u64, error: MeasurementError },
+}
+
+/// The persistent state (checkpointed at each cycle end). The open cycle's sums are not kept: after a
+/// restart the cycle restarts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunnerState {
+    /// Index of the open cycle.
+    pub cycle: u64,
+    pub active_mask: u8,
+    pub pending: Option<ModeRequest>,
+    pub last_mode_seq: u64,
+    pub compensation_origin_s: f64,
+    pub compensation: [f64; PARAM_COUNT],
+    pub compensation_covariance: Matrix8,
+    pub compensation_id: u64,
+    /// Posterior covariance of the last full cycle, propagated to the open cycle's origin; `None` = use the
+    /// scenario's prior.
+    pub carried_prior: Option<Matrix8>,
+    pub last_t_s: Option<f64>,
+}
+
+/// The outcome of one closed cycle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CycleReport {
+    pub cycle: u64,
+    pub active: ParamSet,
+    pub full: bool,
+    pub t0_s: f64,
+    pub t1_s: f64,
+    /// The solution, or why there is none (then the compensation is unchanged).
+    pub solution: Result<Solution, SolveError>,
+    /// The compensation after the cycle.
+    pub compensation: Compensation,
+    pub compensation_covariance: Matrix8,
+    pub compensation_id: u64,
+    pub mode_command_seq: u64,
+    pub last_seq: u64,
+    /// A mode command refused at this boundary, with the reason.
+    pub refused: Option<(ModeRequest, String)>,
+}
+
+/// The estimator's logic.
+pub struct Runner {
+    config: RunnerConfig,
+    state: RunnerState,
+    accumulator: Accumulator,
+    last_seq: u64,
+}
+
+impl Runner {
+    pub fn new(config: RunnerConfig) -> Runner {
+        let state = RunnerState {
+            cycle: 0,
+            active_mask: config.initial_active.mask(),
+            pending: None,
+            last_mode_seq: 0,
+            compensation_origin_s: 0.0,
+            compensation: [0.0; PARAM_COUNT],
+            compensation_covariance: diagonal(config.prior_sigmas.map(|s| s * s)),
+            compensation_id: 0,
+            carried_prior: None,
+            last_t_s: None,
+        };
+        Runner::restore(config, state)
+    }
+
+    /// Continues from a checkpoint; the open cycle starts empty.
+    pub fn restore(config: RunnerConfig, state: RunnerState) -> Runner {
+        let origin = state.cycle as f64 * config.cycle_s;
+        Runner { accumulator: Accumulator::new(origin, ParamSet::FULL), config, state, last_seq: 0 }
+    }
+
+    pub fn state(&self) -> &RunnerState {
+        &self.state
+    }
+
+    pub fn compensation(&self) -> Compensation {
+        Compensation { origin_s: self.state.compensation_origin_s, values: self.state.compensation }
+    }
+
+    pub fn active(&self) -> ParamSet {
+        ParamSet::from_mask(self.state.active_mask)
+    }
+
+    /// Queues a mode command for the next cycle boundary (a newer command replaces an older pending one).
+    pub fn request_mode(&mut self, request: ModeRequest) {
+        if request.seq > self.state.last_mode_seq && self.state.pending.is_none_or(|p| request.seq > p.seq) {
+            self.state.pending = Some(request);
+        }
+    }
+
+    /// Accepts one epoch: closes every cycle that ends at or before its time, then accumulates its
+    /// measurements. Returns the closed cycles and the rejections (the rest of the epoch is still used when
+    /// one measurement is bad).
+    pub fn on_epoch(&mut self, epoch: &Epoch) -> (Vec<CycleReport>, Vec<EpochRejection>) {
+        let mut rejections = Vec::new();
+        if !epoch.t_s.is_finite() {
+            rejections.push(EpochRejection::BadMeasurement { seq: epoch.seq, error: MeasurementError::NonFiniteTime { t_s: epoch.t_s } });
+            return (Vec::new(), rejections);
+        }
+        if let Some(last_t_s) = self.state.last_t_s
+            && epoch.t_s <= last_t_s
+        {
+            rejections.push(EpochRejection::NotAfterLast { seq: epoch.seq, t_s: epoch.t_s, last_t_s });
+            return (Vec::new(), rejections);
+        }
+        // Validate everything before any state changes, so a bad epoch cannot close a cycle.
+        let compensation = self.compensation();
+        let mut measurements = Vec::with_capacity(3);
+        for kind in MeasurementKind::ALL {
+            let k = kind.index();
+            if epoch.present & (1 << k) == 0 {
+                continue;
+            }
+            let raw = Measurement { t_s: epoch.t_s, kind, value: epoch.ins[k] - epoch.meter[k], sigma: epoch.sigma[k] };
+            match raw.validate() {
+                Ok(()) => measurements.push(raw),
+                Err(error) => rejections.push(EpochRejection::BadMeasurement { seq: epoch.seq, error }),
+            }
+        }
+        let mut reports = Vec::new();
+        while epoch.t_s >= self.cycle_end_s() {
+            reports.push(self.close_cycle());
+        }
+        let compensation = if reports.is_empty() { compensation } else { self.compensation() };
+        for m in measurements {
+            let residual = Measurement { value: m.value - compensation.predicted_measurement(m.kind, m.t_s), ..m };
+            if let Err(error) = self.accumulator.add(&residual) {
+                rejections.push(EpochRejection::BadMeasurement { seq: epoch.seq, error });
+            }
+        }
+        self.state.last_t_s = Some(epoch.t_s);
+        self.last_seq = epoch.seq;
+        (reports, rejections)
+    }
+
+    fn cycle_end_s(&self) -> f64 {
+        (self.state.cycle + 1) as f64 * self.config.cycle_s
+    }
+
+    /// Solves the open cycle in the current mode, applies ΔF, applies a pending mode command, and opens the
+    /// next cycle.
+    fn close_cycle(&mut self) -> CycleReport {
+        let t0_s = self.accumulator.origin_s();
+        let t1_s = self.cycle_end_s();
+        let active = self.active();
+        let full = active == ParamSet::FULL;
+        let solution = self.solve(active, full);
+        if let Ok(s) = &solution {
+            self.apply(s, full, t1_s);
+        }
+        let refused = self.apply_pending_mode();
+        let report = CycleReport {
+            cycle: self.state.cycle,
+            active,
+            full,
+            t0_s,
+            t1_s,
+            solution,
+            compensation: self.compensation(),
+            compensation_covariance: self.state.compensation_covariance,
+            compensation_id: self.state.compensation_id,
+            mode_command_seq: self.state.last_mode_seq,
+            last_seq: self.last_seq,
+            refused,
+        };
+        self.state.cycle += 1;
+        self.accumulator = Accumulator::new(t1_s, ParamSet::FULL);
+        report
+    }
+
+    fn full_prior(&self) -> Prior {
+        match &self.state.carried_prior {
+            Some(covariance) => Prior::from_covariance(&(0..PARAM_COUNT).collect::<Vec<_>>(), covariance, [0.0; PARAM_COUNT])
+                .unwrap_or_else(|_| self.scenario_prior()),
+            None => self.scenario_prior(),
+        }
+    }
+
+    fn scenario_prior(&self) -> Prior {
+        Prior::from_sigmas(&self.config.prior_sigmas.map(Some)).unwrap_or_default()
+    }
+
+    fn solve(&self, active: ParamSet, full: bool) -> Result<Solution, SolveError> {
+        if full {
+            solve_with_consider(&self.accumulator, active, &self.full_prior(), None)
+        } else {
+            let consider = Consider { params: ParamSet::FULL.minus(active), covariance: self.state.compensation_covariance };
+            solve_with_consider(&self.accumulator, active, &Prior::none(), Some(&consider))
+        }
+    }
+
+    /// C ← C ⊕ ΔF at t0; the compensation covariance and the carried prior move to the next origin t1.
+    fn apply(&mut self, solution: &Solution, full: bool, t1_s: f64) {
+        let next = self.compensation().applied(&solution.estimate, solution.origin_s);
+        let mut covariance = self.state.compensation_covariance;
+        if full {
+            covariance = solution.covariance;
+        } else {
+            for i in solution.params.iter().map(|p| p.index()) {
+                for j in 0..PARAM_COUNT {
+                    covariance[i][j] = 0.0;
+                    covariance[j][i] = 0.0;
+                }
+            }
+            for i in solution.params.iter().map(|p| p.index()) {
+                for j in solution.params.iter().map(|p| p.index()) {
+                    covariance[i][j] = solution.covariance[i][j] + solution.consider_covariance[i][j];
+                }
+            }
+        }
+        let transition = transition_matrix(t1_s - solution.origin_s);
+        let propagated = congruence(&transition, &covariance);
+        let rebased = next.rebased(t1_s);
+        self.state.compensation_origin_s = rebased.origin_s;
+        self.state.compensation = rebased.values;
+        self.state.compensation_covariance = propagated;
+        self.state.compensation_id += 1;
+        self.state.carried_prior = if full { Some(propagated) } else { self.state.carried_prior.map(|_| propagated) };
+    }
+
+    /// Applies a pending mode command if the requested set is solvable; returns a refusal reason otherwise.
+    fn apply_pending_mode(&mut self) -> Option<(ModeRequest, String)> {
+        let request = self.state.pending.take()?;
+        self.state.last_mode_seq = request.seq;
+        let requested = ParamSet::from_mask(request.active_mask);
+        let full = requested == ParamSet::FULL;
+        if requested.is_empty() {
+            return Some((request, "the requested parameter set is empty".to_string()));
+        }
+        if self.accumulator.count() > 0 {
+            let prior = if full { self.scenario_prior() } else { Prior::none() };
+            if let Err(SolveError::Unobservable { rank, need, combinations }) =
+                solve_with_consider(&self.accumulator, requested, &prior, None)
+            {
+                let names: Vec<String> = combinations.iter().map(|c| format!("({})", c.describe())).collect();
+                return Some((request, format!(
+                    "refused: {:?} would be unobservable (rank {rank} of {need}; {})", requested.names(), names.join("; ")
+                )));
+            }
+        }
+        self.state.active_mask = requested.mask();
+        if request.forget_prior {
+            self.state.carried_prior = None;
+        }
+        None
+    }
+}
+
+fn diagonal(values: [f64; PARAM_COUNT]) -> Matrix8 {
+    let mut m = [[0.0; PARAM_COUNT]; PARAM_COUNT];
+    for i in 0..PARAM_COUNT {
+        m[i][i] = values[i];
+    }
+    m
+}
+
+/// The linear map T(Δt) from the parameters at an origin to the parameters at origin + Δt: the constants
+/// (f1, ε, f6, f7, f8) stay, the initial errors (f3, f4, f5) become the closed-form state at Δt.
+pub fn transition_matrix(dt_s: f64) -> Matrix8 {
+    let mut t = diagonal([1.0; PARAM_COUNT]);
+    for column in 0..5 {
+        let mut unit = [0.0; 5];
+        unit[column] = 1.0;
+        let initial = ErrorState { velocity_mps: unit[2], tilt_rad: unit[3], position_m: unit[4] };
+        let state = closed_form_state(dt_s, unit[0], unit[1], &initial);
+        t[2][column] = state.velocity_mps;
+        t[3][column] = state.tilt_rad;
+        t[4][column] = state.position_m;
+    }
+    t
+}
+
+/// T P Tᵀ.
+fn congruence(t: &Matrix8, p: &Matrix8) -> Matrix8 {
+    let mut tp = [[0.0; PARAM_COUNT]; PARAM_COUNT];
+    for i in 0..PARAM_COUNT {
+        for j in 0..PARAM_COUNT {
+            tp[i][j] = (0..PARAM_COUNT).map(|k| t[i][k] * p[k][j]).sum();
+        }
+    }
+    let mut out = [[0.0; PARAM_COUNT]; PARAM_COUNT];
+    for i in 0..PARAM_COUNT {
+        for j in 0..PARAM_COUNT {
+            out[i][j] = (0..PARAM_COUNT).map(|k| tp[i][k] * t[j][k]).sum();
+        }
+    }
+    out
+}
