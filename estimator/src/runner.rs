@@ -2,8 +2,9 @@
 //! the carried prior and the consider covariance (`architecture.md`, "Cycles and compensation" and "Modes";
 //! `model.md`, "Closing the loop").
 //!
-//! - Cycle j spans simulated time [t0, t1) with t0 = j·cycle_s. A sample with t ≥ t1 first closes the cycle
-//!   (solve, apply ΔF to the compensation, report), then opens the next one.
+//! - Cycle j spans simulated time [t0, t1) with t0 = j·cycle_s. It closes (solve, apply ΔF to the
+//!   compensation, report) on its last sample when the sample period is known, else when a sample with
+//!   t ≥ t1 arrives (which then goes into the next cycle).
 //! - Every measurement is accumulated as the residual l' = (INS − meter) − A(t − t_c)·C against the
 //!   cumulative compensation C, over all eight parameters, so any mode can be solved and the reduced mode
 //!   can add the consider covariance of the dropped parameters.
@@ -29,6 +30,9 @@ pub struct RunnerConfig {
     pub reduced: ParamSet,
     /// The set of the first cycle.
     pub initial_active: ParamSet,
+    /// Time between samples [s], if known: a cycle then closes on its last sample (t + period/2 ≥ t1)
+    /// instead of waiting for the first sample of the next one, so the last cycle of a run is solved too.
+    pub sample_period_s: Option<f64>,
 }
 
 /// One epoch of INS indications and meter readings, as the process receives it.
@@ -194,6 +198,11 @@ impl Runner {
         }
         self.state.last_t_s = Some(epoch.t_s);
         self.last_seq = epoch.seq;
+        if let Some(period) = self.config.sample_period_s
+            && epoch.t_s + 0.5 * period >= self.cycle_end_s()
+        {
+            reports.push(self.close_cycle());
+        }
         (reports, rejections)
     }
 
