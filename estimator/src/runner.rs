@@ -30,7 +30,7 @@ pub struct RunnerConfig {
     pub reduced: ParamSet,
     /// The set of the first cycle.
     pub initial_active: ParamSet,
-    /// Time between samples [s], if known: a cycle then closes on its last sample (t + period/2 ≥ t1)
+    /// Time between samples [s], if known: a cycle then closes on its last sample (the next is due at t + period ≥ t1 − period/2)
     /// instead of waiting for the first sample of the next one, so the last cycle of a run is solved too.
     pub sample_period_s: Option<f64>,
 }
@@ -199,7 +199,7 @@ impl Runner {
         self.state.last_t_s = Some(epoch.t_s);
         self.last_seq = epoch.seq;
         if let Some(period) = self.config.sample_period_s
-            && epoch.t_s + 0.5 * period >= self.cycle_end_s()
+            && epoch.t_s + 1.5 * period >= self.cycle_end_s()
         {
             reports.push(self.close_cycle());
         }
