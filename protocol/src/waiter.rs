@@ -283,3 +283,14 @@ impl Drop for Waiter<'_> {
         self.bus.release_waiter();
     }
 }
+
+impl std::fmt::Debug for Waiter<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let services: Vec<_> = self.receivers.iter().map(|r| r.wake_service()).collect();
+        f.debug_struct("Waiter")
+            .field("receivers", &services)
+            .field("busy_poll", &matches!(self.mode, Mode::BusyPoll))
+            .field("interval", &self.interval)
+            .finish_non_exhaustive()
+    }
+}
