@@ -9,11 +9,13 @@
 //! - [`solve`]: the once-per-cycle solve: F̃, Ψ_F̃, χ², consider covariance.
 //! - [`runner`]: the estimator process's logic without IPC: cycles, modes, compensation, carried prior.
 //! - [`offline`]: the `estimator offline` command (CSV in, JSON out).
+//! - [`process`]: `estimator run`, the pipeline process (IPC glue around the runner).
 
 pub mod accumulator;
 pub mod measurement;
 pub mod observability;
 pub mod offline;
+pub mod process;
 pub mod prior;
 pub mod runner;
 pub mod solve;

@@ -1,4 +1,4 @@
-//! The `estimator` command: `offline` estimates one cycle from a CSV file.
+//! The `estimator` command: `run` is the pipeline process; `offline` estimates one cycle from a CSV file.
 
 use clap::{Parser, Subcommand};
 use estimator::offline::{OfflineRequest, run};
@@ -15,6 +15,11 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The pipeline process: subscribe raw and mode, publish one estimate per cycle.
+    Run {
+        #[command(flatten)]
+        common: runtime::ProcessArgs,
+    },
     /// Estimate one cycle from a CSV file (header t_s,kind,value,sigma) and print one JSON object.
     Offline {
         /// Measurements: t_s,kind,value,sigma (kind velocity|angle|position; value INS − meter, SI).
@@ -38,6 +43,16 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Run { common } => {
+            let result = scenario::Scenario::from_file(&common.scenario).map_err(anyhow::Error::from).and_then(|scenario| {
+                let bus = protocol::BusConfig::new(common.prefix.clone()).with_busy_poll(common.busy_poll);
+                estimator::process::run(&scenario, bus, &runtime::RunDir::new(&common.run_dir))
+            });
+            match result {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => fail(2, format!("estimator: {e:#}")),
+            }
+        }
         Command::Offline { input, params, prior, skip_invalid, origin_s } => {
             let params = match ParamSet::parse(&params) {
                 Ok(p) if !p.is_empty() => p,

@@ -5,6 +5,7 @@
 //! DIR/logs/NAME.log              stderr of NAME
 //! DIR/checkpoints/NAME.json      state NAME restores when restarted with the same DIR
 //! DIR/latency/HOP.hdr            HDR histogram of one hop (V2 deflate serialization), written by the receiver
+//! DIR/stats/NAME.json           counters of received, rejected and lost samples of NAME
 //! DIR/records/*.csv              per-sample and per-cycle records (recorder)
 //! DIR/summary.json               the run's summary (recorder)
 //! ```
@@ -27,7 +28,7 @@ impl RunDir {
 
     /// Creates the sub-directories a process writes to.
     pub fn create(&self) -> std::io::Result<()> {
-        for sub in ["pids", "logs", "checkpoints", "latency", "records"] {
+        for sub in ["pids", "logs", "checkpoints", "latency", "records", "stats"] {
             std::fs::create_dir_all(self.root.join(sub))?;
         }
         Ok(())
@@ -35,6 +36,10 @@ impl RunDir {
 
     pub fn checkpoint(&self, process: &str) -> PathBuf {
         self.root.join("checkpoints").join(format!("{process}.json"))
+    }
+
+    pub fn stats(&self, process: &str) -> PathBuf {
+        self.root.join("stats").join(format!("{process}.json"))
     }
 
     pub fn latency(&self, hop: &str) -> PathBuf {

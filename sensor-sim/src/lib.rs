@@ -12,13 +12,13 @@
 //! - [`simulate`]: [`Simulator`] (the sample iterator, resumable at any sample) and [`SimSample`].
 //! - [`csv`]: the `dump` format, one row per sample.
 //! - [`check`]: the one-line summary printed by `sensor-sim check`.
-//!
-//! The IPC publisher (iceoryx2, `protocol` crate) is not here yet; `main.rs` offers `check` and `dump`.
+//! - [`publish`]: `sensor-sim run`: the samples published on `raw` and `truth`, paced, resumable.
 
 pub mod check;
 pub mod csv;
 pub mod integrate;
 pub mod noise;
+pub mod publish;
 pub mod simulate;
 
 pub use simulate::{SimSample, Simulator};

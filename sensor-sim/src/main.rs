@@ -1,5 +1,5 @@
-//! `sensor-sim`: validates a scenario (`check`) or writes its simulated samples as CSV (`dump`).
-//! The iceoryx2 publisher comes later. Errors are one line on stderr and exit code 2.
+//! `sensor-sim`: publishes a scenario's samples (`run`), validates a scenario (`check`) or writes its
+//! simulated samples as CSV (`dump`). Errors are one line on stderr and exit code 2.
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
@@ -17,6 +17,20 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Publish the scenario's samples on `raw` and `truth` (the pipeline's source).
+    Run {
+        #[command(flatten)]
+        common: runtime::ProcessArgs,
+        /// Raw subscribers to wait for before publishing (estimator, compensator, recorder).
+        #[arg(long, default_value_t = 3)]
+        wait_subscribers: usize,
+        /// Seconds to wait for them before publishing anyway.
+        #[arg(long, default_value_t = 30.0)]
+        wait_timeout_s: f64,
+        /// Override the scenario's [run] speed (simulated s per wall s; 0 = as fast as possible).
+        #[arg(long)]
+        speed: Option<f64>,
+    },
     /// Validate a scenario file and print a one-line summary.
     Check {
         #[arg(long)]
@@ -37,6 +51,21 @@ enum Command {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Run { common, wait_subscribers, wait_timeout_s, speed } => {
+            let scenario = Scenario::from_file(&common.scenario)?;
+            if let Some(s) = speed
+                && !(s.is_finite() && s >= 0.0)
+            {
+                anyhow::bail!("--speed {s}: must be finite and >= 0");
+            }
+            let options = sensor_sim::publish::PublishOptions {
+                wait_subscribers,
+                wait_timeout: std::time::Duration::from_secs_f64(wait_timeout_s.max(0.0)),
+                speed,
+            };
+            let bus = protocol::BusConfig::new(common.prefix.clone()).with_busy_poll(common.busy_poll);
+            sensor_sim::publish::run(&scenario, bus, &runtime::RunDir::new(&common.run_dir), &options)?;
+        }
         Command::Check { scenario } => {
             let scenario = Scenario::from_file(&scenario)?;
             println!("{}", sensor_sim::check::summary(&scenario));

@@ -1,0 +1,154 @@
+//! `sensor-sim run`: publishes the scenario's samples on `raw` (and their truth on `truth`).
+//!
+//! - Pacing: with `speed` > 0, sample k is due at wall time start + t_k/speed and is stamped with that
+//!   intended time (`intended_ns`), so latency can be measured without coordinated omission; a full
+//!   subscriber then misses samples (counted by the receiver as gaps in `seq`). With `speed` = 0 the run goes
+//!   as fast as the pipeline allows and the sender blocks while any subscriber's buffer is full: nothing is lost.
+//! - Start: waits (sleeping, not spinning) until the expected subscribers are connected, so the first samples
+//!   are not published into the void.
+//! - Restart: the checkpoint DIR/checkpoints/sensor-sim.json holds the next sample to publish; it is written
+//!   at every cycle end, so a restarted simulator resumes at the simulated time it had reached (the samples
+//!   are reproducible bit for bit, see [`Simulator::resume_at`]).
+
+use crate::{SimSample, Simulator};
+use protocol::payloads::{METERS_ALL, RawSample, TruthSample};
+use protocol::{Backpressure, Bus, BusConfig, Sender, monotonic_ns, services, stop_requested};
+use runtime::{RunDir, load_checkpoint, log, save_checkpoint};
+use scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use std::time::{Duration, Instant};
+
+const PROCESS: &str = "sensor-sim";
+
+/// What survives a restart.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SensorCheckpoint {
+    /// The next sample to publish.
+    pub next_seq: u64,
+    /// The run was published to its end.
+    pub finished: bool,
+}
+
+/// Options of `sensor-sim run` beyond the common ones.
+#[derive(Debug, Clone)]
+pub struct PublishOptions {
+    /// Subscribers of `raw` to wait for before publishing (estimator, compensator, recorder).
+    pub wait_subscribers: usize,
+    /// Give up waiting for them after this long and publish anyway.
+    pub wait_timeout: Duration,
+    /// Override the scenario's speed (simulated seconds per wall second; 0 = as fast as possible).
+    pub speed: Option<f64>,
+}
+
+/// Runs the publisher until the scenario ends or a stop is requested.
+pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir, options: &PublishOptions) -> anyhow::Result<()> {
+    run_dir.create()?;
+    let checkpoint_path = run_dir.checkpoint(PROCESS);
+    let checkpoint: SensorCheckpoint =
+        load_checkpoint(&checkpoint_path)?.unwrap_or(SensorCheckpoint { next_seq: 0, finished: false });
+    if checkpoint.finished {
+        log!(PROCESS, "{}: the run was already published to its end ({} samples); nothing to do", checkpoint_path.display(), checkpoint.next_seq);
+        return Ok(());
+    }
+    let speed = options.speed.unwrap_or(scenario.run().speed);
+    let backpressure = if speed > 0.0 { Backpressure::Discard } else { Backpressure::Block };
+    let bus = Bus::open(bus_config, PROCESS)?;
+    let raw = bus.publisher(services::RAW, backpressure)?;
+    let truth = bus.publisher(services::TRUTH, backpressure)?;
+    wait_for_subscribers(&raw, options.wait_subscribers, options.wait_timeout)?;
+
+    let instance = instance_id();
+    let mut sim = Simulator::resume_at(scenario, checkpoint.next_seq);
+    let samples_per_cycle = ((scenario.run().cycle_s * scenario.run().rate_hz).round() as u64).max(1);
+    let resume_t_s = scenario.sample_time_s(checkpoint.next_seq);
+    // Wall-clock origin of simulated time 0 (moved back on resume so pacing continues where it stopped).
+    let start_ns = monotonic_ns().saturating_sub(if speed > 0.0 { (resume_t_s / speed * 1e9) as u64 } else { 0 });
+    log!(PROCESS, "publishing {} samples from seq {} (t = {resume_t_s} s), speed {speed}, instance {instance:016x}",
+        sim.sample_count(), checkpoint.next_seq);
+    let started = Instant::now();
+    let mut published = 0u64;
+    while let Some(sample) = sim.next_sample() {
+        if stop_requested() {
+            break;
+        }
+        let intended_ns = if speed > 0.0 { start_ns + (sample.t_s / speed * 1e9) as u64 } else { 0 };
+        if speed > 0.0 {
+            sleep_until(intended_ns);
+        }
+        truth.send(truth_payload(&sample))?;
+        let mut payload = raw_payload(&sample, instance);
+        payload.origin_ns = monotonic_ns();
+        payload.intended_ns = if speed > 0.0 { intended_ns } else { payload.origin_ns };
+        raw.send(payload)?;
+        published += 1;
+        if (sample.seq + 1) % samples_per_cycle == 0 {
+            save_checkpoint(&checkpoint_path, &SensorCheckpoint { next_seq: sample.seq + 1, finished: false })?;
+        }
+    }
+    let finished = sim.next_seq() >= sim.sample_count() && !stop_requested();
+    save_checkpoint(&checkpoint_path, &SensorCheckpoint { next_seq: sim.next_seq(), finished })?;
+    let stats = raw.stats();
+    log!(PROCESS, "{} after {published} samples in {:.2} s (next seq {}); raw sender: {stats:?}",
+        if finished { "finished" } else { "stopped" }, started.elapsed().as_secs_f64(), sim.next_seq());
+    Ok(())
+}
+
+fn wait_for_subscribers(raw: &Sender<RawSample>, expected: usize, timeout: Duration) -> anyhow::Result<()> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        raw.update_connections()?;
+        let connected = raw.subscriber_count();
+        if connected >= expected {
+            return Ok(());
+        }
+        if stop_requested() {
+            anyhow::bail!("stopped while waiting for subscribers");
+        }
+        if Instant::now() >= deadline {
+            log!(PROCESS, "only {connected} of {expected} raw subscribers after {timeout:?}; publishing anyway");
+            return Ok(());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn sleep_until(deadline_ns: u64) {
+    let now = monotonic_ns();
+    if deadline_ns > now {
+        std::thread::sleep(Duration::from_nanos(deadline_ns - now));
+    }
+}
+
+/// A random id per process start (time and pid mixed by splitmix64).
+fn instance_id() -> u64 {
+    let mut z = monotonic_ns() ^ (u64::from(std::process::id()) << 32) ^ 0x9E37_79B9_7F4A_7C15;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The raw payload of one sample (stamps are set by the caller just before sending).
+pub fn raw_payload(sample: &SimSample, instance: u64) -> RawSample {
+    let mut p = RawSample::zeroed();
+    p.seq = sample.seq;
+    p.t_s = sample.t_s;
+    [p.ins_velocity_mps, p.ins_angle_rad, p.ins_position_m] = sample.ins;
+    [p.meter_velocity_mps, p.meter_angle_rad, p.meter_position_m] = sample.meter;
+    [p.sigma_velocity_mps, p.sigma_angle_rad, p.sigma_position_m] = sample.sigma;
+    p.meters_present = METERS_ALL;
+    p.sensor_instance = instance;
+    p
+}
+
+fn truth_payload(sample: &SimSample) -> TruthSample {
+    let mut p = TruthSample::zeroed();
+    p.seq = sample.seq;
+    p.t_s = sample.t_s;
+    p.error_velocity_mps = sample.truth_error.velocity_mps;
+    p.error_tilt_rad = sample.truth_error.tilt_rad;
+    p.error_position_m = sample.truth_error.position_m;
+    [p.vehicle_velocity_mps, p.vehicle_angle_rad, p.vehicle_position_m] = sample.vehicle;
+    p.params = sample.true_params;
+    p.origin_ns = monotonic_ns();
+    p
+}
