@@ -1,0 +1,123 @@
+//! Corrected indication = INS indication − predicted INS error of the cumulative compensation
+//! (`architecture.md`, "Cycles and compensation"; `model.md`, "Rows of A").
+//!
+//! The predicted error at t is the closed form propagated from the compensation's origin t_c. Its σ comes
+//! from the compensation covariance P (at t_c): σ² = a P aᵀ with a the row of A at t − t_c for the INS part
+//! of the indication (the meter-bias columns f6, f7, f8 set to zero, since a meter bias is not an INS error).
+
+use model::{Compensation, MeasurementKind, PARAM_COUNT, measurement_row};
+use protocol::payloads::{Estimate, NavSample, RawSample};
+
+/// The compensation a nav sample is computed with, taken from the newest estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActiveCompensation {
+    pub compensation: Compensation,
+    /// Covariance of the compensation at its origin, 8×8 row-major.
+    pub covariance: [f64; PARAM_COUNT * PARAM_COUNT],
+    pub id: u64,
+    /// End of the cycle that produced it [s] and that cycle's length [s].
+    pub cycle_end_s: f64,
+    pub cycle_s: f64,
+}
+
+impl ActiveCompensation {
+    pub fn from_estimate(e: &Estimate) -> ActiveCompensation {
+        ActiveCompensation {
+            compensation: Compensation { origin_s: e.compensation_origin_s, values: e.compensation },
+            covariance: e.compensation_covariance,
+            id: e.compensation_id,
+            cycle_end_s: e.t1_s,
+            cycle_s: e.t1_s - e.t0_s,
+        }
+    }
+
+    /// Whether a sample at `t_s` is past the point where a newer estimate was due (the estimator missed more
+    /// than half a cycle beyond the next boundary: it is down, stalled or behind).
+    pub fn is_stale_at(&self, t_s: f64) -> bool {
+        t_s >= self.cycle_end_s + 1.5 * self.cycle_s
+    }
+}
+
+/// The nav sample for `raw` with `active` (none yet: the INS indication unchanged, flagged degraded).
+/// Stamps (`received_ns`, `published_ns`) are left to the caller.
+pub fn compensate(raw: &RawSample, active: Option<&ActiveCompensation>) -> NavSample {
+    let mut nav = NavSample::zeroed();
+    nav.seq = raw.seq;
+    nav.t_s = raw.t_s;
+    nav.origin_ns = raw.origin_ns;
+    let Some(active) = active else {
+        nav.velocity_mps = raw.ins_velocity_mps;
+        nav.angle_rad = raw.ins_angle_rad;
+        nav.position_m = raw.ins_position_m;
+        nav.sigma_velocity_mps = f64::INFINITY;
+        nav.sigma_angle_rad = f64::INFINITY;
+        nav.sigma_position_m = f64::INFINITY;
+        nav.degraded = 1;
+        return nav;
+    };
+    let error = active.compensation.predicted_error(raw.t_s);
+    nav.velocity_mps = raw.ins_velocity_mps - error.velocity_mps;
+    nav.angle_rad = raw.ins_angle_rad - error.angle_error_rad();
+    nav.position_m = raw.ins_position_m - error.position_m;
+    let dt = raw.t_s - active.compensation.origin_s;
+    nav.sigma_velocity_mps = ins_sigma(MeasurementKind::Velocity, dt, &active.covariance);
+    nav.sigma_angle_rad = ins_sigma(MeasurementKind::Angle, dt, &active.covariance);
+    nav.sigma_position_m = ins_sigma(MeasurementKind::Position, dt, &active.covariance);
+    nav.compensation_id = active.id;
+    nav.degraded = u8::from(active.is_stale_at(raw.t_s));
+    nav
+}
+
+/// √(a P aᵀ) for the INS part of the row of `kind` at `dt_s` after the compensation origin.
+fn ins_sigma(kind: MeasurementKind, dt_s: f64, covariance: &[f64; PARAM_COUNT * PARAM_COUNT]) -> f64 {
+    let mut row = measurement_row(kind, dt_s);
+    row[5..].fill(0.0);
+    let mut variance = 0.0;
+    for i in 0..PARAM_COUNT {
+        for j in 0..PARAM_COUNT {
+            variance += row[i] * covariance[i * PARAM_COUNT + j] * row[j];
+        }
+    }
+    variance.max(0.0).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use model::{ErrorState, closed_form_state};
+
+    /// A compensation equal to the truth removes the INS error exactly.
+    #[test]
+    fn exact_compensation_recovers_the_vehicle() {
+        let truth = [2e-4, 4.8e-8, 0.2, 5e-5, 50.0, 0.0, 0.0, 0.0];
+        let mut e = Estimate::zeroed();
+        e.compensation_origin_s = 0.0;
+        e.compensation = truth;
+        e.compensation_id = 3;
+        e.t0_s = 0.0;
+        e.t1_s = 3600.0;
+        for i in 0..PARAM_COUNT {
+            e.compensation_covariance[i * PARAM_COUNT + i] = 1e-12;
+        }
+        let active = ActiveCompensation::from_estimate(&e);
+        let t = 5000.0;
+        let err = closed_form_state(t, truth[0], truth[1], &ErrorState { velocity_mps: 0.2, tilt_rad: 5e-5, position_m: 50.0 });
+        let mut raw = RawSample::zeroed();
+        raw.t_s = t;
+        raw.seq = 9;
+        raw.ins_velocity_mps = 10.0 + err.velocity_mps;
+        raw.ins_position_m = 1000.0 + err.position_m;
+        raw.ins_angle_rad = 1000.0 / model::EARTH_RADIUS_M + err.angle_error_rad();
+        let nav = compensate(&raw, Some(&active));
+        assert!((nav.velocity_mps - 10.0).abs() < 1e-9);
+        assert!((nav.position_m - 1000.0).abs() < 1e-6);
+        assert!((nav.angle_rad - 1000.0 / model::EARTH_RADIUS_M).abs() < 1e-12);
+        assert_eq!((nav.seq, nav.compensation_id, nav.degraded), (9, 3, 0));
+        assert!(nav.sigma_position_m > 0.0 && nav.sigma_position_m.is_finite());
+        assert!(active.is_stale_at(3600.0 + 1.5 * 3600.0));
+        assert!(!active.is_stale_at(7199.0));
+        let none = compensate(&raw, None);
+        assert_eq!((none.degraded, none.compensation_id), (1, 0));
+        assert_eq!(none.position_m, raw.ins_position_m);
+    }
+}
