@@ -1,1 +1,80 @@
-fn main() {}
+//! `supervisor`: for now only `supervisor oc`, the sequential test alone on simulated sequences.
+
+use clap::{Args, Parser, Subcommand};
+use supervisor::oc::{self, OcInput};
+
+#[derive(Parser)]
+#[command(version, about = "Sequential test and mode policy of the self-organizing estimator")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Empirical operating characteristic and average sample number of the test vs Wald's; prints one JSON object.
+    #[command(allow_negative_numbers = true)]
+    Oc(OcArgs),
+}
+
+#[derive(Args)]
+struct OcArgs {
+    /// Error of the first kind (two-sided: split α/2 per sign).
+    #[arg(long)]
+    alpha: f64,
+    /// Error of the second kind.
+    #[arg(long)]
+    beta: f64,
+    /// d: the hypotheses are 0 and ±2d, in the unit of --sigma and --level.
+    #[arg(long, conflicts_with = "d_sigma", required_unless_present = "d_sigma")]
+    d: Option<f64>,
+    /// d as a multiple of σ instead of --d.
+    #[arg(long)]
+    d_sigma: Option<f64>,
+    /// σ of every simulated estimate.
+    #[arg(long)]
+    sigma: f64,
+    /// True mean of the simulated estimates.
+    #[arg(long)]
+    level: f64,
+    /// Number of simulated runs.
+    #[arg(long)]
+    runs: u64,
+    /// Seed of the random generator.
+    #[arg(long)]
+    seed: u64,
+    /// The seed's one-sided test (a1 = +2d only) instead of the two-sided test.
+    #[arg(long)]
+    one_sided: bool,
+    /// Cycles after which a run counts as undecided.
+    #[arg(long, default_value_t = oc::DEFAULT_MAX_CYCLES)]
+    max_cycles: u64,
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Oc(a) => {
+            let spec = oc::spec_from_cli(a.alpha, a.beta, a.d, a.d_sigma, a.one_sided);
+            let input =
+                OcInput { spec, sigma: a.sigma, level: a.level, runs: a.runs, seed: a.seed, max_cycles: a.max_cycles };
+            let report = oc::run_oc(&input).map_err(|e| {
+                let (key, value, rule) = e.parts();
+                anyhow::anyhow!("{} = {value}: must satisfy {rule}", flags(key))
+            })?;
+            println!("{}", serde_json::to_string(&report)?);
+        }
+    }
+    Ok(())
+}
+
+/// "d_sigma" → "--d-sigma", "alpha + beta" → "--alpha + --beta".
+fn flags(key: &str) -> String {
+    key.split(" + ").map(|k| format!("--{}", k.replace('_', "-"))).collect::<Vec<_>>().join(" + ")
+}
+
+fn main() {
+    if let Err(error) = run(Cli::parse()) {
+        eprintln!("supervisor: {error}");
+        std::process::exit(2);
+    }
+}
