@@ -97,7 +97,8 @@ pub struct DecisionRecord {
     pub decision: Decision,
     /// The mode the estimator should use from its next cycle boundary.
     pub command: Mode,
-    /// With a command to go full: drop the prior carried from earlier full cycles.
+    /// With a command to go full: drop the prior carried from earlier full cycles (set on the switch record and on
+    /// the records that repeat the command while it is pending).
     pub forget_carried_prior: bool,
     #[serde(with = "param_serde::option")]
     pub parameter: Option<Param>,
@@ -376,7 +377,8 @@ impl Policy {
     }
 }
 
-/// "f3: H0 after 2 cycles" / "f4: Λ = 1.20 in (−4.59, 7.60) after 1 cycle".
+/// "initial_velocity_mps: H0 accepted after 2 cycles, test restarts" / "initial_tilt_rad: Λ = 1.200 in
+/// (−4.595, 7.590) after 1 cycles".
 fn describe_test(test: &MonitoredTest) -> String {
     let (sprt, th) = (&test.sprt, test.sprt.thresholds());
     let m = sprt.count();

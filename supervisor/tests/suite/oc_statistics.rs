@@ -100,7 +100,9 @@ fn two_sided_test_is_symmetric_in_the_sign_of_the_bias() {
     let minus = simulate(Form::TwoSided, -2.0 * D, 301);
     let se = (plus.p_accept_h1_se.powi(2) + minus.p_accept_h1_se.powi(2)).sqrt();
     assert!((plus.p_accept_h1 - minus.p_accept_h1).abs() <= NOISE_SE * se);
-    assert!(minus.accepted_h1_negative > 0 && minus.accepted_h1_positive == 0, "{minus:?}");
+    // Wrong-sign decisions: the positive side accepting +2d at level −2d has Wald probability
+    // (1 − B^3)/(A^3 − B^3) = 2.1e-5 (h = 3, A = 36, B = 0.103), about 2 (debug) or 9 (release) runs; allow 2e-4.
+    assert!(minus.accepted_h1_positive as f64 <= 2e-4 * minus.runs as f64, "{minus:?}");
     check_oc_and_asn(&minus);
 }
 
