@@ -31,10 +31,12 @@ impl ActiveCompensation {
         }
     }
 
-    /// Whether a sample at `t_s` is past the point where a newer estimate was due (the estimator missed more
-    /// than half a cycle beyond the next boundary: it is down, stalled or behind).
+    /// Whether a sample at `t_s` is two cycles past the end of the cycle that produced this compensation: the
+    /// next estimate is more than a cycle overdue, so the estimator is down, stalled or far behind. (One cycle
+    /// of slack is not enough: in as-fast-as-possible runs the compensator may run up to a subscriber buffer,
+    /// 1024 samples, ahead of the estimator.)
     pub fn is_stale_at(&self, t_s: f64) -> bool {
-        t_s >= self.cycle_end_s + 1.5 * self.cycle_s
+        t_s >= self.cycle_end_s + 2.0 * self.cycle_s
     }
 }
 
@@ -114,8 +116,8 @@ mod tests {
         assert!((nav.angle_rad - 1000.0 / model::EARTH_RADIUS_M).abs() < 1e-12);
         assert_eq!((nav.seq, nav.compensation_id, nav.degraded), (9, 3, 0));
         assert!(nav.sigma_position_m > 0.0 && nav.sigma_position_m.is_finite());
-        assert!(active.is_stale_at(3600.0 + 1.5 * 3600.0));
-        assert!(!active.is_stale_at(7199.0));
+        assert!(active.is_stale_at(3600.0 + 2.0 * 3600.0));
+        assert!(!active.is_stale_at(3600.0 + 2.0 * 3600.0 - 1.0));
         let none = compensate(&raw, None);
         assert_eq!((none.degraded, none.compensation_id), (1, 0));
         assert_eq!(none.position_m, raw.ins_position_m);
