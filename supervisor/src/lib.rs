@@ -10,13 +10,14 @@
 //! - [`policy`]: per-parameter tests and the full ↔ reduced mode policy as a pure state machine, and the
 //!   decision-log entry.
 //! - [`param_serde`]: serde for `model::Param` by SI name (aliases f1..f8 accepted on input).
-//!
-//! The IPC side (subscribing to `estimate`, publishing `mode`, checkpoints) is not here yet.
+//! - [`process`]: `supervisor run`: subscribes `estimate`, runs the policy, publishes `mode`, checkpoints and
+//!   writes the decision log.
 
 pub mod config;
 pub mod oc;
 pub mod param_serde;
 pub mod policy;
+pub mod process;
 pub mod sprt;
 pub mod wald;
 

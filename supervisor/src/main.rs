@@ -1,4 +1,4 @@
-//! `supervisor`: for now only `supervisor oc`, the sequential test alone on simulated sequences.
+//! `supervisor`: `run` is the pipeline process; `oc` runs the sequential test alone on simulated sequences.
 
 use clap::{Args, Parser, Subcommand};
 use supervisor::oc::{self, OcInput};
@@ -12,6 +12,11 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The pipeline process: subscribe estimate, decide the mode, publish mode commands.
+    Run {
+        #[command(flatten)]
+        common: runtime::ProcessArgs,
+    },
     /// Empirical operating characteristic and average sample number of the test vs Wald's; prints one JSON object.
     #[command(allow_negative_numbers = true)]
     Oc(OcArgs),
@@ -53,6 +58,11 @@ struct OcArgs {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Run { common } => {
+            let scenario = scenario::Scenario::from_file(&common.scenario)?;
+            let bus = protocol::BusConfig::new(common.prefix.clone()).with_busy_poll(common.busy_poll);
+            supervisor::process::run(&scenario, bus, &runtime::RunDir::new(&common.run_dir))?;
+        }
         Command::Oc(a) => {
             let spec = oc::spec_from_cli(a.alpha, a.beta, a.d, a.d_sigma, a.one_sided);
             let input =

@@ -1,0 +1,182 @@
+//! `supervisor run`: the sequential-test supervisor of the pipeline.
+//!
+//! For every `estimate` it feeds the [`Policy`] with the monitored parameters' estimates and σ (in reduced mode
+//! the consider σ, which includes the dropped parameters' uncertainty), and publishes a `mode` command when the
+//! policy switches. It writes the decision log (DIR/records/decisions.jsonl, one JSON object per cycle, and
+//! DIR/records/sprt.csv, one row per cycle and monitored parameter) and checkpoints the policy (its test sums)
+//! at every cycle in DIR/checkpoints/supervisor.json. A restarted supervisor continues its sums; the estimate
+//! that the service's history replays to it is recognized as already seen.
+//!
+//! When the scenario pins the mode (`[run] mode = "full"` or `"reduced"`), it still runs and logs the tests but
+//! publishes no command.
+
+use crate::policy::{CycleResult, Decision, DecisionRecord, Mode, ParamEstimate, Policy, PolicyError};
+use crate::{ConfigError, SprtConfig};
+use model::{Param, ParamSet};
+use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, NO_MONITORED_PARAM};
+use protocol::{Backpressure, Bus, BusConfig, Sender, WaitOutcome, monotonic_ns, services};
+use runtime::{LatencyHistogram, RunDir, load_checkpoint, log, save_checkpoint};
+use scenario::{RunMode, Scenario};
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::time::Duration;
+
+const PROCESS: &str = "supervisor";
+
+/// What survives a restart.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct SupervisorCheckpoint {
+    policy: Policy,
+    last_command_seq: u64,
+}
+
+/// The `[sprt]` table of the scenario, validated; errors name the scenario file and the key.
+pub fn sprt_config(scenario: &Scenario) -> anyhow::Result<SprtConfig> {
+    let config: SprtConfig = toml::Value::Table(scenario.sprt().clone())
+        .try_into()
+        .map_err(|e: toml::de::Error| anyhow::anyhow!("{}: [sprt]: {}", scenario.origin(), e.message()))?;
+    config.validate().map_err(|e: ConfigError| anyhow::anyhow!("{}: {e}", scenario.origin()))?;
+    Ok(config)
+}
+
+pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyhow::Result<()> {
+    run_dir.create()?;
+    let pinned = scenario.run().mode != RunMode::Auto;
+    let initial = if scenario.run().mode == RunMode::Reduced { Mode::Reduced } else { Mode::Full };
+    let checkpoint_path = run_dir.checkpoint(PROCESS);
+    let mut state = match load_checkpoint::<SupervisorCheckpoint>(&checkpoint_path)? {
+        Some(state) => {
+            log!(PROCESS, "restored from {}: mode {}, last command {}", checkpoint_path.display(), state.policy.mode(), state.last_command_seq);
+            state
+        }
+        None => SupervisorCheckpoint {
+            policy: Policy::new(sprt_config(scenario)?, ParamSet::REDUCED_DEFAULT, initial)?,
+            last_command_seq: 0,
+        },
+    };
+    let mut decisions = append(&run_dir.record("decisions.jsonl"))?;
+    let sprt_csv_path = run_dir.record("sprt.csv");
+    let new_csv = !sprt_csv_path.exists();
+    let mut sprt_csv = append(&sprt_csv_path)?;
+    if new_csv {
+        writeln!(sprt_csv, "cycle,t1_s,param,statistic,threshold_low,threshold_high,decision")?;
+    }
+    let latency_path = run_dir.latency("estimate_to_supervisor");
+    let mut latency = LatencyHistogram::load(&latency_path)?.unwrap_or_default();
+
+    let bus = Bus::open(bus_config, PROCESS)?;
+    let estimates = bus.subscriber(services::ESTIMATE)?;
+    let modes = bus.publisher(services::MODE, Backpressure::Block)?;
+    let mut waiter = bus.waiter(&[&estimates])?.with_interval(Duration::from_secs(1))?;
+    let mut pending = Vec::new();
+    loop {
+        match waiter.wait()? {
+            WaitOutcome::Stop => break,
+            WaitOutcome::Tick => modes.update_connections()?,
+            WaitOutcome::Ready | WaitOutcome::Timeout => {}
+        }
+        estimates.drain(|e| {
+            latency.record_since(e.published_ns, monotonic_ns());
+            pending.push(e);
+        })?;
+        for estimate in pending.drain(..) {
+            let record = match state.policy.step(&cycle_result(&estimate)) {
+                Ok(record) => record,
+                Err(PolicyError::Stale { cycle, last }) => {
+                    log!(PROCESS, "estimate of cycle {cycle} already seen (last {last}): ignored");
+                    continue;
+                }
+                Err(error) => {
+                    log!(PROCESS, "cycle {}: no decision: {error}", estimate.cycle);
+                    continue;
+                }
+            };
+            write_log(&mut decisions, &mut sprt_csv, &state.policy, &record, &estimate)?;
+            let switch = matches!(record.decision, Decision::SwitchToFull | Decision::SwitchToReduced);
+            if switch && pinned {
+                log!(PROCESS, "cycle {}: the test says {:?}, but the scenario pins the mode to {}: no command ({})",
+                    record.cycle, record.decision, scenario.run().mode.name(), record.reason);
+            } else if switch {
+                state.last_command_seq += 1;
+                publish(&modes, state.last_command_seq, &record)?;
+                log!(PROCESS, "cycle {}: {:?} (command {}): {}", record.cycle, record.decision, state.last_command_seq, record.reason);
+            }
+            save_checkpoint(&checkpoint_path, &state)?;
+            latency.save(&latency_path)?;
+        }
+    }
+    latency.save(&latency_path)?;
+    log!(PROCESS, "stopped in {} mode after command {}", state.policy.mode(), state.last_command_seq);
+    Ok(())
+}
+
+fn append(path: &std::path::Path) -> anyhow::Result<std::fs::File> {
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+/// The policy's input from one estimate: the active parameters with the σ the supervisor must use.
+fn cycle_result(e: &Estimate) -> CycleResult {
+    let mode = if e.mode == MODE_FULL { Mode::Full } else { Mode::Reduced };
+    let estimates = Param::ALL
+        .into_iter()
+        .filter(|p| e.active_mask & (1 << p.index()) != 0)
+        .map(|param| {
+            let i = param.index();
+            ParamEstimate { param, estimate: e.delta[i], sigma: if mode == Mode::Full { e.sigma[i] } else { e.consider_sigma[i] } }
+        })
+        .collect();
+    CycleResult { cycle: e.cycle, mode, estimates }
+}
+
+fn publish(sender: &Sender<ModeCommand>, seq: u64, record: &DecisionRecord) -> anyhow::Result<()> {
+    let mut command = ModeCommand::zeroed();
+    command.seq = seq;
+    let full = record.decision == Decision::SwitchToFull;
+    command.mode = if full { MODE_FULL } else { MODE_REDUCED };
+    command.active_mask = if full { ParamSet::FULL.mask() } else { ParamSet::REDUCED_DEFAULT.mask() };
+    command.forget_prior = u8::from(record.forget_carried_prior);
+    command.decided_at_cycle = record.cycle;
+    command.monitored_param = record.parameter.map_or(NO_MONITORED_PARAM, |p| p.index() as i32);
+    command.reason_code = if full { 1 } else { 2 };
+    command.statistic = record.statistic.unwrap_or(f64::NAN);
+    command.threshold_low = record.lower_threshold.unwrap_or(f64::NAN);
+    command.threshold_high = record.upper_threshold.unwrap_or(f64::NAN);
+    command.decided_ns = monotonic_ns();
+    sender.send(command)?;
+    Ok(())
+}
+
+fn write_log(
+    decisions: &mut impl Write,
+    sprt_csv: &mut impl Write,
+    policy: &Policy,
+    record: &DecisionRecord,
+    estimate: &Estimate,
+) -> anyhow::Result<()> {
+    let mut line = serde_json::to_value(record)?;
+    line["t1_s"] = serde_json::json!(estimate.t1_s);
+    line["from"] = serde_json::json!(record.mode_used.to_string());
+    line["to"] = serde_json::json!(record.command.to_string());
+    writeln!(decisions, "{line}")?;
+    let decision = match record.decision {
+        Decision::Stay => "stay",
+        Decision::SwitchToFull => "switch_to_full",
+        Decision::SwitchToReduced => "switch_to_reduced",
+    };
+    if record.mode_used == Mode::Reduced {
+        for test in policy.tests() {
+            let th = test.sprt.thresholds();
+            writeln!(sprt_csv, "{},{},{},{},{},{},{decision}", record.cycle, estimate.t1_s, test.param.name(),
+                test.sprt.leading_side().llr, th.ln_lower, th.ln_upper)?;
+        }
+    } else if let (Some(p), Some(s), Some(lo), Some(hi)) = (record.parameter, record.statistic, record.lower_threshold, record.upper_threshold) {
+        writeln!(sprt_csv, "{},{},{},{s},{lo},{hi},{decision}", record.cycle, estimate.t1_s, p.name())?;
+    }
+    decisions.flush()?;
+    sprt_csv.flush()?;
+    Ok(())
+}
