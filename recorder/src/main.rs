@@ -1,1 +1,74 @@
-fn main() {}
+//! `recorder`: records a pipeline run (`run`) or redraws its pictures from the records (`plot`). Errors are one
+//! line on stderr and exit code 2.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "recorder", about = "Records a selforg run: CSV records, latency, summary.json and plots")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Subscribe to raw, truth, estimate, mode and nav and record the run until it is complete or stopped.
+    Run {
+        #[command(flatten)]
+        common: runtime::ProcessArgs,
+        /// Wall seconds without new data, after the last sample arrived, before the run is summarized anyway.
+        #[arg(long, default_value_t = 2.0)]
+        grace_s: f64,
+        /// Do not draw position_error.svg and sprt.svg at the end.
+        #[arg(long)]
+        no_plots: bool,
+    },
+    /// Redraw DIR/position_error.svg and DIR/sprt.svg from DIR/records/*.csv.
+    Plot {
+        /// Run directory holding records/.
+        #[arg(long, env = "SELFORG_RUN_DIR", default_value = "runs/latest")]
+        run_dir: PathBuf,
+        /// Scenario file (its faults are marked, its duration sets the time axis).
+        #[arg(long, env = "SELFORG_SCENARIO")]
+        scenario: Option<PathBuf>,
+    },
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Run { common, grace_s, no_plots } => {
+            if !(grace_s.is_finite() && grace_s >= 0.0) {
+                anyhow::bail!("--grace-s {grace_s}: must be finite and >= 0");
+            }
+            let options = recorder::RunOptions {
+                grace: Duration::from_secs_f64(grace_s),
+                plots: !no_plots,
+                ..recorder::RunOptions::default()
+            };
+            recorder::run(&common, &options)?;
+        }
+        Command::Plot { run_dir, scenario } => {
+            let scenario = scenario.map(scenario::Scenario::from_file).transpose()?;
+            let faults = scenario.as_ref().map_or_else(Vec::new, |s| recorder::plot::FaultMark::of(s.faults()));
+            let duration_s = scenario.as_ref().map(|s| s.run().duration_s);
+            for file in recorder::plot::plot_run(&runtime::RunDir::new(run_dir), &faults, duration_s)? {
+                println!("{}", file.display());
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("recorder: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,558 @@
+//! The pictures of a run, drawn from its CSV records with plotters' SVG backend (text is written as SVG
+//! `<text>` and laid out with plotters' built-in estimate, so no font or system library is needed):
+//!
+//! - `DIR/position_error.svg`: the position error against truth over simulated time. Top panel: uncompensated
+//!   (the INS alone, red) and compensated (blue). Bottom panel: the compensated error alone with its ±1σ band
+//!   (the compensator's `sigma_position_m`), scaled to the non-degraded samples. In both, cycles estimated in
+//!   full mode are shaded orange (reduced mode is unshaded) and each scenario fault is a dashed vertical line.
+//! - `DIR/sprt.svg`: one panel per monitored parameter of the supervisor's `records/sprt.csv`: the test
+//!   statistic per cycle (blue) against its lower (green) and upper (red) threshold, decisions other than
+//!   `stay` marked with a black triangle, with the same mode shading and fault lines. Without `sprt.csv` the
+//!   picture holds the mode timeline and says that the file is missing.
+//!
+//! Long series are thinned to at most [`MAX_POINTS`] points per series by keeping the minimum and the maximum
+//! of each time bucket, so spikes survive and the SVG stays small.
+
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use runtime::RunDir;
+
+use crate::error::RecorderError;
+use crate::records::{CYCLES_CSV, NAV_CSV, SPRT_CSV};
+use crate::table::Table;
+
+/// File name of the position error picture in the run directory.
+pub const POSITION_ERROR_SVG: &str = "position_error.svg";
+/// File name of the sequential-test picture in the run directory.
+pub const SPRT_SVG: &str = "sprt.svg";
+/// Largest number of points drawn per series.
+pub const MAX_POINTS: usize = 4000;
+
+const WIDTH: u32 = 1200;
+const FULL_SHADE: RGBColor = RGBColor(255, 170, 60);
+const UNCOMPENSATED: RGBColor = RGBColor(200, 30, 30);
+const COMPENSATED: RGBColor = RGBColor(20, 70, 200);
+const LOW: RGBColor = RGBColor(20, 140, 40);
+const HIGH: RGBColor = RGBColor(200, 30, 30);
+const SECONDS_PER_HOUR: f64 = 3600.0;
+
+/// A span of simulated time estimated in one mode (from `cycles.csv`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModeSpan {
+    /// Cycle start [s].
+    pub t0_s: f64,
+    /// Cycle end [s].
+    pub t1_s: f64,
+    /// Whether the cycle was estimated in full mode.
+    pub full: bool,
+}
+
+/// A fault to mark: its time [s] and a label.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaultMark {
+    /// Start of the fault [s].
+    pub at_s: f64,
+    /// E.g. `gyro_drift_radps +5e-8`.
+    pub label: String,
+}
+
+impl FaultMark {
+    /// The marks of a scenario's faults.
+    pub fn of(faults: &[scenario::Fault]) -> Vec<FaultMark> {
+        faults
+            .iter()
+            .map(|f| {
+                let mut label = f.param.name().to_string();
+                if f.step != 0.0 {
+                    label += &format!(" {:+e}", f.step);
+                }
+                if f.ramp_per_s != 0.0 {
+                    label += &format!(" ramp {:+e}/s", f.ramp_per_s);
+                }
+                FaultMark { at_s: f.at_s, label }
+            })
+            .collect()
+    }
+}
+
+/// The nav series of `nav.csv` the position picture needs.
+#[derive(Debug, Clone, Default)]
+pub struct NavSeries {
+    /// Simulated time [s].
+    pub t_s: Vec<f64>,
+    /// Uncompensated position error [m] (NaN without truth).
+    pub uncompensated_m: Vec<f64>,
+    /// Compensated position error [m] (NaN without truth).
+    pub compensated_m: Vec<f64>,
+    /// 1σ of the compensated position [m].
+    pub sigma_m: Vec<f64>,
+    /// Whether the sample was flagged degraded.
+    pub degraded: Vec<bool>,
+}
+
+impl NavSeries {
+    /// Reads `nav.csv`.
+    pub fn read(path: &Path) -> Result<NavSeries, RecorderError> {
+        let t = Table::read(path)?;
+        Ok(NavSeries {
+            t_s: t.numbers("t_s")?,
+            uncompensated_m: t.numbers("uncompensated_error_position_m")?,
+            compensated_m: t.numbers("compensated_error_position_m")?,
+            sigma_m: t.numbers("sigma_position_m")?,
+            degraded: t.numbers("degraded")?.into_iter().map(|d| d != 0.0).collect(),
+        })
+    }
+}
+
+/// Reads the mode timeline from `cycles.csv` (absent file: no spans).
+pub fn read_modes(path: &Path) -> Result<Vec<ModeSpan>, RecorderError> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let t = Table::read(path)?;
+    let (t0, t1, mode) = (t.numbers("t0_s")?, t.numbers("t1_s")?, t.texts("mode")?);
+    Ok(t0
+        .into_iter()
+        .zip(t1)
+        .zip(mode)
+        .map(|((t0_s, t1_s), mode)| ModeSpan { t0_s, t1_s, full: mode == "full" })
+        .collect())
+}
+
+/// One monitored parameter's rows of `sprt.csv`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SprtSeries {
+    /// The `param` column's value.
+    pub param: String,
+    /// Cycle end [s] of each row.
+    pub t1_s: Vec<f64>,
+    /// The statistic (dimensionless).
+    pub statistic: Vec<f64>,
+    /// Its lower threshold.
+    pub low: Vec<f64>,
+    /// Its upper threshold.
+    pub high: Vec<f64>,
+    /// The decision column (`stay`, `switch_to_full`, …).
+    pub decision: Vec<String>,
+}
+
+/// Reads `sprt.csv` (`cycle,t1_s,param,statistic,threshold_low,threshold_high,decision`), grouped by `param` in
+/// order of first appearance. `Ok(None)` when the file is absent.
+pub fn read_sprt(path: &Path) -> Result<Option<Vec<SprtSeries>>, RecorderError> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let t = Table::read(path)?;
+    let (t1, param) = (t.numbers("t1_s")?, t.texts("param")?);
+    let (stat, low, high) = (t.numbers("statistic")?, t.numbers("threshold_low")?, t.numbers("threshold_high")?);
+    let decision = t.texts("decision")?;
+    let mut out: Vec<SprtSeries> = Vec::new();
+    for i in 0..t.len() {
+        let k = match out.iter().position(|s| s.param == param[i]) {
+            Some(k) => k,
+            None => {
+                out.push(SprtSeries { param: param[i].clone(), ..SprtSeries::default() });
+                out.len() - 1
+            }
+        };
+        let s = &mut out[k];
+        s.t1_s.push(t1[i]);
+        s.statistic.push(stat[i]);
+        s.low.push(low[i]);
+        s.high.push(high[i]);
+        s.decision.push(decision[i].clone());
+    }
+    Ok(Some(out))
+}
+
+/// Draws both pictures of the run in `run_dir` from its records; returns the files written.
+///
+/// `faults` are the scenario's faults (the vertical lines); `duration_s` the scenario's length, which fixes the
+/// time axis (`None`: the span of the data).
+pub fn plot_run(run_dir: &RunDir, faults: &[FaultMark], duration_s: Option<f64>) -> Result<Vec<PathBuf>, RecorderError> {
+    let nav = NavSeries::read(&run_dir.record(NAV_CSV))?;
+    let modes = read_modes(&run_dir.record(CYCLES_CSV))?;
+    let sprt = read_sprt(&run_dir.record(SPRT_CSV))?;
+    let end_s = duration_s.unwrap_or_else(|| {
+        let data_end = nav.t_s.iter().chain(modes.iter().map(|m| &m.t1_s)).copied().filter(|t| t.is_finite());
+        data_end.fold(1.0, f64::max)
+    });
+    let position = run_dir.file(POSITION_ERROR_SVG);
+    draw_position_error(&position, &nav, &modes, faults, end_s)?;
+    let sprt_path = run_dir.file(SPRT_SVG);
+    draw_sprt(&sprt_path, sprt.as_deref(), &modes, faults, end_s)?;
+    Ok(vec![position, sprt_path])
+}
+
+fn plot_error(path: &Path) -> impl Fn(String) -> RecorderError + '_ {
+    move |message| RecorderError::Plot { path: path.to_path_buf(), message }
+}
+
+/// Draws `position_error.svg` (see the module docs).
+pub fn draw_position_error(
+    path: &Path,
+    nav: &NavSeries,
+    modes: &[ModeSpan],
+    faults: &[FaultMark],
+    end_s: f64,
+) -> Result<(), RecorderError> {
+    position_error(path, nav, modes, faults, end_s).map_err(plot_error(path))
+}
+
+/// Draws `sprt.svg` (see the module docs); `sprt` is `None` when the supervisor wrote no `sprt.csv`.
+pub fn draw_sprt(
+    path: &Path,
+    sprt: Option<&[SprtSeries]>,
+    modes: &[ModeSpan],
+    faults: &[FaultMark],
+    end_s: f64,
+) -> Result<(), RecorderError> {
+    sprt_picture(path, sprt, modes, faults, end_s).map_err(plot_error(path))
+}
+
+type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+
+fn e<E: std::fmt::Display>(err: E) -> String {
+    err.to_string()
+}
+
+fn position_error(path: &Path, nav: &NavSeries, modes: &[ModeSpan], faults: &[FaultMark], end_s: f64) -> Result<(), String> {
+    let root = SVGBackend::new(path, (WIDTH, 860)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled("Position error against truth", ("sans-serif", 24)).map_err(e)?;
+    let (top, bottom) = root.split_vertically(420);
+    let x_end_h = end_s / SECONDS_PER_HOUR;
+    let hours: Vec<f64> = nav.t_s.iter().map(|t| t / SECONDS_PER_HOUR).collect();
+
+    let uncomp = thin(&hours, &nav.uncompensated_m, MAX_POINTS);
+    let comp = thin(&hours, &nav.compensated_m, MAX_POINTS);
+    let (lo, hi) = padded_range(uncomp.iter().chain(comp.iter()).map(|p| p.1));
+    panel(&top, "uncompensated (INS alone) and compensated", "position error [m]", x_end_h, (lo, hi), modes, faults, |chart| {
+        draw_line(chart, &uncomp, UNCOMPENSATED, "uncompensated (INS)")?;
+        draw_line(chart, &comp, COMPENSATED, "compensated")
+    })?;
+
+    // Bottom: the compensated error alone, scaled to the samples that had a compensation.
+    let nominal = |v: &[f64]| -> Vec<f64> {
+        v.iter().zip(&nav.degraded).filter(|(_, d)| !**d).map(|(x, _)| *x).collect()
+    };
+    let mut scale: Vec<f64> = nominal(&nav.compensated_m);
+    scale.extend(nominal(&nav.sigma_m).iter().flat_map(|s| [*s, -*s]));
+    if scale.iter().all(|v| !v.is_finite()) {
+        scale = nav.compensated_m.clone();
+    }
+    let (lo, hi) = padded_range(scale.iter().copied());
+    let clamp = |v: f64| if v.is_finite() { v.clamp(lo, hi) } else { v };
+    let comp_c: Vec<f64> = nav.compensated_m.iter().map(|v| clamp(*v)).collect();
+    let up: Vec<f64> = nav.sigma_m.iter().map(|s| clamp(*s)).collect();
+    let down: Vec<f64> = nav.sigma_m.iter().map(|s| clamp(-*s)).collect();
+    let comp = thin(&hours, &comp_c, MAX_POINTS);
+    let up = thin(&hours, &up, MAX_POINTS);
+    let down = thin(&hours, &down, MAX_POINTS);
+    panel(&bottom, "compensated, with the compensator's ±1σ", "position error [m]", x_end_h, (lo, hi), modes, faults, |chart| {
+        let band: Vec<(f64, f64)> = up.iter().copied().chain(down.iter().rev().copied()).filter(|p| p.1.is_finite()).collect();
+        if band.len() > 2 {
+            chart
+                .draw_series(std::iter::once(Polygon::new(band, COMPENSATED.mix(0.15).filled())))
+                .map_err(e)?
+                .label("±1σ (compensator)")
+                .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], COMPENSATED.mix(0.15).filled()));
+        }
+        draw_line(chart, &comp, COMPENSATED, "compensated")
+    })?;
+    root.present().map_err(e)
+}
+
+fn sprt_picture(
+    path: &Path,
+    sprt: Option<&[SprtSeries]>,
+    modes: &[ModeSpan],
+    faults: &[FaultMark],
+    end_s: f64,
+) -> Result<(), String> {
+    let panels = sprt.map_or(1, |s| s.len().max(1));
+    let height = 60 + 320 * panels as u32;
+    let root = SVGBackend::new(path, (WIDTH, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled("Sequential test per cycle", ("sans-serif", 24)).map_err(e)?;
+    let x_end_h = end_s / SECONDS_PER_HOUR;
+    let series = match sprt {
+        Some(s) if !s.is_empty() => s,
+        other => {
+            let note = if other.is_some() { "records/sprt.csv has no rows" } else { "no records/sprt.csv: the supervisor wrote no test records" };
+            return panel(&root, note, "", x_end_h, (0.0, 1.0), modes, faults, |_| Ok(())).and_then(|_| root.present().map_err(e));
+        }
+    };
+    for (area, s) in root.split_evenly((series.len(), 1)).iter().zip(series) {
+        let hours: Vec<f64> = s.t1_s.iter().map(|t| t / SECONDS_PER_HOUR).collect();
+        let values = s.statistic.iter().chain(&s.low).chain(&s.high).copied();
+        let range = padded_range(values);
+        let title = format!("{}: statistic against its thresholds", s.param);
+        panel(area, &title, "statistic", x_end_h, range, modes, faults, |chart| {
+            let zip = |v: &[f64]| hours.iter().copied().zip(v.iter().copied()).collect::<Vec<_>>();
+            draw_steps(chart, &zip(&s.high), HIGH, "upper threshold")?;
+            draw_steps(chart, &zip(&s.low), LOW, "lower threshold")?;
+            let stat = zip(&s.statistic);
+            draw_line(chart, &stat, COMPENSATED, "statistic")?;
+            chart
+                .draw_series(stat.iter().filter(|p| p.1.is_finite()).map(|p| Circle::new(*p, 3, COMPENSATED.filled())))
+                .map_err(e)?;
+            let decided: Vec<(f64, f64)> = stat
+                .iter()
+                .zip(&s.decision)
+                .filter(|(p, d)| p.1.is_finite() && !d.is_empty() && d.as_str() != "stay")
+                .map(|(p, _)| *p)
+                .collect();
+            if !decided.is_empty() {
+                chart
+                    .draw_series(decided.iter().map(|p| TriangleMarker::new(*p, 8, BLACK.filled())))
+                    .map_err(e)?
+                    .label("decision (not stay)")
+                    .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, BLACK.filled()));
+            }
+            Ok(())
+        })?;
+    }
+    root.present().map_err(e)
+}
+
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+
+/// One panel: axes over [0, x_end_h] hours × `y`, mode shading, fault lines, then `draw`, then the legend.
+#[allow(clippy::too_many_arguments)]
+fn panel(
+    area: &Area<'_>,
+    title: &str,
+    y_desc: &str,
+    x_end_h: f64,
+    (y_lo, y_hi): (f64, f64),
+    modes: &[ModeSpan],
+    faults: &[FaultMark],
+    draw: impl FnOnce(&mut Chart<'_, '_>) -> Result<(), String>,
+) -> Result<(), String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..x_end_h.max(1e-9), y_lo..y_hi)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("simulated time [h]")
+        .y_desc(y_desc)
+        .light_line_style(BLACK.mix(0.06))
+        .bold_line_style(BLACK.mix(0.15))
+        .y_label_formatter(&|v| short_number(*v))
+        .draw()
+        .map_err(e)?;
+    let shade = FULL_SHADE.mix(0.25);
+    let spans: Vec<&ModeSpan> = modes.iter().filter(|m| m.full && m.t0_s.is_finite() && m.t1_s.is_finite()).collect();
+    chart
+        .draw_series(spans.iter().map(|m| {
+            Rectangle::new([(m.t0_s / SECONDS_PER_HOUR, y_lo), (m.t1_s / SECONDS_PER_HOUR, y_hi)], shade.filled())
+        }))
+        .map_err(e)?
+        .label("full mode (shaded; reduced unshaded)")
+        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], shade.filled()));
+    for (i, fault) in faults.iter().enumerate() {
+        let x = fault.at_s / SECONDS_PER_HOUR;
+        let series = chart
+            .draw_series(DashedLineSeries::new(vec![(x, y_lo), (x, y_hi)], 6, 4, BLACK.stroke_width(2)))
+            .map_err(e)?;
+        if i == 0 {
+            series.label("fault").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        }
+        let y = y_hi - (y_hi - y_lo) * (0.05 + 0.06 * (i % 4) as f64);
+        chart
+            .draw_series(std::iter::once(Text::new(format!(" {}", fault.label), (x, y), ("sans-serif", 13))))
+            .map_err(e)?;
+    }
+    draw(&mut chart)?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(e)
+}
+
+/// A line through `points`, broken where a value is not finite; labelled once.
+fn draw_line(chart: &mut Chart<'_, '_>, points: &[(f64, f64)], color: RGBColor, label: &str) -> Result<(), String> {
+    let mut labelled = false;
+    for segment in points.split(|p| !p.1.is_finite() || !p.0.is_finite()).filter(|s| !s.is_empty()) {
+        let series = chart.draw_series(LineSeries::new(segment.iter().copied(), color.stroke_width(1))).map_err(e)?;
+        if !labelled {
+            series.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            labelled = true;
+        }
+    }
+    Ok(())
+}
+
+/// A dashed line through `points` (thresholds), broken where a value is not finite.
+fn draw_steps(chart: &mut Chart<'_, '_>, points: &[(f64, f64)], color: RGBColor, label: &str) -> Result<(), String> {
+    let mut labelled = false;
+    for segment in points.split(|p| !p.1.is_finite()).filter(|s| !s.is_empty()) {
+        let series = chart
+            .draw_series(DashedLineSeries::new(segment.to_vec(), 8, 4, color.stroke_width(2)))
+            .map_err(e)?;
+        if !labelled {
+            series.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            labelled = true;
+        }
+    }
+    Ok(())
+}
+
+/// At most about `max_points` of (x, y): per bucket of x the first minimum and maximum, in x order; non-finite y
+/// values are kept as breaks (one per bucket).
+pub fn thin(x: &[f64], y: &[f64], max_points: usize) -> Vec<(f64, f64)> {
+    let n = x.len().min(y.len());
+    if n <= max_points {
+        return (0..n).map(|i| (x[i], y[i])).collect();
+    }
+    let buckets = (max_points / 2).max(1);
+    let mut out = Vec::with_capacity(max_points + buckets);
+    for b in 0..buckets {
+        let (start, end) = (b * n / buckets, (b + 1) * n / buckets);
+        let mut lo: Option<usize> = None;
+        let mut hi: Option<usize> = None;
+        let mut gap = None;
+        for i in start..end {
+            if !y[i].is_finite() {
+                gap.get_or_insert(i);
+                continue;
+            }
+            if lo.is_none_or(|l| y[i] < y[l]) {
+                lo = Some(i);
+            }
+            if hi.is_none_or(|h| y[i] > y[h]) {
+                hi = Some(i);
+            }
+        }
+        let mut picks: Vec<usize> = [lo, hi, gap].into_iter().flatten().collect();
+        picks.sort_unstable();
+        picks.dedup();
+        out.extend(picks.into_iter().map(|i| (x[i], y[i])));
+    }
+    out
+}
+
+/// [min, max] of the finite values with 8 % padding; (−1, 1) when there is none, ±1 around a constant.
+pub fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    if hi - lo <= f64::EPSILON * lo.abs().max(1.0) {
+        let pad = lo.abs().max(1.0) * 0.1;
+        return (lo - pad, hi + pad);
+    }
+    let pad = (hi - lo) * 0.08;
+    (lo - pad, hi + pad)
+}
+
+/// A tick label: plain for 0.01 ≤ |v| < 1e5, else in exponent form, at most 4 significant digits.
+fn short_number(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".to_string()
+    } else if (0.01..1e5).contains(&a) {
+        let s = format!("{v:.3}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        s.to_string()
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thinning_keeps_extremes_and_breaks() {
+        let x: Vec<f64> = (0..10_000).map(f64::from).collect();
+        let mut y: Vec<f64> = x.iter().map(|v| (v / 100.0).sin()).collect();
+        y[5000] = 50.0;
+        y[7000] = f64::NAN;
+        let t = thin(&x, &y, 1000);
+        assert!(t.len() <= 1000 + 500, "{}", t.len());
+        assert!(t.contains(&(5000.0, 50.0)));
+        assert!(t.iter().any(|p| p.1.is_nan()));
+        assert!(t.windows(2).all(|w| w[0].0 < w[1].0));
+        assert_eq!(thin(&x[..10], &y[..10], 1000).len(), 10);
+    }
+
+    #[test]
+    fn ranges_and_labels() {
+        assert_eq!(padded_range([f64::NAN].into_iter()), (-1.0, 1.0));
+        let (lo, hi) = padded_range([0.0, 10.0, f64::INFINITY].into_iter());
+        assert!((lo + 0.8).abs() < 1e-12 && (hi - 10.8).abs() < 1e-12);
+        let (lo, hi) = padded_range([5.0, 5.0].into_iter());
+        assert!(lo < 5.0 && hi > 5.0);
+        assert_eq!(short_number(12.5), "12.5");
+        assert_eq!(short_number(2e-7), "2.00e-7");
+        assert_eq!(short_number(0.0), "0");
+    }
+
+    #[test]
+    fn draws_both_pictures_from_records() {
+        let dir = std::env::temp_dir().join(format!("recorder-plot-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let run_dir = RunDir::new(&dir);
+        run_dir.create().unwrap();
+        let mut nav = crate::records::nav_header() + "\n";
+        for seq in 0..7200u64 {
+            let t = seq as f64;
+            let unc = 300.0 * (t / 5000.0).sin() + t * 0.1;
+            let comp = if seq < 600 { unc } else { 5.0 * (t / 900.0).sin() };
+            let (truth, deg) = if seq == 100 { (String::new(), 1) } else { (format!("{unc}"), u8::from(seq < 600)) };
+            nav += &format!("{seq},{t},0,0,0,0.1,1e-5,8,1,{deg},0,0,0,0.1,{truth},0,0,{comp},120\n");
+        }
+        std::fs::write(run_dir.record(NAV_CSV), nav).unwrap();
+        let mut cycles = crate::records::cycles_header() + "\n";
+        for c in 0..12u64 {
+            let mode = if (6..8).contains(&c) || c == 0 { "full" } else { "reduced" };
+            let fill = vec![""; 24].join(",");
+            cycles += &format!("{c},{},{},{mode},28,3,1800,1700,1797,{c},0,0,{fill}\n", c * 600, (c + 1) * 600);
+        }
+        std::fs::write(run_dir.record(CYCLES_CSV), cycles).unwrap();
+        let faults = vec![FaultMark { at_s: 3600.0, label: "gyro_drift_radps +5e-8".into() }];
+
+        // Without sprt.csv: a note and the mode timeline.
+        let files = plot_run(&run_dir, &faults, Some(7200.0)).unwrap();
+        let sprt = std::fs::read_to_string(&files[1]).unwrap();
+        assert!(sprt.contains("no records/sprt.csv"), "{}", &sprt[..sprt.len().min(400)]);
+
+        let mut rows = "cycle,t1_s,param,statistic,threshold_low,threshold_high,decision\n".to_string();
+        for c in 0..12u64 {
+            let stat = if c < 6 { -0.5 * c as f64 } else { 2.0 * (c - 5) as f64 };
+            let decision = if c == 6 { "switch_to_full" } else { "stay" };
+            rows += &format!("{c},{},gyro_drift_radps,{stat},-4.6,6.9,{decision}\n", (c + 1) * 600);
+            rows += &format!("{c},{},accel_bias_mps2,,-4.6,6.9,stay\n", (c + 1) * 600);
+        }
+        std::fs::write(run_dir.record(SPRT_CSV), rows).unwrap();
+        let files = plot_run(&run_dir, &faults, Some(7200.0)).unwrap();
+        let position = std::fs::read_to_string(&files[0]).unwrap();
+        assert!(position.starts_with("<svg"));
+        for text in ["Position error against truth", "uncompensated (INS)", "simulated time [h]", "gyro_drift_radps +5e-8"] {
+            assert!(position.contains(text), "position_error.svg lacks '{text}'");
+        }
+        assert!(position.len() < 2_000_000, "thinned: {} bytes", position.len());
+        let sprt = std::fs::read_to_string(&files[1]).unwrap();
+        for text in ["gyro_drift_radps: statistic", "accel_bias_mps2: statistic", "upper threshold", "decision (not stay)"] {
+            assert!(sprt.contains(text), "sprt.svg lacks '{text}'");
+        }
+        if std::env::var_os("RECORDER_KEEP_PLOTS").is_none() {
+            std::fs::remove_dir_all(&dir).unwrap();
+        } else {
+            eprintln!("plots kept in {}", dir.display());
+        }
+    }
+}

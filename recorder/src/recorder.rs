@@ -1,0 +1,496 @@
+//! [`Recorder`]: the recorder's state without IPC. `run.rs` feeds it every sample it drains (`on_raw`,
+//! `on_truth`, `on_nav`, `on_estimate`, `on_mode`); the tests feed it by hand. It joins nav with truth, writes
+//! the records to a [`Sink`], counts, measures latency, accumulates the error statistics, and knows when the run
+//! is complete.
+
+use std::collections::BTreeMap;
+
+use protocol::payloads::{Estimate, ModeCommand, NavSample, RawSample, TruthSample};
+use runtime::LatencyHistogram;
+use scenario::Scenario;
+use serde::Serialize;
+
+use crate::error::RecorderError;
+use crate::join::{Join, NavRow};
+use crate::records::Sink;
+use crate::stats::{NavErrorStats, SeqSet};
+
+/// What a complete run delivers: nav for every sample `0..samples` and an estimate for every cycle
+/// `0..cycles`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Expected {
+    /// `Scenario::sample_count()`.
+    pub samples: u64,
+    /// `Scenario::cycle_count()`.
+    pub cycles: u64,
+}
+
+impl Expected {
+    /// The expectation of `scenario`.
+    pub fn of(scenario: &Scenario) -> Expected {
+        Expected { samples: scenario.sample_count(), cycles: scenario.cycle_count() }
+    }
+}
+
+/// Latency file stem of raw → nav, end to end (`nav.origin_ns` to the recorder's reception).
+pub const RAW_TO_NAV: &str = "raw_to_nav";
+/// Latency file stem of raw → recorder (`raw.origin_ns` to the recorder's reception of the raw sample).
+pub const RAW_TO_RECORDER: &str = "raw_to_recorder";
+/// Latency file stem of nav → recorder (`nav.published_ns` to the recorder's reception).
+pub const NAV_TO_RECORDER: &str = "nav_to_recorder";
+/// Latency file stem of raw → estimator, measured and saved by the estimator.
+pub const RAW_TO_ESTIMATOR: &str = "raw_to_estimator";
+
+/// The histograms the recorder measures itself (ns inside, reported in µs).
+#[derive(Default)]
+pub struct Latencies {
+    /// See [`RAW_TO_NAV`].
+    pub raw_to_nav: LatencyHistogram,
+    /// See [`RAW_TO_RECORDER`].
+    pub raw_to_recorder: LatencyHistogram,
+    /// See [`NAV_TO_RECORDER`].
+    pub nav_to_recorder: LatencyHistogram,
+}
+
+impl Latencies {
+    /// (file stem, histogram) of each.
+    pub fn named(&self) -> [(&'static str, &LatencyHistogram); 3] {
+        [
+            (RAW_TO_NAV, &self.raw_to_nav),
+            (RAW_TO_RECORDER, &self.raw_to_recorder),
+            (NAV_TO_RECORDER, &self.nav_to_recorder),
+        ]
+    }
+}
+
+impl std::fmt::Debug for Latencies {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Latencies")
+            .field("raw_to_nav", &self.raw_to_nav.count())
+            .field("raw_to_recorder", &self.raw_to_recorder.count())
+            .field("nav_to_recorder", &self.nav_to_recorder.count())
+            .finish()
+    }
+}
+
+/// The `samples` object of `summary.json`: what arrived and what was lost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct SampleCounts {
+    /// Raw samples received (duplicates included).
+    pub raw: u64,
+    /// Truth samples received.
+    pub truth: u64,
+    /// Nav samples received (duplicates included).
+    pub nav: u64,
+    /// Estimates received (duplicates included).
+    pub estimates: u64,
+    /// Mode commands received (duplicates included).
+    pub mode_commands: u64,
+    /// `raw_gaps + raw_without_nav`.
+    pub lost: u64,
+    /// Sequence numbers below the largest raw `seq` never received as raw.
+    pub raw_gaps: u64,
+    /// Raw samples received for which no nav sample arrived.
+    pub raw_without_nav: u64,
+    /// Samples `0..expected.samples` without a nav sample.
+    pub nav_missing: u64,
+    /// Nav samples flagged degraded (duplicates not counted).
+    pub degraded: u64,
+    /// Nav samples recorded without a matching truth sample.
+    pub nav_without_truth: u64,
+    /// Truth samples that matched no nav sample.
+    pub truth_without_nav: u64,
+    /// Raw samples received again with a `seq` already seen.
+    pub raw_duplicates: u64,
+    /// Nav samples received again with a `seq` already seen (ignored).
+    pub nav_duplicates: u64,
+    /// Estimates received again for a cycle already seen (the later one is kept).
+    pub estimate_duplicates: u64,
+    /// Latency stamps in the future of the recorder's clock (counted, not recorded).
+    pub negative_latency: u64,
+}
+
+/// The recorder's state (see the module docs). `S` is where the records go.
+pub struct Recorder<S: Sink> {
+    expected: Expected,
+    sink: S,
+    raw: SeqSet,
+    nav: SeqSet,
+    raw_received: u64,
+    truth_received: u64,
+    nav_received: u64,
+    degraded: u64,
+    join: Join,
+    rows: Vec<NavRow>,
+    uncompensated: NavErrorStats,
+    compensated: NavErrorStats,
+    compensated_nominal: NavErrorStats,
+    estimates: BTreeMap<u64, Estimate>,
+    estimates_received: u64,
+    estimate_duplicates: u64,
+    commands: BTreeMap<u64, ModeCommand>,
+    commands_received: u64,
+    latency: Latencies,
+}
+
+impl<S: Sink> Recorder<S> {
+    /// A recorder expecting `expected`, writing its records to `sink`.
+    pub fn new(expected: Expected, sink: S) -> Recorder<S> {
+        Recorder::with_join(expected, sink, Join::default())
+    }
+
+    /// Like [`Recorder::new`] with a join of another capacity.
+    pub fn with_join(expected: Expected, sink: S, join: Join) -> Recorder<S> {
+        Recorder {
+            expected,
+            sink,
+            raw: SeqSet::new(),
+            nav: SeqSet::new(),
+            raw_received: 0,
+            truth_received: 0,
+            nav_received: 0,
+            degraded: 0,
+            join,
+            rows: Vec::new(),
+            uncompensated: NavErrorStats::default(),
+            compensated: NavErrorStats::default(),
+            compensated_nominal: NavErrorStats::default(),
+            estimates: BTreeMap::new(),
+            estimates_received: 0,
+            estimate_duplicates: 0,
+            commands: BTreeMap::new(),
+            commands_received: 0,
+            latency: Latencies::default(),
+        }
+    }
+
+    /// A raw sample received at `now_ns` (`CLOCK_MONOTONIC`): counted, its seq tracked, raw → recorder latency.
+    pub fn on_raw(&mut self, raw: &RawSample, now_ns: u64) {
+        self.raw_received += 1;
+        if self.raw.insert(raw.seq) {
+            self.latency.raw_to_recorder.record_since(raw.origin_ns, now_ns);
+        }
+    }
+
+    /// A truth sample: joined with its nav sample.
+    pub fn on_truth(&mut self, truth: &TruthSample) -> Result<(), RecorderError> {
+        self.truth_received += 1;
+        let rows = &mut self.rows;
+        self.join.truth(*truth, &mut |row| rows.push(row));
+        self.write_rows()
+    }
+
+    /// A nav sample received at `now_ns`: duplicates are counted and ignored; otherwise raw → nav and nav →
+    /// recorder latency are recorded and the sample is joined with its truth.
+    pub fn on_nav(&mut self, nav: &NavSample, now_ns: u64) -> Result<(), RecorderError> {
+        self.nav_received += 1;
+        if !self.nav.insert(nav.seq) {
+            return Ok(());
+        }
+        if nav.degraded != 0 {
+            self.degraded += 1;
+        }
+        self.latency.raw_to_nav.record_since(nav.origin_ns, now_ns);
+        self.latency.nav_to_recorder.record_since(nav.published_ns, now_ns);
+        let latency_us = now_ns.saturating_sub(nav.origin_ns) as f64 / 1000.0;
+        let rows = &mut self.rows;
+        self.join.nav(*nav, latency_us, &mut |row| rows.push(row));
+        self.write_rows()
+    }
+
+    /// An estimate: kept per cycle (a later one for the same cycle replaces it), written to the cycle record,
+    /// and the records are flushed (an estimate ends a cycle).
+    pub fn on_estimate(&mut self, estimate: &Estimate) -> Result<(), RecorderError> {
+        self.estimates_received += 1;
+        if self.estimates.insert(estimate.cycle, *estimate).is_some() {
+            self.estimate_duplicates += 1;
+        }
+        self.sink.cycle(estimate)?;
+        self.sink.flush()
+    }
+
+    /// A mode command: kept by `seq`; written to the mode record the first time its `seq` is seen.
+    pub fn on_mode(&mut self, command: &ModeCommand) -> Result<(), RecorderError> {
+        self.commands_received += 1;
+        if self.commands.insert(command.seq, *command).is_none() {
+            self.sink.mode(command)?;
+        }
+        Ok(())
+    }
+
+    /// Flushes the records.
+    pub fn flush(&mut self) -> Result<(), RecorderError> {
+        self.sink.flush()
+    }
+
+    /// Ends the run: nav samples still waiting for truth are written without it; the records are flushed.
+    pub fn finish(&mut self) -> Result<(), RecorderError> {
+        let rows = &mut self.rows;
+        self.join.finish(&mut |row| rows.push(row));
+        self.write_rows()?;
+        self.sink.flush()
+    }
+
+    /// Whether the run is complete: nav for every sample `0..expected.samples` and an estimate for every cycle
+    /// `0..expected.cycles`.
+    pub fn is_complete(&self) -> bool {
+        self.nav.covers(self.expected.samples) && self.has_all_cycles()
+    }
+
+    /// Whether an estimate arrived for every cycle `0..expected.cycles`.
+    pub fn has_all_cycles(&self) -> bool {
+        let c = self.expected.cycles;
+        c == 0 || self.estimates.range(..c).count() as u64 == c
+    }
+
+    /// Whether the last sample of the scenario (`seq` = samples − 1) has arrived as raw or as nav: from then
+    /// on, only late nav samples and the final estimate are still to come.
+    pub fn input_ended(&self) -> bool {
+        let last = self.expected.samples.saturating_sub(1);
+        self.raw.max().is_some_and(|m| m >= last) || self.nav.max().is_some_and(|m| m >= last)
+    }
+
+    /// What the run expects.
+    pub fn expected(&self) -> Expected {
+        self.expected
+    }
+
+    /// The counts of the `samples` object of `summary.json`.
+    pub fn counts(&self) -> SampleCounts {
+        let raw_gaps = self.raw.gaps();
+        let raw_without_nav = self.raw.count_not_in(&self.nav);
+        let negative = self.latency.named().iter().map(|(_, h)| h.negative).sum();
+        SampleCounts {
+            raw: self.raw_received,
+            truth: self.truth_received,
+            nav: self.nav_received,
+            estimates: self.estimates_received,
+            mode_commands: self.commands_received,
+            lost: raw_gaps + raw_without_nav,
+            raw_gaps,
+            raw_without_nav,
+            nav_missing: self.expected.samples - self.nav.count_below(self.expected.samples),
+            degraded: self.degraded,
+            nav_without_truth: self.join.nav_without_truth(),
+            truth_without_nav: self.join.unmatched_truth(),
+            raw_duplicates: self.raw.duplicates(),
+            nav_duplicates: self.nav.duplicates(),
+            estimate_duplicates: self.estimate_duplicates,
+            negative_latency: negative,
+        }
+    }
+
+    /// Uncompensated (INS) error against truth over all joined samples.
+    pub fn uncompensated(&self) -> &NavErrorStats {
+        &self.uncompensated
+    }
+
+    /// Compensated error against truth over all joined samples.
+    pub fn compensated(&self) -> &NavErrorStats {
+        &self.compensated
+    }
+
+    /// Compensated error over the joined samples not flagged degraded.
+    pub fn compensated_nominal(&self) -> &NavErrorStats {
+        &self.compensated_nominal
+    }
+
+    /// The latest estimate of each cycle, by cycle.
+    pub fn estimates(&self) -> &BTreeMap<u64, Estimate> {
+        &self.estimates
+    }
+
+    /// The mode commands received, by `seq`.
+    pub fn commands(&self) -> &BTreeMap<u64, ModeCommand> {
+        &self.commands
+    }
+
+    /// The latency histograms measured by the recorder.
+    pub fn latencies(&self) -> &Latencies {
+        &self.latency
+    }
+
+    /// The sink (e.g. to inspect what a test recorder wrote).
+    pub fn sink(&self) -> &S {
+        &self.sink
+    }
+
+    fn write_rows(&mut self) -> Result<(), RecorderError> {
+        for row in self.rows.drain(..) {
+            if row.truth.is_some() {
+                self.uncompensated
+                    .add(row.uncompensated_error_position_m(), row.uncompensated_error_velocity_mps());
+                let (p, v) = (row.compensated_error_position_m(), row.compensated_error_velocity_mps());
+                self.compensated.add(p, v);
+                if row.nav.degraded == 0 {
+                    self.compensated_nominal.add(p, v);
+                }
+            }
+            self.sink.nav(&row)?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::records::NullSink;
+    use protocol::payloads::{MODE_FULL, MODE_REDUCED};
+
+    /// A sink that keeps what it is given.
+    #[derive(Default)]
+    pub(crate) struct MemorySink {
+        pub navs: Vec<NavRow>,
+        pub cycles: Vec<u64>,
+        pub modes: Vec<u64>,
+        pub flushes: usize,
+    }
+
+    impl Sink for MemorySink {
+        fn nav(&mut self, row: &NavRow) -> Result<(), RecorderError> {
+            self.navs.push(*row);
+            Ok(())
+        }
+        fn cycle(&mut self, e: &Estimate) -> Result<(), RecorderError> {
+            self.cycles.push(e.cycle);
+            Ok(())
+        }
+        fn mode(&mut self, c: &ModeCommand) -> Result<(), RecorderError> {
+            self.modes.push(c.seq);
+            Ok(())
+        }
+        fn flush(&mut self) -> Result<(), RecorderError> {
+            self.flushes += 1;
+            Ok(())
+        }
+    }
+
+    pub(crate) fn raw(seq: u64) -> RawSample {
+        RawSample { seq, t_s: seq as f64, origin_ns: 1_000_000 * seq, ..RawSample::zeroed() }
+    }
+
+    /// Truth with an INS position error of 100 m·(−1)^seq and velocity error 1 m/s; the vehicle stands still.
+    pub(crate) fn truth(seq: u64) -> TruthSample {
+        let sign = if seq % 2 == 0 { 1.0 } else { -1.0 };
+        TruthSample {
+            seq,
+            t_s: seq as f64,
+            error_position_m: 100.0 * sign,
+            error_velocity_mps: 1.0,
+            ..TruthSample::zeroed()
+        }
+    }
+
+    /// Nav with a compensated position error of 3 m (first two degraded with 50 m) and velocity error 0.
+    pub(crate) fn nav(seq: u64) -> NavSample {
+        let degraded = seq < 2;
+        NavSample {
+            seq,
+            t_s: seq as f64,
+            position_m: if degraded { 50.0 } else { 3.0 },
+            degraded: u8::from(degraded),
+            origin_ns: 1_000_000 * seq,
+            published_ns: 1_000_000 * seq + 100_000,
+            ..NavSample::zeroed()
+        }
+    }
+
+    pub(crate) fn estimate(cycle: u64, mode: u8, command_seq: u64) -> Estimate {
+        Estimate {
+            cycle,
+            mode,
+            active_mask: if mode == MODE_FULL { 0xff } else { 0b0001_1100 },
+            t0_s: 10.0 * cycle as f64,
+            t1_s: 10.0 * (cycle + 1) as f64,
+            mode_command_seq: command_seq,
+            ..Estimate::zeroed()
+        }
+    }
+
+    #[test]
+    fn joins_counts_and_errors() {
+        let mut r = Recorder::new(Expected { samples: 10, cycles: 1 }, MemorySink::default());
+        for seq in 0..10 {
+            if seq == 4 {
+                continue; // raw 4 lost to the recorder, but its nav arrives
+            }
+            r.on_raw(&raw(seq), 1_000_000 * seq + 20_000);
+        }
+        for seq in 0..10 {
+            if seq != 6 {
+                r.on_truth(&truth(seq)).unwrap(); // truth 6 lost
+            }
+            if seq != 8 {
+                r.on_nav(&nav(seq), 1_000_000 * seq + 500_000).unwrap(); // nav 8 lost
+            }
+        }
+        r.on_nav(&nav(3), 99_000_000).unwrap(); // a duplicate, ignored
+        assert!(!r.is_complete());
+        assert!(r.input_ended());
+        r.finish().unwrap();
+
+        let c = r.counts();
+        assert_eq!((c.raw, c.truth, c.nav), (9, 9, 10));
+        assert_eq!(c.raw_gaps, 1, "raw 4");
+        assert_eq!(c.raw_without_nav, 1, "raw 8");
+        assert_eq!(c.lost, 2);
+        assert_eq!(c.nav_missing, 1, "nav 8");
+        assert_eq!(c.nav_duplicates, 1);
+        assert_eq!(c.degraded, 2);
+        assert_eq!(c.nav_without_truth, 1, "nav 6");
+        assert_eq!(c.truth_without_nav, 1, "truth 8");
+
+        let seqs: Vec<(u64, bool)> = r.sink().navs.iter().map(|n| (n.nav.seq, n.truth.is_some())).collect();
+        assert_eq!(seqs, [(0, true), (1, true), (2, true), (3, true), (4, true), (5, true), (6, false), (7, true), (9, true)]);
+        assert!(r.sink().navs.iter().all(|n| (n.latency_us - 500.0).abs() < 1e-9));
+
+        // Joined: 0,1,2,3,4,5,7,9 → 8 samples. Uncompensated |e| = 100 m each, compensated 50, 50, then 3 m.
+        let u = r.uncompensated().report();
+        assert_eq!(u.samples, 8);
+        assert!((u.position_rms_m - 100.0).abs() < 1e-12);
+        assert_eq!(u.position_max_m, 100.0);
+        assert!((u.velocity_rms_mps - 1.0).abs() < 1e-12);
+        let k = r.compensated().report();
+        let expect = ((2.0 * 2500.0 + 6.0 * 9.0) / 8.0f64).sqrt();
+        assert!((k.position_rms_m - expect).abs() < 1e-12, "{k:?}");
+        assert_eq!(k.position_max_m, 50.0);
+        let n = r.compensated_nominal().report();
+        assert_eq!(n.samples, 6);
+        assert!((n.position_rms_m - 3.0).abs() < 1e-12);
+        assert_eq!(r.latencies().raw_to_nav.count(), 9);
+        assert_eq!(r.latencies().raw_to_recorder.count(), 9);
+    }
+
+    #[test]
+    fn complete_needs_every_nav_and_every_cycle() {
+        let mut r = Recorder::new(Expected { samples: 3, cycles: 2 }, NullSink);
+        assert!(!r.input_ended());
+        for seq in 0..3 {
+            r.on_nav(&nav(seq), 0).unwrap();
+        }
+        assert!(r.input_ended());
+        r.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
+        assert!(!r.is_complete());
+        r.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
+        assert!(!r.is_complete(), "a repeated estimate is not a new cycle");
+        r.on_estimate(&estimate(1, MODE_REDUCED, 1)).unwrap();
+        assert!(r.is_complete());
+        assert_eq!(r.counts().estimate_duplicates, 1);
+        assert_eq!(r.counts().negative_latency, 5, "stamps after the reception time are counted, not recorded");
+    }
+
+    #[test]
+    fn mode_commands_are_written_once_per_seq() {
+        let mut r = Recorder::new(Expected { samples: 1, cycles: 1 }, MemorySink::default());
+        let c = ModeCommand { seq: 1, ..ModeCommand::default() };
+        r.on_mode(&c).unwrap();
+        r.on_mode(&c).unwrap();
+        r.on_mode(&ModeCommand { seq: 2, ..c }).unwrap();
+        assert_eq!(r.sink().modes, [1, 2]);
+        assert_eq!(r.counts().mode_commands, 3);
+        r.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
+        assert_eq!(r.sink().cycles, [0]);
+        assert!(r.sink().flushes >= 1, "an estimate flushes the records");
+    }
+}

@@ -1,0 +1,322 @@
+//! The CSV records of a run under `DIR/records/`: `nav.csv` (one row per nav sample), `cycles.csv` (one row per
+//! estimate received) and `modes.csv` (one row per mode command), each with a header line.
+//!
+//! Numbers are written in Rust's shortest round-trip form, SI units as in the column names; a value that does
+//! not exist (no truth for a nav sample, an inactive parameter) is an empty field. [`Sink`] is what the
+//! [`Recorder`](crate::Recorder) writes to; [`CsvSink`] writes the files through buffered writers.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use model::Param;
+use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, PARAM_COUNT};
+
+use crate::error::RecorderError;
+use crate::join::NavRow;
+
+/// File name of the per-sample record.
+pub const NAV_CSV: &str = "nav.csv";
+/// File name of the per-cycle record.
+pub const CYCLES_CSV: &str = "cycles.csv";
+/// File name of the mode-command record.
+pub const MODES_CSV: &str = "modes.csv";
+/// File name of the supervisor's per-cycle sequential-test record (read, not written, by the recorder).
+pub const SPRT_CSV: &str = "sprt.csv";
+/// File name of the supervisor's decision log, one JSON object per line (read by the recorder).
+pub const DECISIONS_JSONL: &str = "decisions.jsonl";
+
+/// Columns of `nav.csv`. `true_*` is the true vehicle motion; `uncompensated_error_*` the true INS error (truth
+/// `error_velocity_mps`, `error_position_m`); `compensated_error_*` = nav − true vehicle motion; `latency_us` =
+/// raw → nav, end to end, measured at reception by the recorder.
+pub const NAV_COLUMNS: [&str; 19] = [
+    "seq",
+    "t_s",
+    "velocity_mps",
+    "angle_rad",
+    "position_m",
+    "sigma_velocity_mps",
+    "sigma_angle_rad",
+    "sigma_position_m",
+    "compensation_id",
+    "degraded",
+    "true_velocity_mps",
+    "true_angle_rad",
+    "true_position_m",
+    "uncompensated_error_velocity_mps",
+    "uncompensated_error_position_m",
+    "compensated_error_velocity_mps",
+    "compensated_error_angle_rad",
+    "compensated_error_position_m",
+    "latency_us",
+];
+
+/// The fixed columns of `cycles.csv`; they are followed by `estimate_NAME` (ΔF of the cycle, relative to t0),
+/// `sigma_NAME` (its 1σ) for each of the eight parameters (empty where inactive), then `compensation_NAME`
+/// (the cumulative compensation after the cycle), NAME being the SI name (`Param::name`).
+pub const CYCLE_COLUMNS: [&str; 12] = [
+    "cycle",
+    "t0_s",
+    "t1_s",
+    "mode",
+    "active_mask",
+    "rank",
+    "n_measurements",
+    "residual_chi2",
+    "dof",
+    "compensation_id",
+    "mode_command_seq",
+    "published_ns",
+];
+
+/// Columns of `modes.csv`. `mode` is `full`/`reduced`; `monitored_param` the SI name (empty when none).
+pub const MODE_COLUMNS: [&str; 11] = [
+    "seq",
+    "decided_at_cycle",
+    "mode",
+    "active_mask",
+    "forget_prior",
+    "monitored_param",
+    "reason_code",
+    "statistic",
+    "threshold_low",
+    "threshold_high",
+    "decided_ns",
+];
+
+/// `"full"`, `"reduced"`, or `"mode<N>"` for a value the protocol does not define.
+pub fn mode_name(mode: u8) -> String {
+    match mode {
+        MODE_FULL => "full".to_string(),
+        MODE_REDUCED => "reduced".to_string(),
+        other => format!("mode{other}"),
+    }
+}
+
+/// The header line of `nav.csv` (without the newline).
+pub fn nav_header() -> String {
+    NAV_COLUMNS.join(",")
+}
+
+/// The header line of `cycles.csv` (without the newline).
+pub fn cycles_header() -> String {
+    let mut columns: Vec<String> = CYCLE_COLUMNS.iter().map(|c| c.to_string()).collect();
+    for prefix in ["estimate_", "sigma_", "compensation_"] {
+        columns.extend(Param::ALL.iter().map(|p| format!("{prefix}{}", p.name())));
+    }
+    columns.join(",")
+}
+
+/// The header line of `modes.csv` (without the newline).
+pub fn modes_header() -> String {
+    MODE_COLUMNS.join(",")
+}
+
+/// A number, or an empty field when it is not finite.
+fn num(value: f64) -> String {
+    if value.is_finite() { value.to_string() } else { String::new() }
+}
+
+/// One `nav.csv` line (without the newline).
+pub fn nav_line(row: &NavRow) -> String {
+    let n = &row.nav;
+    let truth = |f: fn(&protocol::payloads::TruthSample) -> f64| row.truth.as_ref().map_or(String::new(), |t| num(f(t)));
+    [
+        n.seq.to_string(),
+        num(n.t_s),
+        num(n.velocity_mps),
+        num(n.angle_rad),
+        num(n.position_m),
+        num(n.sigma_velocity_mps),
+        num(n.sigma_angle_rad),
+        num(n.sigma_position_m),
+        n.compensation_id.to_string(),
+        n.degraded.to_string(),
+        truth(|t| t.vehicle_velocity_mps),
+        truth(|t| t.vehicle_angle_rad),
+        truth(|t| t.vehicle_position_m),
+        num(row.uncompensated_error_velocity_mps()),
+        num(row.uncompensated_error_position_m()),
+        num(row.compensated_error_velocity_mps()),
+        num(row.compensated_error_angle_rad()),
+        num(row.compensated_error_position_m()),
+        num(row.latency_us),
+    ]
+    .join(",")
+}
+
+/// One `cycles.csv` line (without the newline).
+pub fn cycle_line(e: &Estimate) -> String {
+    let mut fields = vec![
+        e.cycle.to_string(),
+        num(e.t0_s),
+        num(e.t1_s),
+        mode_name(e.mode),
+        e.active_mask.to_string(),
+        e.rank.to_string(),
+        e.n_measurements.to_string(),
+        num(e.residual_chi2),
+        num(e.dof),
+        e.compensation_id.to_string(),
+        e.mode_command_seq.to_string(),
+        e.published_ns.to_string(),
+    ];
+    let active = |i: usize, v: f64| if e.is_active(i) { num(v) } else { String::new() };
+    fields.extend((0..PARAM_COUNT).map(|i| active(i, e.delta[i])));
+    fields.extend((0..PARAM_COUNT).map(|i| active(i, e.sigma[i])));
+    fields.extend(e.compensation.iter().map(|&v| num(v)));
+    fields.join(",")
+}
+
+/// The SI name of `ModeCommand::monitored_param`, `None` for -1 or an index out of range.
+pub fn monitored_param_name(index: i32) -> Option<&'static str> {
+    usize::try_from(index).ok().and_then(Param::from_index).map(Param::name)
+}
+
+/// One `modes.csv` line (without the newline).
+pub fn mode_line(c: &ModeCommand) -> String {
+    [
+        c.seq.to_string(),
+        c.decided_at_cycle.to_string(),
+        mode_name(c.mode),
+        c.active_mask.to_string(),
+        c.forget_prior.to_string(),
+        monitored_param_name(c.monitored_param).unwrap_or("").to_string(),
+        c.reason_code.to_string(),
+        num(c.statistic),
+        num(c.threshold_low),
+        num(c.threshold_high),
+        c.decided_ns.to_string(),
+    ]
+    .join(",")
+}
+
+/// Where the [`Recorder`](crate::Recorder) writes its records.
+pub trait Sink {
+    /// One joined nav sample.
+    fn nav(&mut self, row: &NavRow) -> Result<(), RecorderError>;
+    /// One estimate, as received.
+    fn cycle(&mut self, estimate: &Estimate) -> Result<(), RecorderError>;
+    /// One mode command (the first time its `seq` is seen).
+    fn mode(&mut self, command: &ModeCommand) -> Result<(), RecorderError>;
+    /// Pushes everything buffered to its destination.
+    fn flush(&mut self) -> Result<(), RecorderError>;
+}
+
+/// A sink that writes nothing (for tests and for replays that only need the summary).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NullSink;
+
+impl Sink for NullSink {
+    fn nav(&mut self, _: &NavRow) -> Result<(), RecorderError> {
+        Ok(())
+    }
+    fn cycle(&mut self, _: &Estimate) -> Result<(), RecorderError> {
+        Ok(())
+    }
+    fn mode(&mut self, _: &ModeCommand) -> Result<(), RecorderError> {
+        Ok(())
+    }
+    fn flush(&mut self) -> Result<(), RecorderError> {
+        Ok(())
+    }
+}
+
+/// One buffered CSV file.
+struct CsvFile {
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl CsvFile {
+    fn create(path: PathBuf, header: &str) -> Result<CsvFile, RecorderError> {
+        let file = File::create(&path).map_err(RecorderError::io(&path))?;
+        let mut csv = CsvFile { path, out: BufWriter::with_capacity(1 << 16, file) };
+        csv.line(header)?;
+        Ok(csv)
+    }
+
+    fn line(&mut self, line: &str) -> Result<(), RecorderError> {
+        writeln!(self.out, "{line}").map_err(RecorderError::io(&self.path))
+    }
+
+    fn flush(&mut self) -> Result<(), RecorderError> {
+        self.out.flush().map_err(RecorderError::io(&self.path))
+    }
+}
+
+/// Writes `nav.csv`, `cycles.csv` and `modes.csv` in a records directory (created or truncated).
+pub struct CsvSink {
+    nav: CsvFile,
+    cycles: CsvFile,
+    modes: CsvFile,
+}
+
+impl CsvSink {
+    /// Creates (truncating) the three files in `dir` and writes their header lines.
+    pub fn create(dir: &Path) -> Result<CsvSink, RecorderError> {
+        std::fs::create_dir_all(dir).map_err(RecorderError::io(dir))?;
+        Ok(CsvSink {
+            nav: CsvFile::create(dir.join(NAV_CSV), &nav_header())?,
+            cycles: CsvFile::create(dir.join(CYCLES_CSV), &cycles_header())?,
+            modes: CsvFile::create(dir.join(MODES_CSV), &modes_header())?,
+        })
+    }
+}
+
+impl Sink for CsvSink {
+    fn nav(&mut self, row: &NavRow) -> Result<(), RecorderError> {
+        self.nav.line(&nav_line(row))
+    }
+
+    fn cycle(&mut self, estimate: &Estimate) -> Result<(), RecorderError> {
+        self.cycles.line(&cycle_line(estimate))
+    }
+
+    fn mode(&mut self, command: &ModeCommand) -> Result<(), RecorderError> {
+        self.modes.line(&mode_line(command))
+    }
+
+    fn flush(&mut self) -> Result<(), RecorderError> {
+        self.nav.flush()?;
+        self.cycles.flush()?;
+        self.modes.flush()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::payloads::TruthSample;
+
+    #[test]
+    fn lines_have_as_many_fields_as_headers() {
+        let row = NavRow {
+            nav: protocol::payloads::NavSample { seq: 7, t_s: 7.0, position_m: 12.5, ..Default::default() },
+            truth: Some(TruthSample { seq: 7, vehicle_position_m: 10.0, error_position_m: 300.0, ..Default::default() }),
+            latency_us: 42.5,
+        };
+        let fields: Vec<String> = nav_line(&row).split(',').map(str::to_string).collect();
+        assert_eq!(fields.len(), NAV_COLUMNS.len());
+        let col = |name: &str| &fields[NAV_COLUMNS.iter().position(|c| *c == name).unwrap()];
+        assert_eq!(col("compensated_error_position_m"), "2.5");
+        assert_eq!(col("uncompensated_error_position_m"), "300");
+        assert_eq!(col("latency_us"), "42.5");
+
+        let without = nav_line(&NavRow { truth: None, ..row });
+        assert_eq!(without.split(',').count(), NAV_COLUMNS.len());
+        assert!(without.contains(",,,"), "{without}");
+
+        let e = Estimate { cycle: 3, mode: MODE_REDUCED, active_mask: 0b0001_1100, ..Default::default() };
+        let line = cycle_line(&e);
+        assert_eq!(line.split(',').count(), cycles_header().split(',').count());
+        assert!(line.starts_with("3,0,0,reduced,28,"), "{line}");
+        assert!(cycles_header().contains("estimate_gyro_drift_radps"));
+
+        let c = ModeCommand { seq: 2, monitored_param: 1, ..ModeCommand::default() };
+        let line = mode_line(&c);
+        assert_eq!(line.split(',').count(), MODE_COLUMNS.len());
+        assert!(line.contains(",gyro_drift_radps,"), "{line}");
+        assert_eq!(monitored_param_name(-1), None);
+    }
+}

@@ -1,0 +1,225 @@
+//! `recorder run`: the IPC loop around a [`Recorder`].
+//!
+//! It subscribes to `raw`, `truth`, `estimate`, `mode` and `nav`, blocks in one [`Waiter`](protocol::Waiter)
+//! (spins only with `--busy-poll`), and after every wake-up drains every receiver until it is empty, in the order
+//! mode, estimate, truth, raw, nav (truth before nav, so most nav samples find their truth waiting).
+//!
+//! # When it ends
+//! - **complete**: nav for every sample `0..sample_count` and an estimate for every cycle `0..cycle_count`;
+//! - **grace timeout**: the scenario's last sample has arrived (as raw or as nav) and then nothing at all arrived
+//!   for `grace` of wall time (the final estimate or late nav samples never came);
+//! - **stopped**: SIGINT / SIGTERM (or [`protocol::request_stop`]).
+//!
+//! Each way it drains what is pending once more, writes the nav samples still waiting for truth, flushes the
+//! records, saves its latency histograms, writes `summary.json`, draws the plots, and returns `Ok`. Records are
+//! flushed and histograms saved at every estimate (cycle end) and records also every `flush_every` of wall time.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use protocol::{Bus, BusConfig, Receiver, WaitOutcome, monotonic_ns, services};
+use runtime::{ProcessArgs, RunDir};
+use scenario::Scenario;
+
+use crate::error::RecorderError;
+use crate::plot::{self, FaultMark};
+use crate::records::{CsvSink, Sink};
+use crate::recorder::{Expected, Recorder};
+use crate::summary::{self, EndReason, Summary, SummaryContext};
+
+/// Process name on the bus and in log lines.
+pub const PROCESS: &str = "recorder";
+
+/// How `recorder run` behaves beyond the common [`ProcessArgs`].
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Wall time without any new data, after the last sample arrived, before giving up on the rest.
+    pub grace: Duration,
+    /// Wall time between two flushes of the records while data flows without estimates.
+    pub flush_every: Duration,
+    /// Draw the SVG pictures at the end.
+    pub plots: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions { grace: Duration::from_secs(2), flush_every: Duration::from_secs(1), plots: true }
+    }
+}
+
+/// What a run produced.
+#[derive(Debug)]
+pub struct RunReport {
+    /// The summary as written to `summary.json`.
+    pub summary: Summary,
+    /// The files written at the end (summary, pictures).
+    pub files: Vec<PathBuf>,
+}
+
+/// Records one run of the pipeline under `args.prefix` into `args.run_dir` (see the module docs).
+pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, RecorderError> {
+    let started = Instant::now();
+    let scenario = Scenario::from_file(&args.scenario)?;
+    let run_dir = RunDir::new(&args.run_dir);
+    run_dir.create().map_err(RecorderError::io(run_dir.root()))?;
+    let sink = CsvSink::create(&run_dir.root().join("records"))?;
+    let mut recorder = Recorder::new(Expected::of(&scenario), sink);
+
+    let bus = Bus::open(BusConfig::new(&args.prefix).with_busy_poll(args.busy_poll), PROCESS)?;
+    let ports = Ports {
+        raw: bus.subscriber(services::RAW)?,
+        truth: bus.subscriber(services::TRUTH)?,
+        estimate: bus.subscriber(services::ESTIMATE)?,
+        mode: bus.subscriber(services::MODE)?,
+        nav: bus.subscriber(services::NAV)?,
+    };
+    let mut waiter = bus
+        .waiter(&[&ports.raw, &ports.truth, &ports.estimate, &ports.mode, &ports.nav])?
+        .with_interval(options.flush_every)?;
+    runtime::log!(
+        PROCESS,
+        "recording {} samples and {} cycles of {} under prefix '{}' into {}{}",
+        recorder.expected().samples,
+        recorder.expected().cycles,
+        args.scenario.display(),
+        args.prefix,
+        run_dir.root().display(),
+        if args.busy_poll { " (busy-poll)" } else { "" }
+    );
+
+    let mut last_data = Instant::now();
+    let end = loop {
+        let outcome = if recorder.input_ended() {
+            let deadline = last_data + options.grace;
+            match deadline.checked_duration_since(Instant::now()) {
+                Some(left) if !left.is_zero() => waiter.wait_timeout(left)?,
+                _ => break EndReason::GraceTimeout,
+            }
+        } else {
+            waiter.wait()?
+        };
+        if outcome == WaitOutcome::Stop {
+            break EndReason::Stopped;
+        }
+        let drained = ports.drain(&mut recorder, &run_dir)?;
+        if drained.any() {
+            last_data = Instant::now();
+        }
+        if recorder.is_complete() {
+            break EndReason::Complete;
+        }
+        if outcome == WaitOutcome::Tick {
+            recorder.flush()?;
+        }
+    };
+    // Whatever is still pending (a stop may land between a wake-up and the drain).
+    ports.drain(&mut recorder, &run_dir)?;
+    drop(waiter);
+
+    recorder.finish()?;
+    save_latencies(&recorder, &run_dir);
+    let cx = SummaryContext {
+        scenario_path: &args.scenario,
+        scenario_faults: scenario.faults(),
+        run_dir: &run_dir,
+        wall_s: started.elapsed().as_secs_f64(),
+        end,
+    };
+    let summary = summary::build(&recorder, &cx);
+    summary::write(&summary, &run_dir.summary())?;
+    let mut files = vec![run_dir.summary()];
+    let s = &summary.samples;
+    runtime::log!(
+        PROCESS,
+        "{}: complete {}, {} cycles, {} switches, nav {} of {}, lost {}, degraded {}, nav without truth {}",
+        match end {
+            EndReason::Complete => "run complete",
+            EndReason::GraceTimeout => "no new data within the grace period",
+            EndReason::Stopped => "stop requested",
+        },
+        summary.complete,
+        summary.cycles.len(),
+        summary.switches.len(),
+        s.nav - s.nav_duplicates,
+        summary.expected.samples,
+        s.lost,
+        s.degraded,
+        s.nav_without_truth
+    );
+    if options.plots {
+        match plot::plot_run(&run_dir, &FaultMark::of(scenario.faults()), Some(scenario.run().duration_s)) {
+            Ok(pictures) => files.extend(pictures),
+            // The summary is written; a picture that cannot be drawn is reported, not fatal.
+            Err(e) => runtime::log!(PROCESS, "warning: {e}"),
+        }
+    }
+    Ok(RunReport { summary, files })
+}
+
+/// The recorder's five receivers.
+struct Ports {
+    raw: Receiver<protocol::payloads::RawSample>,
+    truth: Receiver<protocol::payloads::TruthSample>,
+    estimate: Receiver<protocol::payloads::Estimate>,
+    mode: Receiver<protocol::payloads::ModeCommand>,
+    nav: Receiver<protocol::payloads::NavSample>,
+}
+
+/// How many samples one drain took from each receiver.
+#[derive(Debug, Default, Clone, Copy)]
+struct Drained {
+    raw: usize,
+    truth: usize,
+    estimate: usize,
+    mode: usize,
+    nav: usize,
+}
+
+impl Drained {
+    fn any(&self) -> bool {
+        self.raw + self.truth + self.estimate + self.mode + self.nav > 0
+    }
+}
+
+impl Ports {
+    /// Empties every receiver into `recorder`; saves the latency histograms when an estimate (a cycle end)
+    /// arrived.
+    fn drain<S: Sink>(&self, recorder: &mut Recorder<S>, run_dir: &RunDir) -> Result<Drained, RecorderError> {
+        let mut n = Drained::default();
+        while let Some(command) = self.mode.try_recv()? {
+            recorder.on_mode(&command)?;
+            n.mode += 1;
+        }
+        while let Some(estimate) = self.estimate.try_recv()? {
+            recorder.on_estimate(&estimate)?;
+            n.estimate += 1;
+        }
+        while let Some(truth) = self.truth.try_recv()? {
+            recorder.on_truth(&truth)?;
+            n.truth += 1;
+        }
+        while let Some(raw) = self.raw.try_recv()? {
+            recorder.on_raw(&raw, monotonic_ns());
+            n.raw += 1;
+        }
+        while let Some(nav) = self.nav.try_recv()? {
+            recorder.on_nav(&nav, monotonic_ns())?;
+            n.nav += 1;
+        }
+        if n.estimate > 0 {
+            save_latencies(recorder, run_dir);
+        }
+        Ok(n)
+    }
+}
+
+/// Saves the recorder's histograms to `DIR/latency/STEM.hdr`; a failure is logged (latency files are
+/// measurements, not state: the run goes on).
+pub fn save_latencies<S: Sink>(recorder: &Recorder<S>, run_dir: &RunDir) {
+    for (stem, histogram) in recorder.latencies().named() {
+        let path = run_dir.latency(stem);
+        if let Err(e) = histogram.save(&path) {
+            runtime::log!(PROCESS, "warning: {}: {e}", path.display());
+        }
+    }
+}

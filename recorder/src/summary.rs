@@ -1,0 +1,629 @@
+//! `DIR/summary.json`: the run in one file — completeness, cycles, mode switches with their reasons, navigation
+//! error against truth, sample counts, latency per hop, wall time, restarts and faults.
+//!
+//! Built by [`build`] from a [`Recorder`] and the files other processes left in the run directory:
+//! `records/decisions.jsonl` (the supervisor's reasons), `latency/*.hdr` (every hop's histogram),
+//! `restarts.json` and `faults.json` (the launcher's). A file that is absent gives the documented default; a file
+//! that cannot be read or parsed gives the default too and a line in `warnings`, so a summary is always written.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use model::Param;
+use protocol::payloads::{Estimate, ModeCommand, PARAM_COUNT};
+use runtime::{LatencyHistogram, RunDir};
+use serde::Serialize;
+use serde_json::{Map, Value};
+
+use crate::error::RecorderError;
+use crate::records::{DECISIONS_JSONL, Sink, mode_name, monitored_param_name};
+use crate::recorder::{Expected, RAW_TO_ESTIMATOR, RAW_TO_NAV, Recorder, SampleCounts};
+use crate::stats::NavErrorReport;
+
+/// Why the recorder stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    /// Nav for every sample and an estimate for every cycle arrived.
+    Complete,
+    /// The last sample had arrived, then nothing new for the grace period.
+    GraceTimeout,
+    /// SIGINT / SIGTERM (or `protocol::request_stop`).
+    Stopped,
+}
+
+/// One line of the supervisor's `decisions.jsonl` (only the fields the recorder uses).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DecisionEntry {
+    /// `Estimate::cycle` the decision was taken on.
+    pub cycle: u64,
+    /// `stay`, `switch_to_full`, `switch_to_reduced`, …
+    pub decision: String,
+    /// The supervisor's explanation.
+    pub reason: String,
+}
+
+impl DecisionEntry {
+    /// Whether the decision asks for a mode change (anything but `stay`).
+    pub fn is_switch(&self) -> bool {
+        self.decision != "stay"
+    }
+}
+
+/// Reads `decisions.jsonl`: one JSON object per line with at least `cycle`, `decision`, `reason`. Returns the
+/// entries and a warning per line that is not such an object. An absent file gives no entries.
+pub fn read_decisions(path: &Path) -> (Vec<DecisionEntry>, Vec<String>) {
+    let text = match std::fs::read_to_string(path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return (Vec::new(), Vec::new()),
+        Err(e) => return (Vec::new(), vec![format!("{}: {e}", path.display())]),
+    };
+    let mut entries = Vec::new();
+    let mut warnings = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let parsed = serde_json::from_str::<Value>(line).ok().and_then(|v| {
+            Some(DecisionEntry {
+                cycle: v.get("cycle")?.as_u64()?,
+                decision: v.get("decision")?.as_str()?.to_string(),
+                reason: v.get("reason").and_then(Value::as_str).unwrap_or("").to_string(),
+            })
+        });
+        match parsed {
+            Some(entry) => entries.push(entry),
+            None => warnings.push(format!(
+                "{}:{}: not a JSON object with a numeric 'cycle' and a string 'decision'",
+                path.display(),
+                i + 1
+            )),
+        }
+    }
+    (entries, warnings)
+}
+
+/// A mode switch seen in the estimates: cycle `cycle` was the first one estimated in mode `to`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Switch {
+    /// The first cycle in the new mode.
+    pub cycle: u64,
+    /// Its start t0 [s] (simulated): the switch takes effect there.
+    pub t_s: f64,
+    /// Mode of the cycle before (`full` / `reduced`).
+    pub from: String,
+    /// Mode of this cycle.
+    pub to: String,
+    /// `seq` of the mode command the estimator says it applied (`Estimate::mode_command_seq`), if any.
+    pub command_seq: Option<u64>,
+    /// Cycle whose estimate triggered the command, if the command was received.
+    pub decided_at_cycle: Option<u64>,
+    /// Why: the supervisor's `reason` from `decisions.jsonl` if it is there, else a text made of the command's
+    /// fields, else a note that no command is known.
+    pub reason: String,
+}
+
+/// The switches of a run: every pair of consecutive estimates (by cycle) whose mode differs, with the command
+/// that caused it and the reason (see [`Switch::reason`]).
+pub fn switches(
+    estimates: &BTreeMap<u64, Estimate>,
+    commands: &BTreeMap<u64, ModeCommand>,
+    decisions: &[DecisionEntry],
+) -> Vec<Switch> {
+    let ordered: Vec<&Estimate> = estimates.values().collect();
+    ordered
+        .windows(2)
+        .filter(|pair| pair[0].mode != pair[1].mode)
+        .map(|pair| {
+            let (before, after) = (pair[0], pair[1]);
+            let command = (after.mode_command_seq != 0).then(|| commands.get(&after.mode_command_seq)).flatten();
+            let decided_at = command.map(|c| c.decided_at_cycle);
+            // The decision behind the command; without a command, the last switch decision before this cycle.
+            let decision = match decided_at {
+                Some(cycle) => decisions.iter().rev().find(|d| d.cycle == cycle && d.is_switch()),
+                None => decisions
+                    .iter()
+                    .rev()
+                    .find(|d| d.is_switch() && d.cycle < after.cycle && d.cycle >= before.cycle),
+            };
+            let reason = match (decision, command) {
+                (Some(d), _) if !d.reason.is_empty() => d.reason.clone(),
+                (_, Some(c)) => command_reason(c),
+                (Some(d), None) => format!("supervisor decision '{}' at cycle {}", d.decision, d.cycle),
+                (None, None) if after.mode_command_seq != 0 => {
+                    format!("mode command {} (not received by the recorder)", after.mode_command_seq)
+                }
+                (None, None) => "no mode command known".to_string(),
+            };
+            Switch {
+                cycle: after.cycle,
+                t_s: after.t0_s,
+                from: mode_name(before.mode),
+                to: mode_name(after.mode),
+                command_seq: (after.mode_command_seq != 0).then_some(after.mode_command_seq),
+                decided_at_cycle: decided_at,
+                reason,
+            }
+        })
+        .collect()
+}
+
+/// A reason text from a command's own fields.
+pub fn command_reason(c: &ModeCommand) -> String {
+    let param = monitored_param_name(c.monitored_param).unwrap_or("no single parameter");
+    format!(
+        "mode command {} decided at cycle {}: {} to {}, statistic {} against thresholds [{}, {}] (reason code {})",
+        c.seq,
+        c.decided_at_cycle,
+        param,
+        mode_name(c.mode),
+        c.statistic,
+        c.threshold_low,
+        c.threshold_high,
+        c.reason_code
+    )
+}
+
+/// One entry of `cycles` in `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CycleSummary {
+    /// `Estimate::cycle`.
+    pub index: u64,
+    /// Cycle start [s].
+    pub t0_s: f64,
+    /// Cycle end [s].
+    pub t1_s: f64,
+    /// `full` or `reduced`.
+    pub mode: String,
+    /// ΔF of the active parameters, relative to t0, by SI name (SI units of each parameter).
+    pub estimate: Map<String, Value>,
+    /// 1σ of ΔF of the active parameters, by SI name.
+    pub sigma: Map<String, Value>,
+    /// The cumulative compensation after the cycle, all eight parameters by SI name.
+    pub compensation: Map<String, Value>,
+    /// Rank of the information matrix.
+    pub rank: u8,
+    /// Scalar measurements in the cycle.
+    pub n_measurements: u64,
+    /// Weighted residual sum of squares (dimensionless).
+    pub residual_chi2: f64,
+    /// Its degrees of freedom.
+    pub dof: f64,
+    /// Id of the compensation state after the cycle.
+    pub compensation_id: u64,
+    /// Last mode command applied (0 = none).
+    pub mode_command_seq: u64,
+}
+
+impl CycleSummary {
+    /// The summary entry of one estimate.
+    pub fn of(e: &Estimate) -> CycleSummary {
+        let by_name = |values: &[f64; PARAM_COUNT], only_active: bool| -> Map<String, Value> {
+            Param::ALL
+                .iter()
+                .filter(|p| !only_active || e.is_active(p.index()))
+                .map(|p| (p.name().to_string(), json_number(values[p.index()])))
+                .collect()
+        };
+        CycleSummary {
+            index: e.cycle,
+            t0_s: e.t0_s,
+            t1_s: e.t1_s,
+            mode: mode_name(e.mode),
+            estimate: by_name(&e.delta, true),
+            sigma: by_name(&e.sigma, true),
+            compensation: by_name(&e.compensation, false),
+            rank: e.rank,
+            n_measurements: e.n_measurements,
+            residual_chi2: e.residual_chi2,
+            dof: e.dof,
+            compensation_id: e.compensation_id,
+            mode_command_seq: e.mode_command_seq,
+        }
+    }
+}
+
+fn json_number(v: f64) -> Value {
+    serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number)
+}
+
+/// `nav_error` in `summary.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct NavErrorSection {
+    /// The INS alone: truth `error_position_m` / `error_velocity_mps`.
+    pub uncompensated: NavErrorReport,
+    /// The compensated solution: nav − true vehicle motion, all samples.
+    pub compensated: NavErrorReport,
+    /// The compensated solution over the samples not flagged degraded.
+    pub compensated_nominal: NavErrorReport,
+}
+
+/// A fault of the scenario, as written to `scenario_faults`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScenarioFault {
+    /// Start [s].
+    pub at_s: f64,
+    /// SI name of the parameter.
+    pub param: String,
+    /// Step [SI unit of the parameter].
+    pub step: f64,
+    /// Ramp [SI unit per s].
+    pub ramp_per_s: f64,
+    /// End of the ramp [s], null if none.
+    pub until_s: Option<f64>,
+}
+
+/// The whole `summary.json` (key order as written).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// The scenario file.
+    pub scenario: String,
+    /// Nav for every sample and an estimate for every cycle arrived.
+    pub complete: bool,
+    /// Why the recorder stopped.
+    pub end: EndReason,
+    /// What a complete run delivers.
+    pub expected: Expected,
+    /// Wall time from the recorder's start to the summary [s].
+    pub wall_s: f64,
+    /// Per cycle, in cycle order.
+    pub cycles: Vec<CycleSummary>,
+    /// Mode switches.
+    pub switches: Vec<Switch>,
+    /// Navigation error against truth.
+    pub nav_error: NavErrorSection,
+    /// Counts.
+    pub samples: SampleCounts,
+    /// Latency per hop [µs] by file stem: `p50`, `p90`, `p99`, `p999`, `max`, `count`.
+    pub latency_us: Map<String, Value>,
+    /// `DIR/restarts.json` as written by the launcher, else `[]`.
+    pub restarts: Value,
+    /// `DIR/faults.json` as written by the launcher, else `{}`.
+    pub faults: Value,
+    /// The faults of the scenario file.
+    pub scenario_faults: Vec<ScenarioFault>,
+    /// Files that could not be read or parsed (their defaults were used).
+    pub warnings: Vec<String>,
+}
+
+/// What [`build`] needs besides the recorder.
+#[derive(Debug, Clone, Copy)]
+pub struct SummaryContext<'a> {
+    /// The scenario file, as given on the command line.
+    pub scenario_path: &'a Path,
+    /// The scenario's faults.
+    pub scenario_faults: &'a [scenario::Fault],
+    /// The run directory (for decisions, latency files, restarts, faults).
+    pub run_dir: &'a RunDir,
+    /// Wall time since the recorder started [s].
+    pub wall_s: f64,
+    /// Why the recorder stopped.
+    pub end: EndReason,
+}
+
+/// The summary of `recorder` in the context `cx` (reads the other processes' files, see the module docs).
+pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summary {
+    let mut warnings = Vec::new();
+    let (decisions, w) = read_decisions(&cx.run_dir.record(DECISIONS_JSONL));
+    warnings.extend(w);
+    let latency_us = latency_section(recorder, cx.run_dir, &mut warnings);
+    let restarts = read_json_or(&cx.run_dir.file("restarts.json"), Value::Array(Vec::new()), &mut warnings);
+    let faults = read_json_or(&cx.run_dir.file("faults.json"), Value::Object(Map::new()), &mut warnings);
+    Summary {
+        scenario: cx.scenario_path.display().to_string(),
+        complete: recorder.is_complete(),
+        end: cx.end,
+        expected: recorder.expected(),
+        wall_s: cx.wall_s,
+        cycles: recorder.estimates().values().map(CycleSummary::of).collect(),
+        switches: switches(recorder.estimates(), recorder.commands(), &decisions),
+        nav_error: NavErrorSection {
+            uncompensated: recorder.uncompensated().report(),
+            compensated: recorder.compensated().report(),
+            compensated_nominal: recorder.compensated_nominal().report(),
+        },
+        samples: recorder.counts(),
+        latency_us,
+        restarts,
+        faults,
+        scenario_faults: cx
+            .scenario_faults
+            .iter()
+            .map(|f| ScenarioFault {
+                at_s: f.at_s,
+                param: f.param.name().to_string(),
+                step: f.step,
+                ramp_per_s: f.ramp_per_s,
+                until_s: f.until_s,
+            })
+            .collect(),
+        warnings,
+    }
+}
+
+/// `latency_us`: the recorder's own histograms from memory, then `raw_to_estimator` (count 0 if its file is
+/// absent), then every other `DIR/latency/*.hdr` by file stem, in name order.
+fn latency_section<S: Sink>(recorder: &Recorder<S>, run_dir: &RunDir, warnings: &mut Vec<String>) -> Map<String, Value> {
+    let mut out = Map::new();
+    let own = recorder.latencies().named();
+    for (stem, histogram) in own {
+        out.insert(stem.to_string(), histogram.summary_us());
+    }
+    let dir = run_dir.root().join("latency");
+    let mut files: Vec<(String, std::path::PathBuf)> = match std::fs::read_dir(&dir) {
+        Ok(entries) => entries
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "hdr"))
+            .filter_map(|p| Some((p.file_stem()?.to_str()?.to_string(), p)))
+            .collect(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => {
+            warnings.push(format!("{}: {e}", dir.display()));
+            Vec::new()
+        }
+    };
+    // raw_to_estimator first among the others, so it is always next to raw_to_nav.
+    files.sort_by(|a, b| (a.0 != RAW_TO_ESTIMATOR, &a.0).cmp(&(b.0 != RAW_TO_ESTIMATOR, &b.0)));
+    if !files.iter().any(|(stem, _)| stem == RAW_TO_ESTIMATOR) {
+        out.insert(RAW_TO_ESTIMATOR.to_string(), LatencyHistogram::new().summary_us());
+    }
+    for (stem, path) in files {
+        if own.iter().any(|(s, _)| *s == stem) {
+            continue;
+        }
+        match LatencyHistogram::load(&path) {
+            Ok(Some(h)) => {
+                out.insert(stem, h.summary_us());
+            }
+            Ok(None) => {}
+            Err(e) => {
+                warnings.push(format!("{}: {e}", path.display()));
+                if stem == RAW_TO_ESTIMATOR {
+                    out.insert(stem, LatencyHistogram::new().summary_us());
+                }
+            }
+        }
+    }
+    debug_assert!(out.contains_key(RAW_TO_NAV));
+    out
+}
+
+/// The JSON in `path`, or `default` when the file is absent (or unreadable: then with a warning).
+fn read_json_or(path: &Path, default: Value, warnings: &mut Vec<String>) -> Value {
+    match std::fs::read(path) {
+        Ok(bytes) => serde_json::from_slice(&bytes).unwrap_or_else(|e| {
+            warnings.push(format!("{}: not JSON: {e}", path.display()));
+            default
+        }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => default,
+        Err(e) => {
+            warnings.push(format!("{}: {e}", path.display()));
+            default
+        }
+    }
+}
+
+/// Writes `summary` as pretty JSON to `path` atomically (temporary file, then rename).
+pub fn write(summary: &Summary, path: &Path) -> Result<(), RecorderError> {
+    let mut bytes = serde_json::to_vec_pretty(summary).expect("the summary serializes");
+    bytes.push(b'\n');
+    runtime::write_atomic(path, &bytes).map_err(|e| match e {
+        runtime::CheckpointError::Io { path, source } => RecorderError::Io { path, source },
+        other => RecorderError::Io { path: path.to_path_buf(), source: std::io::Error::other(other.to_string()) },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::records::NullSink;
+    use crate::recorder::tests::{estimate, nav, raw, truth};
+    use protocol::payloads::{MODE_FULL, MODE_REDUCED};
+
+    fn temp_dir(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("recorder-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("records")).unwrap();
+        std::fs::create_dir_all(dir.join("latency")).unwrap();
+        dir
+    }
+
+    fn command(seq: u64, mode: u8, decided_at_cycle: u64) -> ModeCommand {
+        ModeCommand {
+            seq,
+            mode,
+            decided_at_cycle,
+            monitored_param: 1,
+            statistic: 5.2,
+            threshold_low: -4.6,
+            threshold_high: 4.6,
+            ..ModeCommand::default()
+        }
+    }
+
+    #[test]
+    fn switches_from_consecutive_estimates_with_reasons() {
+        let estimates: BTreeMap<u64, Estimate> = [
+            estimate(0, MODE_FULL, 0),
+            estimate(1, MODE_REDUCED, 1),
+            estimate(2, MODE_REDUCED, 1),
+            estimate(3, MODE_FULL, 2),
+            estimate(4, MODE_REDUCED, 3),
+        ]
+        .into_iter()
+        .map(|e| (e.cycle, e))
+        .collect();
+        let commands: BTreeMap<u64, ModeCommand> =
+            [command(1, MODE_REDUCED, 0), command(2, MODE_FULL, 2)].into_iter().map(|c| (c.seq, c)).collect();
+        let decisions = vec![
+            DecisionEntry { cycle: 0, decision: "switch_to_reduced".into(), reason: "all |f/σ| < 3".into() },
+            DecisionEntry { cycle: 1, decision: "stay".into(), reason: "Λ inside".into() },
+            DecisionEntry { cycle: 2, decision: "stay".into(), reason: "a stay on the same cycle".into() },
+            DecisionEntry { cycle: 2, decision: "switch_to_full".into(), reason: "Λ above ln A for f2".into() },
+        ];
+        let s = switches(&estimates, &commands, &decisions);
+        assert_eq!(s.len(), 3);
+        assert_eq!((s[0].cycle, s[0].from.as_str(), s[0].to.as_str()), (1, "full", "reduced"));
+        assert_eq!(s[0].reason, "all |f/σ| < 3");
+        assert_eq!(s[0].decided_at_cycle, Some(0));
+        assert_eq!(s[0].t_s, 10.0);
+        assert_eq!((s[1].cycle, s[1].to.as_str()), (3, "full"));
+        assert_eq!(s[1].reason, "Λ above ln A for f2");
+        // Command 3 was never received and no decision names cycle 3 or later.
+        assert_eq!(s[2].command_seq, Some(3));
+        assert_eq!(s[2].reason, "mode command 3 (not received by the recorder)");
+
+        // Without decisions.jsonl the command's fields give the reason.
+        let s = switches(&estimates, &commands, &[]);
+        assert!(s[1].reason.starts_with("mode command 2 decided at cycle 2: gyro_drift_radps to full"), "{}", s[1].reason);
+    }
+
+    #[test]
+    fn decisions_file_is_read_tolerantly() {
+        let dir = temp_dir("decisions");
+        let path = dir.join("records").join(DECISIONS_JSONL);
+        std::fs::write(
+            &path,
+            "{\"cycle\":3,\"decision\":\"switch_to_full\",\"reason\":\"r\",\"extra\":1}\n\nnot json\n{\"cycle\":4}\n",
+        )
+        .unwrap();
+        let (entries, warnings) = read_decisions(&path);
+        assert_eq!(entries, [DecisionEntry { cycle: 3, decision: "switch_to_full".into(), reason: "r".into() }]);
+        assert_eq!(warnings.len(), 2);
+        assert!(warnings[0].contains(":3:"), "{warnings:?}");
+        assert_eq!(read_decisions(&dir.join("absent.jsonl")), (vec![], vec![]));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn summary_has_every_documented_key() {
+        let dir = temp_dir("summary");
+        let run_dir = RunDir::new(&dir);
+        let mut estimator = LatencyHistogram::new();
+        estimator.record_since(0, 250_000);
+        estimator.save(&run_dir.latency(RAW_TO_ESTIMATOR)).unwrap();
+        let mut other = LatencyHistogram::new();
+        other.record_since(0, 1_000);
+        other.save(&run_dir.latency("estimate_to_compensator")).unwrap();
+        std::fs::write(run_dir.file("restarts.json"), r#"[{"process":"estimator","at_wall_s":3.5}]"#).unwrap();
+
+        let mut r = Recorder::new(Expected { samples: 4, cycles: 2 }, NullSink);
+        for seq in 0..4 {
+            r.on_raw(&raw(seq), 1_000_000 * seq + 10_000);
+            r.on_truth(&truth(seq)).unwrap();
+            r.on_nav(&nav(seq), 1_000_000 * seq + 400_000).unwrap();
+        }
+        r.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
+        r.on_mode(&command(1, MODE_REDUCED, 0)).unwrap();
+        r.on_estimate(&estimate(1, MODE_REDUCED, 1)).unwrap();
+        r.finish().unwrap();
+
+        let scenario_path = Path::new("scenarios/short.toml");
+        let faults = [scenario::Fault {
+            at_s: 3600.0,
+            param: Param::GyroDrift,
+            step: 5e-8,
+            ramp_per_s: 0.0,
+            until_s: None,
+        }];
+        let cx = SummaryContext {
+            scenario_path,
+            scenario_faults: &faults,
+            run_dir: &run_dir,
+            wall_s: 1.25,
+            end: EndReason::Complete,
+        };
+        let summary = build(&r, &cx);
+        write(&summary, &run_dir.summary()).unwrap();
+        let json: Value = serde_json::from_slice(&std::fs::read(run_dir.summary()).unwrap()).unwrap();
+
+        let keys: Vec<&str> = json.as_object().unwrap().keys().map(String::as_str).collect();
+        assert_eq!(
+            keys,
+            [
+                "scenario", "complete", "end", "expected", "wall_s", "cycles", "switches", "nav_error", "samples",
+                "latency_us", "restarts", "faults", "scenario_faults", "warnings"
+            ]
+        );
+        assert_eq!(json["scenario"], "scenarios/short.toml");
+        assert_eq!(json["complete"], true);
+        assert_eq!(json["end"], "complete");
+        let cycle = &json["cycles"][1];
+        for key in [
+            "index", "t0_s", "t1_s", "mode", "estimate", "sigma", "compensation", "rank", "n_measurements",
+            "residual_chi2", "dof", "compensation_id", "mode_command_seq",
+        ] {
+            assert!(cycle.get(key).is_some(), "cycles[1].{key} missing: {cycle}");
+        }
+        assert_eq!(cycle["mode"], "reduced");
+        let names: Vec<&String> = cycle["estimate"].as_object().unwrap().keys().collect();
+        assert_eq!(names, ["initial_velocity_mps", "initial_tilt_rad", "initial_position_m"]);
+        assert_eq!(json["cycles"][0]["estimate"].as_object().unwrap().len(), 8);
+        assert_eq!(cycle["compensation"].as_object().unwrap().len(), 8);
+
+        let switch = &json["switches"][0];
+        for key in ["cycle", "t_s", "from", "to", "command_seq", "decided_at_cycle", "reason"] {
+            assert!(switch.get(key).is_some(), "switches[0].{key} missing: {switch}");
+        }
+        assert_eq!((switch["from"].as_str(), switch["to"].as_str()), (Some("full"), Some("reduced")));
+
+        for side in ["uncompensated", "compensated", "compensated_nominal"] {
+            for key in ["position_rms_m", "position_max_m", "velocity_rms_mps", "velocity_max_mps", "samples"] {
+                assert!(json["nav_error"][side].get(key).is_some(), "nav_error.{side}.{key}");
+            }
+        }
+        assert_eq!(json["nav_error"]["uncompensated"]["position_max_m"], 100.0);
+        for key in ["raw", "truth", "nav", "lost", "degraded", "nav_without_truth", "estimates", "mode_commands"] {
+            assert!(json["samples"].get(key).is_some(), "samples.{key}");
+        }
+        assert_eq!(json["samples"]["raw"], 4);
+        assert_eq!(json["samples"]["lost"], 0);
+        assert_eq!(json["samples"]["degraded"], 2);
+
+        let latency = json["latency_us"].as_object().unwrap();
+        let stems: Vec<&str> = latency.keys().map(String::as_str).collect();
+        assert_eq!(stems, ["raw_to_nav", "raw_to_recorder", "nav_to_recorder", "raw_to_estimator", "estimate_to_compensator"]);
+        for (stem, value) in latency {
+            for key in ["p50", "p90", "p99", "p999", "max", "count"] {
+                assert!(value.get(key).is_some(), "latency_us.{stem}.{key}");
+            }
+        }
+        assert_eq!(latency["raw_to_nav"]["count"], 4);
+        assert!((latency["raw_to_nav"]["p50"].as_f64().unwrap() - 400.0).abs() < 1.0);
+        assert_eq!(latency["raw_to_estimator"]["count"], 1);
+        assert!((latency["raw_to_estimator"]["max"].as_f64().unwrap() - 250.0).abs() < 0.5);
+
+        assert_eq!(json["restarts"][0]["process"], "estimator");
+        assert_eq!(json["faults"], serde_json::json!({}));
+        assert_eq!(json["scenario_faults"][0]["param"], "gyro_drift_radps");
+        assert_eq!(json["wall_s"], 1.25);
+        assert_eq!(json["warnings"], serde_json::json!([]));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn raw_to_estimator_is_reported_with_count_zero_when_absent() {
+        let dir = temp_dir("latency-absent");
+        let run_dir = RunDir::new(&dir);
+        std::fs::write(run_dir.file("faults.json"), "{not json").unwrap();
+        let r = Recorder::new(Expected { samples: 1, cycles: 1 }, NullSink);
+        let cx = SummaryContext {
+            scenario_path: Path::new("s.toml"),
+            scenario_faults: &[],
+            run_dir: &run_dir,
+            wall_s: 0.0,
+            end: EndReason::Stopped,
+        };
+        let s = build(&r, &cx);
+        assert_eq!(s.latency_us[RAW_TO_ESTIMATOR]["count"], 0);
+        assert!(!s.complete);
+        assert_eq!(s.faults, serde_json::json!({}));
+        assert_eq!(s.restarts, serde_json::json!([]));
+        assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
+        let json = serde_json::to_value(&s).unwrap();
+        assert_eq!(json["end"], "stopped");
+        assert!(json["nav_error"]["compensated"]["position_rms_m"].is_null(), "no sample: null, not NaN");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
