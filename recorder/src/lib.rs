@@ -13,9 +13,10 @@
 //!   `decisions.jsonl` or the commands), error, counts, latency of every hop, restarts and faults.
 //! - [`plot`]: `position_error.svg` and `sprt.svg` from the CSV records (plotters, SVG backend only).
 //! - [`table`]: a small CSV reader for `recorder plot`.
+//! - [`report`]: `recorder report`, `summary.json` as a short text (launch.sh prints it).
 //! - [`run`](mod@run): the IPC loop of `recorder run` (waiting, draining, when a run ends).
 //! - [`error`]: [`RecorderError`].
-//! - `main.rs`: the command line, `recorder run` and `recorder plot`.
+//! - `main.rs`: the command line: `recorder run`, `recorder plot`, `recorder report`.
 //!
 //! # Files of the run directory
 //! ```text
@@ -25,7 +26,7 @@
 //! DIR/records/decisions.jsonl, sprt.csv                                      (read; the supervisor's)
 //! DIR/latency/raw_to_nav.hdr, raw_to_recorder.hdr, nav_to_recorder.hdr       (written)
 //! DIR/latency/*.hdr          the other processes' hops                       (read)
-//! DIR/restarts.json, faults.json                                             (read; the launcher's)
+//! DIR/restarts.json, faults.json, faults.jsonl                               (read; the launcher's)
 //! DIR/summary.json, position_error.svg, sprt.svg                             (written at the end)
 //! ```
 //!
@@ -38,6 +39,7 @@ pub mod join;
 pub mod plot;
 pub mod records;
 pub mod recorder;
+pub mod report;
 pub mod run;
 pub mod stats;
 pub mod summary;

@@ -1,5 +1,5 @@
-//! `recorder`: records a pipeline run (`run`) or redraws its pictures from the records (`plot`). Errors are one
-//! line on stderr and exit code 2.
+//! `recorder`: records a pipeline run (`run`), redraws its pictures from the records (`plot`) or prints its
+//! summary (`report`). Errors are one line on stderr and exit code 2.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -36,6 +36,12 @@ enum Command {
         #[arg(long, env = "SELFORG_SCENARIO")]
         scenario: Option<PathBuf>,
     },
+    /// Print DIR/summary.json as a short text.
+    Report {
+        /// Run directory holding summary.json.
+        #[arg(long, env = "SELFORG_RUN_DIR", default_value = "runs/latest")]
+        run_dir: PathBuf,
+    },
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -58,6 +64,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             for file in recorder::plot::plot_run(&runtime::RunDir::new(run_dir), &faults, duration_s)? {
                 println!("{}", file.display());
             }
+        }
+        Command::Report { run_dir } => {
+            print!("{}", recorder::report::report_file(&runtime::RunDir::new(run_dir).summary())?);
         }
     }
     Ok(())

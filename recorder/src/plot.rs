@@ -244,8 +244,10 @@ fn position_error(path: &Path, nav: &NavSeries, modes: &[ModeSpan], faults: &[Fa
         scale = nav.compensated_m.clone();
     }
     let (lo, hi) = padded_range(scale.iter().copied());
+    // Values off the scale (the degraded start) break the line; the σ band is clamped to the panel.
+    let inside = |v: f64| if (lo..=hi).contains(&v) { v } else { f64::NAN };
     let clamp = |v: f64| if v.is_finite() { v.clamp(lo, hi) } else { v };
-    let comp_c: Vec<f64> = nav.compensated_m.iter().map(|v| clamp(*v)).collect();
+    let comp_c: Vec<f64> = nav.compensated_m.iter().map(|v| inside(*v)).collect();
     let up: Vec<f64> = nav.sigma_m.iter().map(|s| clamp(*s)).collect();
     let down: Vec<f64> = nav.sigma_m.iter().map(|s| clamp(-*s)).collect();
     let comp = thin(&hours, &comp_c, MAX_POINTS);
@@ -365,9 +367,10 @@ fn panel(
         if i == 0 {
             series.label("fault").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
         }
-        let y = y_hi - (y_hi - y_lo) * (0.05 + 0.06 * (i % 4) as f64);
+        let y = y_hi - (y_hi - y_lo) * (0.03 + 0.06 * (i % 4) as f64);
+        let x_text = x + 0.004 * x_end_h;
         chart
-            .draw_series(std::iter::once(Text::new(format!(" {}", fault.label), (x, y), ("sans-serif", 13))))
+            .draw_series(std::iter::once(Text::new(fault.label.clone(), (x_text, y), ("sans-serif", 13))))
             .map_err(e)?;
     }
     draw(&mut chart)?;

@@ -280,6 +280,9 @@ pub struct Summary {
     pub restarts: Value,
     /// `DIR/faults.json` as written by the launcher, else `{}`.
     pub faults: Value,
+    /// The lines of `DIR/faults.jsonl` (the launcher's injected kills and stalls, one JSON object each), else
+    /// `[]`.
+    pub injected_faults: Vec<Value>,
     /// The faults of the scenario file.
     pub scenario_faults: Vec<ScenarioFault>,
     /// Files that could not be read or parsed (their defaults were used).
@@ -309,6 +312,7 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
     let latency_us = latency_section(recorder, cx.run_dir, &mut warnings);
     let restarts = read_json_or(&cx.run_dir.file("restarts.json"), Value::Array(Vec::new()), &mut warnings);
     let faults = read_json_or(&cx.run_dir.file("faults.json"), Value::Object(Map::new()), &mut warnings);
+    let injected_faults = read_json_lines(&cx.run_dir.file("faults.jsonl"), &mut warnings);
     Summary {
         scenario: cx.scenario_path.display().to_string(),
         complete: recorder.is_complete(),
@@ -326,6 +330,7 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
         latency_us,
         restarts,
         faults,
+        injected_faults,
         scenario_faults: cx
             .scenario_faults
             .iter()
@@ -402,6 +407,26 @@ fn read_json_or(path: &Path, default: Value, warnings: &mut Vec<String>) -> Valu
             default
         }
     }
+}
+
+/// The JSON objects of a JSON-lines file (blank lines skipped); `[]` when absent; a bad line is a warning.
+fn read_json_lines(path: &Path, warnings: &mut Vec<String>) -> Vec<Value> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Vec::new(),
+        Err(e) => {
+            warnings.push(format!("{}: {e}", path.display()));
+            return Vec::new();
+        }
+    };
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        match serde_json::from_str(line) {
+            Ok(value) => out.push(value),
+            Err(e) => warnings.push(format!("{}:{}: not JSON: {e}", path.display(), i + 1)),
+        }
+    }
+    out
 }
 
 /// Writes `summary` as pretty JSON to `path` atomically (temporary file, then rename).
@@ -507,6 +532,7 @@ mod tests {
         other.record_since(0, 1_000);
         other.save(&run_dir.latency("estimate_to_compensator")).unwrap();
         std::fs::write(run_dir.file("restarts.json"), r#"[{"process":"estimator","at_wall_s":3.5}]"#).unwrap();
+        std::fs::write(run_dir.file("faults.jsonl"), "{\"kind\": \"kill\", \"process\": \"estimator\"}\n").unwrap();
 
         let mut r = Recorder::new(Expected { samples: 4, cycles: 2 }, NullSink);
         for seq in 0..4 {
@@ -543,7 +569,7 @@ mod tests {
             keys,
             [
                 "scenario", "complete", "end", "expected", "wall_s", "cycles", "switches", "nav_error", "samples",
-                "latency_us", "restarts", "faults", "scenario_faults", "warnings"
+                "latency_us", "restarts", "faults", "injected_faults", "scenario_faults", "warnings"
             ]
         );
         assert_eq!(json["scenario"], "scenarios/short.toml");
@@ -596,6 +622,7 @@ mod tests {
 
         assert_eq!(json["restarts"][0]["process"], "estimator");
         assert_eq!(json["faults"], serde_json::json!({}));
+        assert_eq!(json["injected_faults"][0]["kind"], "kill");
         assert_eq!(json["scenario_faults"][0]["param"], "gyro_drift_radps");
         assert_eq!(json["wall_s"], 1.25);
         assert_eq!(json["warnings"], serde_json::json!([]));
