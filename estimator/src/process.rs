@@ -7,7 +7,7 @@
 
 use crate::runner::{CycleReport, Epoch, EpochRejection, ModeRequest, Runner, RunnerConfig, RunnerState};
 use model::{PARAM_COUNT, ParamSet};
-use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, RawSample};
+use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, RawSample};
 use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
 use runtime::{LatencyHistogram, RunDir, load_checkpoint, log, save_checkpoint};
 use scenario::{RunMode, Scenario};
@@ -64,6 +64,12 @@ pub fn runner_config(scenario: &Scenario) -> RunnerConfig {
     }
 }
 
+/// How long the estimator waits at a cycle boundary for the supervisor's answer to the estimate it just
+/// published, so that the decision on cycle j governs cycle j + 1 whatever the run's speed. When the
+/// supervisor does not answer in time (it is down), the estimator goes on and stops waiting until the
+/// supervisor answers again.
+pub const DECISION_WAIT: Duration = Duration::from_secs(2);
+
 /// Runs until a stop is requested.
 pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyhow::Result<()> {
     run_dir.create()?;
@@ -85,56 +91,101 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let raw = bus.subscriber(services::RAW)?;
     let modes = bus.subscriber(services::MODE)?;
     let estimates = bus.publisher(services::ESTIMATE, Backpressure::Block)?;
-    let mut waiter = bus.waiter(&[&raw, &modes])?.with_interval(Duration::from_secs(1))?;
-
+    let mut supervisor_answers = true;
+    let mut last_decided_cycle: Option<u64> = None;
     let mut counters = Counters::default();
     let mut last_raw: Option<(u64, u64)> = None; // (sensor_instance, seq)
-    let mut last_origin_ns = 0;
-    let mut reports = Vec::new();
-    loop {
-        match waiter.wait()? {
-            WaitOutcome::Stop => break,
-            WaitOutcome::Tick => estimates.update_connections()?,
-            WaitOutcome::Ready | WaitOutcome::Timeout => {}
-        }
-        modes.drain(|command| {
-            counters.mode_commands += 1;
-            if fixed_mode {
-                counters.mode_commands_ignored_fixed_mode += 1;
-                log!(PROCESS, "mode command {} ignored: the scenario pins the mode to {}", command.seq, scenario.run().mode.name());
-            } else {
-                runner.request_mode(ModeRequest { seq: command.seq, active_mask: command.active_mask, forget_prior: command.forget_prior != 0 });
+    let mut commands = Vec::new();
+    'run: loop {
+        // Accumulate until a cycle closes (one WaitSet per process: the waiter is rebuilt after each boundary).
+        let mut waiter = bus.waiter(&[&raw, &modes])?.with_interval(Duration::from_secs(1))?;
+        let closed_cycle = 'cycle: loop {
+            match waiter.wait()? {
+                WaitOutcome::Stop => break 'run,
+                WaitOutcome::Tick => estimates.update_connections()?,
+                WaitOutcome::Ready | WaitOutcome::Timeout => {}
             }
-        })?;
-        raw.drain(|sample| {
-            latency.record_since(sample.origin_ns, monotonic_ns());
-            counters.raw_received += 1;
-            track_gaps(&mut counters, &mut last_raw, &sample);
-            let (closed, rejections) = runner.on_epoch(&epoch(&sample));
-            if rejections.is_empty() {
-                counters.epochs_accepted += 1;
+            modes.drain(|c| commands.push(c))?;
+            for command in commands.drain(..) {
+                take_command(&mut runner, &mut counters, &mut last_decided_cycle, fixed_mode, scenario, &command);
             }
-            for rejection in rejections {
-                let count = counters.rejected.entry(reason(&rejection)).or_default();
-                *count += 1;
-                if *count <= 5 || *count % LOG_EVERY == 0 {
-                    log!(PROCESS, "rejected ({} so far of this kind): {rejection}", count);
+            // Drain raw, but stop at a cycle boundary: the next cycle's samples wait for the decision.
+            while let Some(sample) = raw.try_recv()? {
+                latency.record_since(sample.origin_ns, monotonic_ns());
+                counters.raw_received += 1;
+                track_gaps(&mut counters, &mut last_raw, &sample);
+                let (reports, rejections) = runner.on_epoch(&epoch(&sample));
+                if rejections.is_empty() {
+                    counters.epochs_accepted += 1;
+                }
+                for rejection in rejections {
+                    let count = counters.rejected.entry(reason(&rejection)).or_default();
+                    *count += 1;
+                    if *count <= 5 || *count % LOG_EVERY == 0 {
+                        log!(PROCESS, "rejected ({} so far of this kind): {rejection}", count);
+                    }
+                }
+                for report in &reports {
+                    publish(&estimates, report, sample.origin_ns, &mut counters)?;
+                    save_checkpoint(&checkpoint_path, runner.state())?;
+                    latency.save(&latency_path)?;
+                    save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
+                }
+                if let Some(report) = reports.last() {
+                    if !supervisor_answers && last_decided_cycle.is_some_and(|c| c + 1 >= report.cycle) {
+                        supervisor_answers = true;
+                    }
+                    if supervisor_answers {
+                        break 'cycle report.cycle;
+                    }
                 }
             }
-            last_origin_ns = sample.origin_ns;
-            reports.extend(closed);
-        })?;
-        for report in reports.drain(..) {
-            publish(&estimates, &report, last_origin_ns, &mut counters)?;
-            save_checkpoint(&checkpoint_path, runner.state())?;
-            latency.save(&latency_path)?;
-            save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
+        };
+        drop(waiter);
+        // Lockstep at the boundary: wait for the decision on the cycle just closed before the next sample.
+        let mut mode_waiter = bus.waiter(&[&modes])?;
+        let deadline = std::time::Instant::now() + DECISION_WAIT;
+        while last_decided_cycle.is_none_or(|c| c < closed_cycle) {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                supervisor_answers = false;
+                log!(PROCESS, "no decision on cycle {closed_cycle} from the supervisor within {DECISION_WAIT:?}: going on without waiting until it answers again");
+                break;
+            }
+            if mode_waiter.wait_timeout(left)? == WaitOutcome::Stop {
+                break 'run;
+            }
+            modes.drain(|c| commands.push(c))?;
+            for command in commands.drain(..) {
+                take_command(&mut runner, &mut counters, &mut last_decided_cycle, fixed_mode, scenario, &command);
+            }
         }
     }
     latency.save(&latency_path)?;
     save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
     log!(PROCESS, "stopped at cycle {}: {}", runner.state().cycle, serde_json::to_string(&counters)?);
     Ok(())
+}
+
+/// One mode command (or the supervisor's restatement of the current mode) from the `mode` service.
+fn take_command(
+    runner: &mut Runner,
+    counters: &mut Counters,
+    last_decided_cycle: &mut Option<u64>,
+    fixed_mode: bool,
+    scenario: &Scenario,
+    command: &ModeCommand,
+) {
+    counters.mode_commands += 1;
+    *last_decided_cycle = Some(command.decided_at_cycle);
+    if fixed_mode {
+        if command.active_mask != runner.active().mask() {
+            counters.mode_commands_ignored_fixed_mode += 1;
+            log!(PROCESS, "mode command {} ignored: the scenario pins the mode to {}", command.seq, scenario.run().mode.name());
+        }
+    } else {
+        runner.request_mode(ModeRequest { seq: command.seq, active_mask: command.active_mask, forget_prior: command.forget_prior != 0 });
+    }
 }
 
 fn track_gaps(counters: &mut Counters, last: &mut Option<(u64, u64)>, sample: &RawSample) {

@@ -13,8 +13,11 @@
 //!   covariance, propagated to the new origin (the constants stay, the initial errors become the state at t0).
 //! - reduced: the reduced set without prior; its σ for the supervisor includes K·P_c·Kᵀ, P_c the compensation
 //!   covariance of the dropped parameters.
-//! - A mode command is applied at the next cycle boundary; one that would make the active set unobservable
-//!   is refused with a reason.
+//! - A mode command is applied at the next cycle boundary: a command that arrives before the first sample of
+//!   a cycle governs that cycle (so the supervisor's decision on cycle j, taken while the estimator waits at
+//!   the boundary, applies to cycle j + 1); one that arrives later waits for the cycle after. A command that
+//!   would make the active set unobservable (judged on the last closed cycle's information) is refused with
+//!   a reason, reported with the next estimate.
 
 use crate::{Accumulator, Consider, Matrix8, Measurement, MeasurementError, Prior, Solution, SolveError, solve_with_consider};
 use model::{Compensation, ErrorState, MeasurementKind, PARAM_COUNT, ParamSet, closed_form_state};
@@ -111,6 +114,10 @@ pub struct Runner {
     config: RunnerConfig,
     state: RunnerState,
     accumulator: Accumulator,
+    /// The last closed cycle's sums, to judge whether a commanded set is observable.
+    last_closed: Option<Accumulator>,
+    /// A refusal not yet reported.
+    refused: Option<(ModeRequest, String)>,
     last_seq: u64,
 }
 
@@ -134,7 +141,7 @@ impl Runner {
     /// Continues from a checkpoint; the open cycle starts empty.
     pub fn restore(config: RunnerConfig, state: RunnerState) -> Runner {
         let origin = state.cycle as f64 * config.cycle_s;
-        Runner { accumulator: Accumulator::new(origin, ParamSet::FULL), config, state, last_seq: 0 }
+        Runner { accumulator: Accumulator::new(origin, ParamSet::FULL), config, state, last_closed: None, refused: None, last_seq: 0 }
     }
 
     pub fn state(&self) -> &RunnerState {
@@ -189,6 +196,9 @@ impl Runner {
         while epoch.t_s >= self.cycle_end_s() {
             reports.push(self.close_cycle());
         }
+        if self.accumulator.count() == 0 {
+            self.apply_pending_mode();
+        }
         let compensation = if reports.is_empty() { compensation } else { self.compensation() };
         for m in measurements {
             let residual = Measurement { value: m.value - compensation.predicted_measurement(m.kind, m.t_s), ..m };
@@ -221,7 +231,7 @@ impl Runner {
         if let Ok(s) = &solution {
             self.apply(s, full, t1_s);
         }
-        let refused = self.apply_pending_mode();
+        let refused = self.refused.take();
         let report = CycleReport {
             cycle: self.state.cycle,
             active,
@@ -237,7 +247,7 @@ impl Runner {
             refused,
         };
         self.state.cycle += 1;
-        self.accumulator = Accumulator::new(t1_s, ParamSet::FULL);
+        self.last_closed = Some(std::mem::replace(&mut self.accumulator, Accumulator::new(t1_s, ParamSet::FULL)));
         report
     }
 
@@ -291,31 +301,38 @@ impl Runner {
         self.state.carried_prior = if full { Some(propagated) } else { self.state.carried_prior.map(|_| propagated) };
     }
 
-    /// Applies a pending mode command if the requested set is solvable; returns a refusal reason otherwise.
-    fn apply_pending_mode(&mut self) -> Option<(ModeRequest, String)> {
-        let request = self.state.pending.take()?;
+    /// Applies a pending mode command if the requested set is solvable; keeps the refusal reason otherwise.
+    fn apply_pending_mode(&mut self) {
+        let Some(request) = self.state.pending else { return };
+        // Without a closed cycle there is nothing to judge observability on: the command waits for one.
+        let Some(last) = self.last_closed.as_ref().filter(|a| a.count() > 0) else { return };
+        self.state.pending = None;
         self.state.last_mode_seq = request.seq;
         let requested = ParamSet::from_mask(request.active_mask);
-        let full = requested == ParamSet::FULL;
-        if requested.is_empty() {
-            return Some((request, "the requested parameter set is empty".to_string()));
-        }
-        if self.accumulator.count() > 0 {
-            let prior = if full { self.scenario_prior() } else { Prior::none() };
-            if let Err(SolveError::Unobservable { rank, need, combinations }) =
-                solve_with_consider(&self.accumulator, requested, &prior, None)
-            {
-                let names: Vec<String> = combinations.iter().map(|c| format!("({})", c.describe())).collect();
-                return Some((request, format!(
-                    "refused: {:?} would be unobservable (rank {rank} of {need}; {})", requested.names(), names.join("; ")
-                )));
+        if requested == self.active() {
+            // A restatement of the current mode (the supervisor answers every cycle).
+            if request.forget_prior {
+                self.state.carried_prior = None;
             }
+            return;
+        }
+        if requested.is_empty() {
+            self.refused = Some((request, "refused: the requested parameter set is empty".to_string()));
+            return;
+        }
+        let full = requested == ParamSet::FULL;
+        let prior = if full { self.scenario_prior() } else { Prior::none() };
+        if let Err(SolveError::Unobservable { rank, need, combinations }) = solve_with_consider(last, requested, &prior, None) {
+            let names: Vec<String> = combinations.iter().map(|c| format!("({})", c.describe())).collect();
+            self.refused = Some((request, format!(
+                "refused: {:?} would be unobservable (rank {rank} of {need}; {})", requested.names(), names.join("; ")
+            )));
+            return;
         }
         self.state.active_mask = requested.mask();
         if request.forget_prior {
             self.state.carried_prior = None;
         }
-        None
     }
 }
 

@@ -30,7 +30,8 @@ fn full_then_reduced_compensates_the_truth() {
     let mut rng = StdRng::seed_from_u64(5);
     let mut reports = Vec::new();
     for k in 0..(6 * 1800u64) {
-        if k == 10 {
+        // The supervisor's answer to cycle 0 arrives before the first sample of cycle 1: cycle 1 runs reduced.
+        if k == 1800 {
             runner.request_mode(ModeRequest { seq: 1, active_mask: ParamSet::REDUCED_DEFAULT.mask(), forget_prior: false });
         }
         let noise = [0; 3].map(|_: i32| StandardNormal.sample(&mut rng));
@@ -87,10 +88,10 @@ fn unobservable_mode_command_is_refused() {
     let bad = ParamSet::parse("f3,f5,f7,f8").unwrap();
     runner.request_mode(ModeRequest { seq: 1, active_mask: bad.mask(), forget_prior: false });
     let mut refused = None;
-    for k in 0..=600 {
+    for k in 0..=1200 {
         let (reports, _) = runner.on_epoch(&epoch(k, k as f64, [0.0; 3]));
         for r in reports {
-            refused = r.refused;
+            refused = refused.or(r.refused);
         }
     }
     let (request, reason) = refused.expect("the command is refused");

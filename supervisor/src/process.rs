@@ -1,14 +1,15 @@
 //! `supervisor run`: the sequential-test supervisor of the pipeline.
 //!
 //! For every `estimate` it feeds the [`Policy`] with the monitored parameters' estimates and σ (in reduced mode
-//! the consider σ, which includes the dropped parameters' uncertainty), and publishes a `mode` command when the
-//! policy switches. It writes the decision log (DIR/records/decisions.jsonl, one JSON object per cycle, and
+//! the consider σ, which includes the dropped parameters' uncertainty) and answers with a `mode` command: the
+//! commanded mode, restated when nothing changes (`reason_code` 0), so the estimator, which waits for the
+//! answer at each cycle boundary, knows the decision on cycle j before cycle j + 1 starts. It writes the decision log (DIR/records/decisions.jsonl, one JSON object per cycle, and
 //! DIR/records/sprt.csv, one row per cycle and monitored parameter) and checkpoints the policy (its test sums)
 //! at every cycle in DIR/checkpoints/supervisor.json. A restarted supervisor continues its sums; the estimate
 //! that the service's history replays to it is recognized as already seen.
 //!
 //! When the scenario pins the mode (`[run] mode = "full"` or `"reduced"`), it still runs and logs the tests but
-//! publishes no command.
+//! only restates the pinned mode.
 
 use crate::policy::{CycleResult, Decision, DecisionRecord, Mode, ParamEstimate, Policy, PolicyError};
 use crate::{ConfigError, SprtConfig};
@@ -22,6 +23,13 @@ use std::io::Write;
 use std::time::Duration;
 
 const PROCESS: &str = "supervisor";
+
+/// `ModeCommand::reason_code`: the current mode restated (no switch).
+pub const REASON_RESTATED: u32 = 0;
+/// `ModeCommand::reason_code`: reduced → full, a monitored test accepted a systematic error.
+pub const REASON_SYSTEMATIC_ERROR: u32 = 1;
+/// `ModeCommand::reason_code`: full → reduced, the dropped disturbances are compensated.
+pub const REASON_COMPENSATED: u32 = 2;
 
 /// What survives a restart.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -94,13 +102,15 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             write_log(&mut decisions, &mut sprt_csv, &state.policy, &record, &estimate)?;
             let switch = matches!(record.decision, Decision::SwitchToFull | Decision::SwitchToReduced);
             if switch && pinned {
-                log!(PROCESS, "cycle {}: the test says {:?}, but the scenario pins the mode to {}: no command ({})",
+                log!(PROCESS, "cycle {}: the test says {:?}, but the scenario pins the mode to {}: no switch ({})",
                     record.cycle, record.decision, scenario.run().mode.name(), record.reason);
             } else if switch {
-                state.last_command_seq += 1;
-                publish(&modes, state.last_command_seq, &record)?;
-                log!(PROCESS, "cycle {}: {:?} (command {}): {}", record.cycle, record.decision, state.last_command_seq, record.reason);
+                log!(PROCESS, "cycle {}: {:?} (command {}): {}", record.cycle, record.decision, state.last_command_seq + 1, record.reason);
             }
+            // Every cycle gets an answer (the estimator waits for it at the boundary); a pinned mode is restated.
+            state.last_command_seq += 1;
+            let commanded = if pinned { initial } else { record.command };
+            publish(&modes, state.last_command_seq, &record, commanded, switch && !pinned)?;
             save_checkpoint(&checkpoint_path, &state)?;
             latency.save(&latency_path)?;
         }
@@ -132,16 +142,21 @@ fn cycle_result(e: &Estimate) -> CycleResult {
     CycleResult { cycle: e.cycle, mode, estimates }
 }
 
-fn publish(sender: &Sender<ModeCommand>, seq: u64, record: &DecisionRecord) -> anyhow::Result<()> {
+/// The answer to one cycle: the commanded mode (a restatement when nothing changes), with the test that decided.
+fn publish(sender: &Sender<ModeCommand>, seq: u64, record: &DecisionRecord, commanded: Mode, switch: bool) -> anyhow::Result<()> {
     let mut command = ModeCommand::zeroed();
     command.seq = seq;
-    let full = record.decision == Decision::SwitchToFull;
+    let full = commanded == Mode::Full;
     command.mode = if full { MODE_FULL } else { MODE_REDUCED };
     command.active_mask = if full { ParamSet::FULL.mask() } else { ParamSet::REDUCED_DEFAULT.mask() };
-    command.forget_prior = u8::from(record.forget_carried_prior);
+    command.forget_prior = u8::from(switch && record.forget_carried_prior);
     command.decided_at_cycle = record.cycle;
     command.monitored_param = record.parameter.map_or(NO_MONITORED_PARAM, |p| p.index() as i32);
-    command.reason_code = if full { 1 } else { 2 };
+    command.reason_code = match (switch, full) {
+        (false, _) => REASON_RESTATED,
+        (true, true) => REASON_SYSTEMATIC_ERROR,
+        (true, false) => REASON_COMPENSATED,
+    };
     command.statistic = record.statistic.unwrap_or(f64::NAN);
     command.threshold_low = record.lower_threshold.unwrap_or(f64::NAN);
     command.threshold_high = record.upper_threshold.unwrap_or(f64::NAN);
