@@ -2,7 +2,7 @@
 //! [`Sender`]s, [`Receiver`]s and the [`Waiter`].
 
 use std::borrow::Borrow;
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::sync::Arc;
 use std::sync::atomic::AtomicU64;
 
@@ -22,6 +22,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 };
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
+use crate::attach::{ACK_BUFFER, AckSender, AttachAck, AttachWait};
 use crate::error::BusError;
 use crate::port::{Backpressure, Payload, Receiver, Sender, Wakeable, blocking_handler};
 use crate::prefix::{self, CleanupReport};
@@ -149,6 +150,30 @@ impl Bus {
         backpressure: Backpressure,
     ) -> Result<Sender<T>, BusError> {
         let pubsub = self.open_pubsub(&spec)?;
+        // The acknowledgement subscriber must exist before the data publisher, so that no
+        // acknowledgement of the new publisher can be sent before anyone listens for it.
+        let attach = match (backpressure, spec.attached_name) {
+            (Backpressure::Block, Some(attached_name)) => {
+                let factory = self.open_ack_service(&spec, attached_name)?;
+                let acks = factory
+                    .subscriber_builder()
+                    .buffer_size(ACK_BUFFER)
+                    .create()
+                    .map_err(|e| match e {
+                        SubscriberCreateError::ExceedsMaxSupportedSubscribers => {
+                            self.publisher_exists(&spec)
+                        }
+                        e => self.port_error("subscriber", attached_name, e),
+                    })?;
+                Some(AttachWait {
+                    acks,
+                    _factory: factory,
+                    pending: Vec::new(),
+                })
+            }
+            _ => None,
+        };
+
         let retries = Arc::new(AtomicU64::new(0));
         let builder = pubsub.publisher_builder();
         let builder = match backpressure {
@@ -170,7 +195,24 @@ impl Bus {
             e => self.port_error("notifier", spec.event_name, e),
         })?;
 
+        // Subscribers that registered before the publisher may not have opened their end of
+        // the connection; they are the ones the first send waits for. Those of this very node
+        // are left out: they may live in the same thread and could never answer.
+        let attach = attach.map(|mut wait| {
+            use iceoryx2::service::port_factory::PortFactory as _;
+            let own_node = *self.node.id();
+            pubsub.dynamic_config().list_subscribers(|details| {
+                if details.node_id != own_node {
+                    wait.pending.push(details.subscriber_id.value());
+                }
+                iceoryx2::prelude::CallbackProgression::Continue
+            });
+            wait
+        });
+
         Ok(Sender {
+            attach_pending: Cell::new(attach.is_some()),
+            attach: RefCell::new(attach),
             service: spec.name,
             publisher,
             notifier,
@@ -214,11 +256,34 @@ impl Bus {
             e => self.port_error("listener", spec.event_name, e),
         })?;
 
+        let ack = match spec.attached_name {
+            Some(attached_name) => {
+                let factory = self.open_ack_service(&spec, attached_name)?;
+                let publisher = factory.publisher_builder().create().map_err(|e| match e {
+                    PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                        BusError::TooManySubscribers {
+                            service: spec.name.to_string(),
+                            prefix: self.prefix.clone(),
+                            max: spec.max_subscribers,
+                        }
+                    }
+                    e => self.port_error("publisher", attached_name, e),
+                })?;
+                Some(AckSender {
+                    publisher,
+                    _factory: factory,
+                    publishers_seen: Cell::new(0),
+                })
+            }
+            None => None,
+        };
+
         Ok(Receiver {
+            ack,
             service: spec.name,
             subscriber,
             listener,
-            _pubsub: pubsub,
+            pubsub,
             _event: event,
             received: Cell::new(0),
         })
@@ -278,6 +343,30 @@ impl Bus {
             .max_subscribers(spec.max_subscribers)
             .open_or_create()
             .map_err(|e| self.pubsub_error(spec, &name, e))
+    }
+
+    /// The acknowledgement service of a lossless service: many receivers publish, the one
+    /// blocking sender subscribes.
+    fn open_ack_service<T>(
+        &self,
+        spec: &ServiceSpec<T>,
+        attached_name: &'static str,
+    ) -> Result<publish_subscribe::PortFactory<ipc::Service, AttachAck, ()>, BusError> {
+        let name = self.service_name(attached_name)?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<AttachAck>()
+            .history_size(0)
+            .subscriber_max_buffer_size(ACK_BUFFER)
+            .enable_safe_overflow(true)
+            .max_publishers(spec.max_subscribers)
+            .max_subscribers(spec.max_publishers)
+            .open_or_create()
+            .map_err(|e| BusError::OpenService {
+                service: attached_name.to_string(),
+                prefix: self.prefix.clone(),
+                cause: format!("{e:?}"),
+            })
     }
 
     fn open_event<T>(

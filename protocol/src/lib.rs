@@ -187,6 +187,7 @@
 pub mod payloads;
 pub mod services;
 
+pub mod attach;
 mod bus;
 mod clock;
 mod error;
@@ -195,6 +196,7 @@ mod prefix;
 mod stop;
 mod waiter;
 
+pub use attach::ATTACH_TIMEOUT;
 pub use bus::{Bus, BusConfig};
 pub use clock::monotonic_ns;
 pub use error::BusError;

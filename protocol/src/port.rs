@@ -1,11 +1,11 @@
 //! The two ends of a data service: [`Sender`] (publisher + notifier) and [`Receiver`]
 //! (subscriber + listener). Both are created by [`Bus`](crate::Bus).
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::fmt::Debug;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -16,6 +16,7 @@ use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::{ZeroCopySend, ipc};
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
+use crate::attach::{AckSender, AttachWait};
 use crate::error::BusError;
 use crate::stop;
 
@@ -71,13 +72,23 @@ pub struct Sender<T: Payload> {
     pub(crate) sent: Cell<u64>,
     pub(crate) undelivered: Cell<u64>,
     pub(crate) retries: Arc<AtomicU64>,
+    /// Blocking senders of lossless services, until the subscribers that predate the publisher
+    /// have acknowledged it (see [`attach`](crate::attach)).
+    pub(crate) attach: RefCell<Option<AttachWait>>,
+    pub(crate) attach_pending: Cell<bool>,
 }
 
 impl<T: Payload> Sender<T> {
     /// Publishes `value` and notifies the listeners. Returns how many subscribers received it.
     ///
-    /// With [`Backpressure::Block`] this waits while a subscriber's buffer is full.
+    /// With [`Backpressure::Block`] this waits while a subscriber's buffer is full, and the
+    /// first send on a lossless service first waits (up to
+    /// [`ATTACH_TIMEOUT`](crate::ATTACH_TIMEOUT)) until the subscribers that existed before
+    /// this sender have connected, so that none of them can lose the start of the stream.
     pub fn send(&self, value: T) -> Result<usize, BusError> {
+        if self.attach_pending.get() {
+            self.await_attachment(AttachWait::deadline())?;
+        }
         let sample = self.publisher.loan_uninit().map_err(|e| self.send_error(e))?;
         let sample = sample.write_payload(value);
         let delivered = sample.send().map_err(|e| self.send_error(e))?;
@@ -109,6 +120,64 @@ impl<T: Payload> Sender<T> {
         Ok(())
     }
 
+    /// Waits until at least `n` subscribers are connected (and, on lossless services with
+    /// [`Backpressure::Block`], those that predate this sender have acknowledged it), or until
+    /// `timeout` or a stop request. Returns whether `n` subscribers were reached. Use it before
+    /// an as-fast-as-possible run so that no consumer misses the start.
+    pub fn wait_for_subscribers(&self, n: usize, timeout: Duration) -> Result<bool, BusError> {
+        let deadline = Instant::now() + timeout;
+        while self.subscriber_count() < n {
+            if stop::stop_requested() || Instant::now() >= deadline {
+                return Ok(false);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        if self.attach_pending.get() {
+            self.await_attachment(deadline)?;
+        }
+        Ok(true)
+    }
+
+    /// The attach handshake, sender side: wake the subscribers that predate this publisher and
+    /// wait until each has acknowledged (or left), the deadline passed, or a stop was requested.
+    fn await_attachment(&self, deadline: Instant) -> Result<(), BusError> {
+        self.attach_pending.set(false);
+        let Some(mut wait) = self.attach.borrow_mut().take() else {
+            return Ok(());
+        };
+        let publisher_id = self.publisher.id().value();
+        loop {
+            self.publisher
+                .update_connections()
+                .map_err(|e| self.send_error(e))?;
+            if wait.poll(publisher_id, &self.subscriber_ids()) || stop::stop_requested() {
+                return Ok(());
+            }
+            if Instant::now() >= deadline {
+                eprintln!(
+                    "{}: {} subscriber(s) that existed before this publisher did not connect \
+                     in time; they may miss samples once their buffer is full",
+                    self.service,
+                    wait.pending.len()
+                );
+                return Ok(());
+            }
+            // Wake idle receivers: their drain connects them and sends the acknowledgement.
+            self.notifier.notify().map_err(|e| self.send_error(e))?;
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    fn subscriber_ids(&self) -> Vec<u128> {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        let mut ids = Vec::new();
+        self.pubsub.dynamic_config().list_subscribers(|details| {
+            ids.push(details.subscriber_id.value());
+            iceoryx2::prelude::CallbackProgression::Continue
+        });
+        ids
+    }
+
     /// Sent / retried / undelivered counts so far.
     pub fn stats(&self) -> SendStats {
         SendStats {
@@ -130,15 +199,9 @@ impl<T: Payload> Sender<T> {
     }
 
     fn subscriber_fingerprint(&self) -> u128 {
-        use iceoryx2::service::port_factory::PortFactory as _;
-        let mut fingerprint = 0u128;
-        self.pubsub.dynamic_config().list_subscribers(|details| {
-            fingerprint = fingerprint
-                .wrapping_mul(31)
-                .wrapping_add(details.subscriber_id.value());
-            iceoryx2::prelude::CallbackProgression::Continue
-        });
-        fingerprint
+        self.subscriber_ids()
+            .iter()
+            .fold(0u128, |acc, id| acc.wrapping_mul(31).wrapping_add(*id))
     }
 
     fn send_error(&self, e: impl Debug) -> BusError {
@@ -186,22 +249,38 @@ pub struct Receiver<T: Payload> {
     pub(crate) service: &'static str,
     pub(crate) subscriber: Subscriber<ipc::Service, T, ()>,
     pub(crate) listener: Listener<ipc::Service>,
-    pub(crate) _pubsub: publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    pub(crate) pubsub: publish_subscribe::PortFactory<ipc::Service, T, ()>,
     pub(crate) _event: event::PortFactory<ipc::Service>,
     pub(crate) received: Cell<u64>,
+    /// Lossless services: acknowledges new publishers (see [`attach`](crate::attach)).
+    pub(crate) ack: Option<AckSender>,
 }
 
 impl<T: Payload> Receiver<T> {
     /// The oldest pending sample, copied out of shared memory, or `None` when the buffer is
-    /// empty.
+    /// empty. On `None` it also connects to publishers that appeared since the last time and
+    /// acknowledges them (the attach handshake of the lossless services).
     pub fn try_recv(&self) -> Result<Option<T>, BusError> {
         match self.subscriber.receive() {
             Ok(Some(sample)) => {
                 self.received.set(self.received.get() + 1);
                 Ok(Some(*sample.payload()))
             }
-            Ok(None) => Ok(None),
+            Ok(None) => {
+                self.acknowledge_publishers()?;
+                Ok(None)
+            }
             Err(e) => Err(self.receive_error(e)),
+        }
+    }
+
+    /// Connects to new publishers and acknowledges them (lossless services; no-op otherwise).
+    fn acknowledge_publishers(&self) -> Result<(), BusError> {
+        match &self.ack {
+            Some(ack) => ack
+                .acknowledge(&self.subscriber, &self.pubsub)
+                .map_err(|cause| self.receive_error(cause)),
+            None => Ok(()),
         }
     }
 
@@ -262,6 +341,9 @@ pub trait Wakeable: private::Sealed {
     /// Whether a sample is pending (for busy polling).
     #[doc(hidden)]
     fn wake_pending(&self) -> Result<bool, BusError>;
+    /// Connect to and acknowledge new publishers (called by the Waiter on every wake-up).
+    #[doc(hidden)]
+    fn wake_housekeeping(&self) -> Result<(), BusError>;
 }
 
 impl<T: Payload> Wakeable for Receiver<T> {
@@ -275,6 +357,10 @@ impl<T: Payload> Wakeable for Receiver<T> {
 
     fn wake_pending(&self) -> Result<bool, BusError> {
         self.has_pending()
+    }
+
+    fn wake_housekeeping(&self) -> Result<(), BusError> {
+        self.acknowledge_publishers()
     }
 }
 

@@ -15,7 +15,8 @@
 //! | `selforg/nav` | [`NavSample`] | compensator | recorder | 0 | 1024 | off |
 //!
 //! Each service admits exactly one publisher (a second one is refused) and up to
-//! [`MAX_SUBSCRIBERS`] subscribers.
+//! [`MAX_SUBSCRIBERS`] subscribers. The lossless services (`raw`, `truth`, `nav`) also have an
+//! acknowledgement service `<name>/attached` for the attach handshake ([`attach`](crate::attach)).
 
 use core::fmt;
 use core::marker::PhantomData;
@@ -50,6 +51,13 @@ pub const NAV_NAME: &str = "selforg/nav";
 /// Name of the event service paired with [`NAV_NAME`].
 pub const NAV_EVENT_NAME: &str = "selforg/nav/event";
 
+/// Name of the attach-acknowledgement service of [`RAW_NAME`] (see [`attach`](crate::attach)).
+pub const RAW_ATTACHED_NAME: &str = "selforg/raw/attached";
+/// Name of the attach-acknowledgement service of [`TRUTH_NAME`].
+pub const TRUTH_ATTACHED_NAME: &str = "selforg/truth/attached";
+/// Name of the attach-acknowledgement service of [`NAV_NAME`].
+pub const NAV_ATTACHED_NAME: &str = "selforg/nav/attached";
+
 /// All publish-subscribe service names, in data-flow order.
 pub const ALL_NAMES: [&str; 5] = [RAW_NAME, TRUTH_NAME, ESTIMATE_NAME, MODE_NAME, NAV_NAME];
 
@@ -63,10 +71,13 @@ pub const ALL_NAMES: [&str; 5] = [RAW_NAME, TRUTH_NAME, ESTIMATE_NAME, MODE_NAME
 ///   lost: the publisher waits, yielding then sleeping, while a subscriber's buffer is full.
 ///   With [`Backpressure::Discard`](crate::Backpressure::Discard) (real-time pacing) a full
 ///   subscriber misses the newest sample and sees a gap in `seq`.
+/// - Attach handshake on `selforg/raw/attached`: a blocking publisher's first send waits until
+///   the subscribers that existed before it have connected ([`attach`](crate::attach)).
 pub const RAW: ServiceSpec<RawSample> = ServiceSpec::new(RAW_NAME, RAW_EVENT_NAME, "sensor-sim")
     .history_size(0)
     .subscriber_buffer_size(STREAM_BUFFER)
-    .safe_overflow(false);
+    .safe_overflow(false)
+    .attach_handshake(RAW_ATTACHED_NAME);
 
 /// `selforg/truth`: the true error state and disturbances behind each raw sample.
 ///
@@ -76,7 +87,8 @@ pub const TRUTH: ServiceSpec<TruthSample> =
     ServiceSpec::new(TRUTH_NAME, TRUTH_EVENT_NAME, "sensor-sim")
         .history_size(0)
         .subscriber_buffer_size(STREAM_BUFFER)
-        .safe_overflow(false);
+        .safe_overflow(false)
+        .attach_handshake(TRUTH_ATTACHED_NAME);
 
 /// `selforg/estimate`: one [`Estimate`] per estimator cycle (ΔF, covariance, cumulative
 /// compensation).
@@ -115,7 +127,8 @@ pub const MODE: ServiceSpec<ModeCommand> =
 pub const NAV: ServiceSpec<NavSample> = ServiceSpec::new(NAV_NAME, NAV_EVENT_NAME, "compensator")
     .history_size(0)
     .subscriber_buffer_size(STREAM_BUFFER)
-    .safe_overflow(false);
+    .safe_overflow(false)
+    .attach_handshake(NAV_ATTACHED_NAME);
 
 /// Everything needed to open one data service and its paired event service, typed by its
 /// payload so that `bus.publisher(RAW, ..)` can only ever send [`RawSample`]s.
@@ -140,6 +153,9 @@ pub struct ServiceSpec<T> {
     /// On: a full subscriber buffer drops its oldest sample. Off: the publisher decides
     /// (block until there is room, or drop the new sample for that subscriber).
     pub safe_overflow: bool,
+    /// Name of the attach-acknowledgement service (lossless services only): a blocking sender
+    /// waits, before its first sample, until the subscribers that predate it have connected.
+    pub attached_name: Option<&'static str>,
     _payload: PhantomData<fn() -> T>,
 }
 
@@ -160,6 +176,7 @@ impl<T> ServiceSpec<T> {
             max_publishers: 1,
             max_subscribers: MAX_SUBSCRIBERS,
             safe_overflow: true,
+            attached_name: None,
             _payload: PhantomData,
         }
     }
@@ -194,6 +211,12 @@ impl<T> ServiceSpec<T> {
         self
     }
 
+    /// Sets [`ServiceSpec::attached_name`].
+    pub const fn attach_handshake(mut self, attached_name: &'static str) -> Self {
+        self.attached_name = Some(attached_name);
+        self
+    }
+
     /// The same settings for another payload type (tests use it to provoke a type mismatch).
     pub const fn with_payload<U>(self) -> ServiceSpec<U> {
         ServiceSpec {
@@ -205,6 +228,7 @@ impl<T> ServiceSpec<T> {
             max_publishers: self.max_publishers,
             max_subscribers: self.max_subscribers,
             safe_overflow: self.safe_overflow,
+            attached_name: self.attached_name,
             _payload: PhantomData,
         }
     }
@@ -230,6 +254,7 @@ impl<T> fmt::Debug for ServiceSpec<T> {
             .field("max_publishers", &self.max_publishers)
             .field("max_subscribers", &self.max_subscribers)
             .field("safe_overflow", &self.safe_overflow)
+            .field("attached_name", &self.attached_name)
             .finish()
     }
 }

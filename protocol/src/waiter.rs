@@ -227,6 +227,7 @@ impl<'a> Waiter<'a> {
                         cause: format!("cannot consume notifications: {e:?}"),
                     })?;
             }
+            self.housekeeping()?;
             if stop::stop_requested() {
                 return Ok(WaitOutcome::Stop);
             }
@@ -251,6 +252,7 @@ impl<'a> Waiter<'a> {
             }
             spins = spins.wrapping_add(1);
             if spins % BUSY_CHECK_EVERY == 0 {
+                self.housekeeping()?;
                 if stop::stop_requested() {
                     return Ok(WaitOutcome::Stop);
                 }
@@ -267,6 +269,14 @@ impl<'a> Waiter<'a> {
             }
             std::hint::spin_loop();
         }
+    }
+
+    /// Lets every receiver connect to and acknowledge publishers that appeared meanwhile (the
+    /// attach handshake), even if no sample has reached it yet.
+    fn housekeeping(&self) -> Result<(), BusError> {
+        self.receivers
+            .iter()
+            .try_for_each(|receiver| receiver.wake_housekeeping())
     }
 
     /// The bus this waiter belongs to.

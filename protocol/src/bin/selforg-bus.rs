@@ -15,7 +15,7 @@
 
 use std::io::Write;
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use protocol::payloads::{METERS_ALL, RawSample};
 use protocol::{Backpressure, Bus, BusConfig, BusError, WaitOutcome, monotonic_ns, services};
@@ -143,18 +143,12 @@ fn publish_raw(args: &Args) -> Result<(), BusError> {
         Backpressure::Block
     };
     let raw = bus.publisher(services::RAW, backpressure)?;
-    let started = Instant::now();
-    while raw.subscriber_count() < args.wait_subscribers {
-        if bus.stop_requested() || started.elapsed() > SUBSCRIBER_WAIT {
-            eprintln!(
-                "selforg-bus publish-raw: only {} of {} subscriber(s) after {:?}",
-                raw.subscriber_count(),
-                args.wait_subscribers,
-                started.elapsed()
-            );
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(1));
+    if !raw.wait_for_subscribers(args.wait_subscribers, SUBSCRIBER_WAIT)? {
+        eprintln!(
+            "selforg-bus publish-raw: only {} of {} subscriber(s) after {SUBSCRIBER_WAIT:?}",
+            raw.subscriber_count(),
+            args.wait_subscribers
+        );
     }
     let instance = u64::from(std::process::id());
     for seq in 0..args.count {

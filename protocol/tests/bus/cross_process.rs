@@ -8,9 +8,10 @@ use protocol::{Bus, BusConfig, WaitOutcome, services};
 use crate::util::{CAP, Probe, assert_no_leftovers, unique_prefix};
 
 /// Receives until `count` samples arrived; checks order and content; returns how many wake-ups
-/// it took. `stall_first` sleeps before the first drain so the 1024-deep buffer fills and the
-/// publisher has to wait.
-fn receive_all(bus: &Bus, count: u64, stall_first: Duration) -> u64 {
+/// it took. `late_start` sleeps before the receiver does anything at all (a consumer the
+/// scheduler runs late after the publisher appeared); `stall_first` sleeps once data is
+/// pending, so the 1024-deep buffer fills and the publisher has to wait.
+fn receive_all(bus: &Bus, count: u64, late_start: Duration, stall_first: Duration) -> u64 {
     let raw = bus.subscriber(services::RAW).unwrap();
     let mut waiter = bus.waiter(&[&raw]).unwrap();
     let mut child = Probe::spawn(&[
@@ -21,12 +22,23 @@ fn receive_all(bus: &Bus, count: u64, stall_first: Duration) -> u64 {
         &count.to_string(),
     ]);
 
+    std::thread::sleep(late_start);
     let mut next = 0u64;
     let mut wakeups = 0u64;
     let mut stalled = stall_first.is_zero();
+    let started = std::time::Instant::now();
     while next < count {
-        match waiter.wait_timeout(CAP).unwrap() {
+        match waiter.wait_timeout(Duration::from_secs(1)).unwrap() {
             WaitOutcome::Ready => wakeups += 1,
+            WaitOutcome::Timeout => {
+                assert!(started.elapsed() < CAP, "only {next} of {count} samples within {CAP:?}");
+                if child.has_exited() {
+                    assert!(
+                        raw.has_pending().unwrap(),
+                        "the publisher finished but only {next} of {count} samples arrived"
+                    );
+                }
+            }
             other => panic!("expected data, got {other:?} after {next} samples"),
         }
         if !stalled && raw.has_pending().unwrap() {
@@ -67,7 +79,7 @@ fn child_publishes_n_raw_samples_with_backpressure_none_lost() {
     let prefix = unique_prefix("xproc");
     {
         let bus = Bus::open(BusConfig::new(&prefix), "receiver").unwrap();
-        let wakeups = receive_all(&bus, 20_000, Duration::from_millis(100));
+        let wakeups = receive_all(&bus, 20_000, Duration::ZERO, Duration::from_millis(100));
         assert!(wakeups >= 1);
     }
     assert_no_leftovers(&prefix);
@@ -79,7 +91,20 @@ fn busy_polling_receiver_gets_every_sample() {
     let prefix = unique_prefix("busy");
     {
         let bus = Bus::open(BusConfig::new(&prefix).with_busy_poll(true), "receiver").unwrap();
-        receive_all(&bus, 3_000, Duration::ZERO);
+        receive_all(&bus, 3_000, Duration::ZERO, Duration::ZERO);
+    }
+    assert_no_leftovers(&prefix);
+}
+
+/// A receiver that existed before the publisher and is scheduled late (does nothing for 300 ms
+/// after the child starts) still gets every sample: the publisher's first send waits for the
+/// attach handshake instead of filling an unconnected buffer and dropping the rest.
+#[test]
+fn late_running_receiver_misses_nothing_thanks_to_the_attach_handshake() {
+    let prefix = unique_prefix("late");
+    {
+        let bus = Bus::open(BusConfig::new(&prefix), "receiver").unwrap();
+        receive_all(&bus, 20_000, Duration::from_millis(300), Duration::ZERO);
     }
     assert_no_leftovers(&prefix);
 }

@@ -78,6 +78,11 @@ impl Probe {
         assert_eq!(rc, 0, "kill({}, {signal}) failed", self.pid());
     }
 
+    /// Whether the child has exited (the status stays available to [`Probe::wait_exit`]).
+    pub fn has_exited(&mut self) -> bool {
+        self.child.try_wait().expect("try_wait").is_some()
+    }
+
     /// Waits for the child to exit; kills it and panics after [`CAP`].
     pub fn wait_exit(&mut self) -> ExitStatus {
         let start = Instant::now();
