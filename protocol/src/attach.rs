@@ -22,6 +22,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{CallbackProgression, ZeroCopySend, ipc};
 use iceoryx2::service::port_factory::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe;
@@ -84,7 +85,9 @@ impl AckSender {
         if fingerprint == self.publishers_seen.get() {
             return Ok(());
         }
-
+        subscriber
+            .update_connections()
+            .map_err(|e| format!("cannot connect to the new publisher: {e:?}"))?;
         let subscriber_id = split(subscriber.id().value());
         for publisher_id in publishers {
             let ack = AttachAck {
