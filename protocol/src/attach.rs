@@ -136,7 +136,13 @@ mod tests {
 
     #[test]
     fn ids_split_and_join() {
-        for id in [0u128, 1, u128::from(u64::MAX), u128::MAX, 0x0123_4567_89ab_cdef_0011_2233_4455_6677] {
+        for id in [
+            0u128,
+            1,
+            u128::from(u64::MAX),
+            u128::MAX,
+            0x0123_4567_89ab_cdef_0011_2233_4455_6677,
+        ] {
             assert_eq!(join(split(id)), id);
         }
     }

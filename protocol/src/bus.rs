@@ -407,13 +407,17 @@ impl Bus {
     ) -> BusError {
         use PublishSubscribeOpenError as Open;
         match e {
-            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(Open::IncompatibleTypes) => {
+            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                Open::IncompatibleTypes,
+            ) => {
                 BusError::IncompatiblePayload {
                     service: spec.name.to_string(),
-                    prefix: self.prefix.clone(),
                     // SAFETY: `type_name` is unsafe to implement, not to call.
-                    expected: unsafe { <T as ZeroCopySend>::type_name() }.to_string(),
-                    expected_size: size_of::<T>(),
+                    expected: format!(
+                        "{}, {} bytes",
+                        unsafe { <T as ZeroCopySend>::type_name() },
+                        size_of::<T>()
+                    ),
                     found: self.existing_payload(name),
                     cause: format!("{e:?}"),
                 }
@@ -466,11 +470,14 @@ impl Bus {
         BusError::IncompatibleSettings {
             service: service.to_string(),
             prefix: self.prefix.clone(),
-            history: spec.history_size,
-            buffer: spec.subscriber_buffer_size,
-            safe_overflow: spec.safe_overflow,
-            max_publishers: spec.max_publishers,
-            max_subscribers: spec.max_subscribers,
+            requested: format!(
+                "history {}, buffer {}, safe overflow {}, {} publisher(s), {} subscriber(s)",
+                spec.history_size,
+                spec.subscriber_buffer_size,
+                if spec.safe_overflow { "on" } else { "off" },
+                spec.max_publishers,
+                spec.max_subscribers
+            ),
             cause: format!("{e:?}"),
         }
     }

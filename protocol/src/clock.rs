@@ -24,6 +24,10 @@ mod tests {
         std::thread::sleep(std::time::Duration::from_millis(2));
         let b = monotonic_ns();
         assert!(b > a);
-        assert!(b - a >= 2_000_000, "slept 2 ms but the clock moved {} ns", b - a);
+        assert!(
+            b - a >= 2_000_000,
+            "slept 2 ms but the clock moved {} ns",
+            b - a
+        );
     }
 }

@@ -55,18 +55,14 @@ pub enum BusError {
     /// The service exists with another payload type name, size or alignment: the two processes
     /// were built against different versions of the contract.
     #[error(
-        "service '{service}' exists with an incompatible payload type (expected {expected}, \
-         {expected_size} bytes; found {found}) under prefix '{prefix}': {cause}"
+        "service '{service}' exists with an incompatible payload type (expected {expected}; \
+         found {found}): {cause}"
     )]
     IncompatiblePayload {
         /// Service name.
         service: String,
-        /// Bus prefix.
-        prefix: String,
-        /// Type name this process uses.
+        /// Type name and size this process uses, e.g. `selforg.RawSample.v1, 120 bytes`.
         expected: String,
-        /// Size in bytes of the type this process uses.
-        expected_size: usize,
         /// What the existing service carries, as far as it could be read.
         found: String,
         /// iceoryx2's error.
@@ -77,24 +73,15 @@ pub enum BusError {
     /// satisfy this process's [`ServiceSpec`](crate::ServiceSpec).
     #[error(
         "service '{service}' exists under prefix '{prefix}' with settings incompatible with \
-         this process's (history {history}, buffer {buffer}, safe overflow {safe_overflow}, \
-         {max_publishers} publisher(s), {max_subscribers} subscriber(s)): {cause}"
+         this process's ({requested}): {cause}"
     )]
     IncompatibleSettings {
         /// Service name.
         service: String,
         /// Bus prefix.
         prefix: String,
-        /// Requested history size.
-        history: usize,
-        /// Requested subscriber buffer size.
-        buffer: usize,
-        /// Requested overflow behaviour.
-        safe_overflow: bool,
-        /// Requested publisher limit.
-        max_publishers: usize,
-        /// Requested subscriber limit.
-        max_subscribers: usize,
+        /// The settings this process asked for.
+        requested: String,
         /// iceoryx2's error.
         cause: String,
     },

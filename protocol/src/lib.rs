@@ -200,10 +200,12 @@ pub use attach::ATTACH_TIMEOUT;
 pub use bus::{Bus, BusConfig};
 pub use clock::monotonic_ns;
 pub use error::BusError;
-pub use port::{BLOCK_SLEEP, BLOCK_YIELDS, Backpressure, Payload, Receiver, SendStats, Sender, Wakeable};
+pub use port::{
+    BLOCK_SLEEP, BLOCK_YIELDS, Backpressure, Payload, Receiver, SendStats, Sender, Wakeable,
+};
 pub use prefix::{
-    CleanupReport, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV, cleanup_dead_nodes,
-    iceoryx2_config, prefix_from_env_or, shm_entries_for_prefix, validate_prefix,
+    CleanupReport, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV, cleanup_dead_nodes, iceoryx2_config,
+    prefix_from_env_or, shm_entries_for_prefix, validate_prefix,
 };
 pub use services::ServiceSpec;
 pub use stop::{request_stop, stop_requested};

@@ -89,7 +89,10 @@ impl<T: Payload> Sender<T> {
         if self.attach_pending.get() {
             self.await_attachment(AttachWait::deadline())?;
         }
-        let sample = self.publisher.loan_uninit().map_err(|e| self.send_error(e))?;
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| self.send_error(e))?;
         let sample = sample.write_payload(value);
         let delivered = sample.send().map_err(|e| self.send_error(e))?;
         self.sent.set(self.sent.get() + 1);

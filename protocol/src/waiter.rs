@@ -251,7 +251,7 @@ impl<'a> Waiter<'a> {
                 }
             }
             spins = spins.wrapping_add(1);
-            if spins % BUSY_CHECK_EVERY == 0 {
+            if spins.is_multiple_of(BUSY_CHECK_EVERY) {
                 self.housekeeping()?;
                 if stop::stop_requested() {
                     return Ok(WaitOutcome::Stop);

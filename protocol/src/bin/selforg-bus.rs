@@ -50,7 +50,9 @@ fn parse(mut argv: impl Iterator<Item = String>) -> Result<Args, String> {
             "--prefix" => args.prefix = value("--prefix")?,
             "--count" => {
                 let v = value("--count")?;
-                args.count = v.parse().map_err(|_| format!("--count {v:?} is not a number"))?;
+                args.count = v
+                    .parse()
+                    .map_err(|_| format!("--count {v:?} is not a number"))?;
             }
             "--wait-subscribers" => {
                 let v = value("--wait-subscribers")?;

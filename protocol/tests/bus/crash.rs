@@ -31,7 +31,12 @@ fn sigkilled_publisher_is_cleaned_up_by_the_next_open() {
         );
 
         let bus = Bus::open(BusConfig::new(&prefix), "sensor-sim").unwrap();
-        assert_eq!(bus.cleanup_report().removed, 1, "{:?}", bus.cleanup_report());
+        assert_eq!(
+            bus.cleanup_report().removed,
+            1,
+            "{:?}",
+            bus.cleanup_report()
+        );
         let _raw = bus.publisher(services::RAW, Backpressure::Block).unwrap();
     }
     assert_no_leftovers(&prefix);

@@ -36,7 +36,10 @@ fn incompatible_payload_type_is_refused_with_a_clear_error() {
         let err = other
             .subscriber(services::RAW.with_payload::<LongerRaw>())
             .unwrap_err();
-        assert!(matches!(err, BusError::IncompatiblePayload { .. }), "{err:?}");
+        assert!(
+            matches!(err, BusError::IncompatiblePayload { .. }),
+            "{err:?}"
+        );
         let text = err.to_string();
         assert!(
             text.starts_with(
@@ -69,7 +72,9 @@ fn second_raw_publisher_is_refused() {
     let prefix = unique_prefix("twopub");
     {
         let first_bus = Bus::open(BusConfig::new(&prefix), "sensor-sim").unwrap();
-        let first = first_bus.publisher(services::RAW, Backpressure::Block).unwrap();
+        let first = first_bus
+            .publisher(services::RAW, Backpressure::Block)
+            .unwrap();
 
         let second_bus = Bus::open(BusConfig::new(&prefix), "sensor-sim").unwrap();
         let err = second_bus
@@ -85,7 +90,9 @@ fn second_raw_publisher_is_refused() {
         );
 
         drop(first);
-        second_bus.publisher(services::RAW, Backpressure::Block).unwrap();
+        second_bus
+            .publisher(services::RAW, Backpressure::Block)
+            .unwrap();
     }
     assert_no_leftovers(&prefix);
 }
@@ -112,7 +119,11 @@ fn prefixes_isolate_pipelines() {
         let rx_b = bus_b.subscriber(services::RAW).unwrap();
         let tx_a = bus_a.publisher(services::RAW, Backpressure::Block).unwrap();
         let _tx_b = bus_b.publisher(services::RAW, Backpressure::Block).unwrap();
-        assert_eq!(tx_a.send(RawSample::zeroed()).unwrap(), 0, "nobody under prefix a");
+        assert_eq!(
+            tx_a.send(RawSample::zeroed()).unwrap(),
+            0,
+            "nobody under prefix a"
+        );
         assert_eq!(rx_b.try_recv().unwrap(), None);
     }
     assert_no_leftovers(&a);

@@ -123,7 +123,12 @@ fn round_trip<T: Payload + PartialEq>(bus: &Bus, spec: ServiceSpec<T>, make: fn(
     let rx = bus.subscriber(spec).unwrap();
     let tx = bus.publisher(spec, Backpressure::Block).unwrap();
     for i in 1..=3 {
-        assert_eq!(tx.send(make(i)).unwrap(), 1, "{}: one subscriber", spec.name);
+        assert_eq!(
+            tx.send(make(i)).unwrap(),
+            1,
+            "{}: one subscriber",
+            spec.name
+        );
     }
     let mut got = Vec::new();
     rx.drain(|x| got.push(x)).unwrap();
@@ -164,7 +169,11 @@ fn late_subscriber_gets_the_latest_estimate_from_history() {
         let subscriber_bus = Bus::open(BusConfig::new(&prefix), "supervisor").unwrap();
         let rx = subscriber_bus.subscriber(services::ESTIMATE).unwrap();
         let mut waiter = subscriber_bus.waiter(&[&rx]).unwrap();
-        assert_eq!(waiter.wait().unwrap(), WaitOutcome::Ready, "first wait returns at once");
+        assert_eq!(
+            waiter.wait().unwrap(),
+            WaitOutcome::Ready,
+            "first wait returns at once"
+        );
         assert_eq!(
             rx.try_recv().unwrap(),
             None,
@@ -175,7 +184,11 @@ fn late_subscriber_gets_the_latest_estimate_from_history() {
         assert_eq!(waiter.wait_timeout(CAP).unwrap(), WaitOutcome::Ready);
         let mut got: Vec<u64> = Vec::new();
         rx.drain(|e| got.push(e.cycle)).unwrap();
-        assert_eq!(got, vec![3], "history 1 delivers exactly the latest estimate");
+        assert_eq!(
+            got,
+            vec![3],
+            "history 1 delivers exactly the latest estimate"
+        );
     }
     assert_no_leftovers(&prefix);
 }
@@ -247,8 +260,14 @@ fn thread_cpu_time() -> Duration {
     let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
     let rc = unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut usage) };
     assert_eq!(rc, 0);
-    let user = Duration::new(usage.ru_utime.tv_sec as u64, usage.ru_utime.tv_usec as u32 * 1000);
-    let system = Duration::new(usage.ru_stime.tv_sec as u64, usage.ru_stime.tv_usec as u32 * 1000);
+    let user = Duration::new(
+        usage.ru_utime.tv_sec as u64,
+        usage.ru_utime.tv_usec as u32 * 1000,
+    );
+    let system = Duration::new(
+        usage.ru_stime.tv_sec as u64,
+        usage.ru_stime.tv_usec as u32 * 1000,
+    );
     user + system
 }
 
@@ -269,7 +288,10 @@ fn idle_blocking_waiter_does_not_spin() {
             WaitOutcome::Timeout
         );
         let used = thread_cpu_time() - before;
-        assert!(used < Duration::from_millis(100), "idle wait used {used:?} of CPU");
+        assert!(
+            used < Duration::from_millis(100),
+            "idle wait used {used:?} of CPU"
+        );
     }
     assert_no_leftovers(&prefix);
 }

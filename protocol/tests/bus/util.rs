@@ -23,7 +23,10 @@ pub fn unique_prefix(tag: &str) -> String {
 /// global_mgmt node counter).
 pub fn assert_no_leftovers(prefix: &str) {
     let left = protocol::shm_entries_for_prefix(prefix);
-    assert!(left.is_empty(), "prefix {prefix} left files behind: {left:#?}");
+    assert!(
+        left.is_empty(),
+        "prefix {prefix} left files behind: {left:#?}"
+    );
 }
 
 /// A child process of the `selforg-bus` tool, killed when dropped, with its stdout lines
