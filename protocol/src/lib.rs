@@ -10,6 +10,7 @@
 //! | `bus` | [`Bus`]/[`BusConfig`]: one iceoryx2 node per process under a prefix; port factory |
 //! | `port` | [`Sender`] (publisher + notifier), [`Receiver`] (subscriber + listener), [`Backpressure`] |
 //! | `waiter` | [`Waiter`]: block on several receivers (WaitSet) or busy-poll; stop handling |
+//! | [`attach`] | the attach handshake of the lossless services and its [`AttachAck`](attach::AttachAck) |
 //! | `stop` | [`stop_requested`] / [`request_stop`]: SIGINT, SIGTERM |
 //! | `prefix` | prefix validation, [`prefix_from_env_or`], dead-node cleanup, [`shm_entries_for_prefix`] |
 //! | `clock` | [`monotonic_ns`] |
@@ -55,7 +56,8 @@
 //! ## Services
 //!
 //! Every data service is a publish-subscribe service (`ipc::Service`) plus an event service
-//! named `<name>/event`. Each has exactly one publisher; a second one is refused. All processes
+//! named `<name>/event` (and, for `raw`, `truth`, `nav`, the `<name>/attached` service of the
+//! attach handshake below). Each has exactly one publisher; a second one is refused. All processes
 //! open both with the settings below (`open_or_create`; the settings are requirements when the
 //! service exists, so they must match). The event service has `max_notifiers` 1 and
 //! `max_listeners` 8.
@@ -80,6 +82,25 @@
 //!   connections, which a send does implicitly; a publisher that sends rarely must call
 //!   `update_connections()` on every loop turn (upstream issue #1641) and notify when a new
 //!   subscriber appeared ([`Sender::update_connections`] does both).
+//!
+//! ## The attach handshake (`raw`, `truth`, `nav`)
+//!
+//! iceoryx2 0.10 opens a connection lazily at both ends. A subscriber that existed before the
+//! publisher opens its end only the next time it polls; until then the publisher can fill the
+//! 1024-deep buffer, and after that even a `RetryUntilDelivered` send drops the sample for that
+//! subscriber instead of waiting. So, for each lossless service `<name>`:
+//!
+//! - Every receiver also publishes on `<name>/attached` (payload `selforg.AttachAck.v1`: the
+//!   receiver's subscriber id and the data publisher's id, each as `[u64; 2]` = low, high 64
+//!   bits; 32 bytes; history 0, buffer 16, safe overflow on, 8 publishers, 1 subscriber).
+//!   Whenever the set of publishers of `<name>` changes, it calls `update_connections()` on its
+//!   subscriber and then publishes one `AttachAck` per publisher. [`Receiver::try_recv`] does
+//!   this when it finds the buffer empty, and [`Waiter`] on every wake-up.
+//! - A blocking sender subscribes to `<name>/attached` *before* creating its data publisher,
+//!   notes the subscribers of other nodes that already exist, and before its first sample
+//!   notifies `<name>/event` every millisecond until each of them has acknowledged it (or has
+//!   gone), for at most [`ATTACH_TIMEOUT`] (10 s; then it warns and goes on).
+//! - Subscribers created after the publisher are connected at creation and need nothing.
 //!
 //! ## Sending and waking: the event pairing and the drain-after-wake rule
 //!
