@@ -226,7 +226,7 @@ pub use port::{
 };
 pub use prefix::{
     CleanupReport, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV, cleanup_dead_nodes, iceoryx2_config,
-    prefix_from_env_or, shm_entries_for_prefix, validate_prefix,
+    prefix_from_env_or, release_prefix, shm_entries_for_prefix, validate_prefix,
 };
 pub use services::ServiceSpec;
 pub use stop::{request_stop, stop_requested};

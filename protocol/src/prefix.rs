@@ -139,6 +139,37 @@ pub(crate) fn cleanup_dead_nodes_with(
     Ok(report)
 }
 
+/// Removes iceoryx2's per-prefix node counter (`/dev/shm/<prefix>_…global_mgmt`, the one file
+/// a clean shutdown leaves by design) if no node of `prefix` exists, alive or dead. Returns
+/// whether a file was removed.
+///
+/// For throwaway prefixes (tests make one per test): without it every such prefix leaves a
+/// 16-byte file in `/dev/shm` forever. Do not call it for a prefix a pipeline may be starting
+/// under at the same moment; iceoryx2 requires that no process uses the prefix.
+pub fn release_prefix(prefix: &str) -> Result<bool, BusError> {
+    let config = iceoryx2_config(prefix)?;
+    let mut nodes = 0u64;
+    Node::<ipc::Service>::list(&config, |_| {
+        nodes += 1;
+        CallbackProgression::Continue
+    })
+    .map_err(|e| BusError::NodeList {
+        prefix: prefix.to_string(),
+        cause: format!("{e:?}"),
+    })?;
+    if nodes > 0 {
+        return Ok(false);
+    }
+    // SAFETY: no node, alive or dead, exists under this prefix, so no process uses it; the
+    // caller promises that none is about to start (see above).
+    unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&config) }.map_err(|e| {
+        BusError::NodeList {
+            prefix: prefix.to_string(),
+            cause: format!("cannot remove the node counter: {e:?}"),
+        }
+    })
+}
+
 /// Every file iceoryx2 holds for `prefix` in `/dev/shm` and under its root directory
 /// (`/tmp/iceoryx2` by default), except the by-design `…global_mgmt` node counter. Empty after a
 /// clean shutdown of every process of the prefix; tests assert exactly that.

@@ -3,6 +3,7 @@
 //! ```text
 //! selforg-bus cleanup [--prefix P]       remove what dead processes of P left behind
 //! selforg-bus entries [--prefix P]       list P's files in /dev/shm and /tmp/iceoryx2
+//! selforg-bus release [--prefix P]       remove P's node counter if no node of P exists
 //! selforg-bus publish-raw --count N [--prefix P] [--discard] [--wait-subscribers K]
 //!                                        publish N RawSamples (seq 0..N) as fast as possible
 //! selforg-bus hold-raw [--prefix P]      hold the raw publisher until stopped (tests: SIGKILL)
@@ -20,7 +21,7 @@ use std::time::Duration;
 use protocol::payloads::{METERS_ALL, RawSample};
 use protocol::{Backpressure, Bus, BusConfig, BusError, WaitOutcome, monotonic_ns, services};
 
-const USAGE: &str = "usage: selforg-bus <cleanup|entries|publish-raw|hold-raw|wait-raw> \
+const USAGE: &str = "usage: selforg-bus <cleanup|entries|release|publish-raw|hold-raw|wait-raw> \
                      [--prefix P] [--count N] [--discard] [--wait-subscribers K]";
 
 /// How long `publish-raw` waits for its subscribers to appear.
@@ -98,6 +99,18 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             for path in protocol::shm_entries_for_prefix(&args.prefix) {
                 println!("{}", path.display());
             }
+        }
+        "release" => {
+            let removed = protocol::release_prefix(&args.prefix)?;
+            println!(
+                "prefix {}: node counter {}",
+                args.prefix,
+                if removed {
+                    "removed"
+                } else {
+                    "kept (nodes exist, or none was there)"
+                }
+            );
         }
         "publish-raw" => publish_raw(args)?,
         "hold-raw" => hold_raw(args)?,

@@ -20,13 +20,29 @@ pub fn unique_prefix(tag: &str) -> String {
 }
 
 /// Panics if `prefix` still has files in /dev/shm or /tmp/iceoryx2 (other than the by-design
-/// global_mgmt node counter).
+/// global_mgmt node counter). Then removes that counter too, so test runs do not pile up files
+/// in /dev/shm.
 pub fn assert_no_leftovers(prefix: &str) {
     let left = protocol::shm_entries_for_prefix(prefix);
     assert!(
         left.is_empty(),
         "prefix {prefix} left files behind: {left:#?}"
     );
+    assert!(
+        protocol::release_prefix(prefix).unwrap(),
+        "prefix {prefix} had no node counter to release"
+    );
+    assert!(
+        !global_mgmt_exists(prefix),
+        "prefix {prefix} still has its node counter"
+    );
+}
+
+fn global_mgmt_exists(prefix: &str) -> bool {
+    std::fs::read_dir("/dev/shm").unwrap().flatten().any(|e| {
+        let name = e.file_name().to_string_lossy().into_owned();
+        name.starts_with(&format!("{prefix}_")) && name.ends_with(".global_mgmt")
+    })
 }
 
 /// A child process of the `selforg-bus` tool, killed when dropped, with its stdout lines
