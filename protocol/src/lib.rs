@@ -15,7 +15,7 @@
 //! | `prefix` | prefix validation, [`prefix_from_env_or`], dead-node cleanup, [`shm_entries_for_prefix`] |
 //! | `clock` | [`monotonic_ns`] |
 //! | `error` | [`BusError`] |
-//! | `bin/selforg-bus` | a tool: `cleanup`, `entries`, and probe roles used by the tests |
+//! | `bin/selforg-bus` | a tool: `cleanup`, `entries`, `release`, and probe roles used by the tests |
 //!
 //! # Using it from a process
 //!
@@ -204,6 +204,9 @@
 //!   → `try_remove_stale_resources`), so the restarted process can publish again.
 //!   `selforg-bus cleanup --prefix P` does the same from a script. Never delete files in
 //!   `/dev/shm` by hand.
+//! - Throwaway prefixes (one per test) would each leave their `global_mgmt` counter forever;
+//!   [`release_prefix`] (`selforg-bus release --prefix P`) removes it once no node of the prefix
+//!   exists. [`shm_entries_for_prefix`] lists what a prefix holds, for leak checks.
 
 pub mod payloads;
 pub mod services;

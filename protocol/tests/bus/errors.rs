@@ -129,3 +129,29 @@ fn prefixes_isolate_pipelines() {
     assert_no_leftovers(&a);
     assert_no_leftovers(&b);
 }
+
+/// A process whose spec asks for more than the existing service offers (a bigger buffer, or
+/// another overflow behaviour) is refused with the settings it asked for.
+#[test]
+fn incompatible_settings_are_refused_naming_them() {
+    let prefix = unique_prefix("settings");
+    {
+        let bus = Bus::open(BusConfig::new(&prefix), "sensor-sim").unwrap();
+        let _raw = bus.publisher(services::RAW, Backpressure::Block).unwrap();
+
+        let err = bus
+            .subscriber(services::RAW.subscriber_buffer_size(4096))
+            .unwrap_err();
+        assert!(
+            matches!(err, BusError::IncompatibleSettings { .. }),
+            "{err:?}"
+        );
+        assert!(err.to_string().contains("buffer 4096"), "{err}");
+
+        let err = bus
+            .subscriber(services::RAW.safe_overflow(true))
+            .unwrap_err();
+        assert!(err.to_string().contains("safe overflow on"), "{err}");
+    }
+    assert_no_leftovers(&prefix);
+}
