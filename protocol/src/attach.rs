@@ -74,17 +74,22 @@ impl AckSender {
         subscriber: &Subscriber<ipc::Service, T, ()>,
         data: &publish_subscribe::PortFactory<ipc::Service, T, ()>,
     ) -> Result<(), String> {
+        // Cheap check first (this runs at the end of every drain): no allocation.
+        let mut fingerprint = 0u128;
+        data.dynamic_config().list_publishers(|details| {
+            fingerprint = fingerprint
+                .wrapping_mul(31)
+                .wrapping_add(details.publisher_id.value());
+            CallbackProgression::Continue
+        });
+        if fingerprint == self.publishers_seen.get() {
+            return Ok(());
+        }
         let mut publishers = Vec::new();
         data.dynamic_config().list_publishers(|details| {
             publishers.push(details.publisher_id.value());
             CallbackProgression::Continue
         });
-        let fingerprint = publishers
-            .iter()
-            .fold(0u128, |acc, id| acc.wrapping_mul(31).wrapping_add(*id));
-        if fingerprint == self.publishers_seen.get() {
-            return Ok(());
-        }
         subscriber
             .update_connections()
             .map_err(|e| format!("cannot connect to the new publisher: {e:?}"))?;
