@@ -1,14 +1,18 @@
 //! The pictures of a run, drawn from its CSV records with plotters' SVG backend (text is written as SVG
 //! `<text>` and laid out with plotters' built-in estimate, so no font or system library is needed):
 //!
-//! - `DIR/position_error.svg`: the position error against truth over simulated time. Top panel: uncompensated
+//! - `DIR/position_error.svg`: the position error against truth over simulated time [h]. Top panel: uncompensated
 //!   (the INS alone, red) and compensated (blue). Bottom panel: the compensated error alone with its ±1σ band
-//!   (the compensator's `sigma_position_m`), scaled to the non-degraded samples. In both, cycles estimated in
-//!   full mode are shaded orange (reduced mode is unshaded) and each scenario fault is a dashed vertical line.
+//!   (the compensator's `sigma_position_m`), scaled to the non-degraded samples (values off that scale break the
+//!   line).
 //! - `DIR/sprt.svg`: one panel per monitored parameter of the supervisor's `records/sprt.csv`: the test
-//!   statistic per cycle (blue) against its lower (green) and upper (red) threshold, decisions other than
-//!   `stay` marked with a black triangle, with the same mode shading and fault lines. Without `sprt.csv` the
-//!   picture holds the mode timeline and says that the file is missing.
+//!   statistic at each cycle end (blue dots and line) against its upper (red, dashed) and lower (green, dashed)
+//!   threshold, decisions other than `stay` marked with a black triangle. Without `sprt.csv` the picture holds the
+//!   mode timeline and says that the file is missing.
+//!
+//! In every panel the cycles estimated in full mode are shaded orange (reduced mode is unshaded) and each
+//! scenario fault is a dashed vertical line numbered at its top. One legend strip under each picture's title
+//! names the series and the faults (`fault 1: gyro_drift_radps +5e-8 at 12.00 h`), so nothing covers the data.
 //!
 //! Long series are thinned to at most [`MAX_POINTS`] points per series by keeping the minimum and the maximum
 //! of each time bucket, so spikes survive and the SVG stays small.
@@ -219,19 +223,28 @@ fn e<E: std::fmt::Display>(err: E) -> String {
 }
 
 fn position_error(path: &Path, nav: &NavSeries, modes: &[ModeSpan], faults: &[FaultMark], end_s: f64) -> Result<(), String> {
-    let root = SVGBackend::new(path, (WIDTH, 860)).into_drawing_area();
+    let mut items = vec![
+        Legend::Line(UNCOMPENSATED, "uncompensated (INS alone)".into()),
+        Legend::Line(COMPENSATED, "compensated".into()),
+        Legend::Band(COMPENSATED.mix(BAND_ALPHA), "compensator's ±1σ (lower panel)".into()),
+    ];
+    items.extend(common_legend(faults));
+    let strip_height = legend_height(&items);
+    let root = SVGBackend::new(path, (WIDTH, 846 + strip_height)).into_drawing_area();
     root.fill(&WHITE).map_err(e)?;
     let root = root.titled("Position error against truth", ("sans-serif", 24)).map_err(e)?;
-    let (top, bottom) = root.split_vertically(420);
+    let (strip, body) = root.split_vertically(strip_height);
+    legend(&strip, &items)?;
+    let (top, bottom) = body.split_vertically(410);
     let x_end_h = end_s / SECONDS_PER_HOUR;
     let hours: Vec<f64> = nav.t_s.iter().map(|t| t / SECONDS_PER_HOUR).collect();
 
     let uncomp = thin(&hours, &nav.uncompensated_m, MAX_POINTS);
     let comp = thin(&hours, &nav.compensated_m, MAX_POINTS);
     let (lo, hi) = padded_range(uncomp.iter().chain(comp.iter()).map(|p| p.1));
-    panel(&top, "uncompensated (INS alone) and compensated", "position error [m]", x_end_h, (lo, hi), modes, faults, |chart| {
-        draw_line(chart, &uncomp, UNCOMPENSATED, "uncompensated (INS)")?;
-        draw_line(chart, &comp, COMPENSATED, "compensated")
+    panel(&top, "uncompensated and compensated", "position error [m]", x_end_h, (lo, hi), modes, faults, |chart| {
+        draw_line(chart, &uncomp, UNCOMPENSATED)?;
+        draw_line(chart, &comp, COMPENSATED)
     })?;
 
     // Bottom: the compensated error alone, scaled to the samples that had a compensation.
@@ -253,16 +266,15 @@ fn position_error(path: &Path, nav: &NavSeries, modes: &[ModeSpan], faults: &[Fa
     let comp = thin(&hours, &comp_c, MAX_POINTS);
     let up = thin(&hours, &up, MAX_POINTS);
     let down = thin(&hours, &down, MAX_POINTS);
-    panel(&bottom, "compensated, with the compensator's ±1σ", "position error [m]", x_end_h, (lo, hi), modes, faults, |chart| {
+    let title = "compensated alone, with the compensator's ±1σ (scaled to the non-degraded samples)";
+    panel(&bottom, title, "position error [m]", x_end_h, (lo, hi), modes, faults, |chart| {
         let band: Vec<(f64, f64)> = up.iter().copied().chain(down.iter().rev().copied()).filter(|p| p.1.is_finite()).collect();
         if band.len() > 2 {
             chart
-                .draw_series(std::iter::once(Polygon::new(band, COMPENSATED.mix(0.15).filled())))
-                .map_err(e)?
-                .label("±1σ (compensator)")
-                .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], COMPENSATED.mix(0.15).filled()));
+                .draw_series(std::iter::once(Polygon::new(band, COMPENSATED.mix(BAND_ALPHA).filled())))
+                .map_err(e)?;
         }
-        draw_line(chart, &comp, COMPENSATED, "compensated")
+        draw_line(chart, &comp, COMPENSATED)
     })?;
     root.present().map_err(e)
 }
@@ -275,45 +287,54 @@ fn sprt_picture(
     end_s: f64,
 ) -> Result<(), String> {
     let panels = sprt.map_or(1, |s| s.len().max(1));
-    let height = 60 + 320 * panels as u32;
+    let mut items = vec![
+        Legend::Line(COMPENSATED, "statistic".into()),
+        Legend::Dashed(HIGH, "upper threshold".into()),
+        Legend::Dashed(LOW, "lower threshold".into()),
+        Legend::Triangle("decision other than stay".into()),
+    ];
+    items.extend(common_legend(faults));
+    let strip_height = legend_height(&items);
+    let height = 40 + strip_height + 300 * panels as u32;
     let root = SVGBackend::new(path, (WIDTH, height)).into_drawing_area();
     root.fill(&WHITE).map_err(e)?;
-    let root = root.titled("Sequential test per cycle", ("sans-serif", 24)).map_err(e)?;
+    let root = root.titled("Sequential test per cycle (supervisor's records/sprt.csv)", ("sans-serif", 24)).map_err(e)?;
+    let (strip, body) = root.split_vertically(strip_height);
     let x_end_h = end_s / SECONDS_PER_HOUR;
     let series = match sprt {
         Some(s) if !s.is_empty() => s,
         other => {
-            let note = if other.is_some() { "records/sprt.csv has no rows" } else { "no records/sprt.csv: the supervisor wrote no test records" };
-            return panel(&root, note, "", x_end_h, (0.0, 1.0), modes, faults, |_| Ok(())).and_then(|_| root.present().map_err(e));
+            legend(&strip, &common_legend(faults))?;
+            let note = if other.is_some() {
+                "records/sprt.csv has no rows: mode timeline only"
+            } else {
+                "no records/sprt.csv (the supervisor wrote no test records): mode timeline only"
+            };
+            panel(&body, note, "", x_end_h, (0.0, 1.0), modes, faults, |_| Ok(()))?;
+            return root.present().map_err(e);
         }
     };
-    for (area, s) in root.split_evenly((series.len(), 1)).iter().zip(series) {
+    legend(&strip, &items)?;
+    for (area, s) in body.split_evenly((series.len(), 1)).iter().zip(series) {
         let hours: Vec<f64> = s.t1_s.iter().map(|t| t / SECONDS_PER_HOUR).collect();
         let values = s.statistic.iter().chain(&s.low).chain(&s.high).copied();
         let range = padded_range(values);
-        let title = format!("{}: statistic against its thresholds", s.param);
+        let title = format!("{}: statistic at each cycle end against its thresholds", s.param);
         panel(area, &title, "statistic", x_end_h, range, modes, faults, |chart| {
             let zip = |v: &[f64]| hours.iter().copied().zip(v.iter().copied()).collect::<Vec<_>>();
-            draw_steps(chart, &zip(&s.high), HIGH, "upper threshold")?;
-            draw_steps(chart, &zip(&s.low), LOW, "lower threshold")?;
+            draw_dashed(chart, &zip(&s.high), HIGH)?;
+            draw_dashed(chart, &zip(&s.low), LOW)?;
             let stat = zip(&s.statistic);
-            draw_line(chart, &stat, COMPENSATED, "statistic")?;
+            draw_line(chart, &stat, COMPENSATED)?;
             chart
                 .draw_series(stat.iter().filter(|p| p.1.is_finite()).map(|p| Circle::new(*p, 3, COMPENSATED.filled())))
                 .map_err(e)?;
-            let decided: Vec<(f64, f64)> = stat
+            let decided = stat
                 .iter()
                 .zip(&s.decision)
                 .filter(|(p, d)| p.1.is_finite() && !d.is_empty() && d.as_str() != "stay")
-                .map(|(p, _)| *p)
-                .collect();
-            if !decided.is_empty() {
-                chart
-                    .draw_series(decided.iter().map(|p| TriangleMarker::new(*p, 8, BLACK.filled())))
-                    .map_err(e)?
-                    .label("decision (not stay)")
-                    .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, BLACK.filled()));
-            }
+                .map(|(p, _)| TriangleMarker::new(*p, 8, BLACK.filled()));
+            chart.draw_series(decided).map_err(e)?;
             Ok(())
         })?;
     }
@@ -322,7 +343,97 @@ fn sprt_picture(
 
 type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
 
-/// One panel: axes over [0, x_end_h] hours × `y`, mode shading, fault lines, then `draw`, then the legend.
+/// Height of one row of the legend strip under a picture's title [px].
+const LEGEND_ROW: i32 = 22;
+/// Left edge of the legend entries [px] (aligned with the plotting areas).
+const LEGEND_LEFT: i32 = 90;
+/// Opacity of the ±1σ band.
+const BAND_ALPHA: f64 = 0.15;
+/// Opacity of the full-mode shading.
+const SHADE_ALPHA: f64 = 0.25;
+
+/// One entry of a legend strip.
+enum Legend {
+    Line(RGBColor, String),
+    Dashed(RGBColor, String),
+    Band(RGBAColor, String),
+    Triangle(String),
+}
+
+impl Legend {
+    fn label(&self) -> &str {
+        match self {
+            Legend::Line(_, l) | Legend::Dashed(_, l) | Legend::Band(_, l) | Legend::Triangle(l) => l,
+        }
+    }
+}
+
+/// The entries every picture has: the mode shading and each fault (numbered as on its line).
+fn common_legend(faults: &[FaultMark]) -> Vec<Legend> {
+    let mut items = vec![Legend::Band(FULL_SHADE.mix(SHADE_ALPHA), "full mode (reduced: unshaded)".into())];
+    for (i, f) in faults.iter().enumerate() {
+        let label = format!("fault {}: {} at {:.2} h", i + 1, f.label, f.at_s / SECONDS_PER_HOUR);
+        items.push(Legend::Dashed(BLACK, label));
+    }
+    items
+}
+
+/// Width of a legend entry's label [px]: about 8 px per character of 14 px sans-serif text (DejaVu Sans
+/// averages 7.5; plotters' built-in estimate is lower, so this is measured from a rendering, with some air).
+fn label_width(label: &str) -> i32 {
+    label.chars().count() as i32 * 8
+}
+
+/// Positions (x, row) of the legend entries, wrapping to a new row at the picture's right edge.
+fn legend_layout(items: &[Legend]) -> Vec<(i32, i32)> {
+    let mut out = Vec::with_capacity(items.len());
+    let (mut x, mut row) = (LEGEND_LEFT, 0);
+    for item in items {
+        let width = 30 + label_width(item.label()) + 24;
+        if x > LEGEND_LEFT && x + width > WIDTH as i32 - 10 {
+            x = LEGEND_LEFT;
+            row += 1;
+        }
+        out.push((x, row));
+        x += width;
+    }
+    out
+}
+
+/// Height of the legend strip of `items` [px].
+fn legend_height(items: &[Legend]) -> u32 {
+    let rows = legend_layout(items).last().map_or(1, |(_, row)| row + 1);
+    (rows * LEGEND_ROW + 10) as u32
+}
+
+/// Draws `items` in rows in `area` (see [`legend_layout`]).
+fn legend(area: &Area<'_>, items: &[Legend]) -> Result<(), String> {
+    let font = ("sans-serif", 14).into_font();
+    for (item, (x, row)) in items.iter().zip(legend_layout(items)) {
+        let y = row * LEGEND_ROW + LEGEND_ROW / 2 + 4;
+        match item {
+            Legend::Line(color, _) => {
+                area.draw(&PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))).map_err(e)?;
+            }
+            Legend::Dashed(color, _) => {
+                for k in 0..3 {
+                    let x0 = x + k * 9;
+                    area.draw(&PathElement::new(vec![(x0, y), (x0 + 6, y)], color.stroke_width(2))).map_err(e)?;
+                }
+            }
+            Legend::Band(color, _) => {
+                area.draw(&Rectangle::new([(x, y - 6), (x + 24, y + 6)], color.filled())).map_err(e)?;
+            }
+            Legend::Triangle(_) => {
+                area.draw(&TriangleMarker::new((x + 12, y), 7, BLACK.filled())).map_err(e)?;
+            }
+        }
+        area.draw(&Text::new(item.label().to_string(), (x + 30, y - 7), font.clone())).map_err(e)?;
+    }
+    Ok(())
+}
+
+/// One panel: axes over [0, x_end_h] hours × `y`, mode shading, numbered fault lines, then `draw`.
 #[allow(clippy::too_many_arguments)]
 fn panel(
     area: &Area<'_>,
@@ -335,7 +446,7 @@ fn panel(
     draw: impl FnOnce(&mut Chart<'_, '_>) -> Result<(), String>,
 ) -> Result<(), String> {
     let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 18))
+        .caption(title, ("sans-serif", 17))
         .margin(12)
         .x_label_area_size(42)
         .y_label_area_size(80)
@@ -350,64 +461,38 @@ fn panel(
         .y_label_formatter(&|v| short_number(*v))
         .draw()
         .map_err(e)?;
-    let shade = FULL_SHADE.mix(0.25);
-    let spans: Vec<&ModeSpan> = modes.iter().filter(|m| m.full && m.t0_s.is_finite() && m.t1_s.is_finite()).collect();
+    let shade = FULL_SHADE.mix(SHADE_ALPHA);
+    let spans = modes.iter().filter(|m| m.full && m.t0_s.is_finite() && m.t1_s.is_finite());
     chart
-        .draw_series(spans.iter().map(|m| {
+        .draw_series(spans.map(|m| {
             Rectangle::new([(m.t0_s / SECONDS_PER_HOUR, y_lo), (m.t1_s / SECONDS_PER_HOUR, y_hi)], shade.filled())
         }))
-        .map_err(e)?
-        .label("full mode (shaded; reduced unshaded)")
-        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], shade.filled()));
+        .map_err(e)?;
     for (i, fault) in faults.iter().enumerate() {
         let x = fault.at_s / SECONDS_PER_HOUR;
-        let series = chart
+        chart
             .draw_series(DashedLineSeries::new(vec![(x, y_lo), (x, y_hi)], 6, 4, BLACK.stroke_width(2)))
             .map_err(e)?;
-        if i == 0 {
-            series.label("fault").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        }
-        let y = y_hi - (y_hi - y_lo) * (0.03 + 0.06 * (i % 4) as f64);
-        let x_text = x + 0.004 * x_end_h;
+        let y = y_hi - (y_hi - y_lo) * 0.02;
         chart
-            .draw_series(std::iter::once(Text::new(fault.label.clone(), (x_text, y), ("sans-serif", 13))))
+            .draw_series(std::iter::once(Text::new(format!("{}", i + 1), (x + 0.004 * x_end_h, y), ("sans-serif", 14))))
             .map_err(e)?;
     }
-    draw(&mut chart)?;
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(e)
+    draw(&mut chart)
 }
 
-/// A line through `points`, broken where a value is not finite; labelled once.
-fn draw_line(chart: &mut Chart<'_, '_>, points: &[(f64, f64)], color: RGBColor, label: &str) -> Result<(), String> {
-    let mut labelled = false;
+/// A line through `points`, broken where a value is not finite.
+fn draw_line(chart: &mut Chart<'_, '_>, points: &[(f64, f64)], color: RGBColor) -> Result<(), String> {
     for segment in points.split(|p| !p.1.is_finite() || !p.0.is_finite()).filter(|s| !s.is_empty()) {
-        let series = chart.draw_series(LineSeries::new(segment.iter().copied(), color.stroke_width(1))).map_err(e)?;
-        if !labelled {
-            series.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-            labelled = true;
-        }
+        chart.draw_series(LineSeries::new(segment.iter().copied(), color.stroke_width(1))).map_err(e)?;
     }
     Ok(())
 }
 
 /// A dashed line through `points` (thresholds), broken where a value is not finite.
-fn draw_steps(chart: &mut Chart<'_, '_>, points: &[(f64, f64)], color: RGBColor, label: &str) -> Result<(), String> {
-    let mut labelled = false;
+fn draw_dashed(chart: &mut Chart<'_, '_>, points: &[(f64, f64)], color: RGBColor) -> Result<(), String> {
     for segment in points.split(|p| !p.1.is_finite()).filter(|s| !s.is_empty()) {
-        let series = chart
-            .draw_series(DashedLineSeries::new(segment.to_vec(), 8, 4, color.stroke_width(2)))
-            .map_err(e)?;
-        if !labelled {
-            series.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-            labelled = true;
-        }
+        chart.draw_series(DashedLineSeries::new(segment.to_vec(), 8, 4, color.stroke_width(2))).map_err(e)?;
     }
     Ok(())
 }
@@ -544,12 +629,12 @@ mod tests {
         let files = plot_run(&run_dir, &faults, Some(7200.0)).unwrap();
         let position = std::fs::read_to_string(&files[0]).unwrap();
         assert!(position.starts_with("<svg"));
-        for text in ["Position error against truth", "uncompensated (INS)", "simulated time [h]", "gyro_drift_radps +5e-8"] {
+        for text in ["Position error against truth", "uncompensated (INS alone)", "simulated time [h]", "fault 1: gyro_drift_radps +5e-8 at 1.00 h"] {
             assert!(position.contains(text), "position_error.svg lacks '{text}'");
         }
         assert!(position.len() < 2_000_000, "thinned: {} bytes", position.len());
         let sprt = std::fs::read_to_string(&files[1]).unwrap();
-        for text in ["gyro_drift_radps: statistic", "accel_bias_mps2: statistic", "upper threshold", "decision (not stay)"] {
+        for text in ["gyro_drift_radps: statistic", "accel_bias_mps2: statistic", "upper threshold", "decision other than stay"] {
             assert!(sprt.contains(text), "sprt.svg lacks '{text}'");
         }
         if std::env::var_os("RECORDER_KEEP_PLOTS").is_none() {
