@@ -130,6 +130,8 @@ pub fn read_modes(path: &Path) -> Result<Vec<ModeSpan>, RecorderError> {
 pub struct SprtSeries {
     /// The `param` column's value.
     pub param: String,
+    /// The `cycle` column of each row.
+    pub cycle: Vec<f64>,
     /// Cycle end [s] of each row.
     pub t1_s: Vec<f64>,
     /// The statistic (dimensionless).
@@ -149,7 +151,7 @@ pub fn read_sprt(path: &Path) -> Result<Option<Vec<SprtSeries>>, RecorderError> 
         return Ok(None);
     }
     let t = Table::read(path)?;
-    let (t1, param) = (t.numbers("t1_s")?, t.texts("param")?);
+    let (cycle, t1, param) = (t.numbers("cycle")?, t.numbers("t1_s")?, t.texts("param")?);
     let (stat, low, high) = (t.numbers("statistic")?, t.numbers("threshold_low")?, t.numbers("threshold_high")?);
     let decision = t.texts("decision")?;
     let mut out: Vec<SprtSeries> = Vec::new();
@@ -162,6 +164,7 @@ pub fn read_sprt(path: &Path) -> Result<Option<Vec<SprtSeries>>, RecorderError> 
             }
         };
         let s = &mut out[k];
+        s.cycle.push(cycle[i]);
         s.t1_s.push(t1[i]);
         s.statistic.push(stat[i]);
         s.low.push(low[i]);
@@ -316,29 +319,86 @@ fn sprt_picture(
     };
     legend(&strip, &items)?;
     for (area, s) in body.split_evenly((series.len(), 1)).iter().zip(series) {
-        let hours: Vec<f64> = s.t1_s.iter().map(|t| t / SECONDS_PER_HOUR).collect();
-        let values = s.statistic.iter().chain(&s.low).chain(&s.high).copied();
-        let range = padded_range(values);
+        let view = SprtView::of(s);
         let title = format!("{}: statistic at each cycle end against its thresholds", s.param);
-        panel(area, &title, "statistic", x_end_h, range, modes, faults, |chart| {
-            let zip = |v: &[f64]| hours.iter().copied().zip(v.iter().copied()).collect::<Vec<_>>();
-            draw_dashed(chart, &zip(&s.high), HIGH)?;
-            draw_dashed(chart, &zip(&s.low), LOW)?;
-            let stat = zip(&s.statistic);
-            draw_line(chart, &stat, COMPENSATED)?;
-            chart
-                .draw_series(stat.iter().filter(|p| p.1.is_finite()).map(|p| Circle::new(*p, 3, COMPENSATED.filled())))
-                .map_err(e)?;
-            let decided = stat
-                .iter()
-                .zip(&s.decision)
-                .filter(|(p, d)| p.1.is_finite() && !d.is_empty() && d.as_str() != "stay")
-                .map(|(p, _)| TriangleMarker::new(*p, 8, BLACK.filled()));
+        panel(area, &title, "statistic", x_end_h, view.range, modes, faults, |chart| {
+            draw_dashed(chart, &view.high, HIGH)?;
+            draw_dashed(chart, &view.low, LOW)?;
+            draw_line(chart, &view.statistic, COMPENSATED)?;
+            let dots = view.statistic.iter().filter(|p| p.1.is_finite());
+            chart.draw_series(dots.map(|p| Circle::new(*p, 3, COMPENSATED.filled()))).map_err(e)?;
+            // Off-scale values: a hollow marker on the edge with the value written next to it.
+            for &(x, y, value) in &view.clipped {
+                chart.draw_series(std::iter::once(Circle::new((x, y), 5, COMPENSATED.stroke_width(2)))).map_err(e)?;
+                // Text hangs below its anchor: just under the top edge, or high enough above the bottom one.
+                let span = view.range.1 - view.range.0;
+                let y_text = if y >= view.range.1 { y - 0.01 * span } else { y + 0.12 * span };
+                let label = Text::new(format!("  {}", short_number(value)), (x, y_text), ("sans-serif", 12));
+                chart.draw_series(std::iter::once(label)).map_err(e)?;
+            }
+            let decided = view.decided.iter().map(|p| TriangleMarker::new(*p, 8, BLACK.filled()));
             chart.draw_series(decided).map_err(e)?;
             Ok(())
         })?;
     }
     root.present().map_err(e)
+}
+
+/// What one sequential-test panel draws: lines broken between non-consecutive cycles (the parameter was not
+/// tested in between), and a y range that keeps the thresholds readable: statistics farther than twice the
+/// threshold span beyond a threshold are drawn on the edge (`clipped`: x, y on the edge, true value).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SprtView {
+    /// (t [h], statistic), NaN between non-consecutive cycles and where clipped.
+    pub statistic: Vec<(f64, f64)>,
+    /// (t [h], lower threshold), broken like `statistic`.
+    pub low: Vec<(f64, f64)>,
+    /// (t [h], upper threshold), broken like `statistic`.
+    pub high: Vec<(f64, f64)>,
+    /// Off-scale statistics: (t [h], y on the edge, value).
+    pub clipped: Vec<(f64, f64, f64)>,
+    /// Decisions other than `stay`: (t [h], statistic as drawn).
+    pub decided: Vec<(f64, f64)>,
+    /// The y range of the panel.
+    pub range: (f64, f64),
+}
+
+impl SprtView {
+    /// The view of one parameter's rows.
+    pub fn of(s: &SprtSeries) -> SprtView {
+        let thresholds = s.low.iter().chain(&s.high).copied().filter(|v| v.is_finite());
+        let (t_lo, t_hi) = thresholds.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+        let limits = if t_lo.is_finite() {
+            let span = (t_hi - t_lo).max(1.0);
+            (t_lo - 2.0 * span, t_hi + 2.0 * span)
+        } else {
+            (f64::NEG_INFINITY, f64::INFINITY)
+        };
+        let shown = s.statistic.iter().map(|v| v.clamp(limits.0, limits.1));
+        let range = padded_range(shown.chain(s.low.iter().copied()).chain(s.high.iter().copied()));
+        let mut view = SprtView { statistic: vec![], low: vec![], high: vec![], clipped: vec![], decided: vec![], range };
+        for i in 0..s.t1_s.len() {
+            let x = s.t1_s[i] / SECONDS_PER_HOUR;
+            if i > 0 && s.cycle[i] != s.cycle[i - 1] + 1.0 {
+                for line in [&mut view.statistic, &mut view.low, &mut view.high] {
+                    line.push((x, f64::NAN));
+                }
+            }
+            let v = s.statistic[i];
+            let on_scale = v.is_finite() && (range.0..=range.1).contains(&v);
+            view.statistic.push((x, if on_scale { v } else { f64::NAN }));
+            if v.is_finite() && !on_scale {
+                view.clipped.push((x, v.clamp(range.0, range.1), v));
+            }
+            view.low.push((x, s.low[i]));
+            view.high.push((x, s.high[i]));
+            let d = s.decision[i].as_str();
+            if v.is_finite() && !d.is_empty() && d != "stay" {
+                view.decided.push((x, v.clamp(range.0, range.1)));
+            }
+        }
+        view
+    }
 }
 
 type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
@@ -575,6 +635,28 @@ mod tests {
         assert!(t.iter().any(|p| p.1.is_nan()));
         assert!(t.windows(2).all(|w| w[0].0 < w[1].0));
         assert_eq!(thin(&x[..10], &y[..10], 1000).len(), 10);
+    }
+
+    #[test]
+    fn sprt_view_breaks_gaps_and_clips_far_values() {
+        let s = SprtSeries {
+            param: "f2".into(),
+            cycle: vec![0.0, 1.0, 5.0, 6.0],
+            t1_s: vec![3600.0, 7200.0, 21600.0, 25200.0],
+            statistic: vec![340.0, 1.0, f64::NAN, -2.0],
+            low: vec![-3.0; 4],
+            high: vec![3.0; 4],
+            decision: vec!["stay".into(), "switch_to_reduced".into(), "stay".into(), "stay".into()],
+        };
+        let v = SprtView::of(&s);
+        assert!(v.range.1 < 20.0 && v.range.0 > -20.0, "{:?}", v.range);
+        assert_eq!(v.clipped.len(), 1);
+        assert_eq!(v.clipped[0].2, 340.0);
+        assert_eq!(v.clipped[0].1, v.range.1);
+        // 4 rows + 1 break between cycles 1 and 5.
+        assert_eq!(v.statistic.len(), 5);
+        assert!(v.statistic[2].1.is_nan() && v.low[2].1.is_nan());
+        assert_eq!(v.decided, [(2.0, 1.0)]);
     }
 
     #[test]

@@ -66,13 +66,14 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     let mut recorder = Recorder::new(Expected::of(&scenario), sink);
 
     let bus = Bus::open(BusConfig::new(&args.prefix).with_busy_poll(args.busy_poll), PROCESS)?;
-    let ports = Ports {
-        raw: bus.subscriber(services::RAW)?,
-        truth: bus.subscriber(services::TRUTH)?,
-        estimate: bus.subscriber(services::ESTIMATE)?,
-        mode: bus.subscriber(services::MODE)?,
-        nav: bus.subscriber(services::NAV)?,
-    };
+    // `raw` last: sensor-sim starts publishing once it counts its raw subscribers, and `nav`, `truth` have no
+    // history, so a nav subscriber created after that would miss the first samples for good.
+    let nav = bus.subscriber(services::NAV)?;
+    let truth = bus.subscriber(services::TRUTH)?;
+    let estimate = bus.subscriber(services::ESTIMATE)?;
+    let mode = bus.subscriber(services::MODE)?;
+    let raw = bus.subscriber(services::RAW)?;
+    let ports = Ports { raw, truth, estimate, mode, nav };
     let mut waiter = bus
         .waiter(&[&ports.raw, &ports.truth, &ports.estimate, &ports.mode, &ports.nav])?
         .with_interval(options.flush_every)?;
