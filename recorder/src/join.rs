@@ -26,27 +26,27 @@ pub struct NavRow {
 }
 
 impl NavRow {
-    /// Uncompensated (INS) position error = true `error_position_m` [m]; `NaN` without truth.
+    /// Uncompensated (INS) position error = true `error_position_m` \[m\]; `NaN` without truth.
     pub fn uncompensated_error_position_m(&self) -> f64 {
         self.truth.map_or(f64::NAN, |t| t.error_position_m)
     }
 
-    /// Uncompensated (INS) velocity error = true `error_velocity_mps` [m/s]; `NaN` without truth.
+    /// Uncompensated (INS) velocity error = true `error_velocity_mps` \[m/s\]; `NaN` without truth.
     pub fn uncompensated_error_velocity_mps(&self) -> f64 {
         self.truth.map_or(f64::NAN, |t| t.error_velocity_mps)
     }
 
-    /// Compensated position error = nav position − true vehicle position [m]; `NaN` without truth.
+    /// Compensated position error = nav position − true vehicle position \[m\]; `NaN` without truth.
     pub fn compensated_error_position_m(&self) -> f64 {
         self.truth.map_or(f64::NAN, |t| self.nav.position_m - t.vehicle_position_m)
     }
 
-    /// Compensated velocity error = nav velocity − true vehicle velocity [m/s]; `NaN` without truth.
+    /// Compensated velocity error = nav velocity − true vehicle velocity \[m/s\]; `NaN` without truth.
     pub fn compensated_error_velocity_mps(&self) -> f64 {
         self.truth.map_or(f64::NAN, |t| self.nav.velocity_mps - t.vehicle_velocity_mps)
     }
 
-    /// Compensated angle error = nav angle − true vehicle angle [rad]; `NaN` without truth.
+    /// Compensated angle error = nav angle − true vehicle angle \[rad\]; `NaN` without truth.
     pub fn compensated_error_angle_rad(&self) -> f64 {
         self.truth.map_or(f64::NAN, |t| self.nav.angle_rad - t.vehicle_angle_rad)
     }
@@ -108,7 +108,7 @@ impl Join {
         }
     }
 
-    /// Takes a nav sample with its raw → nav latency [µs]; calls `out` for every row it completes.
+    /// Takes a nav sample with its raw → nav latency \[µs\]; calls `out` for every row it completes.
     pub fn nav(&mut self, nav: NavSample, latency_us: f64, out: &mut impl FnMut(NavRow)) {
         // Truth samples older than this nav will never see theirs (nav arrives in seq order).
         while let Some(entry) = self.pending_truth.first_entry() {

@@ -15,7 +15,7 @@
 //! - [`table`]: a small CSV reader for `recorder plot`.
 //! - [`report`]: `recorder report`, `summary.json` as a short text (launch.sh prints it).
 //! - [`run`](mod@run): the IPC loop of `recorder run` (waiting, draining, when a run ends).
-//! - [`error`]: [`RecorderError`].
+//! - [`error`]: the one error type, [`RecorderError`], each variant naming its file or value.
 //! - `main.rs`: the command line: `recorder run`, `recorder plot`, `recorder report`.
 //!
 //! # Files of the run directory
@@ -37,8 +37,8 @@
 pub mod error;
 pub mod join;
 pub mod plot;
-pub mod records;
 pub mod recorder;
+pub mod records;
 pub mod report;
 pub mod run;
 pub mod stats;
@@ -47,8 +47,8 @@ pub mod table;
 
 pub use error::RecorderError;
 pub use join::{Join, NavRow};
-pub use records::{CsvSink, NullSink, Sink};
 pub use recorder::{Expected, Recorder, SampleCounts};
+pub use records::{CsvSink, NullSink, Sink};
 pub use run::{RunOptions, RunReport, run};
 pub use stats::SeqSet;
 pub use summary::{EndReason, Summary};

@@ -1,7 +1,7 @@
 //! The pictures of a run, drawn from its CSV records with plotters' SVG backend (text is written as SVG
 //! `<text>` and laid out with plotters' built-in estimate, so no font or system library is needed):
 //!
-//! - `DIR/position_error.svg`: the position error against truth over simulated time [h]. Top panel: uncompensated
+//! - `DIR/position_error.svg`: the position error against truth over simulated time \[h\]. Top panel: uncompensated
 //!   (the INS alone, red) and compensated (blue). Bottom panel: the compensated error alone with its ±1σ band
 //!   (the compensator's `sigma_position_m`), scaled to the non-degraded samples (values off that scale break the
 //!   line).
@@ -45,18 +45,18 @@ const SECONDS_PER_HOUR: f64 = 3600.0;
 /// A span of simulated time estimated in one mode (from `cycles.csv`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModeSpan {
-    /// Cycle start [s].
+    /// Cycle start \[s\].
     pub t0_s: f64,
-    /// Cycle end [s].
+    /// Cycle end \[s\].
     pub t1_s: f64,
     /// Whether the cycle was estimated in full mode.
     pub full: bool,
 }
 
-/// A fault to mark: its time [s] and a label.
+/// A fault to mark: its time \[s\] and a label.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FaultMark {
-    /// Start of the fault [s].
+    /// Start of the fault \[s\].
     pub at_s: f64,
     /// E.g. `gyro_drift_radps +5e-8`.
     pub label: String,
@@ -84,13 +84,13 @@ impl FaultMark {
 /// The nav series of `nav.csv` the position picture needs.
 #[derive(Debug, Clone, Default)]
 pub struct NavSeries {
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub t_s: Vec<f64>,
-    /// Uncompensated position error [m] (NaN without truth).
+    /// Uncompensated position error \[m\] (NaN without truth).
     pub uncompensated_m: Vec<f64>,
-    /// Compensated position error [m] (NaN without truth).
+    /// Compensated position error \[m\] (NaN without truth).
     pub compensated_m: Vec<f64>,
-    /// 1σ of the compensated position [m].
+    /// 1σ of the compensated position \[m\].
     pub sigma_m: Vec<f64>,
     /// Whether the sample was flagged degraded.
     pub degraded: Vec<bool>,
@@ -132,7 +132,7 @@ pub struct SprtSeries {
     pub param: String,
     /// The `cycle` column of each row.
     pub cycle: Vec<f64>,
-    /// Cycle end [s] of each row.
+    /// Cycle end \[s\] of each row.
     pub t1_s: Vec<f64>,
     /// The statistic (dimensionless).
     pub statistic: Vec<f64>,
@@ -178,7 +178,11 @@ pub fn read_sprt(path: &Path) -> Result<Option<Vec<SprtSeries>>, RecorderError> 
 ///
 /// `faults` are the scenario's faults (the vertical lines); `duration_s` the scenario's length, which fixes the
 /// time axis (`None`: the span of the data).
-pub fn plot_run(run_dir: &RunDir, faults: &[FaultMark], duration_s: Option<f64>) -> Result<Vec<PathBuf>, RecorderError> {
+pub fn plot_run(
+    run_dir: &RunDir,
+    faults: &[FaultMark],
+    duration_s: Option<f64>,
+) -> Result<Vec<PathBuf>, RecorderError> {
     let nav = NavSeries::read(&run_dir.record(NAV_CSV))?;
     let modes = read_modes(&run_dir.record(CYCLES_CSV))?;
     let sprt = read_sprt(&run_dir.record(SPRT_CSV))?;
@@ -225,7 +229,13 @@ fn e<E: std::fmt::Display>(err: E) -> String {
     err.to_string()
 }
 
-fn position_error(path: &Path, nav: &NavSeries, modes: &[ModeSpan], faults: &[FaultMark], end_s: f64) -> Result<(), String> {
+fn position_error(
+    path: &Path,
+    nav: &NavSeries,
+    modes: &[ModeSpan],
+    faults: &[FaultMark],
+    end_s: f64,
+) -> Result<(), String> {
     let mut items = vec![
         Legend::Line(UNCOMPENSATED, "uncompensated (INS alone)".into()),
         Legend::Line(COMPENSATED, "compensated".into()),
@@ -251,9 +261,8 @@ fn position_error(path: &Path, nav: &NavSeries, modes: &[ModeSpan], faults: &[Fa
     })?;
 
     // Bottom: the compensated error alone, scaled to the samples that had a compensation.
-    let nominal = |v: &[f64]| -> Vec<f64> {
-        v.iter().zip(&nav.degraded).filter(|(_, d)| !**d).map(|(x, _)| *x).collect()
-    };
+    let nominal =
+        |v: &[f64]| -> Vec<f64> { v.iter().zip(&nav.degraded).filter(|(_, d)| !**d).map(|(x, _)| *x).collect() };
     let mut scale: Vec<f64> = nominal(&nav.compensated_m);
     scale.extend(nominal(&nav.sigma_m).iter().flat_map(|s| [*s, -*s]));
     if scale.iter().all(|v| !v.is_finite()) {
@@ -271,11 +280,10 @@ fn position_error(path: &Path, nav: &NavSeries, modes: &[ModeSpan], faults: &[Fa
     let down = thin(&hours, &down, MAX_POINTS);
     let title = "compensated alone, with the compensator's ±1σ (scaled to the non-degraded samples)";
     panel(&bottom, title, "position error [m]", x_end_h, (lo, hi), modes, faults, |chart| {
-        let band: Vec<(f64, f64)> = up.iter().copied().chain(down.iter().rev().copied()).filter(|p| p.1.is_finite()).collect();
+        let band: Vec<(f64, f64)> =
+            up.iter().copied().chain(down.iter().rev().copied()).filter(|p| p.1.is_finite()).collect();
         if band.len() > 2 {
-            chart
-                .draw_series(std::iter::once(Polygon::new(band, COMPENSATED.mix(BAND_ALPHA).filled())))
-                .map_err(e)?;
+            chart.draw_series(std::iter::once(Polygon::new(band, COMPENSATED.mix(BAND_ALPHA).filled()))).map_err(e)?;
         }
         draw_line(chart, &comp, COMPENSATED)
     })?;
@@ -301,7 +309,8 @@ fn sprt_picture(
     let height = 40 + strip_height + 300 * panels as u32;
     let root = SVGBackend::new(path, (WIDTH, height)).into_drawing_area();
     root.fill(&WHITE).map_err(e)?;
-    let root = root.titled("Sequential test per cycle (supervisor's records/sprt.csv)", ("sans-serif", 24)).map_err(e)?;
+    let root =
+        root.titled("Sequential test per cycle (supervisor's records/sprt.csv)", ("sans-serif", 24)).map_err(e)?;
     let (strip, body) = root.split_vertically(strip_height);
     let x_end_h = end_s / SECONDS_PER_HOUR;
     let series = match sprt {
@@ -349,15 +358,15 @@ fn sprt_picture(
 /// threshold span beyond a threshold are drawn on the edge (`clipped`: x, y on the edge, true value).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SprtView {
-    /// (t [h], statistic), NaN between non-consecutive cycles and where clipped.
+    /// (t \[h\], statistic), NaN between non-consecutive cycles and where clipped.
     pub statistic: Vec<(f64, f64)>,
-    /// (t [h], lower threshold), broken like `statistic`.
+    /// (t \[h\], lower threshold), broken like `statistic`.
     pub low: Vec<(f64, f64)>,
-    /// (t [h], upper threshold), broken like `statistic`.
+    /// (t \[h\], upper threshold), broken like `statistic`.
     pub high: Vec<(f64, f64)>,
-    /// Off-scale statistics: (t [h], y on the edge, value).
+    /// Off-scale statistics: (t \[h\], y on the edge, value).
     pub clipped: Vec<(f64, f64, f64)>,
-    /// Decisions other than `stay`: (t [h], statistic as drawn).
+    /// Decisions other than `stay`: (t \[h\], statistic as drawn).
     pub decided: Vec<(f64, f64)>,
     /// The y range of the panel.
     pub range: (f64, f64),
@@ -376,7 +385,8 @@ impl SprtView {
         };
         let shown = s.statistic.iter().map(|v| v.clamp(limits.0, limits.1));
         let range = padded_range(shown.chain(s.low.iter().copied()).chain(s.high.iter().copied()));
-        let mut view = SprtView { statistic: vec![], low: vec![], high: vec![], clipped: vec![], decided: vec![], range };
+        let mut view =
+            SprtView { statistic: vec![], low: vec![], high: vec![], clipped: vec![], decided: vec![], range };
         for i in 0..s.t1_s.len() {
             let x = s.t1_s[i] / SECONDS_PER_HOUR;
             if i > 0 && s.cycle[i] != s.cycle[i - 1] + 1.0 {
@@ -401,11 +411,15 @@ impl SprtView {
     }
 }
 
-type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
 
-/// Height of one row of the legend strip under a picture's title [px].
+/// Height of one row of the legend strip under a picture's title \[px\].
 const LEGEND_ROW: i32 = 22;
-/// Left edge of the legend entries [px] (aligned with the plotting areas).
+/// Left edge of the legend entries \[px\] (aligned with the plotting areas).
 const LEGEND_LEFT: i32 = 90;
 /// Opacity of the ±1σ band.
 const BAND_ALPHA: f64 = 0.15;
@@ -438,7 +452,7 @@ fn common_legend(faults: &[FaultMark]) -> Vec<Legend> {
     items
 }
 
-/// Width of a legend entry's label [px]: about 8 px per character of 14 px sans-serif text (DejaVu Sans
+/// Width of a legend entry's label \[px\]: about 8 px per character of 14 px sans-serif text (DejaVu Sans
 /// averages 7.5; plotters' built-in estimate is lower, so this is measured from a rendering, with some air).
 fn label_width(label: &str) -> i32 {
     label.chars().count() as i32 * 8
@@ -460,7 +474,7 @@ fn legend_layout(items: &[Legend]) -> Vec<(i32, i32)> {
     out
 }
 
-/// Height of the legend strip of `items` [px].
+/// Height of the legend strip of `items` \[px\].
 fn legend_height(items: &[Legend]) -> u32 {
     let rows = legend_layout(items).last().map_or(1, |(_, row)| row + 1);
     (rows * LEGEND_ROW + 10) as u32
@@ -493,7 +507,7 @@ fn legend(area: &Area<'_>, items: &[Legend]) -> Result<(), String> {
     Ok(())
 }
 
-/// One panel: axes over [0, x_end_h] hours × `y`, mode shading, numbered fault lines, then `draw`.
+/// One panel: axes over \[0, x_end_h\] hours × `y`, mode shading, numbered fault lines, then `draw`.
 #[allow(clippy::too_many_arguments)]
 fn panel(
     area: &Area<'_>,
@@ -530,9 +544,7 @@ fn panel(
         .map_err(e)?;
     for (i, fault) in faults.iter().enumerate() {
         let x = fault.at_s / SECONDS_PER_HOUR;
-        chart
-            .draw_series(DashedLineSeries::new(vec![(x, y_lo), (x, y_hi)], 6, 4, BLACK.stroke_width(2)))
-            .map_err(e)?;
+        chart.draw_series(DashedLineSeries::new(vec![(x, y_lo), (x, y_hi)], 6, 4, BLACK.stroke_width(2))).map_err(e)?;
         let y = y_hi - (y_hi - y_lo) * 0.02;
         chart
             .draw_series(std::iter::once(Text::new(format!("{}", i + 1), (x + 0.004 * x_end_h, y), ("sans-serif", 14))))
@@ -591,9 +603,10 @@ pub fn thin(x: &[f64], y: &[f64], max_points: usize) -> Vec<(f64, f64)> {
     out
 }
 
-/// [min, max] of the finite values with 8 % padding; (−1, 1) when there is none, ±1 around a constant.
+/// \[min, max\] of the finite values with 8 % padding; (−1, 1) when there is none, ±1 around a constant.
 pub fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let (lo, hi) =
+        values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
     if !lo.is_finite() {
         return (-1.0, 1.0);
     }
@@ -711,12 +724,19 @@ mod tests {
         let files = plot_run(&run_dir, &faults, Some(7200.0)).unwrap();
         let position = std::fs::read_to_string(&files[0]).unwrap();
         assert!(position.starts_with("<svg"));
-        for text in ["Position error against truth", "uncompensated (INS alone)", "simulated time [h]", "fault 1: gyro_drift_radps +5e-8 at 1.00 h"] {
+        for text in [
+            "Position error against truth",
+            "uncompensated (INS alone)",
+            "simulated time [h]",
+            "fault 1: gyro_drift_radps +5e-8 at 1.00 h",
+        ] {
             assert!(position.contains(text), "position_error.svg lacks '{text}'");
         }
         assert!(position.len() < 2_000_000, "thinned: {} bytes", position.len());
         let sprt = std::fs::read_to_string(&files[1]).unwrap();
-        for text in ["gyro_drift_radps: statistic", "accel_bias_mps2: statistic", "upper threshold", "decision other than stay"] {
+        for text in
+            ["gyro_drift_radps: statistic", "accel_bias_mps2: statistic", "upper threshold", "decision other than stay"]
+        {
             assert!(sprt.contains(text), "sprt.svg lacks '{text}'");
         }
         if std::env::var_os("RECORDER_KEEP_PLOTS").is_none() {

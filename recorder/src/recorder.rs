@@ -318,8 +318,7 @@ impl<S: Sink> Recorder<S> {
     fn write_rows(&mut self) -> Result<(), RecorderError> {
         for row in self.rows.drain(..) {
             if row.truth.is_some() {
-                self.uncompensated
-                    .add(row.uncompensated_error_position_m(), row.uncompensated_error_velocity_mps());
+                self.uncompensated.add(row.uncompensated_error_position_m(), row.uncompensated_error_velocity_mps());
                 let (p, v) = (row.compensated_error_position_m(), row.compensated_error_velocity_mps());
                 self.compensated.add(p, v);
                 if row.nav.degraded == 0 {
@@ -372,7 +371,7 @@ pub(crate) mod tests {
 
     /// Truth with an INS position error of 100 m·(−1)^seq and velocity error 1 m/s; the vehicle stands still.
     pub(crate) fn truth(seq: u64) -> TruthSample {
-        let sign = if seq % 2 == 0 { 1.0 } else { -1.0 };
+        let sign = if seq.is_multiple_of(2) { 1.0 } else { -1.0 };
         TruthSample {
             seq,
             t_s: seq as f64,
@@ -442,7 +441,10 @@ pub(crate) mod tests {
         assert_eq!(c.truth_without_nav, 1, "truth 8");
 
         let seqs: Vec<(u64, bool)> = r.sink().navs.iter().map(|n| (n.nav.seq, n.truth.is_some())).collect();
-        assert_eq!(seqs, [(0, true), (1, true), (2, true), (3, true), (4, true), (5, true), (6, false), (7, true), (9, true)]);
+        assert_eq!(
+            seqs,
+            [(0, true), (1, true), (2, true), (3, true), (4, true), (5, true), (6, false), (7, true), (9, true)]
+        );
         assert!(r.sink().navs.iter().all(|n| (n.latency_us - 500.0).abs() < 1e-9));
 
         // Joined: 0,1,2,3,4,5,7,9 → 8 samples. Uncompensated |e| = 100 m each, compensated 50, 50, then 3 m.

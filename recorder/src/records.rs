@@ -120,7 +120,8 @@ fn num(value: f64) -> String {
 /// One `nav.csv` line (without the newline).
 pub fn nav_line(row: &NavRow) -> String {
     let n = &row.nav;
-    let truth = |f: fn(&protocol::payloads::TruthSample) -> f64| row.truth.as_ref().map_or(String::new(), |t| num(f(t)));
+    let truth =
+        |f: fn(&protocol::payloads::TruthSample) -> f64| row.truth.as_ref().map_or(String::new(), |t| num(f(t)));
     [
         n.seq.to_string(),
         num(n.t_s),
@@ -293,7 +294,12 @@ mod tests {
     fn lines_have_as_many_fields_as_headers() {
         let row = NavRow {
             nav: protocol::payloads::NavSample { seq: 7, t_s: 7.0, position_m: 12.5, ..Default::default() },
-            truth: Some(TruthSample { seq: 7, vehicle_position_m: 10.0, error_position_m: 300.0, ..Default::default() }),
+            truth: Some(TruthSample {
+                seq: 7,
+                vehicle_position_m: 10.0,
+                error_position_m: 300.0,
+                ..Default::default()
+            }),
             latency_us: 42.5,
         };
         let fields: Vec<String> = nav_line(&row).split(',').map(str::to_string).collect();

@@ -85,7 +85,11 @@ pub fn report(s: &Value) -> String {
             text(&sw["reason"])
         );
     }
-    let _ = writeln!(out, "{:<22}{:>14}{:>14}{:>16}{:>10}", "error against truth", "pos rms [m]", "pos max [m]", "vel rms [m/s]", "samples");
+    let _ = writeln!(
+        out,
+        "{:<22}{:>14}{:>14}{:>16}{:>10}",
+        "error against truth", "pos rms [m]", "pos max [m]", "vel rms [m/s]", "samples"
+    );
     for side in ["uncompensated", "compensated", "compensated_nominal"] {
         let e = &s["nav_error"][side];
         let _ = writeln!(
@@ -98,7 +102,11 @@ pub fn report(s: &Value) -> String {
             num(&e["samples"], 0)
         );
     }
-    let _ = writeln!(out, "{:<22}{:>10}{:>10}{:>10}{:>10}{:>12}{:>10}", "latency [us]", "p50", "p90", "p99", "p99.9", "max", "count");
+    let _ = writeln!(
+        out,
+        "{:<22}{:>10}{:>10}{:>10}{:>10}{:>12}{:>10}",
+        "latency [us]", "p50", "p90", "p99", "p99.9", "max", "count"
+    );
     if let Some(latency) = s["latency_us"].as_object() {
         for (hop, h) in latency {
             let _ = writeln!(

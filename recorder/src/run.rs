@@ -23,8 +23,8 @@ use scenario::Scenario;
 
 use crate::error::RecorderError;
 use crate::plot::{self, FaultMark};
-use crate::records::{CsvSink, Sink};
 use crate::recorder::{Expected, Recorder};
+use crate::records::{CsvSink, Sink};
 use crate::summary::{self, EndReason, Summary, SummaryContext};
 
 /// Process name on the bus and in log lines.

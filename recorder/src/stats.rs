@@ -38,9 +38,7 @@ impl SeqSet {
 
     /// Whether `seq` was seen.
     pub fn contains(&self, seq: u64) -> bool {
-        self.bits
-            .get((seq / 64) as usize)
-            .is_some_and(|w| w & (1u64 << (seq % 64)) != 0)
+        self.bits.get((seq / 64) as usize).is_some_and(|w| w & (1u64 << (seq % 64)) != 0)
     }
 
     /// Number of distinct sequence numbers seen.
@@ -129,14 +127,14 @@ impl ErrorStat {
 /// Position and velocity error of one navigation solution against the truth.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NavErrorStats {
-    /// Position error [m].
+    /// Position error \[m\].
     pub position_m: ErrorStat,
-    /// Velocity error [m/s].
+    /// Velocity error \[m/s\].
     pub velocity_mps: ErrorStat,
 }
 
 impl NavErrorStats {
-    /// Adds one sample's errors: position [m], velocity [m/s].
+    /// Adds one sample's errors: position \[m\], velocity \[m/s\].
     pub fn add(&mut self, position_m: f64, velocity_mps: f64) {
         self.position_m.add(position_m);
         self.velocity_mps.add(velocity_mps);
@@ -157,13 +155,13 @@ impl NavErrorStats {
 /// RMS and max of the position and velocity error over a run, as written to `summary.json`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct NavErrorReport {
-    /// √(mean of the squared position error) [m].
+    /// √(mean of the squared position error) \[m\].
     pub position_rms_m: f64,
-    /// Largest |position error| [m].
+    /// Largest |position error| \[m\].
     pub position_max_m: f64,
-    /// √(mean of the squared velocity error) [m/s].
+    /// √(mean of the squared velocity error) \[m/s\].
     pub velocity_rms_mps: f64,
-    /// Largest |velocity error| [m/s].
+    /// Largest |velocity error| \[m/s\].
     pub velocity_max_mps: f64,
     /// Samples these are computed over (nav samples with a matching truth sample).
     pub samples: u64,

@@ -16,8 +16,8 @@ use serde::Serialize;
 use serde_json::{Map, Value};
 
 use crate::error::RecorderError;
-use crate::records::{DECISIONS_JSONL, Sink, mode_name, monitored_param_name};
 use crate::recorder::{Expected, RAW_TO_ESTIMATOR, RAW_TO_NAV, Recorder, SampleCounts};
+use crate::records::{DECISIONS_JSONL, Sink, mode_name, monitored_param_name};
 use crate::stats::NavErrorReport;
 
 /// Why the recorder stopped.
@@ -88,7 +88,7 @@ pub fn read_decisions(path: &Path) -> (Vec<DecisionEntry>, Vec<String>) {
 pub struct Switch {
     /// The first cycle in the new mode.
     pub cycle: u64,
-    /// Its start t0 [s] (simulated): the switch takes effect there.
+    /// Its start t0 \[s\] (simulated): the switch takes effect there.
     pub t_s: f64,
     /// Mode of the cycle before (`full` / `reduced`).
     pub from: String,
@@ -121,10 +121,9 @@ pub fn switches(
             // The decision behind the command; without a command, the last switch decision before this cycle.
             let decision = match decided_at {
                 Some(cycle) => decisions.iter().rev().find(|d| d.cycle == cycle && d.is_switch()),
-                None => decisions
-                    .iter()
-                    .rev()
-                    .find(|d| d.is_switch() && d.cycle < after.cycle && d.cycle >= before.cycle),
+                None => {
+                    decisions.iter().rev().find(|d| d.is_switch() && d.cycle < after.cycle && d.cycle >= before.cycle)
+                }
             };
             let reason = match (decision, command) {
                 (Some(d), _) if !d.reason.is_empty() => d.reason.clone(),
@@ -169,9 +168,9 @@ pub fn command_reason(c: &ModeCommand) -> String {
 pub struct CycleSummary {
     /// `Estimate::cycle`.
     pub index: u64,
-    /// Cycle start [s].
+    /// Cycle start \[s\].
     pub t0_s: f64,
-    /// Cycle end [s].
+    /// Cycle end \[s\].
     pub t1_s: f64,
     /// `full` or `reduced`.
     pub mode: String,
@@ -241,15 +240,15 @@ pub struct NavErrorSection {
 /// A fault of the scenario, as written to `scenario_faults`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ScenarioFault {
-    /// Start [s].
+    /// Start \[s\].
     pub at_s: f64,
     /// SI name of the parameter.
     pub param: String,
-    /// Step [SI unit of the parameter].
+    /// Step \[SI unit of the parameter\].
     pub step: f64,
-    /// Ramp [SI unit per s].
+    /// Ramp \[SI unit per s\].
     pub ramp_per_s: f64,
-    /// End of the ramp [s], null if none.
+    /// End of the ramp \[s\], null if none.
     pub until_s: Option<f64>,
 }
 
@@ -264,7 +263,7 @@ pub struct Summary {
     pub end: EndReason,
     /// What a complete run delivers.
     pub expected: Expected,
-    /// Wall time from the recorder's start to the summary [s].
+    /// Wall time from the recorder's start to the summary \[s\].
     pub wall_s: f64,
     /// Per cycle, in cycle order.
     pub cycles: Vec<CycleSummary>,
@@ -274,7 +273,7 @@ pub struct Summary {
     pub nav_error: NavErrorSection,
     /// Counts.
     pub samples: SampleCounts,
-    /// Latency per hop [µs] by file stem: `p50`, `p90`, `p99`, `p999`, `max`, `count`.
+    /// Latency per hop \[µs\] by file stem: `p50`, `p90`, `p99`, `p999`, `max`, `count`.
     pub latency_us: Map<String, Value>,
     /// `DIR/restarts.json` as written by the launcher, else `[]`.
     pub restarts: Value,
@@ -298,7 +297,7 @@ pub struct SummaryContext<'a> {
     pub scenario_faults: &'a [scenario::Fault],
     /// The run directory (for decisions, latency files, restarts, faults).
     pub run_dir: &'a RunDir,
-    /// Wall time since the recorder started [s].
+    /// Wall time since the recorder started \[s\].
     pub wall_s: f64,
     /// Why the recorder stopped.
     pub end: EndReason,
@@ -348,7 +347,11 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
 
 /// `latency_us`: the recorder's own histograms from memory, then `raw_to_estimator` (count 0 if its file is
 /// absent), then every other `DIR/latency/*.hdr` by file stem, in name order.
-fn latency_section<S: Sink>(recorder: &Recorder<S>, run_dir: &RunDir, warnings: &mut Vec<String>) -> Map<String, Value> {
+fn latency_section<S: Sink>(
+    recorder: &Recorder<S>,
+    run_dir: &RunDir,
+    warnings: &mut Vec<String>,
+) -> Map<String, Value> {
     let mut out = Map::new();
     let own = recorder.latencies().named();
     for (stem, histogram) in own {
@@ -442,8 +445,8 @@ pub fn write(summary: &Summary, path: &Path) -> Result<(), RecorderError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::records::NullSink;
     use crate::recorder::tests::{estimate, nav, raw, truth};
+    use crate::records::NullSink;
     use protocol::payloads::{MODE_FULL, MODE_REDUCED};
 
     fn temp_dir(name: &str) -> std::path::PathBuf {
@@ -501,7 +504,11 @@ mod tests {
 
         // Without decisions.jsonl the command's fields give the reason.
         let s = switches(&estimates, &commands, &[]);
-        assert!(s[1].reason.starts_with("mode command 2 decided at cycle 2: gyro_drift_radps to full"), "{}", s[1].reason);
+        assert!(
+            s[1].reason.starts_with("mode command 2 decided at cycle 2: gyro_drift_radps to full"),
+            "{}",
+            s[1].reason
+        );
     }
 
     #[test]
@@ -546,13 +553,8 @@ mod tests {
         r.finish().unwrap();
 
         let scenario_path = Path::new("scenarios/short.toml");
-        let faults = [scenario::Fault {
-            at_s: 3600.0,
-            param: Param::GyroDrift,
-            step: 5e-8,
-            ramp_per_s: 0.0,
-            until_s: None,
-        }];
+        let faults =
+            [scenario::Fault { at_s: 3600.0, param: Param::GyroDrift, step: 5e-8, ramp_per_s: 0.0, until_s: None }];
         let cx = SummaryContext {
             scenario_path,
             scenario_faults: &faults,
@@ -568,8 +570,21 @@ mod tests {
         assert_eq!(
             keys,
             [
-                "scenario", "complete", "end", "expected", "wall_s", "cycles", "switches", "nav_error", "samples",
-                "latency_us", "restarts", "faults", "injected_faults", "scenario_faults", "warnings"
+                "scenario",
+                "complete",
+                "end",
+                "expected",
+                "wall_s",
+                "cycles",
+                "switches",
+                "nav_error",
+                "samples",
+                "latency_us",
+                "restarts",
+                "faults",
+                "injected_faults",
+                "scenario_faults",
+                "warnings"
             ]
         );
         assert_eq!(json["scenario"], "scenarios/short.toml");
@@ -577,8 +592,19 @@ mod tests {
         assert_eq!(json["end"], "complete");
         let cycle = &json["cycles"][1];
         for key in [
-            "index", "t0_s", "t1_s", "mode", "estimate", "sigma", "compensation", "rank", "n_measurements",
-            "residual_chi2", "dof", "compensation_id", "mode_command_seq",
+            "index",
+            "t0_s",
+            "t1_s",
+            "mode",
+            "estimate",
+            "sigma",
+            "compensation",
+            "rank",
+            "n_measurements",
+            "residual_chi2",
+            "dof",
+            "compensation_id",
+            "mode_command_seq",
         ] {
             assert!(cycle.get(key).is_some(), "cycles[1].{key} missing: {cycle}");
         }
@@ -609,7 +635,10 @@ mod tests {
 
         let latency = json["latency_us"].as_object().unwrap();
         let stems: Vec<&str> = latency.keys().map(String::as_str).collect();
-        assert_eq!(stems, ["raw_to_nav", "raw_to_recorder", "nav_to_recorder", "raw_to_estimator", "estimate_to_compensator"]);
+        assert_eq!(
+            stems,
+            ["raw_to_nav", "raw_to_recorder", "nav_to_recorder", "raw_to_estimator", "estimate_to_compensator"]
+        );
         for (stem, value) in latency {
             for key in ["p50", "p90", "p99", "p999", "max", "count"] {
                 assert!(value.get(key).is_some(), "latency_us.{stem}.{key}");
