@@ -23,6 +23,10 @@ enum Command {
         /// Wall seconds without new data, after the last sample arrived, before the run is summarized anyway.
         #[arg(long, default_value_t = 2.0)]
         grace_s: f64,
+        /// Wall seconds without any data, before the last sample, after which the run is summarized anyway
+        /// (the source is gone); 0 = wait until stopped.
+        #[arg(long, default_value_t = 120.0)]
+        idle_timeout_s: f64,
         /// Do not draw position_error.svg and sprt.svg at the end.
         #[arg(long)]
         no_plots: bool,
@@ -46,12 +50,15 @@ enum Command {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Run { common, grace_s, no_plots } => {
-            if !(grace_s.is_finite() && grace_s >= 0.0) {
-                anyhow::bail!("--grace-s {grace_s}: must be finite and >= 0");
+        Command::Run { common, grace_s, idle_timeout_s, no_plots } => {
+            for (name, value) in [("--grace-s", grace_s), ("--idle-timeout-s", idle_timeout_s)] {
+                if !(value.is_finite() && value >= 0.0) {
+                    anyhow::bail!("{name} {value}: must be finite and >= 0");
+                }
             }
             let options = recorder::RunOptions {
                 grace: Duration::from_secs_f64(grace_s),
+                idle_timeout: (idle_timeout_s > 0.0).then(|| Duration::from_secs_f64(idle_timeout_s)),
                 plots: !no_plots,
                 ..recorder::RunOptions::default()
             };

@@ -8,6 +8,8 @@
 //! - **complete**: nav for every sample `0..sample_count` and an estimate for every cycle `0..cycle_count`;
 //! - **grace timeout**: the scenario's last sample has arrived (as raw or as nav) and then nothing at all arrived
 //!   for `grace` of wall time (the final estimate or late nav samples never came);
+//! - **idle timeout**: before that, nothing at all arrived for `idle_timeout` of wall time (default 120 s; the
+//!   source is gone for good, or never came);
 //! - **stopped**: SIGINT / SIGTERM (or [`protocol::request_stop`]).
 //!
 //! Each way it drains what is pending once more, writes the nav samples still waiting for truth, flushes the
@@ -35,6 +37,9 @@ pub const PROCESS: &str = "recorder";
 pub struct RunOptions {
     /// Wall time without any new data, after the last sample arrived, before giving up on the rest.
     pub grace: Duration,
+    /// Wall time without any data at all (before the last sample) after which the run is given up, e.g. when
+    /// sensor-sim died for good; `None`: wait until stopped.
+    pub idle_timeout: Option<Duration>,
     /// Wall time between two flushes of the records while data flows without estimates.
     pub flush_every: Duration,
     /// Draw the SVG pictures at the end.
@@ -43,7 +48,12 @@ pub struct RunOptions {
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { grace: Duration::from_secs(2), flush_every: Duration::from_secs(1), plots: true }
+        RunOptions {
+            grace: Duration::from_secs(2),
+            idle_timeout: Some(Duration::from_secs(120)),
+            flush_every: Duration::from_secs(1),
+            plots: true,
+        }
     }
 }
 
@@ -90,14 +100,18 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
 
     let mut last_data = Instant::now();
     let end = loop {
-        let outcome = if recorder.input_ended() {
-            let deadline = last_data + options.grace;
-            match deadline.checked_duration_since(Instant::now()) {
-                Some(left) if !left.is_zero() => waiter.wait_timeout(left)?,
-                _ => break EndReason::GraceTimeout,
-            }
+        // The one deadline in force: the grace period once the last sample is in, else the idle timeout.
+        let deadline = if recorder.input_ended() {
+            Some((last_data + options.grace, EndReason::GraceTimeout))
         } else {
-            waiter.wait()?
+            options.idle_timeout.map(|idle| (last_data + idle, EndReason::IdleTimeout))
+        };
+        let outcome = match deadline {
+            Some((at, reason)) => match at.checked_duration_since(Instant::now()) {
+                Some(left) if !left.is_zero() => waiter.wait_timeout(left)?,
+                _ => break reason,
+            },
+            None => waiter.wait()?,
         };
         if outcome == WaitOutcome::Stop {
             break EndReason::Stopped;
@@ -136,6 +150,7 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
         match end {
             EndReason::Complete => "run complete",
             EndReason::GraceTimeout => "no new data within the grace period",
+            EndReason::IdleTimeout => "no data at all within the idle timeout",
             EndReason::Stopped => "stop requested",
         },
         summary.complete,

@@ -28,6 +28,8 @@ pub enum EndReason {
     Complete,
     /// The last sample had arrived, then nothing new for the grace period.
     GraceTimeout,
+    /// Before the last sample, nothing at all arrived for the idle timeout.
+    IdleTimeout,
     /// SIGINT / SIGTERM (or `protocol::request_stop`).
     Stopped,
 }

@@ -347,6 +347,28 @@ fn sigterm_writes_the_summary_and_exits_zero() {
     assert_eq!(s["samples"]["lost"], 0);
 }
 
+/// Nothing ever arrives: after the idle timeout the recorder summarizes an empty, incomplete run and exits 0.
+#[test]
+fn idle_timeout_ends_a_run_without_data() {
+    let fx = Fixture::new("idle");
+    let (status, stderr) = finish(fx.start(&["--idle-timeout-s", "0.5", "--no-plots"]));
+    assert!(status.success(), "{status}: {stderr}");
+    let s = fx.summary();
+    assert_eq!(s["end"], "idle_timeout");
+    assert_eq!(s["complete"], false);
+    assert_eq!(s["samples"]["raw"], 0);
+    assert_eq!(s["cycles"], serde_json::json!([]));
+}
+
+/// A bad option value is one line on stderr and exit code 2.
+#[test]
+fn bad_option_is_exit_code_2() {
+    let fx = Fixture::new("badopt");
+    let (status, stderr) = finish(fx.start(&["--grace-s=-1"]));
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.trim(), "recorder: --grace-s -1: must be finite and >= 0");
+}
+
 /// A bad scenario is one line on stderr naming the file, and exit code 2.
 #[test]
 fn bad_scenario_is_exit_code_2() {
