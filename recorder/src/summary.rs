@@ -106,27 +106,33 @@ pub struct Switch {
 }
 
 /// The switches of a run: every pair of consecutive estimates (by cycle) whose mode differs, with the command
-/// that caused it and the reason (see [`Switch::reason`]).
+/// that caused it and the reason (see [`Switch::reason`]). The reason is that of the latest switch decision of
+/// `decisions` taken in the stretch of cycles before the switch, no later than the command's `decided_at_cycle`
+/// (preferring one whose name ends with the new mode): a supervisor may repeat a pending command on later
+/// cycles whose own decision is `stay`.
 pub fn switches(
     estimates: &BTreeMap<u64, Estimate>,
     commands: &BTreeMap<u64, ModeCommand>,
     decisions: &[DecisionEntry],
 ) -> Vec<Switch> {
     let ordered: Vec<&Estimate> = estimates.values().collect();
-    ordered
-        .windows(2)
-        .filter(|pair| pair[0].mode != pair[1].mode)
-        .map(|pair| {
-            let (before, after) = (pair[0], pair[1]);
+    (1..ordered.len())
+        .filter(|&i| ordered[i - 1].mode != ordered[i].mode)
+        .map(|i| {
+            let (before, after) = (ordered[i - 1], ordered[i]);
+            // First cycle of the stretch in `before`'s mode: the decision to leave it was taken in it.
+            let stretch_start =
+                ordered[..i].iter().rev().take_while(|e| e.mode == before.mode).last().map_or(0, |e| e.cycle);
             let command = (after.mode_command_seq != 0).then(|| commands.get(&after.mode_command_seq)).flatten();
             let decided_at = command.map(|c| c.decided_at_cycle);
-            // The decision behind the command; without a command, the last switch decision before this cycle.
-            let decision = match decided_at {
-                Some(cycle) => decisions.iter().rev().find(|d| d.cycle == cycle && d.is_switch()),
-                None => {
-                    decisions.iter().rev().find(|d| d.is_switch() && d.cycle < after.cycle && d.cycle >= before.cycle)
-                }
-            };
+            // The decision behind the switch: the latest switch decision taken on or before the command's cycle
+            // (a supervisor may repeat a pending command on later cycles whose own decision is "stay"), or
+            // before this cycle when the command is unknown; one that names the new mode is preferred.
+            let last_cycle = decided_at.unwrap_or(after.cycle.saturating_sub(1));
+            let to = mode_name(after.mode);
+            let candidates =
+                || decisions.iter().rev().filter(|d| d.is_switch() && (stretch_start..=last_cycle).contains(&d.cycle));
+            let decision = candidates().find(|d| d.decision.ends_with(&to)).or_else(|| candidates().next());
             let reason = match (decision, command) {
                 (Some(d), _) if !d.reason.is_empty() => d.reason.clone(),
                 (_, Some(c)) => command_reason(c),
@@ -503,6 +509,30 @@ mod tests {
         // Command 3 was never received and no decision names cycle 3 or later.
         assert_eq!(s[2].command_seq, Some(3));
         assert_eq!(s[2].reason, "mode command 3 (not received by the recorder)");
+
+        // A pending command repeated on "stay" cycles: the reason is the switch decision that started it.
+        let pending_estimates: BTreeMap<u64, Estimate> = [
+            estimate(0, MODE_FULL, 0),
+            estimate(1, MODE_FULL, 1),
+            estimate(2, MODE_FULL, 1),
+            estimate(3, MODE_REDUCED, 3),
+        ]
+        .into_iter()
+        .map(|e| (e.cycle, e))
+        .collect();
+        let pending_commands: BTreeMap<u64, ModeCommand> =
+            [command(1, MODE_REDUCED, 0), command(2, MODE_REDUCED, 1), command(3, MODE_REDUCED, 2)]
+                .into_iter()
+                .map(|c| (c.seq, c))
+                .collect();
+        let pending = vec![
+            DecisionEntry { cycle: 0, decision: "switch_to_reduced".into(), reason: "compensated".into() },
+            DecisionEntry { cycle: 1, decision: "stay".into(), reason: "pending".into() },
+            DecisionEntry { cycle: 2, decision: "stay".into(), reason: "pending".into() },
+        ];
+        let s = switches(&pending_estimates, &pending_commands, &pending);
+        assert_eq!((s.len(), s[0].cycle, s[0].decided_at_cycle), (1, 3, Some(2)));
+        assert_eq!(s[0].reason, "compensated");
 
         // Without decisions.jsonl the command's fields give the reason.
         let s = switches(&estimates, &commands, &[]);
