@@ -236,7 +236,7 @@ fn publish(
             e.n_measurements = s.n_measurements;
             e.delta = s.estimate;
             e.sigma = s.sigma();
-            e.consider_sigma = s.total_sigma();
+            e.consider_sigma = std::array::from_fn(|i| report.test_covariance[i][i].max(0.0).sqrt());
             e.covariance = flatten(&s.covariance);
             e.residual_chi2 = s.residual_chi2;
             e.dof = s.dof;

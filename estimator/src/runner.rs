@@ -99,6 +99,8 @@ pub struct CycleReport {
     pub t1_s: f64,
     /// The solution, or why there is none (then the compensation is unchanged).
     pub solution: Result<Solution, SolveError>,
+    /// The covariance against which the supervisor judges the estimate (see [`Runner`]'s `test_covariance`).
+    pub test_covariance: Matrix8,
     /// The compensation after the cycle.
     pub compensation: Compensation,
     pub compensation_covariance: Matrix8,
@@ -228,7 +230,9 @@ impl Runner {
         let active = self.active();
         let full = active == ParamSet::FULL;
         let solution = self.solve(active, full);
+        let mut test_covariance = [[0.0; PARAM_COUNT]; PARAM_COUNT];
         if let Ok(s) = &solution {
+            test_covariance = self.test_covariance(s, full);
             self.apply(s, full, t1_s);
         }
         let refused = self.refused.take();
@@ -239,6 +243,7 @@ impl Runner {
             t0_s,
             t1_s,
             solution,
+            test_covariance,
             compensation: self.compensation(),
             compensation_covariance: self.state.compensation_covariance,
             compensation_id: self.state.compensation_id,
@@ -272,25 +277,31 @@ impl Runner {
         }
     }
 
+    /// The covariance a test of "f̃ = 0" must use for a reduced estimate: Ψ_F̃ plus the whole compensation's
+    /// uncertainty at the cycle origin propagated into the estimate (the dropped constants through
+    /// M_rr⁻¹ N_rc, the solved initial errors directly: the previous cycle's estimation error, propagated to
+    /// this origin, is part of what this cycle estimates). For a full estimate (with its prior) Ψ_F̃ itself.
+    fn test_covariance(&self, solution: &Solution, full: bool) -> Matrix8 {
+        if full {
+            return solution.covariance;
+        }
+        let consider = Consider { params: ParamSet::FULL, covariance: self.state.compensation_covariance };
+        match solve_with_consider(&self.accumulator, solution.params, &Prior::none(), Some(&consider)) {
+            Ok(with_all) => add(&with_all.covariance, &with_all.consider_covariance),
+            Err(_) => add(&solution.covariance, &solution.consider_covariance),
+        }
+    }
+
     /// C ← C ⊕ ΔF at t0; the compensation covariance and the carried prior move to the next origin t1.
+    ///
+    /// The compensation error e = truth − C after the cycle, at t0: after a full cycle its covariance is the
+    /// posterior Ψ_F̃. After a reduced cycle (solved set r, dropped set c, K = M_rr⁻¹ N_rc) the estimate is
+    /// f̃_r = δx_r + K δc + ν, so e_r = −K δc − ν and e_c = δc: P_rr = Ψ_F̃ + K P_cc Kᵀ, P_rc = −K P_cc, P_cc
+    /// unchanged. Keeping the cross terms matters: along the unobservable combinations the constants are known
+    /// only to their prior, and only the correlations make those directions cancel in what the meters see.
     fn apply(&mut self, solution: &Solution, full: bool, t1_s: f64) {
         let next = self.compensation().applied(&solution.estimate, solution.origin_s);
-        let mut covariance = self.state.compensation_covariance;
-        if full {
-            covariance = solution.covariance;
-        } else {
-            for i in solution.params.iter().map(|p| p.index()) {
-                for j in 0..PARAM_COUNT {
-                    covariance[i][j] = 0.0;
-                    covariance[j][i] = 0.0;
-                }
-            }
-            for i in solution.params.iter().map(|p| p.index()) {
-                for j in solution.params.iter().map(|p| p.index()) {
-                    covariance[i][j] = solution.covariance[i][j] + solution.consider_covariance[i][j];
-                }
-            }
-        }
+        let covariance = if full { solution.covariance } else { self.reduced_posterior(solution) };
         let transition = transition_matrix(t1_s - solution.origin_s);
         let propagated = congruence(&transition, &covariance);
         let rebased = next.rebased(t1_s);
@@ -299,6 +310,33 @@ impl Runner {
         self.state.compensation_covariance = propagated;
         self.state.compensation_id += 1;
         self.state.carried_prior = if full { Some(propagated) } else { self.state.carried_prior.map(|_| propagated) };
+    }
+
+    /// The compensation covariance at t0 after a reduced cycle (see [`Runner::apply`]).
+    fn reduced_posterior(&self, solution: &Solution) -> Matrix8 {
+        let r: Vec<usize> = solution.params.iter().map(|p| p.index()).collect();
+        let c: Vec<usize> = ParamSet::FULL.minus(solution.params).iter().map(|p| p.index()).collect();
+        let info = self.accumulator.information();
+        let p = &self.state.compensation_covariance;
+        // K = Ψ_rr N_rc (Ψ_rr = M_rr⁻¹ without prior), then K P_cc.
+        let mut gain = [[0.0; PARAM_COUNT]; PARAM_COUNT];
+        for &i in &r {
+            for &j in &c {
+                gain[i][j] = r.iter().map(|&k| solution.covariance[i][k] * info[k][j]).sum();
+            }
+        }
+        let mut out = *p;
+        for &i in &r {
+            for &j in &c {
+                let kp: f64 = c.iter().map(|&k| gain[i][k] * p[k][j]).sum();
+                out[i][j] = -kp;
+                out[j][i] = -kp;
+            }
+            for &j in &r {
+                out[i][j] = solution.covariance[i][j] + solution.consider_covariance[i][j];
+            }
+        }
+        out
     }
 
     /// Applies a pending mode command if the requested set is solvable; keeps the refusal reason otherwise.
@@ -334,6 +372,10 @@ impl Runner {
             self.state.carried_prior = None;
         }
     }
+}
+
+fn add(a: &Matrix8, b: &Matrix8) -> Matrix8 {
+    std::array::from_fn(|i| std::array::from_fn(|j| a[i][j] + b[i][j]))
 }
 
 fn diagonal(values: [f64; PARAM_COUNT]) -> Matrix8 {

@@ -14,7 +14,9 @@
 //!
 //! Consider covariance (`model.md`, "Closing the loop"): when the solved set r leaves out accumulated
 //! parameters c whose remaining error has covariance P_c, the estimate of r moves by K·δc with
-//! K = −M_rr⁻¹ N_rc, so its total covariance is Ψ_F̃ + K P_c Kᵀ.
+//! K = M_rr⁻¹ N_rc (model.md writes −M_rr⁻¹ N_rc for the error of the estimate), so its total covariance is
+//! Ψ_F̃ + K P_c Kᵀ. The consider set may include solved parameters: their own compensation error enters their
+//! estimate with gain 1 (see [`Consider`]).
 
 use crate::accumulator::Accumulator;
 use crate::observability::{Combination, Observability, analyse};
@@ -25,7 +27,10 @@ use nalgebra::{DMatrix, DVector};
 /// A symmetric 8×8 matrix by parameter index.
 pub type Matrix8 = [[f64; PARAM_COUNT]; PARAM_COUNT];
 
-/// Covariance of accumulated parameters that are left out of the solve (their error is "considered").
+/// Covariance P_c of the compensation's errors over a set of accumulated parameters (their error is
+/// "considered"). Members left out of the solve move the estimates by M_rr⁻¹ N_rc δc; members that are solved
+/// enter their own estimate with gain 1 — include them to get the spread of an estimate around zero when the
+/// compensation itself is uncertain (what a test of "no systematic error" must use).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Consider {
     pub params: ParamSet,
@@ -43,7 +48,7 @@ pub enum SolveError {
     TooFewMeasurements { need: usize, have: u64 },
     #[error("{}", describe_unobservable(*.rank, *.need, .combinations))]
     Unobservable { rank: usize, need: usize, combinations: Vec<Combination> },
-    #[error("consider parameters {0:?} overlap the solved set or were not accumulated")]
+    #[error("consider parameters {0:?} were not all accumulated")]
     BadConsiderSet(Vec<&'static str>),
 }
 
@@ -200,7 +205,11 @@ pub fn solve_with_consider(
     })
 }
 
-/// K P_c Kᵀ with K = −M_rr⁻¹ N_rc (`model.md`, "Closing the loop").
+/// G P_c Gᵀ: the covariance that errors δc of the compensation, with covariance P_c over the consider set c,
+/// add to the estimates of the solved set r (`model.md`, "Closing the loop"). The residuals see
+/// A_r δx_r + A_c δc, so the estimate of r moves by G δ with G = I on the members of c that are solved
+/// (their own compensation error is part of what they estimate) and G = M_rr⁻¹ N_rc on the others (the
+/// model.md's K up to its sign convention: how the reduced estimates respond to errors in dropped constants).
 fn consider_term(
     accumulator: &Accumulator,
     params: ParamSet,
@@ -208,15 +217,20 @@ fn consider_term(
     consider: &Consider,
 ) -> Result<Matrix8, SolveError> {
     let c_set = consider.params;
-    if !c_set.is_subset_of(accumulator.params()) || c_set.minus(params) != c_set {
+    if !c_set.is_subset_of(accumulator.params()) {
         return Err(SolveError::BadConsiderSet(c_set.names()));
     }
     let r: Vec<usize> = params.iter().map(Param::index).collect();
     let c: Vec<usize> = c_set.iter().map(Param::index).collect();
     let info = accumulator.information();
-    let n_rc = DMatrix::from_fn(r.len(), c.len(), |a, b| info[r[a]][c[b]]);
+    let n_rc = DMatrix::from_fn(r.len(), c.len(), |a, b| if params.contains(Param::ALL[c[b]]) { 0.0 } else { info[r[a]][c[b]] });
+    let mut gain = posterior_cov_rr * n_rc;
+    for (b, &j) in c.iter().enumerate() {
+        if let Some(a) = r.iter().position(|&i| i == j) {
+            gain[(a, b)] = 1.0;
+        }
+    }
     let p_c = DMatrix::from_fn(c.len(), c.len(), |a, b| consider.covariance[c[a]][c[b]]);
-    let gain = -(posterior_cov_rr * n_rc);
     let term = &gain * p_c * gain.transpose();
     let mut out = [[0.0; PARAM_COUNT]; PARAM_COUNT];
     for a in 0..r.len() {

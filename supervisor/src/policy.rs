@@ -28,6 +28,10 @@
 //!   which the sums of an SPRT assume.
 //! - A ramp that never stops keeps producing significant f2 and keeps the system in full mode, the right answer
 //!   (`model.md`).
+//! - A compensated full cycle that still finds a significant dropped disturbance also tells the estimator to
+//!   forget the prior it carries (`forget_carried_prior` on the restated full command): the disturbance moved,
+//!   so the carried posterior is wrong, and a tight wrong prior would block the re-estimation (with it kept, a
+//!   4 h gyro ramp left the gyro drift thousands of σ off for the rest of a 16 h run).
 //!
 //! # Mode echo
 //! The estimator applies a command at its next cycle boundary and echoes the mode it used. Until the echo
@@ -350,7 +354,11 @@ impl Policy {
             ),
             Some((param, ratio)) if ratio.abs() > k => (
                 Decision::Stay,
-                format!("{note}{param} still significant after compensation: |f̃/σ| = {:.2} > k = {k}", ratio.abs()),
+                format!(
+                    "{note}{param} still significant after compensation: |f̃/σ| = {:.2} > k = {k}: the disturbance \
+                     is changing (a ramp) or the carried prior is wrong; stay in full mode and forget the carried prior",
+                    ratio.abs()
+                ),
             ),
             _ => {
                 self.pending = Some(Command { mode: Mode::Reduced, forget_carried_prior: false });
@@ -367,6 +375,11 @@ impl Policy {
             }
         };
         let mut record = self.record(result, decision, reason);
+        // A compensated full cycle that still finds a significant disturbance contradicts the prior carried from
+        // the previous full cycle (`model.md`, "Closing the loop": a tight, wrong prior blocks re-estimation).
+        if decision == Decision::Stay && after_compensated_full {
+            record.forget_carried_prior = true;
+        }
         if let Some((param, ratio)) = worst {
             record.parameter = Some(param);
             record.statistic = Some(ratio);

@@ -149,7 +149,7 @@ fn publish(sender: &Sender<ModeCommand>, seq: u64, record: &DecisionRecord, comm
     let full = commanded == Mode::Full;
     command.mode = if full { MODE_FULL } else { MODE_REDUCED };
     command.active_mask = if full { ParamSet::FULL.mask() } else { ParamSet::REDUCED_DEFAULT.mask() };
-    command.forget_prior = u8::from(switch && record.forget_carried_prior);
+    command.forget_prior = u8::from(record.forget_carried_prior);
     command.decided_at_cycle = record.cycle;
     command.monitored_param = record.parameter.map_or(NO_MONITORED_PARAM, |p| p.index() as i32);
     command.reason_code = match (switch, full) {

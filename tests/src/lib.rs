@@ -1,1 +1,144 @@
-//! Shared helpers for the integration tests.
+//! Shared helpers of the integration tests: the real binaries, a unique prefix and run directory per test,
+//! `launch.sh` runs with a hard time cap, and the run directory's files.
+//!
+//! Every test gets its own iceoryx2 prefix (pid + counter + test name) and its own temporary run directory,
+//! so tests run in parallel; [`Run`] checks on drop that nothing is left in /dev/shm for its prefix.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+/// The repository root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf()
+}
+
+/// The directory of the binaries of the profile these tests were built with; built once per test process
+/// (`cargo build --bins`, a no-op when they are up to date), so the tests never run stale binaries.
+pub fn bin_dir() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let release = !cfg!(debug_assertions);
+        let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+        cargo.current_dir(root()).args(["build", "--quiet", "--bins"]);
+        if release {
+            cargo.arg("--release");
+        }
+        let status = cargo.status().expect("run cargo build");
+        assert!(status.success(), "cargo build --bins failed");
+        root().join("target").join(if release { "release" } else { "debug" })
+    })
+}
+
+pub fn bin(name: &str) -> PathBuf {
+    bin_dir().join(name)
+}
+
+/// A prefix no other test uses: letters, digits and '-'.
+pub fn unique_prefix(test: &str) -> String {
+    static COUNTER: AtomicU32 = AtomicU32::new(0);
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let name: String = test.chars().filter(|c| c.is_ascii_alphanumeric()).take(20).collect();
+    format!("t{}-{n}-{name}", std::process::id())
+}
+
+/// A fresh, empty run directory under the system temp dir.
+pub fn temp_dir(prefix: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join("selforg-tests").join(prefix);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create temp dir");
+    dir
+}
+
+/// One pipeline run's identity.
+pub struct Run {
+    pub prefix: String,
+    pub dir: PathBuf,
+}
+
+impl Run {
+    pub fn new(test: &str) -> Run {
+        let prefix = unique_prefix(test);
+        let dir = temp_dir(&prefix);
+        Run { prefix, dir }
+    }
+
+    /// `launch.sh --no-build --scenario S --out DIR --prefix P` plus `extra`, capped at `cap`; returns its output.
+    pub fn launch(&self, scenario: &Path, extra: &[&str], cap: Duration) -> Output {
+        bin_dir();
+        let mut cmd = Command::new(root().join("launch.sh"));
+        cmd.args(["--no-build", "--scenario"]).arg(scenario).arg("--out").arg(&self.dir).args(["--prefix", &self.prefix]);
+        cmd.args(extra);
+        cmd.env("SELFORG_BIN_DIR", bin_dir());
+        run_capped(cmd, cap)
+    }
+
+    pub fn summary(&self) -> serde_json::Value {
+        let path = self.dir.join("summary.json");
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}\n{}", path.display(), self.logs()));
+        serde_json::from_str(&text).expect("summary.json is JSON")
+    }
+
+    /// All process logs, for failure messages.
+    pub fn logs(&self) -> String {
+        let mut out = String::new();
+        if let Ok(entries) = std::fs::read_dir(self.dir.join("logs")) {
+            let mut paths: Vec<_> = entries.flatten().map(|e| e.path()).collect();
+            paths.sort();
+            for p in paths {
+                let text = std::fs::read_to_string(&p).unwrap_or_default();
+                let tail: Vec<&str> = text.lines().rev().take(40).collect();
+                out.push_str(&format!("--- {} (last lines)\n", p.display()));
+                for line in tail.iter().rev() {
+                    out.push_str(line);
+                    out.push('\n');
+                }
+            }
+        }
+        out
+    }
+
+    /// Entries iceoryx2 left in /dev/shm or /tmp/iceoryx2 for this prefix (the global_mgmt file excepted).
+    pub fn leftovers(&self) -> Vec<PathBuf> {
+        protocol::shm_entries_for_prefix(&self.prefix).into_iter().filter(|p| !p.to_string_lossy().contains("global_mgmt")).collect()
+    }
+}
+
+/// Runs `cmd`, killing it (and failing the test) if it takes longer than `cap`.
+pub fn run_capped(mut cmd: Command, cap: Duration) -> Output {
+    use std::os::unix::process::CommandExt;
+    cmd.process_group(0);
+    cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped());
+    let child = cmd.spawn().expect("spawn");
+    let pid = child.id() as i32;
+    let start = Instant::now();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    match rx.recv_timeout(cap) {
+        Ok(output) => output.expect("wait"),
+        Err(_) => {
+            // SIGINT to the group lets launch.sh clean up; then force.
+            unsafe { libc::kill(-pid, libc::SIGINT) };
+            let out = rx.recv_timeout(Duration::from_secs(20)).ok().and_then(|o| o.ok());
+            unsafe { libc::kill(-pid, libc::SIGKILL) };
+            panic!("{:?} exceeded its cap of {cap:?} ({:?} elapsed); output: {:?}", cmd.get_program(), start.elapsed(),
+                out.map(|o| String::from_utf8_lossy(&o.stderr).to_string()));
+        }
+    }
+}
+
+/// A scenario file written into the run directory (tests compose small scenarios of their own).
+pub fn write_scenario(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).expect("write scenario");
+    path
+}
+
+/// Path of a shipped scenario.
+pub fn scenario(name: &str) -> PathBuf {
+    root().join("scenarios").join(name)
+}
