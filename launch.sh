@@ -55,8 +55,9 @@ done
 for spec in "${KILLS[@]}"; do [[ "$spec" =~ ^[a-z-]+@[0-9.]+$ ]] || die "--kill '$spec': expected NAME@SECONDS"; done
 for spec in "${STALLS[@]}"; do [[ "$spec" =~ ^[a-z-]+@[0-9.]+:[0-9.]+$ ]] || die "--stall '$spec': expected NAME@SECONDS:DURATION"; done
 
-BIN="$ROOT/target/release"
-if [[ $BUILD -eq 1 ]]; then
+# SELFORG_BIN_DIR picks other binaries (the tests use those of their own build profile).
+BIN="${SELFORG_BIN_DIR:-$ROOT/target/release}"
+if [[ $BUILD -eq 1 && -z "${SELFORG_BIN_DIR:-}" ]]; then
   (cd "$ROOT" && cargo build --release --quiet --bins) || die "build failed"
 fi
 for name in "${PROCESSES[@]}" selforg-bus; do
