@@ -3,9 +3,10 @@
 # one iceoryx2 prefix, waits for the scenario to end, stops everything cleanly and prints a summary.
 #
 #   ./launch.sh [--scenario FILE] [--out DIR] [--prefix P] [--busy-poll] [--speed S]
-#               [--no-respawn] [--max-restarts N] [--no-build]
+#               [--no-respawn] [--max-restarts N] [--no-build] [--resume]
 #               [--kill NAME@SECONDS]... [--stall NAME@SECONDS:DURATION]... [--fault PARAM@AT_S:STEP[:RAMP_PER_S[:UNTIL_S]]]...
 #
+# A run directory that holds an earlier run is cleared first, unless --resume continues it from its checkpoints.
 # --kill/--stall times are wall seconds after sensor-sim starts publishing. --fault adds a [[fault]] entry to
 # (a copy of) the scenario. While it runs, DIR/pids/NAME.pid holds each process's pid. A process that exits
 # with an error or dies is respawned with a backing-off delay (0.2 s doubling to 5 s, at most --max-restarts
@@ -22,6 +23,7 @@ SPEED=""
 RESPAWN=1
 MAX_RESTARTS=5
 BUILD=1
+RESUME=0
 KILLS=()
 STALLS=()
 FAULTS=()
@@ -40,6 +42,7 @@ while [[ $# -gt 0 ]]; do
     --no-respawn) RESPAWN=0; shift ;;
     --max-restarts) MAX_RESTARTS=${2:?--max-restarts needs a number}; shift 2 ;;
     --no-build) BUILD=0; shift ;;
+    --resume) RESUME=1; shift ;;
     --kill) KILLS+=("${2:?--kill needs NAME@SECONDS}"); shift 2 ;;
     --stall) STALLS+=("${2:?--stall needs NAME@SECONDS:DURATION}"); shift 2 ;;
     --fault) FAULTS+=("${2:?--fault needs PARAM@AT_S:STEP[:RAMP[:UNTIL]]}"); shift 2 ;;
@@ -66,6 +69,12 @@ done
 
 mkdir -p "$OUT"/{pids,logs,checkpoints,latency,records,stats} || die "cannot create run directory '$OUT'"
 OUT=$(cd "$OUT" && pwd)
+if [[ -n "$(ls "$OUT/pids" 2>/dev/null)" ]]; then
+  die "'$OUT' has pid files in $OUT/pids: another launch.sh may be running there (remove them if not)"
+fi
+if [[ $RESUME -eq 0 ]]; then
+  rm -rf "$OUT"/{checkpoints,latency,records,stats,logs}/* "$OUT"/summary.json "$OUT"/*.svg "$OUT"/faults.jsonl
+fi
 rm -f "$OUT/.stopping" "$OUT/restarts.log"
 echo "[]" > "$OUT/restarts.json"
 
