@@ -14,6 +14,7 @@
 //! - [`plot`]: `position_error.svg` and `sprt.svg` from the CSV records (plotters, SVG backend only).
 //! - [`table`]: a small CSV reader for `recorder plot`.
 //! - [`report`]: `recorder report`, `summary.json` as a short text (launch.sh prints it).
+//! - [`resume`]: the recorder's checkpoint; a restarted recorder reads its records back and appends to them.
 //! - [`run`](mod@run): the IPC loop of `recorder run` (waiting, draining, when a run ends).
 //! - [`error`]: the one error type, [`RecorderError`], each variant naming its file or value.
 //! - `main.rs`: the command line: `recorder run`, `recorder plot`, `recorder report`.
@@ -21,12 +22,13 @@
 //! # Files of the run directory
 //! ```text
 //! DIR/records/nav.csv        one row per nav sample, joined with truth       (written)
-//! DIR/records/cycles.csv     one row per estimate received                   (written)
+//! DIR/records/cycles.csv     one row per distinct estimate                   (written)
 //! DIR/records/modes.csv      one row per mode command                        (written)
 //! DIR/records/decisions.jsonl, sprt.csv                                      (read; the supervisor's)
 //! DIR/latency/raw_to_nav.hdr, raw_to_recorder.hdr, nav_to_recorder.hdr       (written)
 //! DIR/latency/*.hdr          the other processes' hops                       (read)
 //! DIR/restarts.json, faults.json, faults.jsonl                               (read; the launcher's)
+//! DIR/checkpoints/recorder.json  prefix, scenario, starts, finished          (written)
 //! DIR/summary.json, position_error.svg, sprt.svg                             (written at the end)
 //! ```
 //!
@@ -40,6 +42,7 @@ pub mod plot;
 pub mod recorder;
 pub mod records;
 pub mod report;
+pub mod resume;
 pub mod run;
 pub mod stats;
 pub mod summary;

@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::error::RecorderError;
 use crate::join::{Join, NavRow};
-use crate::records::Sink;
+use crate::records::{Sink, cycle_line};
 use crate::stats::{NavErrorStats, SeqSet};
 
 /// What a complete run delivers: nav for every sample `0..samples` and an estimate for every cycle
@@ -131,6 +131,7 @@ pub struct Recorder<S: Sink> {
     commands: BTreeMap<u64, ModeCommand>,
     commands_received: u64,
     latency: Latencies,
+    restored_without_truth: u64,
 }
 
 impl<S: Sink> Recorder<S> {
@@ -161,6 +162,7 @@ impl<S: Sink> Recorder<S> {
             commands: BTreeMap::new(),
             commands_received: 0,
             latency: Latencies::default(),
+            restored_without_truth: 0,
         }
     }
 
@@ -198,14 +200,21 @@ impl<S: Sink> Recorder<S> {
         self.write_rows()
     }
 
-    /// An estimate: kept per cycle (a later one for the same cycle replaces it), written to the cycle record,
-    /// and the records are flushed (an estimate ends a cycle).
+    /// An estimate: kept per cycle (a later one for the same cycle replaces it) and written to the cycle record
+    /// unless it is the same estimate again (as the service history delivers after a restart: same
+    /// `cycles.csv` line); the records are flushed (an estimate ends a cycle).
     pub fn on_estimate(&mut self, estimate: &Estimate) -> Result<(), RecorderError> {
         self.estimates_received += 1;
-        if self.estimates.insert(estimate.cycle, *estimate).is_some() {
-            self.estimate_duplicates += 1;
+        let again = match self.estimates.insert(estimate.cycle, *estimate) {
+            Some(previous) => {
+                self.estimate_duplicates += 1;
+                cycle_line(&previous) == cycle_line(estimate)
+            }
+            None => false,
+        };
+        if !again {
+            self.sink.cycle(estimate)?;
         }
-        self.sink.cycle(estimate)?;
         self.sink.flush()
     }
 
@@ -271,7 +280,7 @@ impl<S: Sink> Recorder<S> {
             raw_without_nav,
             nav_missing: self.expected.samples - self.nav.count_below(self.expected.samples),
             degraded: self.degraded,
-            nav_without_truth: self.join.nav_without_truth(),
+            nav_without_truth: self.join.nav_without_truth() + self.restored_without_truth,
             truth_without_nav: self.join.unmatched_truth(),
             raw_duplicates: self.raw.duplicates(),
             nav_duplicates: self.nav.duplicates(),
@@ -315,18 +324,65 @@ impl<S: Sink> Recorder<S> {
         &self.sink
     }
 
-    fn write_rows(&mut self) -> Result<(), RecorderError> {
-        for row in self.rows.drain(..) {
-            if row.truth.is_some() {
-                self.uncompensated.add(row.uncompensated_error_position_m(), row.uncompensated_error_velocity_mps());
-                let (p, v) = (row.compensated_error_position_m(), row.compensated_error_velocity_mps());
-                self.compensated.add(p, v);
-                if row.nav.degraded == 0 {
-                    self.compensated_nominal.add(p, v);
-                }
-            }
-            self.sink.nav(&row)?;
+    /// A nav row recorded by an earlier start of the recorder in this run (read back from `nav.csv`): counted
+    /// as if received now, without writing it again. Its raw sample is taken as received too (the records do
+    /// not keep raw samples), and its truth sample if the row has one; a duplicate `seq` is ignored.
+    pub fn restore_nav(&mut self, row: &NavRow) {
+        if !self.nav.insert(row.nav.seq) {
+            return;
         }
+        self.nav_received += 1;
+        self.raw_received += 1;
+        self.raw.insert(row.nav.seq);
+        if row.truth.is_some() {
+            self.truth_received += 1;
+        } else {
+            self.restored_without_truth += 1;
+        }
+        if row.nav.degraded != 0 {
+            self.degraded += 1;
+        }
+        self.account(row);
+    }
+
+    /// An estimate recorded by an earlier start (read back from `cycles.csv`), without writing it again.
+    pub fn restore_estimate(&mut self, estimate: &Estimate) {
+        self.estimates_received += 1;
+        if self.estimates.insert(estimate.cycle, *estimate).is_some() {
+            self.estimate_duplicates += 1;
+        }
+    }
+
+    /// A mode command recorded by an earlier start (read back from `modes.csv`), without writing it again.
+    pub fn restore_mode(&mut self, command: &ModeCommand) {
+        self.commands_received += 1;
+        self.commands.insert(command.seq, *command);
+    }
+
+    /// The latency histograms, to merge those an earlier start saved.
+    pub fn latencies_mut(&mut self) -> &mut Latencies {
+        &mut self.latency
+    }
+
+    fn account(&mut self, row: &NavRow) {
+        if row.truth.is_some() {
+            self.uncompensated.add(row.uncompensated_error_position_m(), row.uncompensated_error_velocity_mps());
+            let (p, v) = (row.compensated_error_position_m(), row.compensated_error_velocity_mps());
+            self.compensated.add(p, v);
+            if row.nav.degraded == 0 {
+                self.compensated_nominal.add(p, v);
+            }
+        }
+    }
+
+    fn write_rows(&mut self) -> Result<(), RecorderError> {
+        let rows = std::mem::take(&mut self.rows);
+        for row in &rows {
+            self.account(row);
+            self.sink.nav(row)?;
+        }
+        self.rows = rows;
+        self.rows.clear();
         Ok(())
     }
 }

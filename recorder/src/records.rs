@@ -1,5 +1,8 @@
 //! The CSV records of a run under `DIR/records/`: `nav.csv` (one row per nav sample), `cycles.csv` (one row per
-//! estimate received) and `modes.csv` (one row per mode command), each with a header line.
+//! distinct estimate) and `modes.csv` (one row per mode command), each with a header line.
+//!
+//! `cycles.csv` gets a row per distinct estimate: an estimate received again unchanged (the service history after
+//! a restart) is not written twice; a changed one for the same cycle (a re-run cycle) is.
 //!
 //! Numbers are written in Rust's shortest round-trip form, SI units as in the column names; a value that does
 //! not exist (no truth for a nav sample, an inactive parameter) is an empty field. [`Sink`] is what the
@@ -237,6 +240,25 @@ impl CsvFile {
         Ok(csv)
     }
 
+    /// Opens `path` to append to it: a torn last line (the writer was killed mid-line) is cut off first; a file
+    /// that is absent, empty or has another header is started anew with `header`.
+    fn append(path: PathBuf, header: &str) -> Result<CsvFile, RecorderError> {
+        let text = match std::fs::read_to_string(&path) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return CsvFile::create(path, header),
+            Err(e) => return Err(RecorderError::Io { path, source: e }),
+        };
+        if text.lines().next() != Some(header) {
+            return CsvFile::create(path, header);
+        }
+        let keep = text.rfind('\n').map_or(0, |i| i + 1);
+        let file = std::fs::OpenOptions::new().write(true).open(&path).map_err(RecorderError::io(&path))?;
+        file.set_len(keep as u64).map_err(RecorderError::io(&path))?;
+        drop(file);
+        let file = std::fs::OpenOptions::new().append(true).open(&path).map_err(RecorderError::io(&path))?;
+        Ok(CsvFile { path, out: BufWriter::with_capacity(1 << 16, file) })
+    }
+
     fn line(&mut self, line: &str) -> Result<(), RecorderError> {
         writeln!(self.out, "{line}").map_err(RecorderError::io(&self.path))
     }
@@ -261,6 +283,19 @@ impl CsvSink {
             nav: CsvFile::create(dir.join(NAV_CSV), &nav_header())?,
             cycles: CsvFile::create(dir.join(CYCLES_CSV), &cycles_header())?,
             modes: CsvFile::create(dir.join(MODES_CSV), &modes_header())?,
+        })
+    }
+}
+
+impl CsvSink {
+    /// Opens the three files in `dir` to append to them (after a restart of the recorder in the same run): torn
+    /// last lines are cut off; a missing file is created with its header.
+    pub fn append(dir: &Path) -> Result<CsvSink, RecorderError> {
+        std::fs::create_dir_all(dir).map_err(RecorderError::io(dir))?;
+        Ok(CsvSink {
+            nav: CsvFile::append(dir.join(NAV_CSV), &nav_header())?,
+            cycles: CsvFile::append(dir.join(CYCLES_CSV), &cycles_header())?,
+            modes: CsvFile::append(dir.join(MODES_CSV), &modes_header())?,
         })
     }
 }

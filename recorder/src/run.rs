@@ -12,6 +12,9 @@
 //!   source is gone for good, or never came);
 //! - **stopped**: SIGINT / SIGTERM (or [`protocol::request_stop`]).
 //!
+//! A recorder that finds an unfinished checkpoint of the same pipeline continues its records (see
+//! [`resume`](crate::resume)).
+//!
 //! Each way it drains what is pending once more, writes the nav samples still waiting for truth, flushes the
 //! records, saves its latency histograms, writes `summary.json`, draws the plots, and returns `Ok`. Records are
 //! flushed and histograms saved at every estimate (cycle end) and records also every `flush_every` of wall time.
@@ -27,6 +30,7 @@ use crate::error::RecorderError;
 use crate::plot::{self, FaultMark};
 use crate::recorder::{Expected, Recorder};
 use crate::records::{CsvSink, Sink};
+use crate::resume::{self, RecorderCheckpoint};
 use crate::summary::{self, EndReason, Summary, SummaryContext};
 
 /// Process name on the bus and in log lines.
@@ -66,14 +70,47 @@ pub struct RunReport {
     pub files: Vec<PathBuf>,
 }
 
-/// Records one run of the pipeline under `args.prefix` into `args.run_dir` (see the module docs).
+/// Records one run of the pipeline under `args.prefix` into `args.run_dir` (see the module docs). Wall time
+/// (`wall_s`) counts from this start of the recorder.
 pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, RecorderError> {
     let started = Instant::now();
     let scenario = Scenario::from_file(&args.scenario)?;
     let run_dir = RunDir::new(&args.run_dir);
     run_dir.create().map_err(RecorderError::io(run_dir.root()))?;
-    let sink = CsvSink::create(&run_dir.root().join("records"))?;
-    let mut recorder = Recorder::new(Expected::of(&scenario), sink);
+    let expected = Expected::of(&scenario);
+    let scenario_name = args.scenario.display().to_string();
+    let previous = resume::load(&run_dir).unwrap_or_else(|e| {
+        runtime::log!(PROCESS, "warning: {e}; starting the records anew");
+        None
+    });
+    let resuming = previous.as_ref().filter(|c| c.continues(&args.prefix, &scenario_name, expected));
+    let records = run_dir.root().join("records");
+    let sink = if resuming.is_some() { CsvSink::append(&records)? } else { CsvSink::create(&records)? };
+    let mut recorder = Recorder::new(expected, sink);
+    let starts = match resuming {
+        Some(previous) => {
+            let restored = resume::restore(&mut recorder, &run_dir)?;
+            runtime::log!(
+                PROCESS,
+                "restarted (start {}): continuing the records of this run: {} nav rows, {} cycles, {} mode commands",
+                previous.starts + 1,
+                restored.nav,
+                restored.cycles,
+                restored.modes
+            );
+            previous.starts + 1
+        }
+        None => 1,
+    };
+    let mut checkpoint = RecorderCheckpoint {
+        prefix: args.prefix.clone(),
+        scenario: scenario_name,
+        samples: expected.samples,
+        cycles: expected.cycles,
+        starts,
+        finished: false,
+    };
+    resume::save(&run_dir, &checkpoint)?;
 
     let bus = Bus::open(BusConfig::new(&args.prefix).with_busy_poll(args.busy_poll), PROCESS)?;
     // `raw` last: sensor-sim starts publishing once it counts its raw subscribers, and `nav`, `truth` have no
@@ -139,9 +176,12 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
         run_dir: &run_dir,
         wall_s: started.elapsed().as_secs_f64(),
         end,
+        recorder_starts: starts,
     };
     let summary = summary::build(&recorder, &cx);
     summary::write(&summary, &run_dir.summary())?;
+    checkpoint.finished = true;
+    resume::save(&run_dir, &checkpoint)?;
     let mut files = vec![run_dir.summary()];
     let s = &summary.samples;
     runtime::log!(

@@ -271,8 +271,11 @@ pub struct Summary {
     pub end: EndReason,
     /// What a complete run delivers.
     pub expected: Expected,
-    /// Wall time from the recorder's start to the summary \[s\].
+    /// Wall time from the recorder's (latest) start to the summary \[s\].
     pub wall_s: f64,
+    /// Starts of the recorder in this run (> 1: it was restarted and continued its records, see
+    /// [`resume`](crate::resume)).
+    pub recorder_starts: u32,
     /// Per cycle, in cycle order.
     pub cycles: Vec<CycleSummary>,
     /// Mode switches.
@@ -309,6 +312,8 @@ pub struct SummaryContext<'a> {
     pub wall_s: f64,
     /// Why the recorder stopped.
     pub end: EndReason,
+    /// Starts of the recorder in this run (1 = it was never restarted).
+    pub recorder_starts: u32,
 }
 
 /// The summary of `recorder` in the context `cx` (reads the other processes' files, see the module docs).
@@ -317,6 +322,13 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
     let (decisions, w) = read_decisions(&cx.run_dir.record(DECISIONS_JSONL));
     warnings.extend(w);
     let latency_us = latency_section(recorder, cx.run_dir, &mut warnings);
+    if cx.recorder_starts > 1 {
+        warnings.push(format!(
+            "the recorder was restarted ({} starts): raw and truth samples of the nav rows recorded before a restart \
+             count as received, latency after the last cycle end before a crash is lost",
+            cx.recorder_starts
+        ));
+    }
     let restarts = read_json_or(&cx.run_dir.file("restarts.json"), Value::Array(Vec::new()), &mut warnings);
     let faults = read_json_or(&cx.run_dir.file("faults.json"), Value::Object(Map::new()), &mut warnings);
     let injected_faults = read_json_lines(&cx.run_dir.file("faults.jsonl"), &mut warnings);
@@ -326,6 +338,7 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
         end: cx.end,
         expected: recorder.expected(),
         wall_s: cx.wall_s,
+        recorder_starts: cx.recorder_starts,
         cycles: recorder.estimates().values().map(CycleSummary::of).collect(),
         switches: switches(recorder.estimates(), recorder.commands(), &decisions),
         nav_error: NavErrorSection {
@@ -593,6 +606,7 @@ mod tests {
             run_dir: &run_dir,
             wall_s: 1.25,
             end: EndReason::Complete,
+            recorder_starts: 1,
         };
         let summary = build(&r, &cx);
         write(&summary, &run_dir.summary()).unwrap();
@@ -607,6 +621,7 @@ mod tests {
                 "end",
                 "expected",
                 "wall_s",
+                "recorder_starts",
                 "cycles",
                 "switches",
                 "nav_error",
@@ -702,6 +717,7 @@ mod tests {
             run_dir: &run_dir,
             wall_s: 0.0,
             end: EndReason::Stopped,
+            recorder_starts: 1,
         };
         let s = build(&r, &cx);
         assert_eq!(s.latency_us[RAW_TO_ESTIMATOR]["count"], 0);

@@ -347,6 +347,56 @@ fn sigterm_writes_the_summary_and_exits_zero() {
     assert_eq!(s["samples"]["lost"], 0);
 }
 
+/// The recorder is SIGKILLed half-way and started again in the same run (as launch.sh respawns it): the new one
+/// reads the records back, appends to them, and ends complete with the counts of an uninterrupted run.
+#[test]
+fn a_killed_recorder_continues_its_run_when_restarted() {
+    let fx = Fixture::new("restart");
+    let mut recorder = fx.start(&["--no-plots"]);
+    let up = Upstream::open(&fx.prefix);
+    up.wait_for_recorder(&mut recorder);
+    for seq in 0..50 {
+        up.sample(seq, true, true);
+    }
+    up.estimate(0, MODE_FULL, 0);
+    up.command(1, MODE_REDUCED, 0);
+    let start = Instant::now();
+    let lines =
+        |file: &str| std::fs::read_to_string(fx.dir.join("records").join(file)).map_or(0, |t| t.lines().count());
+    while lines("nav.csv") < 51 || lines("cycles.csv") < 2 || lines("modes.csv") < 2 {
+        assert!(start.elapsed() < HARD_CAP, "the recorder did not record the first half");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    recorder.kill().unwrap();
+    recorder.wait().unwrap();
+    // Remove the dead recorder's ports now, so that waiting for the new one's subscribers means something.
+    protocol::cleanup_dead_nodes(&fx.prefix).unwrap();
+    while up.raw.subscriber_count() > 0 || up.nav.subscriber_count() > 0 {
+        assert!(start.elapsed() < HARD_CAP, "the dead recorder's subscribers were not removed");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+
+    let mut recorder = fx.start(&["--no-plots"]);
+    up.wait_for_recorder(&mut recorder);
+    for seq in 50..100 {
+        up.sample(seq, true, true);
+    }
+    up.estimate(1, MODE_REDUCED, 1);
+    let (status, stderr) = finish(recorder);
+    assert!(status.success(), "{status}: {stderr}");
+    assert!(stderr.contains("restarted (start 2)"), "{stderr}");
+    let s = fx.summary();
+    assert_eq!(s["complete"], true, "{s:#}");
+    assert_eq!(s["recorder_starts"], 2);
+    assert_eq!(s["samples"]["nav"], 100);
+    assert_eq!(s["samples"]["lost"], 0);
+    assert!(s["samples"]["mode_commands"].as_u64().unwrap() >= 1);
+    assert_eq!(s["switches"][0]["cycle"], 1);
+    assert_eq!(fx.lines("nav.csv").len(), 101);
+    assert_eq!(fx.lines("cycles.csv").len(), 3);
+    assert_eq!(fx.lines("modes.csv").len(), 2, "the command delivered again by the history is not written twice");
+}
+
 /// Nothing ever arrives: after the idle timeout the recorder summarizes an empty, incomplete run and exits 0.
 #[test]
 fn idle_timeout_ends_a_run_without_data() {

@@ -1,0 +1,341 @@
+//! Surviving a restart: the launcher respawns a recorder that died, and the new one carries on with the same
+//! run instead of truncating it.
+//!
+//! At its start the recorder writes `DIR/checkpoints/recorder.json` ([`RecorderCheckpoint`]) with the prefix,
+//! the scenario and `finished: false`, and sets `finished: true` once the summary is written. A start finds an
+//! unfinished checkpoint of the same prefix and scenario only when an earlier recorder of the same pipeline
+//! died: it then reads its records back ([`restore`]) — `nav.csv`, `cycles.csv`, `modes.csv` and the latency
+//! histograms saved at the last cycle end — and appends to the CSV files. Anything else (no checkpoint, a
+//! finished one, another prefix — launch.sh uses a new prefix per launch) starts the records anew.
+//!
+//! What a restart cannot restore exactly: raw and truth samples are not recorded, so those of the restored nav
+//! rows count as received; latency measured after the last cycle end before the crash is lost. Samples that
+//! arrived while no recorder ran show up as `lost` / `nav_missing`, so such a run is not complete.
+
+use model::Param;
+use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, NavSample, PARAM_COUNT, TruthSample};
+use runtime::{LatencyHistogram, RunDir};
+use serde::{Deserialize, Serialize};
+
+use crate::error::RecorderError;
+use crate::join::NavRow;
+use crate::recorder::{Expected, Recorder};
+use crate::records::{CYCLES_CSV, MODES_CSV, NAV_CSV, Sink};
+use crate::table::Table;
+
+/// Name of the recorder's checkpoint (`DIR/checkpoints/recorder.json`).
+pub const CHECKPOINT: &str = "recorder";
+
+/// What the recorder checkpoints: enough to tell a restart within the same run from a new run.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RecorderCheckpoint {
+    /// The iceoryx2 prefix of the pipeline.
+    pub prefix: String,
+    /// The scenario file as given.
+    pub scenario: String,
+    /// What the run expects.
+    pub samples: u64,
+    /// Cycles the run expects.
+    pub cycles: u64,
+    /// Starts of the recorder in this run so far (1 = no restart).
+    pub starts: u32,
+    /// Whether the summary has been written.
+    pub finished: bool,
+}
+
+impl RecorderCheckpoint {
+    /// Whether a recorder starting with (`prefix`, `scenario`, `expected`) continues the run of this
+    /// checkpoint.
+    pub fn continues(&self, prefix: &str, scenario: &str, expected: Expected) -> bool {
+        !self.finished
+            && self.prefix == prefix
+            && self.scenario == scenario
+            && self.samples == expected.samples
+            && self.cycles == expected.cycles
+    }
+}
+
+/// Reads the checkpoint of `run_dir`, `None` when absent. A corrupt one is an error naming the file.
+pub fn load(run_dir: &RunDir) -> Result<Option<RecorderCheckpoint>, RecorderError> {
+    runtime::load_checkpoint(&run_dir.checkpoint(CHECKPOINT)).map_err(|e| checkpoint_error(run_dir, e))
+}
+
+/// Writes the checkpoint of `run_dir` atomically.
+pub fn save(run_dir: &RunDir, checkpoint: &RecorderCheckpoint) -> Result<(), RecorderError> {
+    runtime::save_checkpoint(&run_dir.checkpoint(CHECKPOINT), checkpoint).map_err(|e| checkpoint_error(run_dir, e))
+}
+
+fn checkpoint_error(run_dir: &RunDir, e: runtime::CheckpointError) -> RecorderError {
+    match e {
+        runtime::CheckpointError::Io { path, source } => RecorderError::Io { path, source },
+        other => RecorderError::Io {
+            path: run_dir.checkpoint(CHECKPOINT),
+            source: std::io::Error::new(std::io::ErrorKind::InvalidData, other.to_string()),
+        },
+    }
+}
+
+/// What [`restore`] read back.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Restored {
+    /// Nav rows.
+    pub nav: usize,
+    /// Estimates.
+    pub cycles: usize,
+    /// Mode commands.
+    pub modes: usize,
+}
+
+/// Feeds the records of an earlier start in `run_dir` into `recorder` (see the module docs). Missing files
+/// count as empty; a torn last line is skipped.
+pub fn restore<S: Sink>(recorder: &mut Recorder<S>, run_dir: &RunDir) -> Result<Restored, RecorderError> {
+    let mut restored = Restored::default();
+    let read = |name: &str| -> Result<Option<Table>, RecorderError> {
+        let path = run_dir.record(name);
+        if path.exists() { Table::read(&path).map(Some) } else { Ok(None) }
+    };
+    if let Some(t) = read(NAV_CSV)? {
+        for row in nav_rows(&t)? {
+            recorder.restore_nav(&row);
+            restored.nav += 1;
+        }
+    }
+    if let Some(t) = read(CYCLES_CSV)? {
+        for e in estimates(&t)? {
+            recorder.restore_estimate(&e);
+            restored.cycles += 1;
+        }
+    }
+    if let Some(t) = read(MODES_CSV)? {
+        for c in commands(&t)? {
+            recorder.restore_mode(&c);
+            restored.modes += 1;
+        }
+    }
+    let latencies = recorder.latencies_mut();
+    for (stem, histogram) in [
+        (crate::recorder::RAW_TO_NAV, &mut latencies.raw_to_nav),
+        (crate::recorder::RAW_TO_RECORDER, &mut latencies.raw_to_recorder),
+        (crate::recorder::NAV_TO_RECORDER, &mut latencies.nav_to_recorder),
+    ] {
+        let path = run_dir.latency(stem);
+        if let Some(saved) = LatencyHistogram::load(&path).map_err(RecorderError::io(&path))? {
+            histogram.add(&saved);
+        }
+    }
+    Ok(restored)
+}
+
+fn mode_value(name: &str) -> u8 {
+    match name {
+        "full" => MODE_FULL,
+        "reduced" => MODE_REDUCED,
+        other => other.strip_prefix("mode").and_then(|n| n.parse().ok()).unwrap_or(u8::MAX),
+    }
+}
+
+/// A numeric column as integers (empty or non-finite → 0).
+fn integers(t: &Table, name: &str) -> Result<Vec<u64>, RecorderError> {
+    Ok(t.numbers(name)?.into_iter().map(|v| if v.is_finite() && v >= 0.0 { v as u64 } else { 0 }).collect())
+}
+
+/// The rows of `nav.csv` as [`NavRow`]s (the truth fields the records keep; none where they are empty).
+pub fn nav_rows(t: &Table) -> Result<Vec<NavRow>, RecorderError> {
+    let n = |name| t.numbers(name);
+    let (seq, compensation_id, degraded) =
+        (integers(t, "seq")?, integers(t, "compensation_id")?, integers(t, "degraded")?);
+    let (t_s, v, a, p) = (n("t_s")?, n("velocity_mps")?, n("angle_rad")?, n("position_m")?);
+    let (sv, sa, sp) = (n("sigma_velocity_mps")?, n("sigma_angle_rad")?, n("sigma_position_m")?);
+    let (tv, ta, tp) = (n("true_velocity_mps")?, n("true_angle_rad")?, n("true_position_m")?);
+    let (ev, ep) = (n("uncompensated_error_velocity_mps")?, n("uncompensated_error_position_m")?);
+    let latency = n("latency_us")?;
+    Ok((0..t.len())
+        .map(|i| NavRow {
+            nav: NavSample {
+                seq: seq[i],
+                t_s: t_s[i],
+                velocity_mps: v[i],
+                angle_rad: a[i],
+                position_m: p[i],
+                sigma_velocity_mps: sv[i],
+                sigma_angle_rad: sa[i],
+                sigma_position_m: sp[i],
+                compensation_id: compensation_id[i],
+                degraded: u8::from(degraded[i] != 0),
+                ..NavSample::zeroed()
+            },
+            truth: tp[i].is_finite().then(|| TruthSample {
+                seq: seq[i],
+                t_s: t_s[i],
+                error_velocity_mps: ev[i],
+                error_position_m: ep[i],
+                vehicle_velocity_mps: tv[i],
+                vehicle_angle_rad: ta[i],
+                vehicle_position_m: tp[i],
+                ..TruthSample::zeroed()
+            }),
+            latency_us: latency[i],
+        })
+        .collect())
+}
+
+/// The rows of `cycles.csv` as [`Estimate`]s (the fields the records keep; the rest zero).
+pub fn estimates(t: &Table) -> Result<Vec<Estimate>, RecorderError> {
+    let n = |name: &str| t.numbers(name);
+    let (cycle, mask, rank) = (integers(t, "cycle")?, integers(t, "active_mask")?, integers(t, "rank")?);
+    let (n_meas, comp_id) = (integers(t, "n_measurements")?, integers(t, "compensation_id")?);
+    let (cmd, published) = (integers(t, "mode_command_seq")?, integers(t, "published_ns")?);
+    let (t0, t1, chi2, dof) = (n("t0_s")?, n("t1_s")?, n("residual_chi2")?, n("dof")?);
+    let mode = t.texts("mode")?;
+    let per_param = |prefix: &str| -> Result<Vec<Vec<f64>>, RecorderError> {
+        Param::ALL.iter().map(|p| n(&format!("{prefix}{}", p.name()))).collect()
+    };
+    let (delta, sigma, comp) = (per_param("estimate_")?, per_param("sigma_")?, per_param("compensation_")?);
+    let zero_nan = |v: f64| if v.is_finite() { v } else { 0.0 };
+    Ok((0..t.len())
+        .map(|i| {
+            let mut e = Estimate {
+                cycle: cycle[i],
+                mode: mode_value(&mode[i]),
+                active_mask: mask[i] as u8,
+                rank: rank[i] as u8,
+                t0_s: t0[i],
+                t1_s: t1[i],
+                n_measurements: n_meas[i],
+                residual_chi2: chi2[i],
+                dof: dof[i],
+                compensation_id: comp_id[i],
+                mode_command_seq: cmd[i],
+                published_ns: published[i],
+                ..Estimate::zeroed()
+            };
+            for k in 0..PARAM_COUNT {
+                e.delta[k] = zero_nan(delta[k][i]);
+                e.sigma[k] = zero_nan(sigma[k][i]);
+                e.compensation[k] = zero_nan(comp[k][i]);
+            }
+            e
+        })
+        .collect())
+}
+
+/// The rows of `modes.csv` as [`ModeCommand`]s.
+pub fn commands(t: &Table) -> Result<Vec<ModeCommand>, RecorderError> {
+    let n = |name: &str| t.numbers(name);
+    let (seq, cycle, mask, forget) = (
+        integers(t, "seq")?,
+        integers(t, "decided_at_cycle")?,
+        integers(t, "active_mask")?,
+        integers(t, "forget_prior")?,
+    );
+    let (code, decided_ns) = (integers(t, "reason_code")?, integers(t, "decided_ns")?);
+    let (stat, lo, hi) = (n("statistic")?, n("threshold_low")?, n("threshold_high")?);
+    let (mode, param) = (t.texts("mode")?, t.texts("monitored_param")?);
+    Ok((0..t.len())
+        .map(|i| ModeCommand {
+            seq: seq[i],
+            mode: mode_value(&mode[i]),
+            active_mask: mask[i] as u8,
+            forget_prior: forget[i] as u8,
+            decided_at_cycle: cycle[i],
+            monitored_param: param[i]
+                .parse::<Param>()
+                .map_or(protocol::payloads::NO_MONITORED_PARAM, |p| p.index() as i32),
+            reason_code: code[i] as u32,
+            statistic: stat[i],
+            threshold_low: lo[i],
+            threshold_high: hi[i],
+            decided_ns: decided_ns[i],
+            ..ModeCommand::zeroed()
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recorder::tests::{estimate, nav, raw, truth};
+    use crate::records::CsvSink;
+
+    /// A recorder that dies after half a run and one that continues it from the records: the second one's
+    /// counts, errors, cycles and commands are those of an uninterrupted recorder (raw latency aside).
+    #[test]
+    fn a_restarted_recorder_continues_from_the_records() {
+        let dir = std::env::temp_dir().join(format!("recorder-resume-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let run_dir = RunDir::new(&dir);
+        run_dir.create().unwrap();
+        let expected = Expected { samples: 20, cycles: 2 };
+        let command = ModeCommand { seq: 1, mode: MODE_REDUCED, monitored_param: 1, ..ModeCommand::default() };
+        let feed = |r: &mut Recorder<CsvSink>, seqs: std::ops::Range<u64>| {
+            for seq in seqs {
+                r.on_raw(&raw(seq), 1_000_000 * seq + 1000);
+                if seq != 7 {
+                    r.on_truth(&truth(seq)).unwrap();
+                }
+                r.on_nav(&nav(seq), 1_000_000 * seq + 2000).unwrap();
+            }
+        };
+
+        let mut reference = Recorder::new(expected, CsvSink::create(&dir.join("reference")).unwrap());
+        feed(&mut reference, 0..20);
+        reference.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
+        reference.on_mode(&command).unwrap();
+        reference.on_estimate(&estimate(1, MODE_REDUCED, 1)).unwrap();
+        reference.finish().unwrap();
+
+        let mut first = Recorder::new(expected, CsvSink::create(&dir.join("records")).unwrap());
+        feed(&mut first, 0..10);
+        first.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
+        first.on_mode(&command).unwrap();
+        first.flush().unwrap();
+        drop(first);
+        // The crash tore the last line.
+        let nav_path = run_dir.record(NAV_CSV);
+        let mut text = std::fs::read_to_string(&nav_path).unwrap();
+        text.push_str("10,10,0,");
+        std::fs::write(&nav_path, text).unwrap();
+
+        let mut second = Recorder::new(expected, CsvSink::append(&dir.join("records")).unwrap());
+        let restored = restore(&mut second, &run_dir).unwrap();
+        assert_eq!(restored, Restored { nav: 10, cycles: 1, modes: 1 });
+        feed(&mut second, 10..20);
+        second.on_mode(&command).unwrap(); // history delivers the latest command again
+        second.on_estimate(&estimate(1, MODE_REDUCED, 1)).unwrap();
+        assert!(second.is_complete());
+        second.finish().unwrap();
+
+        let (a, b) = (reference.counts(), second.counts());
+        assert_eq!((b.raw, b.truth, b.nav, b.lost, b.degraded, b.nav_without_truth), (a.raw, a.truth, a.nav, 0, 2, 1));
+        assert_eq!(b.estimates, 2);
+        let (ra, rb) = (reference.compensated().report(), second.compensated().report());
+        assert_eq!((ra.samples, ra.position_max_m), (rb.samples, rb.position_max_m));
+        assert!((ra.position_rms_m - rb.position_rms_m).abs() < 1e-12);
+        assert_eq!(second.commands()[&1].monitored_param, 1);
+        assert_eq!(second.estimates()[&0].mode, MODE_FULL);
+
+        let reference_nav = std::fs::read_to_string(dir.join("reference").join(NAV_CSV)).unwrap();
+        let resumed_nav = std::fs::read_to_string(&nav_path).unwrap();
+        assert_eq!(resumed_nav, reference_nav, "the appended nav.csv equals an uninterrupted one");
+        assert_eq!(std::fs::read_to_string(run_dir.record(MODES_CSV)).unwrap().lines().count(), 2);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn only_an_unfinished_checkpoint_of_the_same_pipeline_continues() {
+        let expected = Expected { samples: 5, cycles: 1 };
+        let cp = RecorderCheckpoint {
+            prefix: "p".into(),
+            scenario: "s.toml".into(),
+            samples: 5,
+            cycles: 1,
+            starts: 1,
+            finished: false,
+        };
+        assert!(cp.continues("p", "s.toml", expected));
+        assert!(!cp.continues("q", "s.toml", expected));
+        assert!(!cp.continues("p", "t.toml", expected));
+        assert!(!cp.continues("p", "s.toml", Expected { samples: 6, cycles: 1 }));
+        assert!(!RecorderCheckpoint { finished: true, ..cp }.continues("p", "s.toml", expected));
+    }
+}
