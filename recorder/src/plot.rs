@@ -97,16 +97,44 @@ pub struct NavSeries {
 }
 
 impl NavSeries {
-    /// Reads `nav.csv`.
+    /// Reads `nav.csv`; where samples are missing (a gap longer than 1.5 sample periods) a row of NaN is
+    /// inserted, so the lines break there instead of bridging the gap.
     pub fn read(path: &Path) -> Result<NavSeries, RecorderError> {
         let t = Table::read(path)?;
-        Ok(NavSeries {
+        let series = NavSeries {
             t_s: t.numbers("t_s")?,
             uncompensated_m: t.numbers("uncompensated_error_position_m")?,
             compensated_m: t.numbers("compensated_error_position_m")?,
             sigma_m: t.numbers("sigma_position_m")?,
             degraded: t.numbers("degraded")?.into_iter().map(|d| d != 0.0).collect(),
-        })
+        };
+        Ok(series.with_gaps_broken())
+    }
+
+    /// The same series with a NaN row inserted in every gap longer than 1.5 times the median sample period.
+    pub fn with_gaps_broken(self) -> NavSeries {
+        let mut steps: Vec<f64> = self.t_s.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
+        if steps.is_empty() {
+            return self;
+        }
+        let mid = steps.len() / 2;
+        let period = *steps.select_nth_unstable_by(mid, f64::total_cmp).1;
+        let mut out = NavSeries::default();
+        for i in 0..self.t_s.len() {
+            if i > 0 && self.t_s[i] - self.t_s[i - 1] > 1.5 * period {
+                out.t_s.push(0.5 * (self.t_s[i] + self.t_s[i - 1]));
+                out.uncompensated_m.push(f64::NAN);
+                out.compensated_m.push(f64::NAN);
+                out.sigma_m.push(f64::NAN);
+                out.degraded.push(false);
+            }
+            out.t_s.push(self.t_s[i]);
+            out.uncompensated_m.push(self.uncompensated_m[i]);
+            out.compensated_m.push(self.compensated_m[i]);
+            out.sigma_m.push(self.sigma_m[i]);
+            out.degraded.push(self.degraded[i]);
+        }
+        out
     }
 }
 
@@ -280,10 +308,14 @@ fn position_error(
     let down = thin(&hours, &down, MAX_POINTS);
     let title = "compensated alone, with the compensator's ±1σ (scaled to the non-degraded samples)";
     panel(&bottom, title, "position error [m]", x_end_h, (lo, hi), modes, faults, |chart| {
-        let band: Vec<(f64, f64)> =
-            up.iter().copied().chain(down.iter().rev().copied()).filter(|p| p.1.is_finite()).collect();
-        if band.len() > 2 {
-            chart.draw_series(std::iter::once(Polygon::new(band, COMPENSATED.mix(BAND_ALPHA).filled()))).map_err(e)?;
+        // One polygon per stretch without a gap: +σ forward, then −σ backward.
+        let finite = |p: &(f64, f64)| p.1.is_finite();
+        for (up, down) in up.split(|p| !finite(p)).zip(down.split(|p| !finite(p))) {
+            let band: Vec<(f64, f64)> = up.iter().copied().chain(down.iter().rev().copied()).collect();
+            if band.len() > 2 {
+                let polygon = Polygon::new(band, COMPENSATED.mix(BAND_ALPHA).filled());
+                chart.draw_series(std::iter::once(polygon)).map_err(e)?;
+            }
         }
         draw_line(chart, &comp, COMPENSATED)
     })?;
@@ -670,6 +702,22 @@ mod tests {
         assert_eq!(v.statistic.len(), 5);
         assert!(v.statistic[2].1.is_nan() && v.low[2].1.is_nan());
         assert_eq!(v.decided, [(2.0, 1.0)]);
+    }
+
+    #[test]
+    fn gaps_in_nav_break_the_lines() {
+        let t_s = vec![0.0, 1.0, 2.0, 10.0, 11.0];
+        let n = t_s.len();
+        let s = NavSeries {
+            t_s,
+            uncompensated_m: vec![1.0; n],
+            compensated_m: vec![1.0; n],
+            sigma_m: vec![1.0; n],
+            degraded: vec![false; n],
+        }
+        .with_gaps_broken();
+        assert_eq!(s.t_s, [0.0, 1.0, 2.0, 6.0, 10.0, 11.0]);
+        assert!(s.compensated_m[3].is_nan() && s.sigma_m[3].is_nan());
     }
 
     #[test]
