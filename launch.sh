@@ -80,6 +80,7 @@ echo "[]" > "$OUT/restarts.json"
 
 # The scenario the processes read: the given one, plus any --fault entries.
 RUN_SCENARIO="$OUT/scenario.toml"
+"$BIN/sensor-sim" check --scenario "$SCENARIO" >/dev/null || die "scenario rejected (see the line above)"
 cp "$SCENARIO" "$RUN_SCENARIO" || die "cannot copy '$SCENARIO'"
 for spec in "${FAULTS[@]}"; do
   IFS='@:' read -r param at step ramp until <<< "$spec"
@@ -94,7 +95,7 @@ for spec in "${FAULTS[@]}"; do
     [[ -n "${until:-}" ]] && echo "until_s = $until"
   } >> "$RUN_SCENARIO"
 done
-"$BIN/sensor-sim" check --scenario "$RUN_SCENARIO" >/dev/null || die "scenario rejected (see the line above)"
+"$BIN/sensor-sim" check --scenario "$RUN_SCENARIO" >/dev/null || die "scenario with the --fault entries rejected (see the line above)"
 
 export SELFORG_PREFIX="$PREFIX" SELFORG_RUN_DIR="$OUT" SELFORG_SCENARIO="$RUN_SCENARIO"
 "$BIN/selforg-bus" cleanup --prefix "$PREFIX" >/dev/null 2>&1 || true
