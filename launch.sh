@@ -179,6 +179,7 @@ on_interrupt() {
   say "interrupted: stopping all processes"
   stop_all
   "$BIN/selforg-bus" cleanup --prefix "$PREFIX" >/dev/null 2>&1 || true
+  "$BIN/selforg-bus" release --prefix "$PREFIX" >/dev/null 2>&1 || true
   exit 130
 }
 trap on_interrupt INT TERM
@@ -219,6 +220,8 @@ while [[ -n "$(running recorder)" || -e "$OUT/pids/recorder.pid" ]]; do sleep 0.
 for i in "${INJECTORS[@]}"; do kill "$i" 2>/dev/null; done
 stop_all
 "$BIN/selforg-bus" cleanup --prefix "$PREFIX" >/dev/null 2>&1 || true
+# The prefix's global management file outlives its nodes by design; with a prefix per run, release it.
+"$BIN/selforg-bus" release --prefix "$PREFIX" >/dev/null 2>&1 || true
 WALL_S=$(awk -v a="$START_NS" -v b="$(date +%s%N)" 'BEGIN { printf "%.1f", (b - a) / 1e9 }')
 
 LEFT=$("$BIN/selforg-bus" entries --prefix "$PREFIX" 2>/dev/null | grep -v global_mgmt | wc -l)

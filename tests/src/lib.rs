@@ -106,6 +106,17 @@ impl Run {
     }
 }
 
+impl Drop for Run {
+    /// Releases the prefix's global management file (iceoryx2 keeps one per prefix by design) and, when the
+    /// test passed, removes the run directory (a failed test keeps it for inspection).
+    fn drop(&mut self) {
+        let _ = protocol::release_prefix(&self.prefix);
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
 /// Runs `cmd`, killing it (and failing the test) if it takes longer than `cap`.
 pub fn run_capped(mut cmd: Command, cap: Duration) -> Output {
     use std::os::unix::process::CommandExt;
@@ -141,4 +152,63 @@ pub fn write_scenario(dir: &Path, name: &str, text: &str) -> PathBuf {
 /// Path of a shipped scenario.
 pub fn scenario(name: &str) -> PathBuf {
     root().join("scenarios").join(name)
+}
+
+/// One row of DIR/records/nav.csv: simulated time and the compensated / uncompensated position error [m].
+#[derive(Debug, Clone, Copy)]
+pub struct NavError {
+    pub t_s: f64,
+    pub compensated_position_m: f64,
+    pub uncompensated_position_m: f64,
+}
+
+/// The position errors of a run from DIR/records/nav.csv (columns found by their header names).
+pub fn nav_errors(dir: &Path) -> Vec<NavError> {
+    let path = dir.join("records").join("nav.csv");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name} in {}", path.display()));
+    let (t, c, u) = (col("t_s"), col("compensated_error_position_m"), col("uncompensated_error_position_m"));
+    lines
+        .map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            let num = |i: usize| f[i].parse::<f64>().unwrap_or(f64::NAN);
+            NavError { t_s: num(t), compensated_position_m: num(c), uncompensated_position_m: num(u) }
+        })
+        .collect()
+}
+
+/// RMS of the compensated position error over samples with from_s ≤ t < to_s.
+pub fn compensated_rms_m(errors: &[NavError], from_s: f64, to_s: f64) -> f64 {
+    let window: Vec<f64> = errors.iter().filter(|e| e.t_s >= from_s && e.t_s < to_s).map(|e| e.compensated_position_m).collect();
+    assert!(!window.is_empty(), "no nav samples in [{from_s}, {to_s})");
+    (window.iter().map(|x| x * x).sum::<f64>() / window.len() as f64).sqrt()
+}
+
+/// The scenario text with every `[[fault]]` entry removed (the same run without the fault).
+pub fn without_faults(text: &str) -> String {
+    let mut out = String::new();
+    let mut in_fault = false;
+    for line in text.lines() {
+        let trimmed = line.trim_start();
+        if trimmed.starts_with('[') {
+            in_fault = trimmed.starts_with("[[fault]]");
+        }
+        if !in_fault {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// The switches of a summary as (cycle, from, to).
+pub fn switches(summary: &serde_json::Value) -> Vec<(u64, String, String)> {
+    summary["switches"]
+        .as_array()
+        .expect("switches")
+        .iter()
+        .map(|s| (s["cycle"].as_u64().unwrap(), s["from"].as_str().unwrap().to_string(), s["to"].as_str().unwrap().to_string()))
+        .collect()
 }
