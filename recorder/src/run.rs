@@ -13,7 +13,7 @@
 //! - **stopped**: SIGINT / SIGTERM (or [`protocol::request_stop`]).
 //!
 //! A recorder that finds an unfinished checkpoint of the same pipeline continues its records (see
-//! [`resume`](crate::resume)).
+//! [`resume`]).
 //!
 //! Each way it drains what is pending once more, writes the nav samples still waiting for truth, flushes the
 //! records, saves its latency histograms, writes `summary.json`, draws the plots, and returns `Ok`. Records are
