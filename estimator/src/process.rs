@@ -86,6 +86,9 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let fixed_mode = scenario.run().mode != RunMode::Auto;
     let latency_path = run_dir.latency("raw_to_estimator");
     let mut latency = LatencyHistogram::load(&latency_path)?.unwrap_or_default();
+    // Supervisor decision (ModeCommand::decided_ns) → received here.
+    let mode_latency_path = run_dir.latency("mode_to_estimator");
+    let mut mode_latency = LatencyHistogram::load(&mode_latency_path)?.unwrap_or_default();
 
     let bus = Bus::open(bus_config, PROCESS)?;
     let raw = bus.subscriber(services::RAW)?;
@@ -105,7 +108,10 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                 WaitOutcome::Tick => estimates.update_connections()?,
                 WaitOutcome::Ready | WaitOutcome::Timeout => {}
             }
-            modes.drain(|c| commands.push(c))?;
+            modes.drain(|c| {
+                mode_latency.record_since(c.decided_ns, monotonic_ns());
+                commands.push(c)
+            })?;
             for command in commands.drain(..) {
                 take_command(&mut runner, &mut counters, &mut last_decided_cycle, fixed_mode, scenario, &command);
             }
@@ -129,6 +135,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                     publish(&estimates, report, sample.origin_ns, &mut counters)?;
                     save_checkpoint(&checkpoint_path, runner.state())?;
                     latency.save(&latency_path)?;
+                    mode_latency.save(&mode_latency_path)?;
                     save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
                 }
                 if let Some(report) = reports.last() {
@@ -155,13 +162,17 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             if mode_waiter.wait_timeout(left)? == WaitOutcome::Stop {
                 break 'run;
             }
-            modes.drain(|c| commands.push(c))?;
+            modes.drain(|c| {
+                mode_latency.record_since(c.decided_ns, monotonic_ns());
+                commands.push(c)
+            })?;
             for command in commands.drain(..) {
                 take_command(&mut runner, &mut counters, &mut last_decided_cycle, fixed_mode, scenario, &command);
             }
         }
     }
     latency.save(&latency_path)?;
+    mode_latency.save(&mode_latency_path)?;
     save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
     log!(PROCESS, "stopped at cycle {}: {}", runner.state().cycle, serde_json::to_string(&counters)?);
     Ok(())
