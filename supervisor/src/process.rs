@@ -88,6 +88,8 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             pending.push(e);
         })?;
         for estimate in pending.drain(..) {
+            // The tests as this cycle's estimates leave them, before a decision restarts them (for sprt.csv).
+            let statistics = updated_statistics(&state.policy, &cycle_result(&estimate));
             let record = match state.policy.step(&cycle_result(&estimate)) {
                 Ok(record) => record,
                 Err(PolicyError::Stale { cycle, last }) => {
@@ -99,7 +101,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                     continue;
                 }
             };
-            write_log(&mut decisions, &mut sprt_csv, &state.policy, &record, &estimate)?;
+            write_log(&mut decisions, &mut sprt_csv, &statistics, &record, &estimate)?;
             let switch = matches!(record.decision, Decision::SwitchToFull | Decision::SwitchToReduced);
             if switch && pinned {
                 log!(PROCESS, "cycle {}: the test says {:?}, but the scenario pins the mode to {}: no switch ({})",
@@ -165,10 +167,29 @@ fn publish(sender: &Sender<ModeCommand>, seq: u64, record: &DecisionRecord, comm
     Ok(())
 }
 
+/// Each monitored test's statistic (Λ of its leading side) and thresholds after this cycle's estimate, computed
+/// on copies so that a decision's restart does not hide the value that caused it.
+fn updated_statistics(policy: &Policy, result: &CycleResult) -> Vec<(Param, f64, f64, f64)> {
+    if result.mode != Mode::Reduced {
+        return Vec::new();
+    }
+    policy
+        .tests()
+        .iter()
+        .filter_map(|test| {
+            let e = result.estimates.iter().find(|e| e.param == test.param)?;
+            let mut sprt = test.sprt.clone();
+            sprt.update(e.estimate, e.sigma).ok()?;
+            let th = sprt.thresholds();
+            Some((test.param, sprt.leading_side().llr, th.ln_lower, th.ln_upper))
+        })
+        .collect()
+}
+
 fn write_log(
     decisions: &mut impl Write,
     sprt_csv: &mut impl Write,
-    policy: &Policy,
+    statistics: &[(Param, f64, f64, f64)],
     record: &DecisionRecord,
     estimate: &Estimate,
 ) -> anyhow::Result<()> {
@@ -183,10 +204,8 @@ fn write_log(
         Decision::SwitchToReduced => "switch_to_reduced",
     };
     if record.mode_used == Mode::Reduced {
-        for test in policy.tests() {
-            let th = test.sprt.thresholds();
-            writeln!(sprt_csv, "{},{},{},{},{},{},{decision}", record.cycle, estimate.t1_s, test.param.name(),
-                test.sprt.leading_side().llr, th.ln_lower, th.ln_upper)?;
+        for (param, llr, low, high) in statistics {
+            writeln!(sprt_csv, "{},{},{},{llr},{low},{high},{decision}", record.cycle, estimate.t1_s, param.name())?;
         }
     } else if let (Some(p), Some(s), Some(lo), Some(hi)) = (record.parameter, record.statistic, record.lower_threshold, record.upper_threshold) {
         writeln!(sprt_csv, "{},{},{},{s},{lo},{hi},{decision}", record.cycle, estimate.t1_s, p.name())?;
