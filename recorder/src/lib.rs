@@ -25,7 +25,8 @@
 //! DIR/records/cycles.csv     one row per distinct estimate                   (written)
 //! DIR/records/modes.csv      one row per mode command                        (written)
 //! DIR/records/decisions.jsonl, sprt.csv                                      (read; the supervisor's)
-//! DIR/latency/raw_to_nav.hdr, raw_to_recorder.hdr, nav_to_recorder.hdr       (written)
+//! DIR/latency/raw_to_nav.hdr, raw_to_nav_intended.hdr, raw_to_recorder.hdr,
+//!   nav_to_recorder.hdr                                                      (written)
 //! DIR/latency/*.hdr          the other processes' hops                       (read)
 //! DIR/restarts.json, faults.json, faults.jsonl                               (read; the launcher's)
 //! DIR/checkpoints/recorder.json  prefix, scenario, starts, finished          (written)

@@ -34,6 +34,10 @@ impl Expected {
 
 /// Latency file stem of raw → nav, end to end (`nav.origin_ns` to the recorder's reception).
 pub const RAW_TO_NAV: &str = "raw_to_nav";
+/// Latency file stem of raw → nav open loop: from the raw sample's intended send time (`raw.intended_ns`, set by a
+/// paced sensor-sim) to the recorder's reception of its nav sample, so a late sender counts too (no coordinated
+/// omission). Nav samples whose raw sample the recorder has not seen are left out.
+pub const RAW_TO_NAV_INTENDED: &str = "raw_to_nav_intended";
 /// Latency file stem of raw → recorder (`raw.origin_ns` to the recorder's reception of the raw sample).
 pub const RAW_TO_RECORDER: &str = "raw_to_recorder";
 /// Latency file stem of nav → recorder (`nav.published_ns` to the recorder's reception).
@@ -46,6 +50,8 @@ pub const RAW_TO_ESTIMATOR: &str = "raw_to_estimator";
 pub struct Latencies {
     /// See [`RAW_TO_NAV`].
     pub raw_to_nav: LatencyHistogram,
+    /// See [`RAW_TO_NAV_INTENDED`].
+    pub raw_to_nav_intended: LatencyHistogram,
     /// See [`RAW_TO_RECORDER`].
     pub raw_to_recorder: LatencyHistogram,
     /// See [`NAV_TO_RECORDER`].
@@ -54,9 +60,10 @@ pub struct Latencies {
 
 impl Latencies {
     /// (file stem, histogram) of each.
-    pub fn named(&self) -> [(&'static str, &LatencyHistogram); 3] {
+    pub fn named(&self) -> [(&'static str, &LatencyHistogram); 4] {
         [
             (RAW_TO_NAV, &self.raw_to_nav),
+            (RAW_TO_NAV_INTENDED, &self.raw_to_nav_intended),
             (RAW_TO_RECORDER, &self.raw_to_recorder),
             (NAV_TO_RECORDER, &self.nav_to_recorder),
         ]
@@ -67,6 +74,7 @@ impl std::fmt::Debug for Latencies {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Latencies")
             .field("raw_to_nav", &self.raw_to_nav.count())
+            .field("raw_to_nav_intended", &self.raw_to_nav_intended.count())
             .field("raw_to_recorder", &self.raw_to_recorder.count())
             .field("nav_to_recorder", &self.nav_to_recorder.count())
             .finish()
@@ -131,8 +139,13 @@ pub struct Recorder<S: Sink> {
     commands: BTreeMap<u64, ModeCommand>,
     commands_received: u64,
     latency: Latencies,
+    /// `(seq, intended_ns)` of recent raw samples, at `seq % INTENDED_SLOTS`, for [`RAW_TO_NAV_INTENDED`].
+    intended: Box<[(u64, u64)]>,
     restored_without_truth: u64,
 }
+
+/// Raw samples whose intended send time is remembered until their nav sample arrives.
+const INTENDED_SLOTS: usize = 1 << 16;
 
 impl<S: Sink> Recorder<S> {
     /// A recorder expecting `expected`, writing its records to `sink`.
@@ -162,6 +175,7 @@ impl<S: Sink> Recorder<S> {
             commands: BTreeMap::new(),
             commands_received: 0,
             latency: Latencies::default(),
+            intended: vec![(u64::MAX, 0); INTENDED_SLOTS].into_boxed_slice(),
             restored_without_truth: 0,
         }
     }
@@ -172,6 +186,7 @@ impl<S: Sink> Recorder<S> {
         if self.raw.insert(raw.seq) {
             self.latency.raw_to_recorder.record_since(raw.origin_ns, now_ns);
         }
+        self.intended[raw.seq as usize % INTENDED_SLOTS] = (raw.seq, raw.intended_ns);
     }
 
     /// A truth sample: joined with its nav sample.
@@ -193,6 +208,11 @@ impl<S: Sink> Recorder<S> {
             self.degraded += 1;
         }
         self.latency.raw_to_nav.record_since(nav.origin_ns, now_ns);
+        if let (seq, intended_ns) = self.intended[nav.seq as usize % INTENDED_SLOTS]
+            && seq == nav.seq
+        {
+            self.latency.raw_to_nav_intended.record_since(intended_ns, now_ns);
+        }
         self.latency.nav_to_recorder.record_since(nav.published_ns, now_ns);
         let latency_us = now_ns.saturating_sub(nav.origin_ns) as f64 / 1000.0;
         let rows = &mut self.rows;
@@ -536,6 +556,23 @@ pub(crate) mod tests {
         assert!(r.is_complete());
         assert_eq!(r.counts().estimate_duplicates, 1);
         assert_eq!(r.counts().negative_latency, 5, "stamps after the reception time are counted, not recorded");
+    }
+
+    #[test]
+    fn open_loop_latency_counts_from_the_intended_send_time() {
+        let mut r = Recorder::new(Expected { samples: 3, cycles: 1 }, NullSink);
+        for seq in 0..2 {
+            // Sent 30 µs late; its nav arrives 100 µs after it was sent.
+            let intended_ns = 1_000_000 * seq;
+            r.on_raw(&RawSample { intended_ns, origin_ns: intended_ns + 30_000, ..raw(seq) }, intended_ns + 50_000);
+            let nav = NavSample { origin_ns: intended_ns + 30_000, ..nav(seq) };
+            r.on_nav(&nav, intended_ns + 130_000).unwrap();
+        }
+        r.on_nav(&nav(2), 2_100_000).unwrap(); // its raw sample never arrived: left out of the open-loop histogram
+        let l = r.latencies();
+        assert_eq!((l.raw_to_nav.count(), l.raw_to_nav_intended.count()), (3, 2));
+        assert!((l.raw_to_nav_intended.histogram().max() as f64 - 130_000.0).abs() < 200.0);
+        assert!((l.raw_to_nav.histogram().max() as f64 - 100_000.0).abs() < 200.0);
     }
 
     #[test]

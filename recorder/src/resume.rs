@@ -115,6 +115,7 @@ pub fn restore<S: Sink>(recorder: &mut Recorder<S>, run_dir: &RunDir) -> Result<
     let latencies = recorder.latencies_mut();
     for (stem, histogram) in [
         (crate::recorder::RAW_TO_NAV, &mut latencies.raw_to_nav),
+        (crate::recorder::RAW_TO_NAV_INTENDED, &mut latencies.raw_to_nav_intended),
         (crate::recorder::RAW_TO_RECORDER, &mut latencies.raw_to_recorder),
         (crate::recorder::NAV_TO_RECORDER, &mut latencies.nav_to_recorder),
     ] {

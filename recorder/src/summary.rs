@@ -684,7 +684,14 @@ mod tests {
         let stems: Vec<&str> = latency.keys().map(String::as_str).collect();
         assert_eq!(
             stems,
-            ["raw_to_nav", "raw_to_recorder", "nav_to_recorder", "raw_to_estimator", "estimate_to_compensator"]
+            [
+                "raw_to_nav",
+                "raw_to_nav_intended",
+                "raw_to_recorder",
+                "nav_to_recorder",
+                "raw_to_estimator",
+                "estimate_to_compensator"
+            ]
         );
         for (stem, value) in latency {
             for key in ["p50", "p90", "p99", "p999", "max", "count"] {
