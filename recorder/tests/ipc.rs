@@ -88,6 +88,8 @@ impl Fixture {
 
 impl Drop for Fixture {
     fn drop(&mut self) {
+        // iceoryx2 keeps one global management file per prefix by design; this prefix is the test's own.
+        let _ = protocol::release_prefix(&self.prefix);
         if !std::thread::panicking() {
             let _ = std::fs::remove_dir_all(&self.dir);
         }
