@@ -1,41 +1,137 @@
 //! `compensator run`: for every raw sample one nav sample, computed with the newest compensation.
 //!
 //! The newest estimate is taken first at every wake-up, then every pending raw sample is compensated.
-//! A (re)started compensator gets the latest estimate from the service's history. Counters: DIR/stats/compensator.json.
+//! Counters: DIR/stats/compensator.json (rewritten every second and at the end).
+//!
+//! # Faults
+//! - Restart: a (re)started compensator gets the latest estimate from the service's history. When an estimate
+//!   was published in this run before (the estimator's checkpoint exists) and the estimator is running, it
+//!   waits up to [`HISTORY_WAIT`] for it before compensating the first sample (raw samples wait in the
+//!   subscriber's buffer meanwhile), so it does not publish uncompensated nav for want of waiting a moment.
+//! - Estimator or supervisor down ([`upstream`](crate::upstream)): nav goes on with the last compensation,
+//!   every sample flagged degraded; so does a compensation two cycles old (a stalled estimator).
+//! - Bad input: a raw sample with a non-finite time or INS indication, or one not after the last accepted
+//!   sample (its `seq` within the same sensor instance, or its time), is rejected: no nav sample, a counter per
+//!   reason, and a log line for the first few of each reason. (The compensator judges what it uses; the
+//!   meter readings are the estimator's business.) The samples a restarted sensor-sim publishes again are
+//!   rejected this way as duplicates.
+//! - Its first nav sample after a start is logged (`first sample published since start (pid N)`).
 
 use crate::compensate::{ActiveCompensation, compensate};
+use crate::upstream::{Liveness, Upstream};
+use protocol::payloads::RawSample;
 use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
 use runtime::{LatencyHistogram, RunDir, log, save_checkpoint};
 use scenario::Scenario;
 use serde::Serialize;
-use std::time::Duration;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
 
 const PROCESS: &str = "compensator";
+
+/// How long a restarted compensator waits for the latest estimate from the history (see the module docs).
+pub const HISTORY_WAIT: Duration = Duration::from_secs(1);
+
+/// Log the first few rejections of each reason, then every this many.
+const LOG_EVERY: u64 = 1000;
 
 #[derive(Debug, Default, Serialize)]
 struct Counters {
     raw_received: u64,
     nav_published: u64,
     nav_degraded: u64,
+    /// Of `nav_degraded`: published while the estimator or the supervisor was down.
+    nav_degraded_upstream_down: u64,
     estimates_received: u64,
     /// Estimates older than the one in use (never applied).
     estimates_out_of_order: u64,
     raw_gaps: u64,
+    /// Raw samples without a nav sample, by reason: non_finite_time, non_finite_ins, out_of_order_or_duplicate.
+    rejected: BTreeMap<&'static str, u64>,
+}
+
+/// The last accepted raw sample: sensor instance, seq, time.
+type Last = Option<(u64, u64, f64)>;
+
+/// Why a raw sample gets no nav sample, with a description.
+fn screen(raw: &RawSample, last: Last) -> Result<(), (&'static str, String)> {
+    let (seq, t) = (raw.seq, raw.t_s);
+    if !t.is_finite() {
+        return Err(("non_finite_time", format!("sample seq {seq}: time {t} is not finite")));
+    }
+    let ins = [raw.ins_velocity_mps, raw.ins_angle_rad, raw.ins_position_m];
+    if ins.iter().any(|v| !v.is_finite()) {
+        return Err(("non_finite_ins", format!("sample seq {seq} at t = {t} s: INS indication {ins:?} is not finite")));
+    }
+    if let Some((instance, last_seq, last_t)) = last {
+        if instance == raw.sensor_instance && seq <= last_seq {
+            return Err(("out_of_order_or_duplicate", format!("sample seq {seq} at t = {t} s: not after the last accepted seq {last_seq}")));
+        }
+        if t <= last_t {
+            return Err(("out_of_order_or_duplicate", format!("sample seq {seq} at t = {t} s: not after the last accepted t = {last_t} s")));
+        }
+    }
+    Ok(())
+}
+
+/// Takes one estimate: the newest compensation replaces the one in use; an older one is counted and ignored.
+fn take_estimate(
+    e: protocol::payloads::Estimate,
+    counters: &mut Counters,
+    active: &mut Option<ActiveCompensation>,
+    latency: &mut LatencyHistogram,
+    started_ns: u64,
+) {
+    counters.estimates_received += 1;
+    if active.is_some_and(|a| e.compensation_id < a.id) {
+        counters.estimates_out_of_order += 1;
+        return;
+    }
+    if active.is_none_or(|a| a.id != e.compensation_id) {
+        // One published before this process started comes from the history: no latency sample.
+        if e.published_ns >= started_ns {
+            latency.record_since(e.published_ns, monotonic_ns());
+        }
+        log!(PROCESS, "applying compensation id {} from cycle {} (origin {} s)", e.compensation_id, e.cycle, e.compensation_origin_s);
+    }
+    *active = Some(ActiveCompensation::from_estimate(&e));
 }
 
 pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyhow::Result<()> {
+    let started_ns = monotonic_ns();
     run_dir.create()?;
     let backpressure = if scenario.run().speed > 0.0 { Backpressure::Discard } else { Backpressure::Block };
+    let mut upstream = Upstream::new(&bus_config.prefix)?;
     let bus = Bus::open(bus_config, PROCESS)?;
     let raw = bus.subscriber(services::RAW)?;
     let estimates = bus.subscriber(services::ESTIMATE)?;
     let nav = bus.publisher(services::NAV, backpressure)?;
-    let mut waiter = bus.waiter(&[&raw, &estimates])?.with_interval(Duration::from_secs(1))?;
     let mut active: Option<ActiveCompensation> = None;
     let mut counters = Counters::default();
-    let mut raw_latency = LatencyHistogram::new();
-    let mut estimate_latency = LatencyHistogram::new();
-    let mut last_seq: Option<(u64, u64)> = None;
+    // A restarted compensator continues its histograms.
+    let (raw_latency_path, estimate_latency_path) = (run_dir.latency("raw_to_compensator"), run_dir.latency("estimate_to_compensator"));
+    let mut raw_latency = LatencyHistogram::load(&raw_latency_path)?.unwrap_or_default();
+    let mut estimate_latency = LatencyHistogram::load(&estimate_latency_path)?.unwrap_or_default();
+
+    if run_dir.checkpoint("estimator").exists() && upstream.liveness().estimator {
+        let deadline = Instant::now() + HISTORY_WAIT;
+        let mut waiter = bus.waiter(&[&estimates])?;
+        loop {
+            estimates.drain(|e| take_estimate(e, &mut counters, &mut active, &mut estimate_latency, started_ns))?;
+            let left = deadline.saturating_duration_since(Instant::now());
+            if active.is_some() || left.is_zero() || waiter.wait_timeout(left)? == WaitOutcome::Stop {
+                break;
+            }
+        }
+        if active.is_none() {
+            log!(PROCESS, "no estimate from the history within {HISTORY_WAIT:?}: nav is uncompensated (degraded) until one arrives");
+        }
+    }
+
+    let mut waiter = bus.waiter(&[&raw, &estimates])?.with_interval(Duration::from_secs(1))?;
+    let mut last: Last = None;
+    let mut last_gap: Option<(u64, u64)> = None;
+    let mut reported = Liveness { estimator: true, supervisor: true };
     let mut error = None;
     loop {
         match waiter.wait()? {
@@ -43,38 +139,56 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             WaitOutcome::Tick => {
                 nav.update_connections()?;
                 save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
+                raw_latency.save(&raw_latency_path)?;
+                estimate_latency.save(&estimate_latency_path)?;
             }
             WaitOutcome::Ready | WaitOutcome::Timeout => {}
         }
-        estimates.drain(|e| {
-            estimate_latency.record_since(e.published_ns, monotonic_ns());
-            counters.estimates_received += 1;
-            if active.is_some_and(|a| e.compensation_id < a.id) {
-                counters.estimates_out_of_order += 1;
-                return;
+        estimates.drain(|e| take_estimate(e, &mut counters, &mut active, &mut estimate_latency, started_ns))?;
+        let liveness = upstream.liveness();
+        if liveness != reported {
+            match liveness.down() {
+                down if down.is_empty() => log!(PROCESS, "estimator and supervisor running again: nav no longer flagged degraded for that"),
+                down => log!(PROCESS, "{} down: nav goes on with compensation id {}, flagged degraded",
+                    down.join(" and "), active.map_or(0, |a| a.id)),
             }
-            if active.is_none_or(|a| a.id != e.compensation_id) {
-                log!(PROCESS, "applying compensation id {} from cycle {} (origin {} s)", e.compensation_id, e.cycle, e.compensation_origin_s);
-            }
-            active = Some(ActiveCompensation::from_estimate(&e));
-        })?;
+            reported = liveness;
+        }
         raw.drain(|sample| {
             let received_ns = monotonic_ns();
-            raw_latency.record_since(sample.origin_ns, received_ns);
             counters.raw_received += 1;
-            if let Some((instance, seq)) = last_seq
+            if let Some((instance, seq)) = last_gap
                 && instance == sample.sensor_instance
                 && sample.seq > seq + 1
             {
                 counters.raw_gaps += sample.seq - seq - 1;
             }
-            last_seq = Some((sample.sensor_instance, sample.seq));
+            last_gap = Some((sample.sensor_instance, sample.seq));
+            if let Err((why, what)) = screen(&sample, last) {
+                let count = counters.rejected.entry(why).or_default();
+                *count += 1;
+                if *count <= 5 || *count % LOG_EVERY == 0 {
+                    log!(PROCESS, "rejected sample ({why}, {count} so far): {what}");
+                }
+                return;
+            }
+            last = Some((sample.sensor_instance, sample.seq, sample.t_s));
+            raw_latency.record_since(sample.origin_ns, received_ns);
             let mut out = compensate(&sample, active.as_ref());
             out.received_ns = received_ns;
+            if !liveness.all_up() {
+                counters.nav_degraded_upstream_down += 1;
+                out.degraded = 1;
+            }
             counters.nav_degraded += u64::from(out.degraded);
             out.published_ns = monotonic_ns();
             match nav.send(out) {
-                Ok(_) => counters.nav_published += 1,
+                Ok(_) => {
+                    counters.nav_published += 1;
+                    if counters.nav_published == 1 {
+                        log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+                    }
+                }
                 Err(e) => error = Some(e),
             }
         })?;
@@ -82,8 +196,8 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             return Err(e.into());
         }
     }
-    raw_latency.save(&run_dir.latency("raw_to_compensator"))?;
-    estimate_latency.save(&run_dir.latency("estimate_to_compensator"))?;
+    raw_latency.save(&raw_latency_path)?;
+    estimate_latency.save(&estimate_latency_path)?;
     save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
     log!(PROCESS, "stopped: {}", serde_json::to_string(&counters)?);
     Ok(())

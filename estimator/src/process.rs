@@ -4,6 +4,23 @@
 //! Counters of everything it did not use are in DIR/stats/estimator.json (rewritten at every cycle) and in
 //! its log: samples rejected (by reason), gaps in the raw sequence (samples it never saw), mode commands
 //! ignored or refused.
+//!
+//! # Bad input
+//! Every raw sample is screened as a whole before the [`Runner`] sees it: a non-finite time, a non-finite INS
+//! indication, meter reading or σ of a meter it says is present, a σ ≤ 0, or a `seq` not after the last
+//! accepted one of the same sensor instance rejects the whole sample (the runner never sees it, so it can
+//! neither close a cycle nor move the clock); the runner itself rejects a time not after the last accepted
+//! one. Each rejection counts under its reason and the first few of each reason (then every
+//! [`LOG_EVERY`]th) are logged with the sample's seq and values.
+//!
+//! # Restart
+//! At a cycle end the checkpoint DIR/checkpoints/estimator.json (the [`RunnerState`] plus the estimate of
+//! the cycle just closed) is written *before* that estimate is published. A restarted estimator restores the
+//! state (cumulative compensation, mode, cycle counter; the open cycle restarts empty) and publishes the
+//! saved estimate again, unchanged: if the kill came between checkpoint and publication the estimate is
+//! delivered now, and otherwise the new publisher's history holds it again for late joiners (the supervisor
+//! recognizes it as already seen, the compensator and the recorder as the same estimate). Its first
+//! publication after a start is logged (`first sample published since start (pid N)`).
 
 use crate::runner::{CycleReport, Epoch, EpochRejection, ModeRequest, Runner, RunnerConfig, RunnerState};
 use model::{PARAM_COUNT, ParamSet};
@@ -11,14 +28,26 @@ use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, RawSamp
 use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
 use runtime::{LatencyHistogram, RunDir, load_checkpoint, log, save_checkpoint};
 use scenario::{RunMode, Scenario};
-use serde::Serialize;
-use std::collections::BTreeMap;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, VecDeque};
 use std::time::Duration;
 
 const PROCESS: &str = "estimator";
 
 /// Log the first few rejections of each reason in full, then every this many.
-const LOG_EVERY: u64 = 1000;
+pub const LOG_EVERY: u64 = 1000;
+
+/// What survives a restart: the runner's state and the estimate of the last closed cycle, exactly as it is
+/// (or was about to be) published.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct EstimatorCheckpoint {
+    #[serde(flatten)]
+    runner: RunnerState,
+    /// The `Estimate` payload's bytes in hex (the payload is `#[repr(C)]` without implicit padding; hex keeps
+    /// infinite σ and NaN exact, which JSON numbers cannot).
+    #[serde(default)]
+    last_estimate: Option<String>,
+}
 
 /// Counters of the samples and commands the estimator did not use.
 #[derive(Debug, Default, Serialize)]
@@ -36,6 +65,44 @@ struct Counters {
     mode_commands_refused: u64,
     estimates_published: u64,
     cycles_without_solution: u64,
+}
+
+/// Screens one raw sample as a whole (see the module docs): the reason and a description when it is rejected.
+/// `last` is the sensor instance and seq of the last accepted sample.
+fn screen(raw: &RawSample, last: Option<(u64, u64)>) -> Result<(), (&'static str, String)> {
+    const NAMES: [&str; 3] = ["velocity", "angle", "position"];
+    let seq = raw.seq;
+    if !raw.t_s.is_finite() {
+        return Err(("non_finite_time", format!("sample seq {seq}: time {} is not finite", raw.t_s)));
+    }
+    for k in 0..3 {
+        if raw.meters_present & (1 << k) == 0 {
+            continue;
+        }
+        let ins = [raw.ins_velocity_mps, raw.ins_angle_rad, raw.ins_position_m][k];
+        let meter = [raw.meter_velocity_mps, raw.meter_angle_rad, raw.meter_position_m][k];
+        let sigma = [raw.sigma_velocity_mps, raw.sigma_angle_rad, raw.sigma_position_m][k];
+        let (name, t) = (NAMES[k], raw.t_s);
+        if !ins.is_finite() || !meter.is_finite() {
+            return Err(("non_finite_value", format!("sample seq {seq} at t = {t} s: {name}: INS {ins}, meter {meter}")));
+        }
+        if !sigma.is_finite() {
+            return Err(("non_finite_sigma", format!("sample seq {seq} at t = {t} s: {name} σ {sigma} is not finite")));
+        }
+        if sigma <= 0.0 {
+            return Err(("non_positive_sigma", format!("sample seq {seq} at t = {t} s: {name} σ {sigma} ≤ 0")));
+        }
+    }
+    if let Some((instance, last_seq)) = last
+        && instance == raw.sensor_instance
+        && seq <= last_seq
+    {
+        return Err(("out_of_order_or_duplicate", format!(
+            "sample seq {seq} at t = {} s is not after the last accepted seq {last_seq} of sensor instance {instance:016x}",
+            raw.t_s
+        )));
+    }
+    Ok(())
 }
 
 fn reason(rejection: &EpochRejection) -> &'static str {
@@ -75,14 +142,24 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     run_dir.create()?;
     let config = runner_config(scenario);
     let checkpoint_path = run_dir.checkpoint(PROCESS);
-    let mut runner = match load_checkpoint::<RunnerState>(&checkpoint_path)? {
-        Some(state) => {
+    let mut last_estimate = None;
+    let mut runner = match load_checkpoint::<EstimatorCheckpoint>(&checkpoint_path)? {
+        Some(checkpoint) => {
+            let state = checkpoint.runner;
             log!(PROCESS, "restored from {}: cycle {}, mode {:?}, compensation id {}",
                 checkpoint_path.display(), state.cycle, ParamSet::from_mask(state.active_mask).names(), state.compensation_id);
+            last_estimate = checkpoint
+                .last_estimate
+                .as_deref()
+                .map(estimate_from_hex)
+                .transpose()
+                .map_err(|why| anyhow::anyhow!("{}: last_estimate: {why}", checkpoint_path.display()))?;
             Runner::restore(config, state)
         }
         None => Runner::new(config),
     };
+    // Mode commands up to this seq were seen before (a restart's history replay is no latency sample).
+    let mut mode_seq_seen = runner.state().last_mode_seq.max(runner.state().pending.map_or(0, |p| p.seq));
     let fixed_mode = scenario.run().mode != RunMode::Auto;
     let latency_path = run_dir.latency("raw_to_estimator");
     let mut latency = LatencyHistogram::load(&latency_path)?.unwrap_or_default();
@@ -98,28 +175,66 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let mut last_decided_cycle: Option<u64> = None;
     let mut counters = Counters::default();
     let mut last_raw: Option<(u64, u64)> = None; // (sensor_instance, seq)
+    let mut last_accepted: Option<(u64, u64)> = None;
     let mut commands = Vec::new();
+    if let Some(estimate) = last_estimate {
+        // Published again unchanged, stamps included (see the module docs).
+        estimates.send(estimate)?;
+        log!(PROCESS, "published the estimate of cycle {} (compensation id {}) again after the restart",
+            estimate.cycle, estimate.compensation_id);
+        log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+    }
+    let mut first_published = last_estimate.is_some();
+    // Raw samples received while waiting for a decision at a boundary: taken out of the subscriber's buffer
+    // (which a paced sensor would overflow while the supervisor is slow or down) but used only after it.
+    let mut queued: VecDeque<RawSample> = VecDeque::new();
     'run: loop {
         // Accumulate until a cycle closes (one WaitSet per process: the waiter is rebuilt after each boundary).
         let mut waiter = bus.waiter(&[&raw, &modes])?.with_interval(Duration::from_secs(1))?;
         let closed_cycle = 'cycle: loop {
-            match waiter.wait()? {
-                WaitOutcome::Stop => break 'run,
-                WaitOutcome::Tick => estimates.update_connections()?,
-                WaitOutcome::Ready | WaitOutcome::Timeout => {}
+            if !queued.is_empty() {
+                if bus.stop_requested() {
+                    break 'run;
+                }
+            } else if waiter.wait()? == WaitOutcome::Stop {
+                break 'run;
             }
+            // A (re)started subscriber gets the latest estimate from the history now, not at the next tick.
+            estimates.update_connections()?;
             modes.drain(|c| {
-                mode_latency.record_since(c.decided_ns, monotonic_ns());
+                if c.seq > mode_seq_seen {
+                    mode_seq_seen = c.seq;
+                    mode_latency.record_since(c.decided_ns, monotonic_ns());
+                }
                 commands.push(c)
             })?;
             for command in commands.drain(..) {
                 take_command(&mut runner, &mut counters, &mut last_decided_cycle, fixed_mode, scenario, &command);
             }
-            // Drain raw, but stop at a cycle boundary: the next cycle's samples wait for the decision.
-            while let Some(sample) = raw.try_recv()? {
-                latency.record_since(sample.origin_ns, monotonic_ns());
+            // Drain raw (the queued samples first), but stop at a cycle boundary: the next cycle's samples wait
+            // for the decision.
+            loop {
+                let sample = match queued.pop_front() {
+                    Some(sample) => sample,
+                    None => match raw.try_recv()? {
+                        Some(sample) => {
+                            latency.record_since(sample.origin_ns, monotonic_ns());
+                            sample
+                        }
+                        None => break,
+                    },
+                };
                 counters.raw_received += 1;
                 track_gaps(&mut counters, &mut last_raw, &sample);
+                if let Err((why, what)) = screen(&sample, last_accepted) {
+                    let count = counters.rejected.entry(why).or_default();
+                    *count += 1;
+                    if *count <= 5 || *count % LOG_EVERY == 0 {
+                        log!(PROCESS, "rejected sample ({why}, {count} so far): {what}");
+                    }
+                    continue;
+                }
+                last_accepted = Some((sample.sensor_instance, sample.seq));
                 let (reports, rejections) = runner.on_epoch(&epoch(&sample));
                 if rejections.is_empty() {
                     counters.epochs_accepted += 1;
@@ -131,9 +246,22 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                         log!(PROCESS, "rejected ({} so far of this kind): {rejection}", count);
                     }
                 }
-                for report in &reports {
-                    publish(&estimates, report, sample.origin_ns, &mut counters)?;
-                    save_checkpoint(&checkpoint_path, runner.state())?;
+                if !reports.is_empty() {
+                    // Write-ahead: the checkpoint holds the (last) estimate before it is published (module docs).
+                    let published: Vec<Estimate> = reports
+                        .iter()
+                        .map(|report| Estimate { published_ns: monotonic_ns(), ..build_estimate(report, sample.origin_ns, &mut counters) })
+                        .collect();
+                    let last = published.last().map(estimate_to_hex);
+                    save_checkpoint(&checkpoint_path, &EstimatorCheckpoint { runner: runner.state().clone(), last_estimate: last })?;
+                    for estimate in published {
+                        estimates.send(estimate)?;
+                        counters.estimates_published += 1;
+                    }
+                    if !first_published {
+                        first_published = true;
+                        log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+                    }
                     latency.save(&latency_path)?;
                     mode_latency.save(&mode_latency_path)?;
                     save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
@@ -149,8 +277,10 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             }
         };
         drop(waiter);
-        // Lockstep at the boundary: wait for the decision on the cycle just closed before the next sample.
-        let mut mode_waiter = bus.waiter(&[&modes])?;
+        // Lockstep at the boundary: wait for the decision on the cycle just closed before the next sample is
+        // used. Meanwhile raw samples are queued, and new subscribers of `estimate` (a restarted supervisor)
+        // get the history.
+        let mut mode_waiter = bus.waiter(&[&modes, &raw])?.with_interval(Duration::from_millis(50))?;
         let deadline = std::time::Instant::now() + DECISION_WAIT;
         while last_decided_cycle.is_none_or(|c| c < closed_cycle) {
             let left = deadline.saturating_duration_since(std::time::Instant::now());
@@ -162,8 +292,16 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             if mode_waiter.wait_timeout(left)? == WaitOutcome::Stop {
                 break 'run;
             }
+            estimates.update_connections()?;
+            raw.drain(|sample| {
+                latency.record_since(sample.origin_ns, monotonic_ns());
+                queued.push_back(sample);
+            })?;
             modes.drain(|c| {
-                mode_latency.record_since(c.decided_ns, monotonic_ns());
+                if c.seq > mode_seq_seen {
+                    mode_seq_seen = c.seq;
+                    mode_latency.record_since(c.decided_ns, monotonic_ns());
+                }
                 commands.push(c)
             })?;
             for command in commands.drain(..) {
@@ -222,12 +360,8 @@ fn epoch(raw: &RawSample) -> Epoch {
     }
 }
 
-fn publish(
-    sender: &protocol::Sender<Estimate>,
-    report: &CycleReport,
-    last_origin_ns: u64,
-    counters: &mut Counters,
-) -> anyhow::Result<()> {
+/// The estimate of one closed cycle (`published_ns` is left to the caller).
+fn build_estimate(report: &CycleReport, last_origin_ns: u64, counters: &mut Counters) -> Estimate {
     let mut e = Estimate::zeroed();
     e.cycle = report.cycle;
     e.mode = if report.full { MODE_FULL } else { MODE_REDUCED };
@@ -272,10 +406,30 @@ fn publish(
         counters.mode_commands_refused += 1;
         log!(PROCESS, "mode command {} ({:?}) {why}", request.seq, ParamSet::from_mask(request.active_mask).names());
     }
-    e.published_ns = monotonic_ns();
-    sender.send(e)?;
-    counters.estimates_published += 1;
-    Ok(())
+    e
+}
+
+/// The payload's bytes in hex.
+fn estimate_to_hex(e: &Estimate) -> String {
+    // SAFETY: `Estimate` is `#[repr(C)]`, `Copy`, made of numbers only, with every gap an explicit `_pad`
+    // field (its layout is asserted in `protocol::payloads`), so all its bytes are initialized.
+    let bytes = unsafe { std::slice::from_raw_parts((e as *const Estimate).cast::<u8>(), size_of::<Estimate>()) };
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The inverse of [`estimate_to_hex`].
+fn estimate_from_hex(hex: &str) -> Result<Estimate, String> {
+    let size = size_of::<Estimate>();
+    if hex.len() != 2 * size || !hex.is_ascii() {
+        return Err(format!("expected {} hex digits, found {} characters", 2 * size, hex.len()));
+    }
+    let mut e = Estimate::zeroed();
+    // SAFETY: as in `estimate_to_hex`; every bit pattern is a valid value of its number fields.
+    let bytes = unsafe { std::slice::from_raw_parts_mut((&mut e as *mut Estimate).cast::<u8>(), size) };
+    for (k, byte) in bytes.iter_mut().enumerate() {
+        *byte = u8::from_str_radix(&hex[2 * k..2 * k + 2], 16).map_err(|_| format!("not hex at {}", 2 * k))?;
+    }
+    Ok(e)
 }
 
 fn flatten(m: &[[f64; PARAM_COUNT]; PARAM_COUNT]) -> [f64; PARAM_COUNT * PARAM_COUNT] {

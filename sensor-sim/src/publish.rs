@@ -6,9 +6,17 @@
 //!   as fast as the pipeline allows and the sender blocks while any subscriber's buffer is full: nothing is lost.
 //! - Start: waits (sleeping, not spinning) until the expected subscribers are connected, so the first samples
 //!   are not published into the void.
-//! - Restart: the checkpoint DIR/checkpoints/sensor-sim.json holds the next sample to publish; it is written
-//!   at every cycle end, so a restarted simulator resumes at the simulated time it had reached (the samples
-//!   are reproducible bit for bit, see [`Simulator::resume_at`]).
+//! - Restart: the checkpoint DIR/checkpoints/sensor-sim.json holds the next sample to publish (and its time);
+//!   it is written at every cycle end and at least every [`CHECKPOINT_EVERY`] of wall time, so a restarted
+//!   simulator resumes at the simulated time it had reached (the samples are reproducible bit for bit, see
+//!   [`Simulator::resume_at`]). Delivery is at least once: the samples published after the last checkpoint are
+//!   published again (same `seq`, same values, a new `sensor_instance`); the consumers reject them as
+//!   duplicates. The checkpoint's `next_t_s` is also the run's progress in simulated time (`launch.sh`'s
+//!   `--kill NAME@sim=T` reads it).
+//! - A second sensor-sim under the same prefix is refused: `raw` admits one publisher, so it exits with an
+//!   error naming the service before it publishes or writes anything.
+//! - Its first sample after a start is logged (`first sample published since start (pid N)`); `launch.sh`
+//!   times recoveries with that line.
 
 use crate::{SimSample, Simulator};
 use protocol::payloads::{METERS_ALL, RawSample, TruthSample};
@@ -20,6 +28,10 @@ use std::time::{Duration, Instant};
 
 const PROCESS: &str = "sensor-sim";
 
+/// The longest wall time between two checkpoints (besides the one at every cycle end): bounds what a restart
+/// publishes again and the resolution of a kill at a simulated time.
+pub const CHECKPOINT_EVERY: Duration = Duration::from_millis(100);
+
 /// What survives a restart.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SensorCheckpoint {
@@ -27,6 +39,9 @@ pub struct SensorCheckpoint {
     pub next_seq: u64,
     /// The run was published to its end.
     pub finished: bool,
+    /// Simulated time of `next_seq` [s] (progress, for people and `launch.sh`).
+    #[serde(default)]
+    pub next_t_s: f64,
 }
 
 /// Options of `sensor-sim run` beyond the common ones.
@@ -45,7 +60,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir, options
     run_dir.create()?;
     let checkpoint_path = run_dir.checkpoint(PROCESS);
     let checkpoint: SensorCheckpoint =
-        load_checkpoint(&checkpoint_path)?.unwrap_or(SensorCheckpoint { next_seq: 0, finished: false });
+        load_checkpoint(&checkpoint_path)?.unwrap_or(SensorCheckpoint { next_seq: 0, finished: false, next_t_s: 0.0 });
     if checkpoint.finished {
         log!(PROCESS, "{}: the run was already published to its end ({} samples); nothing to do", checkpoint_path.display(), checkpoint.next_seq);
         return Ok(());
@@ -67,6 +82,8 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir, options
         sim.sample_count(), checkpoint.next_seq);
     let started = Instant::now();
     let mut published = 0u64;
+    let mut last_checkpoint = Instant::now();
+    let checkpoint_at = |seq: u64, finished: bool| SensorCheckpoint { next_seq: seq, finished, next_t_s: scenario.sample_time_s(seq) };
     while let Some(sample) = sim.next_sample() {
         if stop_requested() {
             break;
@@ -81,12 +98,16 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir, options
         payload.intended_ns = if speed > 0.0 { intended_ns } else { payload.origin_ns };
         raw.send(payload)?;
         published += 1;
-        if (sample.seq + 1) % samples_per_cycle == 0 {
-            save_checkpoint(&checkpoint_path, &SensorCheckpoint { next_seq: sample.seq + 1, finished: false })?;
+        if published == 1 {
+            log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+        }
+        if (sample.seq + 1) % samples_per_cycle == 0 || last_checkpoint.elapsed() >= CHECKPOINT_EVERY {
+            save_checkpoint(&checkpoint_path, &checkpoint_at(sample.seq + 1, false))?;
+            last_checkpoint = Instant::now();
         }
     }
     let finished = sim.next_seq() >= sim.sample_count() && !stop_requested();
-    save_checkpoint(&checkpoint_path, &SensorCheckpoint { next_seq: sim.next_seq(), finished })?;
+    save_checkpoint(&checkpoint_path, &checkpoint_at(sim.next_seq(), finished))?;
     let stats = raw.stats();
     log!(PROCESS, "{} after {published} samples in {:.2} s (next seq {}); raw sender: {stats:?}",
         if finished { "finished" } else { "stopped" }, started.elapsed().as_secs_f64(), sim.next_seq());
@@ -140,7 +161,8 @@ pub fn raw_payload(sample: &SimSample, instance: u64) -> RawSample {
     p
 }
 
-fn truth_payload(sample: &SimSample) -> TruthSample {
+/// The truth payload of one sample, stamped now.
+pub fn truth_payload(sample: &SimSample) -> TruthSample {
     let mut p = TruthSample::zeroed();
     p.seq = sample.seq;
     p.t_s = sample.t_s;

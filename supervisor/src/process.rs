@@ -8,6 +8,13 @@
 //! at every cycle in DIR/checkpoints/supervisor.json. A restarted supervisor continues its sums; the estimate
 //! that the service's history replays to it is recognized as already seen.
 //!
+//! Restart: the checkpoint (policy, last command) is written *before* the command is published, and a
+//! restarted supervisor first publishes its last command again, unchanged, so a kill between the two cannot
+//! lose the answer the estimator waits for, and the new publisher's history holds the current command for a
+//! late joiner (the estimator ignores a command `seq` it has already taken). Its first publication after a
+//! start is logged (`first sample published since start (pid N)`). It updates its publisher's connections
+//! every [`CONNECTION_CHECK`], so a restarted estimator gets the command history that soon.
+//!
 //! When the scenario pins the mode (`[run] mode = "full"` or `"reduced"`), it still runs and logs the tests but
 //! only restates the pinned mode.
 
@@ -15,7 +22,7 @@ use crate::policy::{CycleResult, Decision, DecisionRecord, Mode, ParamEstimate, 
 use crate::{ConfigError, SprtConfig};
 use model::{Param, ParamSet};
 use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, NO_MONITORED_PARAM};
-use protocol::{Backpressure, Bus, BusConfig, Sender, WaitOutcome, monotonic_ns, services};
+use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
 use runtime::{LatencyHistogram, RunDir, load_checkpoint, log, save_checkpoint};
 use scenario::{RunMode, Scenario};
 use serde::{Deserialize, Serialize};
@@ -31,11 +38,18 @@ pub const REASON_SYSTEMATIC_ERROR: u32 = 1;
 /// `ModeCommand::reason_code`: full → reduced, the dropped disturbances are compensated.
 pub const REASON_COMPENSATED: u32 = 2;
 
+/// How often the supervisor looks for new subscribers of `mode` (to deliver the history to them).
+pub const CONNECTION_CHECK: Duration = Duration::from_millis(100);
+
 /// What survives a restart.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct SupervisorCheckpoint {
     policy: Policy,
     last_command_seq: u64,
+    /// The last `ModeCommand` payload's bytes in hex (`#[repr(C)]` without implicit padding; hex keeps its
+    /// NaN fields exact), published again by a restarted supervisor.
+    #[serde(default)]
+    last_command: Option<String>,
 }
 
 /// The `[sprt]` table of the scenario, validated; errors name the scenario file and the key.
@@ -60,6 +74,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         None => SupervisorCheckpoint {
             policy: Policy::new(sprt_config(scenario)?, ParamSet::REDUCED_DEFAULT, initial)?,
             last_command_seq: 0,
+            last_command: None,
         },
     };
     let mut decisions = append(&run_dir.record("decisions.jsonl"))?;
@@ -75,29 +90,42 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let bus = Bus::open(bus_config, PROCESS)?;
     let estimates = bus.subscriber(services::ESTIMATE)?;
     let modes = bus.publisher(services::MODE, Backpressure::Block)?;
-    let mut waiter = bus.waiter(&[&estimates])?.with_interval(Duration::from_secs(1))?;
+    if let Some(hex) = &state.last_command {
+        let command = command_from_hex(hex).map_err(|why| anyhow::anyhow!("{}: last_command: {why}", checkpoint_path.display()))?;
+        modes.send(command)?;
+        log!(PROCESS, "published command {} (decided at cycle {}) again after the restart", command.seq, command.decided_at_cycle);
+        log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+    }
+    let mut first_published = state.last_command.is_some();
+    let mut waiter = bus.waiter(&[&estimates])?.with_interval(CONNECTION_CHECK)?;
     let mut pending = Vec::new();
     loop {
-        match waiter.wait()? {
-            WaitOutcome::Stop => break,
-            WaitOutcome::Tick => modes.update_connections()?,
-            WaitOutcome::Ready | WaitOutcome::Timeout => {}
+        if waiter.wait()? == WaitOutcome::Stop {
+            break;
         }
-        estimates.drain(|e| {
-            latency.record_since(e.published_ns, monotonic_ns());
-            pending.push(e);
-        })?;
-        for estimate in pending.drain(..) {
+        modes.update_connections()?;
+        estimates.drain(|e| pending.push((e, monotonic_ns())))?;
+        for (estimate, received_ns) in pending.drain(..) {
             // The tests as this cycle's estimates leave them, before a decision restarts them (for sprt.csv).
             let statistics = updated_statistics(&state.policy, &cycle_result(&estimate));
             let record = match state.policy.step(&cycle_result(&estimate)) {
-                Ok(record) => record,
+                Ok(record) => {
+                    latency.record_since(estimate.published_ns, received_ns);
+                    record
+                }
                 Err(PolicyError::Stale { cycle, last }) => {
                     log!(PROCESS, "estimate of cycle {cycle} already seen (last {last}): ignored");
                     continue;
                 }
                 Err(error) => {
-                    log!(PROCESS, "cycle {}: no decision: {error}", estimate.cycle);
+                    // Still an answer (the estimator waits for one): the commanded mode, restated.
+                    let commanded = if pinned { initial } else { state.policy.command() };
+                    log!(PROCESS, "cycle {}: no decision: {error}; {commanded} mode restated", estimate.cycle);
+                    state.last_command_seq += 1;
+                    let command = restatement(state.last_command_seq, estimate.cycle, commanded);
+                    state.last_command = Some(command_to_hex(&command));
+                    save_checkpoint(&checkpoint_path, &state)?;
+                    modes.send(command)?;
                     continue;
                 }
             };
@@ -112,8 +140,15 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             // Every cycle gets an answer (the estimator waits for it at the boundary); a pinned mode is restated.
             state.last_command_seq += 1;
             let commanded = if pinned { initial } else { record.command };
-            publish(&modes, state.last_command_seq, &record, commanded, switch && !pinned)?;
+            let command = build_command(state.last_command_seq, &record, commanded, switch && !pinned);
+            // Write-ahead (module docs).
+            state.last_command = Some(command_to_hex(&command));
             save_checkpoint(&checkpoint_path, &state)?;
+            modes.send(command)?;
+            if !first_published {
+                first_published = true;
+                log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+            }
             latency.save(&latency_path)?;
         }
     }
@@ -145,7 +180,7 @@ fn cycle_result(e: &Estimate) -> CycleResult {
 }
 
 /// The answer to one cycle: the commanded mode (a restatement when nothing changes), with the test that decided.
-fn publish(sender: &Sender<ModeCommand>, seq: u64, record: &DecisionRecord, commanded: Mode, switch: bool) -> anyhow::Result<()> {
+fn build_command(seq: u64, record: &DecisionRecord, commanded: Mode, switch: bool) -> ModeCommand {
     let mut command = ModeCommand::zeroed();
     command.seq = seq;
     let full = commanded == Mode::Full;
@@ -163,8 +198,47 @@ fn publish(sender: &Sender<ModeCommand>, seq: u64, record: &DecisionRecord, comm
     command.threshold_low = record.lower_threshold.unwrap_or(f64::NAN);
     command.threshold_high = record.upper_threshold.unwrap_or(f64::NAN);
     command.decided_ns = monotonic_ns();
-    sender.send(command)?;
-    Ok(())
+    command
+}
+
+/// The payload's bytes in hex.
+fn command_to_hex(c: &ModeCommand) -> String {
+    // SAFETY: `ModeCommand` is `#[repr(C)]`, `Copy`, made of numbers only, every gap an explicit `_pad` field
+    // (layout asserted in `protocol::payloads`): all its bytes are initialized.
+    let bytes = unsafe { std::slice::from_raw_parts((c as *const ModeCommand).cast::<u8>(), size_of::<ModeCommand>()) };
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The inverse of [`command_to_hex`].
+fn command_from_hex(hex: &str) -> Result<ModeCommand, String> {
+    let size = size_of::<ModeCommand>();
+    if hex.len() != 2 * size || !hex.is_ascii() {
+        return Err(format!("expected {} hex digits, found {} characters", 2 * size, hex.len()));
+    }
+    let mut c = ModeCommand::zeroed();
+    // SAFETY: as in `command_to_hex`; every bit pattern is a valid value of its number fields.
+    let bytes = unsafe { std::slice::from_raw_parts_mut((&mut c as *mut ModeCommand).cast::<u8>(), size) };
+    for (k, byte) in bytes.iter_mut().enumerate() {
+        *byte = u8::from_str_radix(&hex[2 * k..2 * k + 2], 16).map_err(|_| format!("not hex at {}", 2 * k))?;
+    }
+    Ok(c)
+}
+
+/// A restatement of `commanded` as the answer to cycle `cycle`, when the estimate gave nothing to test.
+fn restatement(seq: u64, cycle: u64, commanded: Mode) -> ModeCommand {
+    let mut command = ModeCommand::zeroed();
+    command.seq = seq;
+    let full = commanded == Mode::Full;
+    command.mode = if full { MODE_FULL } else { MODE_REDUCED };
+    command.active_mask = if full { ParamSet::FULL.mask() } else { ParamSet::REDUCED_DEFAULT.mask() };
+    command.decided_at_cycle = cycle;
+    command.monitored_param = NO_MONITORED_PARAM;
+    command.reason_code = REASON_RESTATED;
+    command.statistic = f64::NAN;
+    command.threshold_low = f64::NAN;
+    command.threshold_high = f64::NAN;
+    command.decided_ns = monotonic_ns();
+    command
 }
 
 /// Each monitored test's statistic (Λ of its leading side) and thresholds after this cycle's estimate, computed
