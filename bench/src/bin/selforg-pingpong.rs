@@ -1,0 +1,89 @@
+//! `selforg-pingpong`: the bare transport limit. `ping` spawns its own `pong` (echo) process, measures
+//! `--samples` round trips and prints the one-way (RTT/2), forward, back and round-trip percentiles as JSON;
+//! `--out DIR` also saves the HDR histograms there. Errors are one line on stderr and exit code 2.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use bench::pingpong::{self, PingConfig, Transport, Wait};
+use bench::stats::Percentiles;
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "selforg-pingpong",
+    about = "Cross-process ping-pong over iceoryx2, the protocol bus or a Unix socket"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Measure: spawn the echo process, then send round trips one at a time.
+    Ping {
+        #[arg(long, value_enum, default_value = "iceoryx2")]
+        transport: Transport,
+        #[arg(long, value_enum, default_value = "blocking")]
+        wait: Wait,
+        /// Measured round trips.
+        #[arg(long, default_value_t = 100_000)]
+        samples: u64,
+        /// Unmeasured round trips first.
+        #[arg(long, default_value_t = 1_000)]
+        warmup: u64,
+        /// Start one round trip per period at this rate instead of back to back.
+        #[arg(long)]
+        rate_hz: Option<f64>,
+        /// Save one_way.hdr, forward.hdr, back.hdr and rtt.hdr here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Echo every message back (started by `ping`).
+    Pong {
+        #[arg(long, value_enum)]
+        transport: Transport,
+        #[arg(long, value_enum)]
+        wait: Wait,
+        /// The iceoryx2 prefix, or the socket path.
+        #[arg(long)]
+        id: String,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("selforg-pingpong: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Ping { transport, wait, samples, warmup, rate_hz, out } => {
+            let config = PingConfig { transport, wait, samples, warmup, rate_hz, pong_exe: std::env::current_exe()? };
+            let result = pingpong::ping(&config)?;
+            if let Some(dir) = out {
+                result.save(&dir)?;
+            }
+            let json = serde_json::json!({
+                "transport": transport.name(),
+                "wait": wait.name(),
+                "rate_hz": rate_hz,
+                "payload_bytes": size_of::<protocol::payloads::RawSample>(),
+                "one_way_us": Percentiles::of(&result.one_way),
+                "forward_us": Percentiles::of(&result.forward),
+                "back_us": Percentiles::of(&result.back),
+                "rtt_us": Percentiles::of(&result.rtt),
+                "wall_s": result.wall_s,
+            });
+            println!("{}", serde_json::to_string_pretty(&json)?);
+            Ok(())
+        }
+        Command::Pong { transport, wait, id } => pingpong::pong(transport, wait, &id),
+    }
+}

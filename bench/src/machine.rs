@@ -1,0 +1,76 @@
+//! What the benchmark ran on, read from /proc and uname.
+
+use serde::Serialize;
+
+/// The machine of a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Machine {
+    /// Online CPUs.
+    pub cpus: usize,
+    /// `model name` of /proc/cpuinfo.
+    pub cpu_model: String,
+    /// Whether the CPU flags say a hypervisor runs underneath.
+    pub virtualized: bool,
+    /// `uname -sr`.
+    pub kernel: String,
+    /// MemTotal of /proc/meminfo \[GiB\].
+    pub memory_gib: f64,
+    /// /proc/loadavg (1, 5, 15 min) when the benchmark started: other work on the machine adds noise.
+    pub load_at_start: [f64; 3],
+    /// The same at the end.
+    pub load_at_end: [f64; 3],
+}
+
+impl Machine {
+    /// Reads the machine now (`load_at_end` is filled in by [`Machine::finish`]).
+    pub fn read() -> Machine {
+        let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+        let field = |name: &str| {
+            cpuinfo
+                .lines()
+                .find(|l| l.starts_with(name))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+                .unwrap_or_default()
+        };
+        let meminfo = std::fs::read_to_string("/proc/meminfo").unwrap_or_default();
+        let mem_kib: f64 = meminfo
+            .lines()
+            .find(|l| l.starts_with("MemTotal:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0.0);
+        Machine {
+            cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            cpu_model: field("model name"),
+            virtualized: field("flags").split_whitespace().any(|f| f == "hypervisor"),
+            kernel: uname(),
+            memory_gib: (mem_kib / 1024.0 / 1024.0 * 10.0).round() / 10.0,
+            load_at_start: loadavg(),
+            load_at_end: [0.0; 3],
+        }
+    }
+
+    /// Notes the load at the end.
+    pub fn finish(&mut self) {
+        self.load_at_end = loadavg();
+    }
+}
+
+fn loadavg() -> [f64; 3] {
+    let text = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    let mut v = text.split_whitespace().map(|x| x.parse().unwrap_or(0.0));
+    [v.next().unwrap_or(0.0), v.next().unwrap_or(0.0), v.next().unwrap_or(0.0)]
+}
+
+fn uname() -> String {
+    // SAFETY: utsname is plain old data; uname fills it with NUL-terminated strings.
+    unsafe {
+        let mut u: libc::utsname = std::mem::zeroed();
+        if libc::uname(&mut u) != 0 {
+            return String::new();
+        }
+        let s = |f: &[libc::c_char]| std::ffi::CStr::from_ptr(f.as_ptr()).to_string_lossy().into_owned();
+        format!("{} {}", s(&u.sysname), s(&u.release))
+    }
+}

@@ -1,0 +1,413 @@
+//! Pipeline runs: a scenario file per load, one `launch.sh` run per setting, and what each run measured (the
+//! per-hop histograms every process saved in `DIR/latency/`, the losses, the publishing rate).
+//!
+//! - Load: open loop at a fixed rate (the scenario's `rate_hz` with `speed = 1`; sensor-sim sends sample k at
+//!   its intended time and never waits for a consumer, a full buffer loses samples), or as fast as possible
+//!   (`speed = 0`: every sender blocks while a buffer is full, nothing is lost, queues fill up).
+//! - Wait: [`WaitSetting`] — everyone blocks, the processes on the raw → nav path spin (compensator, recorder),
+//!   or all five spin (`launch.sh --busy-poll`). Per-process busy-poll goes through `SELFORG_BIN_DIR`: a
+//!   directory of two-line wrapper scripts that add `--busy-poll` to `run` of the chosen processes, so
+//!   `launch.sh` itself runs unchanged.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use runtime::LatencyHistogram;
+use serde::Serialize;
+
+/// The five processes of the pipeline, as `launch.sh` starts them.
+pub const PROCESSES: [&str; 5] = ["recorder", "estimator", "compensator", "supervisor", "sensor-sim"];
+
+/// Who spins in a pipeline run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+pub enum WaitSetting {
+    /// Every process blocks in a WaitSet.
+    Blocking,
+    /// The compensator and the recorder (both ends of the raw → nav path) spin; the others block.
+    BusyPollPath,
+    /// All five processes spin (`launch.sh --busy-poll`).
+    BusyPollAll,
+}
+
+impl WaitSetting {
+    /// All, in report order.
+    pub const ALL: [WaitSetting; 3] = [WaitSetting::Blocking, WaitSetting::BusyPollPath, WaitSetting::BusyPollAll];
+
+    /// Name on the command line and in `latency.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            WaitSetting::Blocking => "blocking",
+            WaitSetting::BusyPollPath => "busy-poll-path",
+            WaitSetting::BusyPollAll => "busy-poll-all",
+        }
+    }
+
+    /// The setting called `name`.
+    pub fn from_name(name: &str) -> Option<WaitSetting> {
+        WaitSetting::ALL.into_iter().find(|w| w.name() == name)
+    }
+
+    /// The processes that spin.
+    pub fn busy_processes(self) -> &'static [&'static str] {
+        match self {
+            WaitSetting::Blocking => &[],
+            WaitSetting::BusyPollPath => &["compensator", "recorder"],
+            WaitSetting::BusyPollAll => &PROCESSES,
+        }
+    }
+
+    /// Whether the receivers of the raw → nav path (compensator, recorder) spin.
+    pub fn path_spins(self) -> bool {
+        self != WaitSetting::Blocking
+    }
+}
+
+/// One pipeline run to make.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    pub wait: WaitSetting,
+    /// Open loop at this rate \[samples per wall second\]; `None`: as fast as possible.
+    pub rate_hz: Option<f64>,
+    /// Samples in the run.
+    pub samples: u64,
+}
+
+impl RunSpec {
+    /// `100hz`, `1000hz`, …, or `afap`.
+    pub fn load_name(&self) -> String {
+        match self.rate_hz {
+            Some(r) => format!("{}hz", r.round() as u64),
+            None => "afap".to_string(),
+        }
+    }
+}
+
+/// Where the pipeline comes from and where runs go.
+#[derive(Debug, Clone)]
+pub struct Env {
+    /// The repository root (`launch.sh`, `scenarios/default.toml`).
+    pub root: PathBuf,
+    /// The directory of the pipeline's binaries (`SELFORG_BIN_DIR` of `launch.sh`).
+    pub bin_dir: PathBuf,
+    /// Scratch space: scenario files, wrapper scripts, run directories.
+    pub work: PathBuf,
+}
+
+/// Estimator cycles per open-loop run: few, so that the lockstep wait at each boundary is rare.
+pub const OPEN_LOOP_CYCLES: f64 = 4.0;
+
+/// Cycle length of an as-fast-as-possible run \[simulated s\], as in the reference scenario (1 Hz samples).
+pub const AFAP_CYCLE_S: f64 = 3600.0;
+
+/// The scenario of `spec`: `base` (the reference scenario's text) with its `[run]` clock replaced and its
+/// faults removed. Open loop: `rate_hz` = the rate, `speed = 1`, [`OPEN_LOOP_CYCLES`] cycles. As fast as
+/// possible: 1 Hz samples, `speed = 0`, cycles of [`AFAP_CYCLE_S`].
+pub fn scenario_toml(base: &str, spec: &RunSpec) -> String {
+    let (rate_hz, speed, duration_s, cycle_s) = match spec.rate_hz {
+        Some(r) => {
+            let duration = spec.samples as f64 / r;
+            (r, 1.0, duration, duration / OPEN_LOOP_CYCLES)
+        }
+        None => {
+            let duration = spec.samples as f64;
+            (1.0, 0.0, duration, AFAP_CYCLE_S.min(duration))
+        }
+    };
+    let replacement = |key: &str| -> Option<String> {
+        match key {
+            "duration_s" => Some(format!("duration_s = {duration_s:?}")),
+            "rate_hz" => Some(format!("rate_hz = {rate_hz:?}")),
+            "speed" => Some(format!("speed = {speed:?}")),
+            "cycle_s" => Some(format!("cycle_s = {cycle_s:?}")),
+            _ => None,
+        }
+    };
+    let mut out = format!(
+        "# Generated by selforg-bench from scenarios/default.toml: {} samples, {}, faults removed.\n",
+        spec.samples,
+        match spec.rate_hz {
+            Some(r) => format!("open loop at {r} Hz"),
+            None => "as fast as possible".to_string(),
+        }
+    );
+    let mut section = String::new();
+    for line in base.lines() {
+        let trimmed = line.trim_start();
+        if trimmed.starts_with('[') {
+            section = trimmed.split('#').next().unwrap_or("").trim().to_string();
+        }
+        if section == "[[fault]]" {
+            continue;
+        }
+        if section == "[run]" {
+            let key = trimmed.split(['=', ' ']).next().unwrap_or("");
+            if let Some(new) = replacement(key) {
+                out.push_str(&new);
+                out.push('\n');
+                continue;
+            }
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
+}
+
+/// Samples the pipeline did not deliver, from every process that counts them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Loss {
+    /// The recorder's `samples.lost` (raw gaps + raw samples without nav).
+    pub recorder_lost: u64,
+    /// Samples of the scenario without a nav sample at the recorder.
+    pub nav_missing: u64,
+    /// Raw samples the estimator never saw.
+    pub estimator_raw_gaps: u64,
+    /// Raw samples the compensator never saw.
+    pub compensator_raw_gaps: u64,
+}
+
+impl Loss {
+    /// Nothing lost anywhere.
+    pub fn is_zero(&self) -> bool {
+        *self == Loss::default()
+    }
+}
+
+/// What one run measured.
+pub struct RunResult {
+    pub spec: RunSpec,
+    /// The run directory.
+    pub dir: PathBuf,
+    /// The recorder saw the run complete.
+    pub complete: bool,
+    pub loss: Loss,
+    /// Samples sensor-sim published and the wall time it took (from its log).
+    pub published: u64,
+    pub published_s: f64,
+    /// Every `DIR/latency/STEM.hdr`, by stem (ns).
+    pub hops: BTreeMap<String, LatencyHistogram>,
+    /// Wall time of the whole `launch.sh` run \[s\].
+    pub wall_s: f64,
+}
+
+impl RunResult {
+    /// Samples per wall second sensor-sim published (0 when unknown).
+    pub fn published_rate_hz(&self) -> f64 {
+        if self.published_s > 0.0 { self.published as f64 / self.published_s } else { 0.0 }
+    }
+}
+
+/// Runs `spec` through `launch.sh` under `prefix` into `env.work/runs/NAME`, capped at `cap`.
+pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Result<RunResult> {
+    let name = format!("{}-{}", spec.wait.name(), spec.load_name());
+    let scenario_path = env.work.join("scenarios").join(format!("{}.toml", spec.load_name()));
+    let base_path = env.root.join("scenarios/default.toml");
+    let base = std::fs::read_to_string(&base_path).with_context(|| format!("cannot read {}", base_path.display()))?;
+    write(&scenario_path, &scenario_toml(&base, spec))?;
+    let dir = env.work.join("runs").join(&name);
+
+    let mut cmd = Command::new(env.root.join("launch.sh"));
+    cmd.arg("--no-build").arg("--scenario").arg(&scenario_path).arg("--out").arg(&dir).args(["--prefix", prefix]);
+    let bin_dir = match spec.wait {
+        WaitSetting::Blocking => env.bin_dir.clone(),
+        WaitSetting::BusyPollAll => {
+            cmd.arg("--busy-poll");
+            env.bin_dir.clone()
+        }
+        WaitSetting::BusyPollPath => wrapper_dir(env, spec.wait)?,
+    };
+    cmd.env("SELFORG_BIN_DIR", &bin_dir);
+    let started = Instant::now();
+    let output = run_capped(cmd, cap).with_context(|| format!("launch.sh for {name}"))?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let summary_path = dir.join("summary.json");
+    let summary: serde_json::Value = match std::fs::read_to_string(&summary_path) {
+        Ok(text) => serde_json::from_str(&text).with_context(|| format!("{} is not JSON", summary_path.display()))?,
+        Err(e) => bail!(
+            "{name}: no {} ({e}); launch.sh said:\n{}",
+            summary_path.display(),
+            String::from_utf8_lossy(&output.stderr)
+        ),
+    };
+    let samples = &summary["samples"];
+    let stat = |process: &str, key: &str| -> u64 {
+        std::fs::read_to_string(dir.join("stats").join(format!("{process}.json")))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v[key].as_u64())
+            .unwrap_or(0)
+    };
+    let loss = Loss {
+        recorder_lost: samples["lost"].as_u64().unwrap_or(0),
+        nav_missing: samples["nav_missing"].as_u64().unwrap_or(0),
+        estimator_raw_gaps: stat("estimator", "raw_gaps"),
+        compensator_raw_gaps: stat("compensator", "raw_gaps"),
+    };
+    let (published, published_s) = published(&dir.join("logs/sensor-sim.log")).unwrap_or((0, 0.0));
+    Ok(RunResult {
+        spec: spec.clone(),
+        complete: summary["complete"].as_bool().unwrap_or(false),
+        loss,
+        published,
+        published_s,
+        hops: load_hops(&dir.join("latency"))?,
+        dir,
+        wall_s,
+    })
+}
+
+/// `(samples, seconds)` of sensor-sim's last "finished after N samples in X s" log line.
+pub fn published(log: &Path) -> Option<(u64, f64)> {
+    let text = std::fs::read_to_string(log).ok()?;
+    let line = text.lines().rev().find(|l| l.contains(" after ") && l.contains(" samples in "))?;
+    let after = line.split(" after ").nth(1)?;
+    let mut words = after.split_whitespace();
+    let n: u64 = words.next()?.parse().ok()?;
+    let seconds: f64 = after.split(" samples in ").nth(1)?.split_whitespace().next()?.parse().ok()?;
+    Some((n, seconds))
+}
+
+/// Every `STEM.hdr` of `dir`.
+pub fn load_hops(dir: &Path) -> anyhow::Result<BTreeMap<String, LatencyHistogram>> {
+    let mut hops = BTreeMap::new();
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(hops),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", dir.display())),
+    };
+    for entry in entries {
+        let path = entry?.path();
+        if path.extension().is_some_and(|x| x == "hdr")
+            && let Some(stem) = path.file_stem().and_then(|s| s.to_str())
+            && let Some(h) = LatencyHistogram::load(&path)?
+        {
+            hops.insert(stem.to_string(), h);
+        }
+    }
+    Ok(hops)
+}
+
+/// A directory of wrappers around `env.bin_dir`'s binaries that add `--busy-poll` to `run` of the processes
+/// of `wait` (and pass everything else through).
+fn wrapper_dir(env: &Env, wait: WaitSetting) -> anyhow::Result<PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = env.work.join(format!("bin-{}", wait.name()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let real = std::fs::canonicalize(&env.bin_dir).with_context(|| format!("{}", env.bin_dir.display()))?;
+    for name in PROCESSES.iter().copied().chain(["selforg-bus"]) {
+        let exe = real.join(name);
+        let script = if wait.busy_processes().contains(&name) {
+            format!(
+                "#!/bin/sh\n# selforg-bench: {name} with --busy-poll\nif [ \"$1\" = run ]; then exec '{}' \"$@\" --busy-poll; fi\nexec '{}' \"$@\"\n",
+                exe.display(),
+                exe.display()
+            )
+        } else {
+            format!("#!/bin/sh\nexec '{}' \"$@\"\n", exe.display())
+        };
+        let path = dir.join(name);
+        write(&path, &script)?;
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755))?;
+    }
+    Ok(dir)
+}
+
+fn write(path: &Path, text: &str) -> anyhow::Result<()> {
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent).with_context(|| format!("cannot create {}", parent.display()))?;
+    }
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Runs `cmd` in its own process group with its output captured; after `cap` the group gets SIGINT (so
+/// `launch.sh` stops its processes), then SIGKILL 15 s later, and the run fails.
+pub fn run_capped(mut cmd: Command, cap: Duration) -> anyhow::Result<std::process::Output> {
+    use std::os::unix::process::CommandExt;
+    cmd.process_group(0).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    let mut child = cmd.spawn().context("cannot start")?;
+    let pid = child.id() as i32;
+    // Drain the pipes in threads so a chatty child never blocks on a full pipe.
+    let mut stdout = child.stdout.take().expect("piped");
+    let mut stderr = child.stderr.take().expect("piped");
+    let out = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = std::io::Read::read_to_end(&mut stdout, &mut v);
+        v
+    });
+    let err = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = std::io::Read::read_to_end(&mut stderr, &mut v);
+        v
+    });
+    let started = Instant::now();
+    let mut signalled = None;
+    let status = loop {
+        if let Some(status) = child.try_wait()? {
+            break status;
+        }
+        let elapsed = started.elapsed();
+        match signalled {
+            None if elapsed > cap => {
+                // SAFETY: signalling our own child's process group.
+                unsafe { libc::kill(-pid, libc::SIGINT) };
+                signalled = Some(elapsed);
+            }
+            Some(at) if elapsed > at + Duration::from_secs(15) => {
+                // SAFETY: as above.
+                unsafe { libc::kill(-pid, libc::SIGKILL) };
+            }
+            _ => {}
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let output =
+        std::process::Output { status, stdout: out.join().unwrap_or_default(), stderr: err.join().unwrap_or_default() };
+    if signalled.is_some() {
+        bail!("stopped after the time cap of {cap:?}:\n{}", String::from_utf8_lossy(&output.stderr));
+    }
+    if !status.success() {
+        bail!("failed ({status}):\n{}", String::from_utf8_lossy(&output.stderr));
+    }
+    Ok(output)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = "# comment\n[run]\nduration_s = 86400      # 24 h\nrate_hz = 1.0\nspeed = 0\ncycle_s = 3600\nseed = 1966\n\n[noise]\nvelocity_mps = 0.05\n\n[[fault]]               # gyro\nat_s = 43200\nparam = \"gyro_drift_radps\"\nstep = 2.4e-8\n\n[sprt]\nalpha = 1e-3\n";
+
+    #[test]
+    fn scenario_clock_is_replaced_and_faults_removed() {
+        let spec = RunSpec { wait: WaitSetting::Blocking, rate_hz: Some(1000.0), samples: 20_000 };
+        let text = scenario_toml(BASE, &spec);
+        assert!(text.contains("duration_s = 20.0\n"), "{text}");
+        assert!(text.contains("rate_hz = 1000.0\n"));
+        assert!(text.contains("speed = 1.0\n"));
+        assert!(text.contains("cycle_s = 5.0\n"));
+        assert!(text.contains("seed = 1966"));
+        assert!(!text.contains("fault") || !text.contains("at_s"), "{text}");
+        assert!(text.contains("[sprt]\nalpha = 1e-3"));
+
+        let afap = scenario_toml(BASE, &RunSpec { rate_hz: None, samples: 500, ..spec });
+        assert!(afap.contains("duration_s = 500.0\n") && afap.contains("speed = 0.0\n"));
+        assert!(afap.contains("cycle_s = 500.0\n"), "{afap}");
+    }
+
+    #[test]
+    fn published_line_is_parsed() {
+        let dir = std::env::temp_dir().join(format!("selforg-bench-log-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("sensor-sim.log");
+        std::fs::write(
+            &log,
+            "2026-12-14T03:25:24.384Z sensor-sim: publishing 20000 samples\n2026-12-14T03:25:44.387Z sensor-sim: finished after 20000 samples in 20.00 s (next seq 20000); raw sender: SendStats { sent: 20000 }\n",
+        )
+        .unwrap();
+        assert_eq!(published(&log), Some((20000, 20.0)));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,70 @@
+//! Percentiles of a latency histogram in microseconds, and its percentile curve for the picture.
+
+use runtime::LatencyHistogram;
+use serde::{Deserialize, Serialize};
+
+/// The percentiles every path and limit reports \[µs\], and the number of samples behind them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Percentiles {
+    pub p50: f64,
+    pub p90: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub max: f64,
+    pub count: u64,
+}
+
+impl Percentiles {
+    /// The percentiles of `h` (ns inside) in µs; all zero when it is empty.
+    pub fn of(h: &LatencyHistogram) -> Percentiles {
+        let h = h.histogram();
+        let us = |ns: u64| round3(ns as f64 / 1000.0);
+        Percentiles {
+            p50: us(h.value_at_quantile(0.5)),
+            p90: us(h.value_at_quantile(0.9)),
+            p99: us(h.value_at_quantile(0.99)),
+            p999: us(h.value_at_quantile(0.999)),
+            max: us(h.max()),
+            count: h.len(),
+        }
+    }
+
+    /// Every percentile multiplied by `k` (the limit of a path of `k` hops); the count stays.
+    pub fn scaled(&self, k: f64) -> Percentiles {
+        Percentiles {
+            p50: round3(self.p50 * k),
+            p90: round3(self.p90 * k),
+            p99: round3(self.p99 * k),
+            p999: round3(self.p999 * k),
+            max: round3(self.max * k),
+            count: self.count,
+        }
+    }
+}
+
+/// `x` rounded to 3 decimals (ns resolution for µs values), so the JSON stays readable.
+pub fn round3(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0
+}
+
+/// Deepest point of a percentile curve: 1 − q = 10^−CURVE_NINES.
+pub const CURVE_NINES: f64 = 5.0;
+
+/// The percentile curve of `h`, its values multiplied by `scale`: points (x, µs) with x = log10(1 / (1 − q)),
+/// so x = 0, 1, 2, 3 are the quantiles q = 0 (the minimum), 0.9, 0.99, 0.999. It stops at the deepest quantile
+/// the sample count supports (10^x ≤ count) or at [`CURVE_NINES`].
+pub fn curve(h: &LatencyHistogram, scale: f64) -> Vec<(f64, f64)> {
+    let h = h.histogram();
+    if h.is_empty() {
+        return Vec::new();
+    }
+    let deepest = (h.len() as f64).log10().min(CURVE_NINES);
+    let steps = 200;
+    (0..=steps)
+        .map(|i| {
+            let x = deepest * f64::from(i) / f64::from(steps);
+            let q = 1.0 - 10f64.powf(-x);
+            (x, scale * h.value_at_quantile(q) as f64 / 1000.0)
+        })
+        .collect()
+}
