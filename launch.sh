@@ -3,15 +3,21 @@
 # one iceoryx2 prefix, waits for the scenario to end, stops everything cleanly and prints a summary.
 #
 #   ./launch.sh [--scenario FILE] [--out DIR] [--prefix P] [--busy-poll] [--speed S]
-#               [--no-respawn] [--max-restarts N] [--no-build] [--resume]
-#               [--kill NAME@SECONDS]... [--stall NAME@SECONDS:DURATION]... [--fault PARAM@AT_S:STEP[:RAMP_PER_S[:UNTIL_S]]]...
+#               [--no-respawn] [--max-restarts N] [--stable-s S] [--no-build] [--resume]
+#               [--kill NAME@WHEN]... [--stall NAME@WHEN:DURATION_S]... [--fault PARAM@AT_S:STEP[:RAMP_PER_S[:UNTIL_S]]]...
 #
+# WHEN is one of   SECONDS        wall seconds after sensor-sim published its first sample
+#                  sim=SECONDS    once the scenario's simulated time reaches SECONDS (sensor-sim's progress)
+#                  cycle-end=N    right after the estimator closed cycle N (its checkpoint changed)
+# --kill sends SIGKILL; --stall sends SIGSTOP, then SIGCONT DURATION_S wall seconds later; --fault adds a
+# [[fault]] entry (a drift of one sensor parameter) to (a copy of) the scenario. Every option may be repeated.
 # A run directory that holds an earlier run is cleared first, unless --resume continues it from its checkpoints.
-# --kill/--stall times are wall seconds after sensor-sim starts publishing. --fault adds a [[fault]] entry to
-# (a copy of) the scenario. While it runs, DIR/pids/NAME.pid holds each process's pid. A process that exits
-# with an error or dies is respawned with a backing-off delay (0.2 s doubling to 5 s, at most --max-restarts
-# times); each restart is logged and listed in DIR/restarts.json. Ctrl-C stops all of them cleanly.
-# Shutdown escalates SIGINT, then SIGTERM, then SIGKILL, 5 s apart.
+# A process that exits with an error or dies is respawned after a delay backing off from 0.2 s (doubling, at
+# most 5 s; back to 0.2 s after it ran --stable-s seconds, default 10), at most --max-restarts times in all
+# (default 5); --no-respawn leaves dead processes dead (for restarting them by hand). Restarts are logged and
+# listed in DIR/restarts.json; injected faults and observed recoveries (the respawned process publishing
+# again) in DIR/faults.json; both end up in summary.json. While it runs, DIR/pids/NAME.pid holds each pid.
+# Ctrl-C stops everything cleanly; shutdown escalates SIGINT, then SIGTERM, then SIGKILL, 5 s apart.
 set -uo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -22,12 +28,15 @@ BUSY_POLL=""
 SPEED=""
 RESPAWN=1
 MAX_RESTARTS=5
+STABLE_S=10
 BUILD=1
 RESUME=0
 KILLS=()
 STALLS=()
 FAULTS=()
 PROCESSES=(recorder estimator compensator supervisor sensor-sim)
+# The line each process logs after its first publication since it started; recoveries are timed with it.
+PUBLISHED_MARK="first sample published since start"
 
 die() { echo "launch.sh: $*" >&2; exit 2; }
 say() { echo "launch.sh: $*" >&2; }
@@ -41,22 +50,33 @@ while [[ $# -gt 0 ]]; do
     --speed) SPEED=${2:?--speed needs a value}; shift 2 ;;
     --no-respawn) RESPAWN=0; shift ;;
     --max-restarts) MAX_RESTARTS=${2:?--max-restarts needs a number}; shift 2 ;;
+    --stable-s) STABLE_S=${2:?--stable-s needs a number}; shift 2 ;;
     --no-build) BUILD=0; shift ;;
     --resume) RESUME=1; shift ;;
-    --kill) KILLS+=("${2:?--kill needs NAME@SECONDS}"); shift 2 ;;
-    --stall) STALLS+=("${2:?--stall needs NAME@SECONDS:DURATION}"); shift 2 ;;
+    --kill) KILLS+=("${2:?--kill needs NAME@WHEN}"); shift 2 ;;
+    --stall) STALLS+=("${2:?--stall needs NAME@WHEN:DURATION_S}"); shift 2 ;;
     --fault) FAULTS+=("${2:?--fault needs PARAM@AT_S:STEP[:RAMP[:UNTIL]]}"); shift 2 ;;
-    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
 done
 
+NUMBER='[0-9]+([.][0-9]+)?'
+WHEN="($NUMBER|sim=$NUMBER|cycle-end=[0-9]+)"
+is_process() { local p; for p in "${PROCESSES[@]}"; do [[ $p == "$1" ]] && return 0; done; return 1; }
 [[ -f "$SCENARIO" ]] || die "scenario file '$SCENARIO' does not exist"
 [[ "$MAX_RESTARTS" =~ ^[0-9]+$ ]] || die "--max-restarts '$MAX_RESTARTS' is not a number"
+[[ "$STABLE_S" =~ ^$NUMBER$ ]] || die "--stable-s '$STABLE_S' is not a number"
 [[ -z "$OUT" ]] && OUT="$ROOT/runs/$(basename "$SCENARIO" .toml)-$(date +%Y%m%d-%H%M%S)"
 [[ -z "$PREFIX" ]] && PREFIX="selforg-$$"
-for spec in "${KILLS[@]}"; do [[ "$spec" =~ ^[a-z-]+@[0-9.]+$ ]] || die "--kill '$spec': expected NAME@SECONDS"; done
-for spec in "${STALLS[@]}"; do [[ "$spec" =~ ^[a-z-]+@[0-9.]+:[0-9.]+$ ]] || die "--stall '$spec': expected NAME@SECONDS:DURATION"; done
+for spec in "${KILLS[@]}"; do
+  [[ "$spec" =~ ^([a-z-]+)@$WHEN$ ]] || die "--kill '$spec': expected NAME@SECONDS, NAME@sim=SECONDS or NAME@cycle-end=N"
+  is_process "${BASH_REMATCH[1]}" || die "--kill '$spec': '${BASH_REMATCH[1]}' is not one of ${PROCESSES[*]}"
+done
+for spec in "${STALLS[@]}"; do
+  [[ "$spec" =~ ^([a-z-]+)@$WHEN:$NUMBER$ ]] || die "--stall '$spec': expected NAME@WHEN:DURATION_S (WHEN: SECONDS, sim=SECONDS or cycle-end=N)"
+  is_process "${BASH_REMATCH[1]}" || die "--stall '$spec': '${BASH_REMATCH[1]}' is not one of ${PROCESSES[*]}"
+done
 
 # SELFORG_BIN_DIR picks other binaries (the tests use those of their own build profile).
 BIN="${SELFORG_BIN_DIR:-$ROOT/target/release}"
@@ -75,12 +95,16 @@ fi
 if [[ $RESUME -eq 0 ]]; then
   rm -rf "$OUT"/{checkpoints,latency,records,stats,logs}/* "$OUT"/summary.json "$OUT"/*.svg "$OUT"/faults.jsonl
 fi
-rm -f "$OUT/.stopping" "$OUT/restarts.log"
+rm -f "$OUT/.stopping" "$OUT/restarts.log" "$OUT/recoveries.jsonl" "$OUT/faults.json"
 echo "[]" > "$OUT/restarts.json"
+touch "$OUT/faults.jsonl" "$OUT/recoveries.jsonl"
 
-# The scenario the processes read: the given one, plus any --fault entries.
+utc_now() { date -u +%Y-%m-%dT%H:%M:%S.%3NZ; }
+now_ns() { date +%s%N; }
+seconds_between() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.3f", (b - a) / 1e9 }'; } # ns ns -> s
+
+# The scenario the processes read: the given one, plus any --fault entries (each also listed as injected).
 RUN_SCENARIO="$OUT/scenario.toml"
-"$BIN/sensor-sim" check --scenario "$SCENARIO" >/dev/null || die "scenario rejected (see the line above)"
 cp "$SCENARIO" "$RUN_SCENARIO" || die "cannot copy '$SCENARIO'"
 for spec in "${FAULTS[@]}"; do
   IFS='@:' read -r param at step ramp until <<< "$spec"
@@ -95,35 +119,70 @@ for spec in "${FAULTS[@]}"; do
     [[ -n "${until:-}" ]] && echo "until_s = $until"
   } >> "$RUN_SCENARIO"
 done
-"$BIN/sensor-sim" check --scenario "$RUN_SCENARIO" >/dev/null || die "scenario with the --fault entries rejected (see the line above)"
+"$BIN/sensor-sim" check --scenario "$RUN_SCENARIO" >/dev/null || die "scenario rejected (see the line above)"
+INDEX=0
+for spec in "${FAULTS[@]}"; do
+  IFS='@:' read -r param at step ramp until <<< "$spec"
+  echo "{\"fault\": $INDEX, \"time\": \"$(utc_now)\", \"kind\": \"drift\", \"param\": \"$param\", \"at_s\": $at, \"step\": $step, \"ramp_per_s\": ${ramp:-0}, \"until_s\": ${until:-null}, \"spec\": \"$spec\"}" >> "$OUT/faults.jsonl"
+  INDEX=$((INDEX + 1))
+done
 
 export SELFORG_PREFIX="$PREFIX" SELFORG_RUN_DIR="$OUT" SELFORG_SCENARIO="$RUN_SCENARIO"
 "$BIN/selforg-bus" cleanup --prefix "$PREFIX" >/dev/null 2>&1 || true
 
-record_restart() { # name exit_code count
-  echo "$(date -u +%Y-%m-%dT%H:%M:%S.%3NZ) $1 $2 $3" >> "$OUT/restarts.log"
-  awk 'BEGIN { printf "[" } { if (NR > 1) printf ","; printf "\n  {\"time\": \"%s\", \"process\": \"%s\", \"exit_code\": %s, \"restart\": %s}", $1, $2, $3, $4 } END { print "\n]" }' \
+# DIR/faults.json = {"injected": [faults.jsonl], "recoveries": [recoveries.jsonl]}, rewritten by the main loop
+# (the only writer) whenever a line was added; the recorder copies it into summary.json.
+FAULT_LINES=-1
+sync_faults() {
+  local n; n=$(cat "$OUT/faults.jsonl" "$OUT/recoveries.jsonl" 2>/dev/null | wc -l)
+  [[ $n -eq $FAULT_LINES ]] && return
+  FAULT_LINES=$n
+  {
+    echo "{"
+    echo "  \"injected\": ["
+    awk 'NR > 1 { printf ",\n" } { printf "    %s", $0 } END { if (NR > 0) printf "\n" }' "$OUT/faults.jsonl"
+    echo "  ],"
+    echo "  \"recoveries\": ["
+    awk 'NR > 1 { printf ",\n" } { printf "    %s", $0 } END { if (NR > 0) printf "\n" }' "$OUT/recoveries.jsonl"
+    echo "  ]"
+    echo "}"
+  } > "$OUT/faults.json.tmp" && mv "$OUT/faults.json.tmp" "$OUT/faults.json"
+}
+sync_faults
+
+record_restart() { # name exit_code count delay_s new_pid
+  echo "$(utc_now) $1 $2 $3 $4 $5" >> "$OUT/restarts.log"
+  awk 'BEGIN { printf "[" } { if (NR > 1) printf ","; printf "\n  {\"time\": \"%s\", \"process\": \"%s\", \"exit_code\": %s, \"restart\": %s, \"delay_s\": %s, \"pid\": %s}", $1, $2, $3, $4, $5, $6 } END { print "\n]" }' \
     "$OUT/restarts.log" > "$OUT/restarts.json.tmp" && mv "$OUT/restarts.json.tmp" "$OUT/restarts.json"
 }
 
 # keep NAME CMD...: runs CMD, respawning it with backoff when it fails or dies, until the run stops.
 keep() {
   local name=$1; shift
-  local restarts=0 delay=0.2 rc
+  local restarts=0 delay=0.2 rc started pending=""
   while :; do
+    started=$(now_ns)
     "$@" >> "$OUT/logs/$name.log" 2>&1 &
     local pid=$!
     echo "$pid" > "$OUT/pids/$name.pid"
-    wait "$pid"; rc=$?
+    [[ -n "$pending" ]] && record_restart "$name" $pending "$pid"
+    pending=""
+    wait "$pid" 2>/dev/null; rc=$?
     rm -f "$OUT/pids/$name.pid"
-    [[ -e "$OUT/.stopping" || $rc -eq 0 || $RESPAWN -eq 0 ]] && break
+    [[ -e "$OUT/.stopping" || $rc -eq 0 ]] && break
+    if [[ $RESPAWN -eq 0 ]]; then
+      say "$name exited with code $rc; not respawned (--no-respawn)"
+      break
+    fi
     if (( restarts >= MAX_RESTARTS )); then
       say "$name exited with code $rc; not respawned: $restarts restarts already (--max-restarts $MAX_RESTARTS)"
       break
     fi
+    # A process that ran for --stable-s seconds starts the backoff over.
+    if awk -v a="$started" -v b="$(now_ns)" -v s="$STABLE_S" 'BEGIN { exit !((b - a) / 1e9 >= s) }'; then delay=0.2; fi
     restarts=$((restarts + 1))
-    record_restart "$name" "$rc" "$restarts"
     say "$name exited with code $rc; respawning in ${delay}s (restart $restarts)"
+    pending="$rc $restarts $delay"
     sleep "$delay"
     [[ -e "$OUT/.stopping" ]] && break
     delay=$(awk -v d="$delay" 'BEGIN { d *= 2; if (d > 5) d = 5; print d }')
@@ -155,20 +214,25 @@ running() { # names... -> prints those still running
 }
 
 wait_gone() { # seconds names...
-  local deadline=$(( $(date +%s%N) + ${1%.*} * 1000000000 )); shift
-  while [[ -n "$(running "$@")" && $(date +%s%N) -lt $deadline ]]; do sleep 0.05; done
+  local deadline=$(( $(now_ns) + ${1%.*} * 1000000000 )); shift
+  while [[ -n "$(running "$@")" && $(now_ns) -lt $deadline ]]; do sleep 0.05; done
   [[ -z "$(running "$@")" ]]
 }
 
+INJECTORS=()
 stop_all() {
   touch "$OUT/.stopping"
+  for i in "${INJECTORS[@]}"; do kill "$i" 2>/dev/null; done
   local names=("${PROCESSES[@]}")
+  # A stalled (SIGSTOPped) process could not act on SIGINT.
+  signal_all CONT "${names[@]}"
+  local prev=""
   for sig in INT TERM KILL; do
     local alive; alive=($(running "${names[@]}"))
     [[ ${#alive[@]} -eq 0 ]] && break
     [[ $sig != INT ]] && say "still running after SIG$prev: ${alive[*]}; sending SIG$sig"
     signal_all "$sig" "${alive[@]}"
-    local prev=$sig
+    prev=$sig
     wait_gone 5 "${alive[@]}" && break
   done
   # Keepers exit once their child is gone.
@@ -178,13 +242,121 @@ stop_all() {
 on_interrupt() {
   say "interrupted: stopping all processes"
   stop_all
+  sync_faults
   "$BIN/selforg-bus" cleanup --prefix "$PREFIX" >/dev/null 2>&1 || true
-  "$BIN/selforg-bus" release --prefix "$PREFIX" >/dev/null 2>&1 || true
   exit 130
 }
 trap on_interrupt INT TERM
 
-START_NS=$(date +%s%N)
+# --- fault injection -------------------------------------------------------------------------------------
+# A sleep without a fork per poll: `read -t` on a descriptor that never delivers.
+exec {NAP_FD}<> <(:)
+nap() { read -r -t "$1" -u "$NAP_FD" _ 2>/dev/null || true; }
+stopping() { [[ -e "$OUT/.stopping" ]]; }
+
+# The UTC stamp of the line NAME logged after its first publication as pid PID ("" if not yet).
+published_stamp() { # name pid
+  local line; line=$(grep -m1 -F "$PUBLISHED_MARK (pid $2)" "$OUT/logs/$1.log" 2>/dev/null) || return 0
+  echo "${line%% *}"
+}
+
+# Top-level value of KEY in a pretty-printed JSON checkpoint ("" if absent).
+checkpoint_value() { # file key
+  local text="" re=$'(^|\n)  "'"$2"$'": ([^,\n]*)'
+  [[ -f "$1" ]] && read -r -d '' text < "$1"
+  [[ $text =~ $re ]] && echo "${BASH_REMATCH[2]}"
+}
+
+# Waits until WHEN has come (see the header); returns 1 if the run stops first.
+wait_until() { # when
+  local when=$1
+  case "$when" in
+    sim=*)
+      local target=${when#sim=} t
+      while ! stopping; do
+        t=$(checkpoint_value "$OUT/checkpoints/sensor-sim.json" next_t_s)
+        [[ -n "$t" ]] && awk -v t="$t" -v x="$target" 'BEGIN { exit !(t >= x) }' && return 0
+        nap 0.01
+      done ;;
+    cycle-end=*)
+      local n=${when#cycle-end=} c
+      while ! stopping; do
+        c=$(checkpoint_value "$OUT/checkpoints/estimator.json" cycle)
+        [[ "$c" =~ ^[0-9]+$ ]] && (( c > n )) && return 0
+        nap 0.002
+      done ;;
+    *)
+      # Wall seconds after sensor-sim's first sample.
+      while ! stopping && [[ -z "$(grep -m1 -F "$PUBLISHED_MARK" "$OUT/logs/sensor-sim.log" 2>/dev/null)" ]]; do nap 0.01; done
+      stopping && return 1
+      sleep "$when"
+      return 0 ;;
+  esac
+  return 1
+}
+
+# Watches NAME after the kill of OLD_PID at KILL_NS: its respawn and its first publication again.
+observe_recovery() { # fault_index name old_pid kill_ns
+  local index=$1 name=$2 old=$3 kill_ns=$4 pid="" stamp="" deadline=$(( $4 + 60000000000 ))
+  if [[ $RESPAWN -eq 0 ]]; then
+    echo "{\"fault\": $index, \"process\": \"$name\", \"recovered\": false, \"why\": \"not respawned (--no-respawn)\"}" >> "$OUT/recoveries.jsonl"
+    return
+  fi
+  while ! stopping && (( $(now_ns) < deadline )); do
+    pid=$(pid_of "$name")
+    [[ -n "$pid" && "$pid" != "$old" ]] && break
+    pid=""
+    nap 0.005
+  done
+  if [[ -z "$pid" ]]; then
+    echo "{\"fault\": $index, \"process\": \"$name\", \"recovered\": false, \"why\": \"not respawned\"}" >> "$OUT/recoveries.jsonl"
+    return
+  fi
+  local respawn_ns; respawn_ns=$(now_ns)
+  while ! stopping && (( $(now_ns) < deadline )); do
+    stamp=$(published_stamp "$name" "$pid")
+    [[ -n "$stamp" ]] && break
+    nap 0.01
+  done
+  if [[ -z "$stamp" ]]; then
+    echo "{\"fault\": $index, \"process\": \"$name\", \"pid\": $pid, \"recovered\": false, \"respawned_after_s\": $(seconds_between "$kill_ns" "$respawn_ns"), \"why\": \"respawned, but published nothing\"}" >> "$OUT/recoveries.jsonl"
+    return
+  fi
+  local published_ns; published_ns=$(date -u -d "$stamp" +%s%N)
+  echo "{\"fault\": $index, \"process\": \"$name\", \"pid\": $pid, \"recovered\": true, \"respawned_after_s\": $(seconds_between "$kill_ns" "$respawn_ns"), \"publishing_again_at\": \"$stamp\", \"publishing_again_after_s\": $(seconds_between "$kill_ns" "$published_ns")}" >> "$OUT/recoveries.jsonl"
+  say "recovered: $name publishing again $(seconds_between "$kill_ns" "$published_ns") s after the SIGKILL (pid $pid)"
+}
+
+# One scheduled fault; INDEX numbers the faults of the run (their order in faults.jsonl may differ).
+inject() { # index kind spec
+  local index=$1 kind=$2 spec=$3 name when dur=""
+  name=${spec%%@*}; when=${spec#*@}
+  if [[ $kind == stall ]]; then dur=${when##*:}; when=${when%:*}; fi
+  wait_until "$when" || return
+  local pid; pid=$(pid_of "$name")
+  [[ -z "$pid" ]] && { say "fault $index: $name is not running at $when; nothing injected"; return; }
+  local at_ns; at_ns=$(now_ns)
+  local stamp; stamp=$(utc_now)
+  local sim; sim=$(checkpoint_value "$OUT/checkpoints/sensor-sim.json" next_t_s)
+  local where="\"at\": \"$when\", \"sim_t_s\": ${sim:-null}"
+  if [[ $kind == kill ]]; then
+    kill -KILL "$pid" 2>/dev/null || { say "fault $index: $name (pid $pid) was gone already"; return; }
+    say "fault $index: SIGKILL $name (pid $pid) at $when"
+    echo "{\"fault\": $index, \"time\": \"$stamp\", \"kind\": \"kill\", \"process\": \"$name\", \"pid\": $pid, $where}" >> "$OUT/faults.jsonl"
+    observe_recovery "$index" "$name" "$pid" "$at_ns"
+  else
+    kill -STOP "$pid" 2>/dev/null || return
+    say "fault $index: SIGSTOP $name (pid $pid) at $when for ${dur}s"
+    echo "{\"fault\": $index, \"time\": \"$stamp\", \"kind\": \"stall\", \"process\": \"$name\", \"pid\": $pid, $where, \"duration_s\": $dur}" >> "$OUT/faults.jsonl"
+    sleep "$dur"
+    kill -CONT "$pid" 2>/dev/null
+    say "fault $index: SIGCONT $name (pid $pid)"
+    echo "{\"fault\": $index, \"process\": \"$name\", \"pid\": $pid, \"recovered\": true, \"resumed_after_s\": $(seconds_between "$at_ns" "$(now_ns)")}" >> "$OUT/recoveries.jsonl"
+  fi
+}
+
+# --- the run ---------------------------------------------------------------------------------------------
+START_NS=$(now_ns)
 say "run directory $OUT, prefix $PREFIX, scenario $SCENARIO"
 # Consumers first, so the sensor finds its subscribers; the sensor waits for the three raw subscribers.
 start recorder run $BUSY_POLL
@@ -193,36 +365,15 @@ start compensator run $BUSY_POLL
 start supervisor run $BUSY_POLL
 start sensor-sim run $BUSY_POLL ${SPEED:+--speed "$SPEED"}
 
-# Scheduled fault injection (wall seconds after start).
-inject() {
-  local kind=$1 spec=$2 name at dur
-  name=${spec%%@*}; at=${spec#*@}; dur=""
-  if [[ $kind == stall ]]; then dur=${at#*:}; at=${at%%:*}; fi
-  sleep "$at"
-  local pid; pid=$(pid_of "$name")
-  [[ -z "$pid" ]] && { say "fault: $name is not running at ${at}s; nothing injected"; return; }
-  local stamp; stamp=$(date -u +%Y-%m-%dT%H:%M:%S.%3NZ)
-  if [[ $kind == kill ]]; then
-    kill -KILL "$pid" && say "fault: SIGKILL $name (pid $pid) at ${at}s"
-    echo "{\"time\": \"$stamp\", \"kind\": \"kill\", \"process\": \"$name\", \"pid\": $pid, \"at_wall_s\": $at}" >> "$OUT/faults.jsonl"
-  else
-    kill -STOP "$pid" && say "fault: SIGSTOP $name (pid $pid) at ${at}s for ${dur}s"
-    echo "{\"time\": \"$stamp\", \"kind\": \"stall\", \"process\": \"$name\", \"pid\": $pid, \"at_wall_s\": $at, \"duration_s\": $dur}" >> "$OUT/faults.jsonl"
-    sleep "$dur"; kill -CONT "$pid" 2>/dev/null
-  fi
-}
-INJECTORS=()
-for spec in "${KILLS[@]}"; do inject kill "$spec" & INJECTORS+=($!); done
-for spec in "${STALLS[@]}"; do inject stall "$spec" & INJECTORS+=($!); done
+for spec in "${KILLS[@]}"; do inject "$INDEX" kill "$spec" & INJECTORS+=($!); INDEX=$((INDEX + 1)); done
+for spec in "${STALLS[@]}"; do inject "$INDEX" stall "$spec" & INJECTORS+=($!); INDEX=$((INDEX + 1)); done
 
-# The run ends when the recorder has everything (it exits by itself) or the sensor and recorder are gone.
-while [[ -n "$(running recorder)" || -e "$OUT/pids/recorder.pid" ]]; do sleep 0.1; done
-for i in "${INJECTORS[@]}"; do kill "$i" 2>/dev/null; done
+# The run ends when the recorder has everything (it exits by itself) or is gone for good.
+while [[ -n "$(running recorder)" || -e "$OUT/pids/recorder.pid" ]]; do sync_faults; nap 0.1; done
 stop_all
+sync_faults
 "$BIN/selforg-bus" cleanup --prefix "$PREFIX" >/dev/null 2>&1 || true
-# The prefix's global management file outlives its nodes by design; with a prefix per run, release it.
-"$BIN/selforg-bus" release --prefix "$PREFIX" >/dev/null 2>&1 || true
-WALL_S=$(awk -v a="$START_NS" -v b="$(date +%s%N)" 'BEGIN { printf "%.1f", (b - a) / 1e9 }')
+WALL_S=$(seconds_between "$START_NS" "$(now_ns)")
 
 LEFT=$("$BIN/selforg-bus" entries --prefix "$PREFIX" 2>/dev/null | grep -v global_mgmt | wc -l)
 if [[ -f "$OUT/summary.json" ]]; then
