@@ -105,6 +105,8 @@ seconds_between() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.3f", (b - a) / 1e
 
 # The scenario the processes read: the given one, plus any --fault entries (each also listed as injected).
 RUN_SCENARIO="$OUT/scenario.toml"
+# The user's file first, so an error names it; then the copy with the --fault entries.
+"$BIN/sensor-sim" check --scenario "$SCENARIO" >/dev/null || die "scenario rejected (see the line above)"
 cp "$SCENARIO" "$RUN_SCENARIO" || die "cannot copy '$SCENARIO'"
 for spec in "${FAULTS[@]}"; do
   IFS='@:' read -r param at step ramp until <<< "$spec"
@@ -119,7 +121,7 @@ for spec in "${FAULTS[@]}"; do
     [[ -n "${until:-}" ]] && echo "until_s = $until"
   } >> "$RUN_SCENARIO"
 done
-"$BIN/sensor-sim" check --scenario "$RUN_SCENARIO" >/dev/null || die "scenario rejected (see the line above)"
+"$BIN/sensor-sim" check --scenario "$RUN_SCENARIO" >/dev/null || die "scenario with the --fault entries rejected (see the line above)"
 INDEX=0
 for spec in "${FAULTS[@]}"; do
   IFS='@:' read -r param at step ramp until <<< "$spec"
@@ -129,6 +131,7 @@ done
 
 export SELFORG_PREFIX="$PREFIX" SELFORG_RUN_DIR="$OUT" SELFORG_SCENARIO="$RUN_SCENARIO"
 "$BIN/selforg-bus" cleanup --prefix "$PREFIX" >/dev/null 2>&1 || true
+"$BIN/selforg-bus" release --prefix "$PREFIX" >/dev/null 2>&1 || true  # the prefix's global management file (kept by design)
 
 # DIR/faults.json = {"injected": [faults.jsonl], "recoveries": [recoveries.jsonl]}, rewritten by the main loop
 # (the only writer) whenever a line was added; the recorder copies it into summary.json.
@@ -244,6 +247,7 @@ on_interrupt() {
   stop_all
   sync_faults
   "$BIN/selforg-bus" cleanup --prefix "$PREFIX" >/dev/null 2>&1 || true
+  "$BIN/selforg-bus" release --prefix "$PREFIX" >/dev/null 2>&1 || true  # the prefix's global management file (kept by design)
   exit 130
 }
 trap on_interrupt INT TERM
@@ -368,11 +372,13 @@ start sensor-sim run $BUSY_POLL ${SPEED:+--speed "$SPEED"}
 for spec in "${KILLS[@]}"; do inject "$INDEX" kill "$spec" & INJECTORS+=($!); INDEX=$((INDEX + 1)); done
 for spec in "${STALLS[@]}"; do inject "$INDEX" stall "$spec" & INJECTORS+=($!); INDEX=$((INDEX + 1)); done
 
-# The run ends when the recorder has everything (it exits by itself) or is gone for good.
-while [[ -n "$(running recorder)" || -e "$OUT/pids/recorder.pid" ]]; do sync_faults; nap 0.1; done
+# The run ends when the recorder has everything (it exits by itself) or is gone for good: when its keeper
+# (the first one started) is done.
+while kill -0 "${KEEPERS[0]}" 2>/dev/null; do sync_faults; nap 0.1; done
 stop_all
 sync_faults
 "$BIN/selforg-bus" cleanup --prefix "$PREFIX" >/dev/null 2>&1 || true
+"$BIN/selforg-bus" release --prefix "$PREFIX" >/dev/null 2>&1 || true  # the prefix's global management file (kept by design)
 WALL_S=$(seconds_between "$START_NS" "$(now_ns)")
 
 LEFT=$("$BIN/selforg-bus" entries --prefix "$PREFIX" 2>/dev/null | grep -v global_mgmt | wc -l)
