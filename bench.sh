@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Latency benchmark of the pipeline, per hop and end to end, against the bare transport, in one run (about
+# 4 minutes on 2 cores). Builds the release binaries, then runs target/release/selforg-bench, which:
+#
+#   1. measures the limits: a cross-process ping-pong with the pipeline's 120-byte RawSample over raw iceoryx2,
+#      over the protocol crate (a pipeline hop), and over a Unix domain socket, each blocking and busy-poll,
+#      back to back, and blocking paced at each pipeline load (waking an idle process costs more);
+#   2. runs the pipeline through ./launch.sh, open loop at 100 Hz, 1 kHz and 10 kHz (sensor-sim sends each
+#      sample at its intended time; raw_to_nav_intended counts from that time, so there is no coordinated
+#      omission) and as fast as possible, for three wait settings: blocking, busy-poll-path (the compensator and
+#      the recorder spin), busy-poll-all (launch.sh --busy-poll, 1 kHz only);
+#   3. finds the throughput: the as-fast-as-possible rate with zero loss, and open-loop runs at 50k ... 300k
+#      samples/s until one loses a sample or cannot keep its rate;
+#   4. writes bench/latency.json and bench/latency.svg (run directories and histograms stay in bench/out).
+#
+#   ./bench.sh [selforg-bench options]      e.g. ./bench.sh --rates-hz 1000 --waits blocking
+#   target/release/selforg-bench --help     every option; --show RUN_DIR prints a run's hop percentiles
+#
+# bench/latency.json (µs; every percentile object is {p50, p90, p99, p999, max, count}):
+#   machine      {cpus, cpu_model, virtualized, kernel, memory_gib, load_at_start, load_at_end}
+#   settings     what was run
+#   limits       {iceoryx2|bus|uds: {blocking|busy-poll: {one_way_us (RTT/2), forward_us, back_us, rtt_us,
+#                 round_trips_per_s}}}
+#   limits_paced {iceoryx2|uds: {blocking: {LOAD: the same, one round trip per period}}}
+#   pipeline     {blocking|busy-poll-path|busy-poll-all: {100hz|1000hz|10000hz|afap: {load, rate_hz, samples,
+#                 busy_poll, published_rate_hz, complete, zero_loss, loss{...}, wall_s, run_dir,
+#                 paths_us {raw_to_nav, raw_to_nav_intended, raw_to_compensator, nav_to_recorder,
+#                           raw_to_estimator, raw_to_recorder, estimate_to_compensator, estimate_to_supervisor,
+#                           mode_to_estimator},
+#                 p50_over_hop_limit {PATH: p50 / sum of its hops' back-to-back limits},
+#                 raw_to_nav_vs_limit {hops, limit_p50_us, ratio_p50, adds_pct, uds_limit_p50_us,
+#                                      paced_limit_p50_us, ratio_p50_paced}}}}
+#   throughput   {max_zero_loss_samples_per_s, afap_samples_per_s, afap_zero_loss, open_loop_max_sustained_hz,
+#                 open_loop [{rate_hz, published_rate_hz, zero_loss, loss, sustained, raw_to_nav_intended_us}]}
+#   comparison   {iceoryx2_vs_uds {WAIT: {iceoryx2_one_way_p50_us, uds_one_way_p50_us, uds_over_iceoryx2}},
+#                 bus_over_iceoryx2_one_way_p50 {WAIT: ratio}, pipeline_adds_pct_raw_to_nav_p50 {WAIT/LOAD: %}}
+#   targets      [{target, setting, measured, bound, met}]
+# The full description is in the bench crate's docs (bench/src/lib.rs).
+#
+# The machine is shared: other work adds noise (machine.load_at_start/load_at_end say how busy it was).
+set -euo pipefail
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+cd "$ROOT"
+cargo build --release --quiet --bins
+exec "$ROOT/target/release/selforg-bench" --root "$ROOT" --bin-dir "$ROOT/target/release" \
+  --work "$ROOT/bench/out" --json "$ROOT/bench/latency.json" --svg "$ROOT/bench/latency.svg" "$@"

@@ -1,0 +1,131 @@
+//! The benchmark runs end to end on a tiny setting and writes a well-formed `latency.json` and a picture.
+//!
+//! This is not a benchmark and asserts nothing about time: a few hundred samples per run, every number only
+//! checked for presence and type. It builds the pipeline's binaries of its own profile first (a no-op when
+//! they are up to date) and runs under a hard cap so a hung pipeline fails the test instead of hanging it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf()
+}
+
+/// `cargo build --bins` in this test's profile; the directory of those binaries.
+fn bin_dir() -> PathBuf {
+    let release = !cfg!(debug_assertions);
+    let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    cargo.current_dir(root()).args(["build", "--quiet", "--bins"]);
+    if release {
+        cargo.arg("--release");
+    }
+    assert!(cargo.status().expect("run cargo build").success(), "cargo build --bins failed");
+    root().join("target").join(if release { "release" } else { "debug" })
+}
+
+#[test]
+fn tiny_benchmark_writes_well_formed_json_and_svg() {
+    let bins = bin_dir();
+    let dir = std::env::temp_dir().join(format!("selforg-bench-smoke-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let json_path = dir.join("latency.json");
+    let svg_path = dir.join("latency.svg");
+
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_selforg-bench"));
+    cmd.arg("--root").arg(root()).arg("--bin-dir").arg(&bins);
+    cmd.arg("--work").arg(dir.join("work")).arg("--json").arg(&json_path).arg("--svg").arg(&svg_path);
+    cmd.args(["--rates-hz", "1000", "--samples", "300", "--min-samples", "300", "--afap-samples", "400"]);
+    cmd.args(["--waits", "blocking,busy-poll-path", "--pingpong-samples", "200", "--pingpong-warmup", "20"]);
+    cmd.args(["--paced-limit-seconds", "0.1", "--throughput-rates-hz", "2000", "--throughput-seconds", "0.2"]);
+    cmd.stdout(Stdio::null()).stderr(Stdio::piped());
+    let (ok, stderr) = run_capped(cmd, Duration::from_secs(240));
+    assert!(ok, "selforg-bench failed:\n{stderr}");
+
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).expect("latency.json is JSON");
+    for key in
+        ["version", "machine", "settings", "limits", "limits_paced", "pipeline", "throughput", "comparison", "targets"]
+    {
+        assert!(report.get(key).is_some(), "latency.json has no '{key}':\n{report:#}");
+    }
+    assert!(report["machine"]["cpus"].as_u64().is_some_and(|n| n >= 1));
+    for transport in ["iceoryx2", "bus", "uds"] {
+        for wait in ["blocking", "busy-poll"] {
+            let limit = &report["limits"][transport][wait];
+            for leg in ["one_way_us", "forward_us", "back_us", "rtt_us"] {
+                assert_percentiles(&limit[leg], 200, &format!("limits.{transport}.{wait}.{leg}"));
+            }
+        }
+    }
+    assert_percentiles(&report["limits_paced"]["iceoryx2"]["blocking"]["1000hz"]["one_way_us"], 50, "limits_paced");
+    for (wait, load, samples) in
+        [("blocking", "1000hz", 300), ("blocking", "afap", 400), ("busy-poll-path", "1000hz", 300)]
+    {
+        let run = &report["pipeline"][wait][load];
+        assert!(run.get("error").is_none(), "pipeline.{wait}.{load} failed: {run:#}");
+        assert_eq!(run["samples"], samples);
+        assert!(run["zero_loss"].is_boolean() && run["published_rate_hz"].is_number());
+        let paths = &run["paths_us"];
+        assert_percentiles(&paths["raw_to_nav"], samples, &format!("pipeline.{wait}.{load}.raw_to_nav"));
+        for path in
+            ["raw_to_nav_intended", "raw_to_compensator", "nav_to_recorder", "raw_to_estimator", "mode_to_estimator"]
+        {
+            assert_percentiles(&paths[path], 1, &format!("pipeline.{wait}.{load}.{path}"));
+        }
+        assert!(run["raw_to_nav_vs_limit"]["ratio_p50"].is_number(), "{run:#}");
+    }
+    assert!(report["throughput"]["max_zero_loss_samples_per_s"].is_number());
+    assert!(report["throughput"]["open_loop"].as_array().is_some_and(|a| !a.is_empty()));
+    assert!(report["comparison"]["iceoryx2_vs_uds"]["blocking"]["uds_over_iceoryx2"].is_number());
+    let targets = report["targets"].as_array().expect("targets is a list");
+    assert!(targets.len() >= 4, "{targets:#?}");
+    assert!(targets.iter().all(|t| t["met"].is_boolean() && t["measured"].is_number() && t["bound"].is_number()));
+
+    let svg = std::fs::read_to_string(&svg_path).expect("latency.svg written");
+    assert!(svg.contains("<svg") && svg.contains("raw → nav"), "not the expected picture");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `value` is a percentile object with at least `min_count` samples.
+fn assert_percentiles(value: &Value, min_count: u64, what: &str) {
+    for key in ["p50", "p90", "p99", "p999", "max"] {
+        assert!(value[key].is_number(), "{what}.{key} missing: {value}");
+    }
+    let count = value["count"].as_u64().unwrap_or(0);
+    assert!(count >= min_count, "{what}.count = {count}, expected at least {min_count}");
+}
+
+/// Runs `cmd` in its own process group; kills the group after `cap`. Returns (success, stderr).
+fn run_capped(mut cmd: Command, cap: Duration) -> (bool, String) {
+    use std::os::unix::process::CommandExt;
+    cmd.process_group(0);
+    let mut child = cmd.spawn().expect("start selforg-bench");
+    let mut stderr = child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut stderr, &mut s);
+        s
+    });
+    let started = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break Some(status);
+        }
+        if started.elapsed() > cap {
+            // SAFETY: killing our own child's process group.
+            unsafe { libc::kill(-(child.id() as i32), libc::SIGKILL) };
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let text = reader.join().unwrap_or_default();
+    match status {
+        Some(s) => (s.success(), text),
+        None => (false, format!("killed after the hard cap of {cap:?}\n{text}")),
+    }
+}
