@@ -221,7 +221,9 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
     };
     cmd.env("SELFORG_BIN_DIR", &bin_dir);
     let started = Instant::now();
-    let output = run_capped(cmd, cap).with_context(|| format!("launch.sh for {name}"))?;
+    let output = run_capped(cmd, cap).with_context(|| format!("launch.sh for {name}"));
+    stop_leftovers(&dir, prefix);
+    let output = output?;
     let wall_s = started.elapsed().as_secs_f64();
     let summary_path = dir.join("summary.json");
     let summary: serde_json::Value = match std::fs::read_to_string(&summary_path) {
@@ -257,6 +259,37 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
         dir,
         wall_s,
     })
+}
+
+/// Stops the processes of this run that `launch.sh` left behind (a run that hit its cap, or a launcher that
+/// died): those in `DIR/pids/*.pid` whose environment names this run's prefix. SIGINT, then SIGKILL after 5 s.
+fn stop_leftovers(dir: &Path, prefix: &str) {
+    let Ok(entries) = std::fs::read_dir(dir.join("pids")) else { return };
+    let marker = format!("SELFORG_PREFIX={prefix}");
+    let ours = |pid: i32| {
+        std::fs::read(format!("/proc/{pid}/environ"))
+            .is_ok_and(|env| env.split(|b| *b == 0).any(|kv| kv == marker.as_bytes()))
+    };
+    let pids: Vec<i32> = entries
+        .flatten()
+        .filter_map(|e| std::fs::read_to_string(e.path()).ok()?.trim().parse().ok())
+        .filter(|pid| ours(*pid))
+        .collect();
+    if pids.is_empty() {
+        return;
+    }
+    eprintln!("selforg-bench: stopping processes launch.sh left running: {pids:?}");
+    let _ = std::fs::write(dir.join(".stopping"), "");
+    for signal in [libc::SIGINT, libc::SIGKILL] {
+        for &pid in &pids {
+            // SAFETY: signalling a process of this run (checked by its prefix above).
+            unsafe { libc::kill(pid, signal) };
+        }
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while pids.iter().any(|p| ours(*p)) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
 }
 
 /// `(samples, seconds)` of sensor-sim's last "finished after N samples in X s" log line.

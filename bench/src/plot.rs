@@ -42,7 +42,11 @@ pub const LIMIT: RGBColor = RGBColor(0, 0, 0);
 pub const SOCKET: RGBColor = RGBColor(140, 140, 140);
 
 const PANEL_W: u32 = 560;
-const PANEL_H: u32 = 430;
+const PANEL_H: u32 = 520;
+/// Height of the legend strip under each chart \[px\]: [`LEGEND_ROWS`] rows of two entries.
+const LEGEND_H: u32 = 108;
+const LEGEND_ROWS: usize = 5;
+const LEGEND_ROW_H: i32 = 19;
 
 /// Draws `rows` (each a row of panels, all rows the same length) to `path` under `title`.
 pub fn draw(path: &Path, title: &str, rows: &[Vec<Panel>]) -> anyhow::Result<()> {
@@ -65,6 +69,8 @@ pub fn draw(path: &Path, title: &str, rows: &[Vec<Panel>]) -> anyhow::Result<()>
 type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
 
 fn draw_panel<'a>(area: &Area<'a>, panel: &Panel) -> Result<(), Box<dyn std::error::Error + 'a>> {
+    let (area, legend_area) = area.split_vertically(PANEL_H - LEGEND_H);
+    let area = &area;
     let values = panel.curves.iter().flat_map(|c| c.points.iter().map(|p| p.1)).filter(|v| *v > 0.0);
     let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
     let (lo, hi) = if hi > 0.0 { (10f64.powf(lo.log10().floor()), 10f64.powf(hi.log10().ceil())) } else { (1.0, 1e3) };
@@ -88,27 +94,29 @@ fn draw_panel<'a>(area: &Area<'a>, panel: &Panel) -> Result<(), Box<dyn std::err
         if curve.points.is_empty() {
             continue;
         }
-        let color = curve.color;
-        let style = color.stroke_width(2);
+        let style = curve.color.stroke_width(2);
         if curve.dashed {
-            chart
-                .draw_series(DashedLineSeries::new(curve.points.iter().copied(), 6, 4, style))?
-                .label(&curve.label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+            chart.draw_series(DashedLineSeries::new(curve.points.iter().copied(), 6, 4, style))?;
         } else {
-            chart
-                .draw_series(LineSeries::new(curve.points.iter().copied(), style))?
-                .label(&curve.label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+            chart.draw_series(LineSeries::new(curve.points.iter().copied(), style))?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", 12))
-        .draw()?;
+    // The legend goes under the chart, in two columns, so it never covers a curve.
+    let drawn: Vec<&Curve> = panel.curves.iter().filter(|c| !c.points.is_empty()).collect();
+    let column_w = (PANEL_W as i32 - 70) / 2;
+    for (i, c) in drawn.iter().take(2 * LEGEND_ROWS).enumerate() {
+        let x = 60 + (i % 2) as i32 * column_w;
+        let y = 10 + (i / 2) as i32 * LEGEND_ROW_H;
+        let style = c.color.stroke_width(2);
+        if c.dashed {
+            for k in 0..3 {
+                legend_area.draw(&PathElement::new(vec![(x + k * 8, y), (x + k * 8 + 5, y)], style))?;
+            }
+        } else {
+            legend_area.draw(&PathElement::new(vec![(x, y), (x + 21, y)], style))?;
+        }
+        legend_area.draw(&Text::new(c.label.clone(), (x + 28, y - 7), ("sans-serif", 12)))?;
+    }
     Ok(())
 }
 

@@ -204,7 +204,7 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
         std::fs::create_dir_all(parent)?;
     }
     std::fs::write(&config.json_path, serde_json::to_string_pretty(&report)? + "\n")?;
-    draw(config, &machine, &limits, &runs)?;
+    draw(config, &machine, &limits, &paced, &runs)?;
     Ok(report)
 }
 
@@ -496,6 +496,7 @@ fn draw(
     config: &SuiteConfig,
     machine: &Machine,
     limits: &BTreeMap<(Transport, Wait), PingResult>,
+    paced: &BTreeMap<(Transport, u64), PingResult>,
     runs: &[(RunSpec, anyhow::Result<RunResult>)],
 ) -> anyhow::Result<()> {
     let waits: Vec<WaitSetting> = {
@@ -510,7 +511,7 @@ fn draw(
         {
             if let Some(l) = limits.get(&(transport, wait)) {
                 out.push(Curve {
-                    label: format!("limit: {}{what} one-way ({})", if hops > 1.0 { "2 × " } else { "" }, wait.name()),
+                    label: format!("limit: {}{what}, back to back", if hops > 1.0 { "2 × " } else { "" }),
                     points: curve(&l.one_way, hops),
                     color,
                     dashed: true,
@@ -536,6 +537,17 @@ fn draw(
                     points: curve(h, 1.0),
                     color: PALETTE[i % PALETTE.len()],
                     dashed: spec.rate_hz.is_none(),
+                });
+            }
+            // The same-rate limit of the path, in the load's colour (blocking only: paced limits are blocking).
+            if wait == WaitSetting::Blocking
+                && let Some(l) = spec.rate_hz.and_then(|rate| paced.get(&(Transport::Iceoryx2, rate as u64)))
+            {
+                curves.push(Curve {
+                    label: format!("limit: 2 × iceoryx2, paced {}", spec.load_name()),
+                    points: curve(&l.one_way, 2.0),
+                    color: PALETTE[i % PALETTE.len()],
+                    dashed: true,
                 });
             }
             let at_reference = match (spec.rate_hz, reference) {
