@@ -339,17 +339,19 @@ inject() { # index kind spec
   wait_until "$when" || return
   local pid; pid=$(pid_of "$name")
   [[ -z "$pid" ]] && { say "fault $index: $name is not running at $when; nothing injected"; return; }
-  local at_ns; at_ns=$(now_ns)
+  # The signal first (a kill at a cycle end must not wait for the bookkeeping); recoveries are timed from at_ns.
+  local sig=KILL at_ns
+  [[ $kind == stall ]] && sig=STOP
+  at_ns=$(( ${EPOCHREALTIME/[.,]/} * 1000 )) # no fork between this stamp and the signal
+  kill "-$sig" "$pid" 2>/dev/null || { say "fault $index: $name (pid $pid) was gone already"; return; }
   local stamp; stamp=$(utc_now)
   local sim; sim=$(checkpoint_value "$OUT/checkpoints/sensor-sim.json" next_t_s)
   local where="\"at\": \"$when\", \"sim_t_s\": ${sim:-null}"
   if [[ $kind == kill ]]; then
-    kill -KILL "$pid" 2>/dev/null || { say "fault $index: $name (pid $pid) was gone already"; return; }
     say "fault $index: SIGKILL $name (pid $pid) at $when"
     echo "{\"fault\": $index, \"time\": \"$stamp\", \"kind\": \"kill\", \"process\": \"$name\", \"pid\": $pid, $where}" >> "$OUT/faults.jsonl"
     observe_recovery "$index" "$name" "$pid" "$at_ns"
   else
-    kill -STOP "$pid" 2>/dev/null || return
     say "fault $index: SIGSTOP $name (pid $pid) at $when for ${dur}s"
     echo "{\"fault\": $index, \"time\": \"$stamp\", \"kind\": \"stall\", \"process\": \"$name\", \"pid\": $pid, $where, \"duration_s\": $dur}" >> "$OUT/faults.jsonl"
     sleep "$dur"
