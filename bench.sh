@@ -23,7 +23,7 @@
 #                 round_trips_per_s}}}
 #   limits_paced {iceoryx2|uds: {blocking: {LOAD: the same, one round trip per period}}}
 #   pipeline     {blocking|busy-poll-path|busy-poll-all: {100hz|1000hz|10000hz|afap: {load, rate_hz, samples,
-#                 busy_poll, published_rate_hz, complete, zero_loss, loss{...}, wall_s, run_dir,
+#                 busy_poll, published_rate_hz, complete, zero_loss, loss{...}, wall_s, load_1min_before, run_dir,
 #                 paths_us {raw_to_nav, raw_to_nav_intended, raw_to_compensator, nav_to_recorder,
 #                           raw_to_estimator, raw_to_recorder, estimate_to_compensator, estimate_to_supervisor,
 #                           mode_to_estimator},

@@ -43,7 +43,7 @@
 //! pipeline           WAIT (blocking | busy-poll-path | busy-poll-all) → LOAD (100hz | 1000hz | ... | afap) →
 //!                      {load, rate_hz, samples, busy_poll, published, published_s, published_rate_hz, complete,
 //!                       zero_loss, loss {recorder_lost, nav_missing, estimator_raw_gaps, compensator_raw_gaps},
-//!                       wall_s, run_dir,
+//!                       wall_s, load_1min_before, run_dir,
 //!                       paths_us {raw_to_nav, raw_to_nav_intended, raw_to_compensator, nav_to_recorder,
 //!                                 raw_to_estimator, raw_to_recorder, estimate_to_compensator,
 //!                                 estimate_to_supervisor, mode_to_estimator},

@@ -57,7 +57,8 @@ impl Machine {
     }
 }
 
-fn loadavg() -> [f64; 3] {
+/// /proc/loadavg: the 1, 5 and 15 minute load averages.
+pub fn loadavg() -> [f64; 3] {
     let text = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     let mut v = text.split_whitespace().map(|x| x.parse().unwrap_or(0.0));
     [v.next().unwrap_or(0.0), v.next().unwrap_or(0.0), v.next().unwrap_or(0.0)]

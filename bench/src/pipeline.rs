@@ -191,6 +191,8 @@ pub struct RunResult {
     pub hops: BTreeMap<String, LatencyHistogram>,
     /// Wall time of the whole `launch.sh` run \[s\].
     pub wall_s: f64,
+    /// The machine's 1-minute load average just before the run (other work adds noise).
+    pub load_before: f64,
 }
 
 impl RunResult {
@@ -220,6 +222,7 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
         WaitSetting::BusyPollPath => wrapper_dir(env, spec.wait)?,
     };
     cmd.env("SELFORG_BIN_DIR", &bin_dir);
+    let load_before = crate::machine::loadavg()[0];
     let started = Instant::now();
     let output = run_capped(cmd, cap).with_context(|| format!("launch.sh for {name}"));
     stop_leftovers(&dir, prefix);
@@ -258,6 +261,7 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
         hops: load_hops(&dir.join("latency"))?,
         dir,
         wall_s,
+        load_before,
     })
 }
 

@@ -293,17 +293,25 @@ fn build_report(
         let value = match result {
             Ok(r) => {
                 let (value, raw_to_nav) = run_json(r, limits, paced);
-                if let (Some(_), Some((p50, p999, limit))) = (spec.rate_hz, raw_to_nav) {
+                if let (Some(_), Some(RawToNav { p50, p999, limit, paced_limit })) = (spec.rate_hz, raw_to_nav) {
                     let setting = format!("{}/{}", spec.wait.name(), spec.load_name());
                     adds.insert(setting.clone(), json!(round3((p50 / limit - 1.0) * 100.0)));
                     match spec.wait {
                         WaitSetting::Blocking => {
                             targets.push(target(
-                                "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits ≤ 1.25",
+                                "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits (back to back) ≤ 1.25",
                                 &setting,
                                 p50 / limit,
                                 1.25,
                             ));
+                            if let Some(paced_limit) = paced_limit {
+                                targets.push(target(
+                                    "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits (same rate) ≤ 1.25",
+                                    &setting,
+                                    p50 / paced_limit,
+                                    1.25,
+                                ));
+                            }
                             targets.push(target("blocking: raw_to_nav p99.9 [µs] < 1000", &setting, p999, 1000.0));
                         }
                         WaitSetting::BusyPollPath | WaitSetting::BusyPollAll => targets.push(target(
@@ -427,12 +435,22 @@ fn target(name: &str, setting: &str, measured: f64, bound: f64) -> Value {
     json!({ "target": name, "setting": setting, "measured": round3(measured), "bound": bound, "met": met })
 }
 
-/// One pipeline run as JSON, and (raw_to_nav p50, p99.9, its back-to-back path limit) when known.
+/// What the targets need of one run's raw → nav \[µs\].
+struct RawToNav {
+    p50: f64,
+    p999: f64,
+    /// Sum of the back-to-back per-hop limits.
+    limit: f64,
+    /// Sum of the same-rate (paced) per-hop limits, for blocking open-loop runs.
+    paced_limit: Option<f64>,
+}
+
+/// One pipeline run as JSON, and its raw → nav summary when known.
 fn run_json(
     r: &RunResult,
     limits: &BTreeMap<(Transport, Wait), PingResult>,
     paced: &BTreeMap<(Transport, u64), PingResult>,
-) -> (Value, Option<(f64, f64, f64)>) {
+) -> (Value, Option<RawToNav>) {
     let mut paths = Map::new();
     let mut stems: Vec<&String> = r.hops.keys().collect();
     stems.sort_by_key(|s| (PATH_ORDER.iter().position(|p| p == s).unwrap_or(PATH_ORDER.len()), s.as_str()));
@@ -480,13 +498,14 @@ fn run_json(
         "zero_loss": r.complete && r.loss.is_zero(),
         "loss": r.loss,
         "wall_s": round3(r.wall_s),
+        "load_1min_before": r.load_before,
         "run_dir": r.dir.display().to_string(),
         "paths_us": paths,
         "p50_over_hop_limit": ratios,
         "raw_to_nav_vs_limit": vs_limit,
     });
     let summary = match (raw_to_nav, limit) {
-        (Some(p), Some(l)) if l > 0.0 => Some((p.p50, p.p999, l)),
+        (Some(p), Some(l)) if l > 0.0 => Some(RawToNav { p50: p.p50, p999: p.p999, limit: l, paced_limit }),
         _ => None,
     };
     (value, summary)
