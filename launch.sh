@@ -302,8 +302,12 @@ wait_until() { # when
 # Watches NAME after the kill of OLD_PID at KILL_NS: its respawn and its first publication again.
 observe_recovery() { # fault_index name old_pid kill_ns
   local index=$1 name=$2 old=$3 kill_ns=$4 pid="" stamp="" deadline=$(( $4 + 60000000000 ))
-  if [[ $RESPAWN -eq 0 ]]; then
-    echo "{\"fault\": $index, \"process\": \"$name\", \"recovered\": false, \"why\": \"not respawned (--no-respawn)\"}" >> "$OUT/recoveries.jsonl"
+  local why=""
+  [[ $RESPAWN -eq 0 ]] && why="not respawned (--no-respawn)"
+  local done_already; done_already=$(cat "$OUT/restarts.log" 2>/dev/null | grep -c " $name ")
+  (( done_already >= MAX_RESTARTS )) && why="not respawned (--max-restarts $MAX_RESTARTS reached)"
+  if [[ -n "$why" ]]; then
+    echo "{\"fault\": $index, \"process\": \"$name\", \"recovered\": false, \"why\": \"$why\"}" >> "$OUT/recoveries.jsonl"
     return
   fi
   while ! stopping && (( $(now_ns) < deadline )); do

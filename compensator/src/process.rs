@@ -202,3 +202,30 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     log!(PROCESS, "stopped: {}", serde_json::to_string(&counters)?);
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(instance: u64, seq: u64, t_s: f64) -> RawSample {
+        let mut s = RawSample::zeroed();
+        (s.sensor_instance, s.seq, s.t_s) = (instance, seq, t_s);
+        s
+    }
+
+    /// Non-finite time or INS indication, or not after the last accepted sample (by seq within one sensor
+    /// instance, by time across instances): rejected; a meter reading is not the compensator's business.
+    #[test]
+    fn screening_judges_what_the_compensator_uses() {
+        let last = Some((1, 10, 10.0));
+        assert_eq!(screen(&sample(1, 11, 11.0), last), Ok(()));
+        assert_eq!(screen(&RawSample { meter_velocity_mps: f64::NAN, ..sample(1, 11, 11.0) }, last), Ok(()));
+        let reason = |s: RawSample| screen(&s, last).unwrap_err().0;
+        assert_eq!(reason(sample(1, 11, f64::NAN)), "non_finite_time");
+        assert_eq!(reason(RawSample { ins_angle_rad: f64::NEG_INFINITY, ..sample(1, 11, 11.0) }), "non_finite_ins");
+        assert_eq!(reason(sample(1, 10, 10.5)), "out_of_order_or_duplicate");
+        // A restarted sensor (new instance) publishing again what was published already.
+        assert_eq!(reason(sample(2, 9, 9.0)), "out_of_order_or_duplicate");
+        assert_eq!(screen(&sample(2, 11, 11.0), last), Ok(()));
+    }
+}

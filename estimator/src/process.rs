@@ -435,3 +435,58 @@ fn estimate_from_hex(hex: &str) -> Result<Estimate, String> {
 fn flatten(m: &[[f64; PARAM_COUNT]; PARAM_COUNT]) -> [f64; PARAM_COUNT * PARAM_COUNT] {
     std::array::from_fn(|k| m[k / PARAM_COUNT][k % PARAM_COUNT])
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(seq: u64, t_s: f64) -> RawSample {
+        let mut s = RawSample::zeroed();
+        (s.seq, s.t_s, s.sensor_instance, s.meters_present) = (seq, t_s, 7, protocol::payloads::METERS_ALL);
+        (s.sigma_velocity_mps, s.sigma_angle_rad, s.sigma_position_m) = (0.05, 2.4e-5, 30.0);
+        s
+    }
+
+    /// Each kind of bad sample is rejected whole under its reason; a good one after the last passes.
+    #[test]
+    fn screening_rejects_whole_samples_by_reason() {
+        let last = Some((7, 10));
+        assert_eq!(screen(&sample(11, 11.0), last), Ok(()));
+        let reason = |s: RawSample| screen(&s, last).unwrap_err().0;
+        assert_eq!(reason(RawSample { t_s: f64::NAN, ..sample(11, 11.0) }), "non_finite_time");
+        assert_eq!(reason(RawSample { ins_position_m: f64::INFINITY, ..sample(11, 11.0) }), "non_finite_value");
+        assert_eq!(reason(RawSample { meter_angle_rad: f64::NAN, ..sample(11, 11.0) }), "non_finite_value");
+        assert_eq!(reason(RawSample { sigma_velocity_mps: f64::INFINITY, ..sample(11, 11.0) }), "non_finite_sigma");
+        assert_eq!(reason(RawSample { sigma_position_m: 0.0, ..sample(11, 11.0) }), "non_positive_sigma");
+        assert_eq!(reason(sample(10, 10.5)), "out_of_order_or_duplicate");
+        assert_eq!(reason(sample(3, 3.0)), "out_of_order_or_duplicate");
+        // A meter marked absent is not judged; another sensor instance may start its seq anew.
+        assert_eq!(screen(&RawSample { meters_present: 0b011, sigma_position_m: f64::NAN, ..sample(11, 11.0) }, last), Ok(()));
+        assert_eq!(screen(&RawSample { sensor_instance: 8, ..sample(0, 12.0) }, last), Ok(()));
+    }
+
+    /// The checkpoint restores exactly: the runner state through JSON (float_roundtrip), the estimate through
+    /// hex, infinite σ and all.
+    #[test]
+    fn checkpoint_round_trips_exactly() {
+        let mut e = Estimate::zeroed();
+        e.cycle = 4;
+        e.sigma = [f64::INFINITY; PARAM_COUNT];
+        e.compensation = [2e-4 / 3.0, 4.8e-8 * 1.1, -1730.4329044024857, 1.0 / 3.0, 0.1, 0.2, 0.3, 0.7];
+        e.compensation_id = 6;
+        let scenario = Scenario::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/short.toml")).unwrap();
+        let mut state = Runner::new(runner_config(&scenario)).state().clone();
+        state.compensation = e.compensation;
+        state.compensation_covariance[2][3] = -1.0 / 7.0;
+        state.last_t_s = Some(2699.0);
+        let checkpoint = EstimatorCheckpoint { runner: state.clone(), last_estimate: Some(estimate_to_hex(&e)) };
+        let text = serde_json::to_string_pretty(&checkpoint).unwrap();
+        assert!(text.contains("\n  \"cycle\": 0,"), "launch.sh reads the top-level cycle: {text}");
+        let back: EstimatorCheckpoint = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.runner, state);
+        let restored = estimate_from_hex(back.last_estimate.as_deref().unwrap()).unwrap();
+        assert_eq!(restored.compensation.map(f64::to_bits), e.compensation.map(f64::to_bits));
+        assert_eq!((restored.cycle, restored.compensation_id, restored.sigma[3]), (4, 6, f64::INFINITY));
+        assert!(estimate_from_hex("00ff").is_err());
+    }
+}

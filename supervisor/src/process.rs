@@ -288,3 +288,18 @@ fn write_log(
     sprt_csv.flush()?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The last command survives the checkpoint bit for bit, its NaN statistic included.
+    #[test]
+    fn command_round_trips_through_hex() {
+        let c = restatement(12, 7, Mode::Reduced);
+        let back = command_from_hex(&command_to_hex(&c)).unwrap();
+        assert_eq!((back.seq, back.decided_at_cycle, back.mode, back.reason_code), (12, 7, MODE_REDUCED, REASON_RESTATED));
+        assert!(back.statistic.is_nan() && back.decided_ns == c.decided_ns);
+        assert!(command_from_hex("zz").is_err());
+    }
+}

@@ -369,7 +369,8 @@ fn sigkill_estimator_exactly_at_a_cycle_end() {
     recovery(&summary, 0);
     assert_complete_nav(&summary, &run);
     let (injected, _) = faults(&summary);
-    assert_eq!(num(&injected[0]["sim_t_s"]).div_euclid(cycle_s()), 5.0, "killed at {}", injected[0]);
+    // sensor-sim's progress checkpoint lags up to 100 ms (120 simulated seconds) behind.
+    assert!((num(&injected[0]["sim_t_s"]) - 3000.0).abs() <= 150.0, "killed at {}", injected[0]);
     let est_log = log(&run, "estimator");
     assert!(est_log.contains("restored from") && est_log.contains("cycle 5, mode"), "{est_log}");
     assert!(est_log.contains("published the estimate of cycle 4"), "{est_log}");
@@ -380,13 +381,13 @@ fn sigkill_estimator_exactly_at_a_cycle_end() {
     assert_final_error_close(&base, &run);
 }
 
-/// SIGSTOP the estimator for 0.7 s at t = 2700 s: 840 samples, 1.4 cycles, fewer than a subscriber's buffer
-/// (1024) holds. It is not respawned (a stopped process is not dead); after SIGCONT it drains its buffer and
+/// SIGSTOP the estimator for 0.6 s at t = 2700 s: 720 samples, 1.2 cycles, fewer than a subscriber's buffer
+/// (1024) holds (the margin, 300 samples, is 250 ms of lateness of the SIGCONT). It is not respawned (a stopped process is not dead); after SIGCONT it drains its buffer and
 /// catches up, so it loses nothing: no raw gaps, every estimate bit for bit the undisturbed run's, nav
 /// complete, the final compensated error within 10%.
 #[test]
 fn stall_estimator_longer_than_a_cycle_loses_nothing() {
-    let (base, base_summary, run, summary) = with_baseline("stall_estimator", &short(), &["--stall", "estimator@sim=2700:0.7"]);
+    let (base, base_summary, run, summary) = with_baseline("stall_estimator", &short(), &["--stall", "estimator@sim=2700:0.6"]);
     assert_only_restarted(&run, &summary, "estimator", 0);
     let r = recovery(&summary, 0);
     assert!(num(&r["resumed_after_s"]) * SPEED > cycle_s(), "{r}");
@@ -580,11 +581,16 @@ struct Background {
 
 impl Background {
     fn launch(run: &Run, scenario: &Path, extra: &[&str]) -> Background {
+        Background::launch_with(run, scenario, extra, bin_dir())
+    }
+
+    /// With the binaries of `bins` (`SELFORG_BIN_DIR`).
+    fn launch_with(run: &Run, scenario: &Path, extra: &[&str], bins: &Path) -> Background {
         use std::os::unix::process::CommandExt;
         bin_dir();
         let mut cmd = Command::new(root().join("launch.sh"));
         cmd.args(["--no-build", "--scenario"]).arg(scenario).arg("--out").arg(&run.dir).args(["--prefix", &run.prefix]).args(extra);
-        cmd.env("SELFORG_BIN_DIR", bin_dir()).process_group(0).stdout(Stdio::piped()).stderr(Stdio::piped());
+        cmd.env("SELFORG_BIN_DIR", bins).process_group(0).stdout(Stdio::piped()).stderr(Stdio::piped());
         Background { child: cmd.spawn().expect("spawn launch.sh") }
     }
 
@@ -676,4 +682,68 @@ fn with_the_sensor_down_the_others_wait_without_spinning_and_resume() {
     }
     let (_, recoveries) = faults(&summary);
     assert_eq!(recoveries[0]["recovered"], false, "{recoveries:?}");
+}
+
+/// `--max-restarts 1` and two SIGKILLs of the compensator (t = 2400 s and 4800 s): the first is respawned and
+/// recovers, the second is not (launch.sh says why, the recovery says "not respawned"); the run still ends
+/// (the recorder gives up on the missing nav after its grace period), with one restart listed, nav missing
+/// from the second kill on, and nothing left in shared memory (launch.sh cleans up after the dead process).
+#[test]
+fn respawn_stops_at_max_restarts() {
+    let run = Run::new("max_restarts");
+    let speed = SPEED.to_string();
+    let out = run.launch(
+        &short(),
+        &["--speed", &speed, "--max-restarts", "1", "--kill", "compensator@sim=2400", "--kill", "compensator@sim=4800"],
+        CAP,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let summary = check_launch(&run, &out);
+    assert!(stderr.contains("compensator exited with code 137; not respawned: 1 restarts already (--max-restarts 1)"), "{stderr}");
+    assert_eq!(summary["restarts"].as_array().unwrap().len(), 1);
+    recovery(&summary, 0);
+    let (_, recoveries) = faults(&summary);
+    let second = recoveries.iter().find(|r| r["fault"] == 1).expect("recovery entry of the second kill");
+    assert_eq!(second["recovered"], false, "{second}");
+    assert!(second["why"].as_str().unwrap().contains("--max-restarts 1"), "{second}");
+    assert_eq!(summary["complete"], false);
+    let missing = count(&summary["samples"]["nav_missing"]);
+    assert!((7200 - 4800 - 150..7200 - 4800 + 600).contains(&missing), "{missing} nav samples missing");
+}
+
+/// A process that ignores SIGINT and SIGTERM (a stand-in supervisor: a shell loop with both signals ignored)
+/// does not hang the launcher: at the end of the run it sends SIGINT to every process, then SIGTERM to those
+/// still running 5 s later, then SIGKILL 5 s after that; the stand-in is gone, the real processes exited on
+/// SIGINT (they log "stopped"), and nothing is left in shared memory. (Without a supervisor the estimator waits 2 s for the first
+/// decision, then goes on without waiting, so the run itself completes.)
+#[test]
+fn shutdown_escalates_int_term_kill() {
+    let run = Run::new("escalation");
+    let bins = run.dir.join("bin");
+    std::fs::create_dir_all(&bins).unwrap();
+    for name in ["recorder", "estimator", "compensator", "sensor-sim", "selforg-bus"] {
+        std::os::unix::fs::symlink(bin(name), bins.join(name)).unwrap();
+    }
+    let stubborn = bins.join("supervisor");
+    std::fs::write(&stubborn, "#!/bin/sh\ntrap '' INT TERM\nwhile :; do sleep 0.2; done\n").unwrap();
+    std::fs::set_permissions(&stubborn, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let out_dir = run.dir.join("out");
+    let inner = Run { prefix: run.prefix.clone(), dir: out_dir.clone() };
+    let launched = Background::launch_with(&inner, &short(), &[], &bins);
+    let pid_file = out_dir.join("pids/supervisor.pid");
+    wait_for("the stand-in supervisor", Duration::from_secs(30), || pid_file.exists());
+    let pid: u32 = std::fs::read_to_string(&pid_file).unwrap().trim().parse().unwrap();
+    let started = Instant::now();
+    let out = launched.finish(CAP);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let summary = check_launch(&inner, &out);
+    assert_eq!(summary["complete"], true);
+    assert!(stderr.contains("still running after SIGINT: supervisor; sending SIGTERM"), "{stderr}");
+    assert!(stderr.contains("still running after SIGTERM: supervisor; sending SIGKILL"), "{stderr}");
+    assert!(started.elapsed() >= Duration::from_secs(10), "escalated after {:?}", started.elapsed());
+    assert!(!Path::new(&format!("/proc/{pid}")).exists(), "the stand-in (pid {pid}) survived");
+    // (The recorder ended by itself: the run was complete.)
+    for name in ["estimator", "compensator"] {
+        assert!(log(&inner, name).contains("stopped"), "{name} did not stop on SIGINT:\n{}", log(&inner, name));
+    }
 }
