@@ -9,8 +9,8 @@
 #      sample at its intended time; raw_to_nav_intended counts from that time, so there is no coordinated
 #      omission) and as fast as possible, for three wait settings: blocking, busy-poll-path (the compensator and
 #      the recorder spin), busy-poll-all (launch.sh --busy-poll, 1 kHz only);
-#   3. finds the throughput: the as-fast-as-possible rate with zero loss, and open-loop runs at 50k ... 300k
-#      samples/s until one loses a sample or cannot keep its rate;
+#   3. finds the throughput: the as-fast-as-possible rate with zero loss, and open-loop runs at 25k ... 250k
+#      samples/s until one loses a sample or cannot keep its rate (twice);
 #   4. writes bench/latency.json and bench/latency.svg (run directories and histograms stay in bench/out).
 #
 #   ./bench.sh [selforg-bench options]      e.g. ./bench.sh --rates-hz 1000 --waits blocking

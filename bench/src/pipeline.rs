@@ -102,6 +102,14 @@ pub const OPEN_LOOP_CYCLES: f64 = 4.0;
 /// Cycle length of an as-fast-as-possible run \[simulated s\], as in the reference scenario (1 Hz samples).
 pub const AFAP_CYCLE_S: f64 = 3600.0;
 
+/// `samples` rounded up to whole cycles of [`AFAP_CYCLE_S`] (when longer than one): the estimator closes a
+/// cycle only when it is full, so a partial last cycle would never bring its estimate and the recorder would
+/// end the run incomplete, by its grace timeout.
+pub fn afap_samples(samples: u64) -> u64 {
+    let per_cycle = AFAP_CYCLE_S as u64;
+    if samples > per_cycle { samples.div_ceil(per_cycle) * per_cycle } else { samples }
+}
+
 /// The scenario of `spec`: `base` (the reference scenario's text) with its `[run]` clock replaced and its
 /// faults removed. Open loop: `rate_hz` = the rate, `speed = 1`, [`OPEN_LOOP_CYCLES`] cycles. As fast as
 /// possible: 1 Hz samples, `speed = 0`, cycles of [`AFAP_CYCLE_S`].

@@ -154,7 +154,7 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
         for &rate in &config.rates_hz {
             specs.push(RunSpec { wait, rate_hz: Some(rate), samples: config.samples_at(rate) });
         }
-        specs.push(RunSpec { wait, rate_hz: None, samples: config.afap_samples });
+        specs.push(RunSpec { wait, rate_hz: None, samples: pipeline::afap_samples(config.afap_samples) });
     }
     let mut runs: Vec<(RunSpec, anyhow::Result<RunResult>)> = Vec::new();
     for (n, spec) in specs.into_iter().enumerate() {
@@ -173,29 +173,38 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
         runs.push((spec, result));
     }
 
-    // 4. Throughput: open loop at increasing rates until one loses samples or cannot be kept.
+    // 4. Throughput: open loop at increasing rates until one loses samples or cannot be kept (each rate gets a
+    //    second try, so one disturbance by other work on the machine does not end the ladder).
     let mut ladder: Vec<(RunSpec, anyhow::Result<RunResult>)> = Vec::new();
-    for (n, &rate) in config.throughput_rates_hz.iter().enumerate() {
-        let spec = RunSpec {
-            wait: WaitSetting::Blocking,
-            rate_hz: Some(rate),
-            samples: ((rate * config.throughput_seconds) as u64).max(1),
-        };
-        progress(&format!("throughput {rate} Hz: {} samples", spec.samples));
-        let result = run_pipeline(config, &spec, 1000 + n);
-        let sustained = result.as_ref().is_ok_and(|r| sustains(r, rate));
-        if let Ok(r) = &result {
+    'ladder: for (n, &rate) in config.throughput_rates_hz.iter().enumerate() {
+        for attempt in 0..2 {
+            let spec = RunSpec {
+                wait: WaitSetting::Blocking,
+                rate_hz: Some(rate),
+                samples: ((rate * config.throughput_seconds) as u64).max(1),
+            };
             progress(&format!(
-                "  published {:.0} samples/s, loss {:?}: {}",
-                r.published_rate_hz(),
-                r.loss,
-                if sustained { "sustained" } else { "not sustained" }
+                "throughput {rate} Hz: {} samples{}",
+                spec.samples,
+                if attempt > 0 { ", again" } else { "" }
             ));
+            let result = run_pipeline(config, &spec, 1000 + 2 * n + attempt);
+            let sustained = result.as_ref().is_ok_and(|r| sustains(r, rate));
+            match &result {
+                Ok(r) => progress(&format!(
+                    "  published {:.0} samples/s, loss {:?}: {}",
+                    r.published_rate_hz(),
+                    r.loss,
+                    if sustained { "sustained" } else { "not sustained" }
+                )),
+                Err(e) => progress(&format!("  failed: {e:#}")),
+            }
+            ladder.push((spec, result));
+            if sustained {
+                continue 'ladder;
+            }
         }
-        ladder.push((spec, result));
-        if !sustained {
-            break;
-        }
+        break;
     }
 
     machine.finish();

@@ -38,8 +38,8 @@ struct Cli {
     max_seconds: f64,
     #[arg(long, default_value_t = 2_000)]
     min_samples: u64,
-    /// Samples of the as-fast-as-possible run (per wait setting).
-    #[arg(long, default_value_t = 200_000)]
+    /// Samples of the as-fast-as-possible run (per wait setting; rounded up to whole 3600-sample cycles).
+    #[arg(long, default_value_t = 201_600)]
     afap_samples: u64,
     /// Wait settings: blocking, busy-poll-path (compensator and recorder spin), busy-poll-all.
     #[arg(long, value_delimiter = ',', default_value = "blocking,busy-poll-path,busy-poll-all")]
@@ -55,8 +55,8 @@ struct Cli {
     /// Wall seconds of each paced blocking ping-pong at the pipeline's loads (0 = none).
     #[arg(long, default_value_t = 5.0)]
     paced_limit_seconds: f64,
-    /// Open-loop rates tried for the zero-loss throughput [Hz], increasing; stops at the first not sustained.
-    #[arg(long, value_delimiter = ',', default_value = "50000,100000,150000,200000,250000,300000")]
+    /// Open-loop rates tried for the zero-loss throughput [Hz], increasing; stops at the first not sustained twice.
+    #[arg(long, value_delimiter = ',', default_value = "25000,50000,75000,100000,150000,200000,250000")]
     throughput_rates_hz: Vec<f64>,
     #[arg(long, default_value_t = 2.0)]
     throughput_seconds: f64,
