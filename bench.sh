@@ -22,6 +22,7 @@
 #   limits       {iceoryx2|bus|uds: {blocking|busy-poll: {one_way_us (RTT/2), forward_us, back_us, rtt_us,
 #                 round_trips_per_s}}}
 #   limits_paced {iceoryx2|uds: {blocking: {LOAD: the same, one round trip per period}}}
+#   limits_fanout {transport, wait, subscribers: 3, back_to_back, paced {LOAD}}: iceoryx2 with raw's fan-out
 #   pipeline     {blocking|busy-poll-path|busy-poll-all: {100hz|1000hz|10000hz|afap: {load, rate_hz, samples,
 #                 busy_poll, published_rate_hz, complete, zero_loss, loss{...}, wall_s, load_1min_before, run_dir,
 #                 paths_us {raw_to_nav, raw_to_nav_intended, raw_to_compensator, nav_to_recorder,
@@ -29,7 +30,8 @@
 #                           mode_to_estimator},
 #                 p50_over_hop_limit {PATH: p50 / sum of its hops' back-to-back limits},
 #                 raw_to_nav_vs_limit {hops, limit_p50_us, ratio_p50, adds_pct, uds_limit_p50_us,
-#                                      paced_limit_p50_us, ratio_p50_paced}}}}
+#                                      paced_limit_p50_us, ratio_p50_paced, fanout_limit_p50_us,
+#                                      ratio_p50_fanout}}}}
 #   throughput   {max_zero_loss_samples_per_s, afap_samples_per_s, afap_zero_loss, open_loop_max_sustained_hz,
 #                 open_loop [{rate_hz, published_rate_hz, zero_loss, loss, sustained, raw_to_nav_intended_us}]}
 #   comparison   {iceoryx2_vs_uds {WAIT: {iceoryx2_one_way_p50_us, uds_one_way_p50_us, uds_over_iceoryx2}},

@@ -26,7 +26,9 @@
 //!   actual send (`origin_ns`).
 //! - The limit of a hop is the bare ping-pong's one-way latency (RTT / 2) with the same payload (120 bytes) and
 //!   the same wait as the receiving process; a path's limit is the sum over its hops (raw → nav has two:
-//!   sensor-sim → compensator, compensator → recorder).
+//!   sensor-sim → compensator, compensator → recorder). Three versions: back to back (the best case), paced
+//!   at the run's rate (blocking: the receiver has been idle for a period, as in the pipeline), and with the
+//!   fan-out of `raw` (forward leg into the last of 3 receivers plus the back leg).
 //!
 //! # `latency.json`
 //!
@@ -39,6 +41,8 @@
 //! limits             TRANSPORT (iceoryx2 | bus | uds) → WAIT (blocking | busy-poll) →
 //!                      {one_way_us, forward_us, back_us, rtt_us, round_trips_per_s}      back to back
 //! limits_paced       TRANSPORT → blocking → LOAD (e.g. 1000hz) → the same, one round trip per period
+//! limits_fanout      {transport: iceoryx2, wait: blocking, subscribers: 3, back_to_back, paced {LOAD}}: the
+//!                      same with the fan-out of `raw` (the pong is the last of 3 receivers of each ping)
 //! limit_errors       NAME → message, for a limit that could not be measured
 //! pipeline           WAIT (blocking | busy-poll-path | busy-poll-all) → LOAD (100hz | 1000hz | ... | afap) →
 //!                      {load, rate_hz, samples, busy_poll, published, published_s, published_rate_hz, complete,
@@ -49,7 +53,8 @@
 //!                                 estimate_to_supervisor, mode_to_estimator},
 //!                       p50_over_hop_limit {PATH → p50 / its limit},
 //!                       raw_to_nav_vs_limit {hops, limit_p50_us, ratio_p50, adds_pct, uds_limit_p50_us,
-//!                                            paced_limit_p50_us, ratio_p50_paced}}
+//!                                            paced_limit_p50_us, ratio_p50_paced,
+//!                                            fanout_limit_p50_us, ratio_p50_fanout}}
 //!                    (or {error} for a run that failed)
 //! throughput         {max_zero_loss_samples_per_s, afap_samples_per_s, afap_zero_loss,
 //!                     open_loop_max_sustained_hz, open_loop [{rate_hz, samples, published_rate_hz, zero_loss,

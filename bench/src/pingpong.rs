@@ -7,6 +7,11 @@
 //! | `bus` | the same through the `protocol` crate ([`Bus`], [`Sender`], [`Receiver`], [`Waiter`]) with the `raw` service's settings: exactly what a pipeline hop does | [`Waiter::wait`] (WaitSet) | [`Waiter::wait`] with busy-poll |
 //! | `uds` | a connected `SOCK_STREAM` Unix domain socket, 120-byte messages | blocking `read` | non-blocking `read` in a spin |
 //!
+//! With `fanout` N > 1 (iceoryx2 and bus only) the ping service gets N − 1 more subscribers first: sink
+//! processes that receive every ping with the same wait and drop it. They sit before the pong in iceoryx2's
+//! delivery and notification order, as the estimator and the recorder sit before the compensator on `raw`, so
+//! the forward leg shows what a fan-out costs the last receiver.
+//!
 //! The ping process spawns the pong (echo) process, shakes hands, sends `warmup` unmeasured rounds and then
 //! `samples` measured ones, one in flight at a time (closed loop), back to back or paced at `rate_hz`. Every
 //! message is stamped with `CLOCK_MONOTONIC` just before it is sent, and the receiver takes its stamp just after
@@ -94,7 +99,9 @@ pub struct PingConfig {
     pub warmup: u64,
     /// Rounds started at this rate (each after the previous reply); `None`: back to back.
     pub rate_hz: Option<f64>,
-    /// The binary whose `pong` subcommand echoes (`selforg-pingpong`).
+    /// Subscribers of the ping service: the pong plus `fanout − 1` sinks (1 = a plain ping-pong).
+    pub fanout: usize,
+    /// The binary whose `pong` and `sink` subcommands echo and drop (`selforg-pingpong`).
     pub pong_exe: PathBuf,
 }
 
@@ -157,31 +164,58 @@ trait Link {
     fn send(&mut self, message: &RawSample) -> anyhow::Result<()>;
     /// Waits up to `timeout` for the next message; returns it with the time it was in hand \[ns\].
     fn recv(&mut self, timeout: Duration) -> anyhow::Result<Option<(RawSample, u64)>>;
+    /// Subscribers connected to what this end sends.
+    fn subscribers(&self) -> usize;
 }
 
 /// The ping side: spawns the pong, measures, stops it.
 pub fn ping(config: &PingConfig) -> anyhow::Result<PingResult> {
     let id = format!("bench-{}-{}", std::process::id(), monotonic_ns() % 1_000_000_007);
+    let fanout = config.fanout.max(1);
     match config.transport {
-        Transport::Iceoryx2 => {
-            let mut child = spawn_pong(config, &id)?;
-            let result = with_iceoryx2(&id, Role::Ping, config.wait, |link| measure(link, config, &mut child));
-            finish_child(child, result.is_ok())?;
-            let _ = protocol::release_prefix(&id);
-            result
-        }
-        Transport::Bus => {
-            let mut child = spawn_pong(config, &id)?;
-            let result = with_bus(&id, Role::Ping, config.wait, |link| measure(link, config, &mut child));
-            finish_child(child, result.is_ok())?;
+        Transport::Iceoryx2 | Transport::Bus => {
+            // Sinks first, so they precede the pong in delivery and notification order.
+            let mut sinks = Vec::new();
+            for _ in 1..fanout {
+                sinks.push(spawn_role(config, "sink", &id)?);
+            }
+            let body = |link: &mut dyn Link| -> anyhow::Result<PingResult> {
+                let deadline = Instant::now() + START_TIMEOUT;
+                while link.subscribers() < fanout - 1 {
+                    if Instant::now() >= deadline {
+                        bail!(
+                            "only {} of {} sinks subscribed within {START_TIMEOUT:?}",
+                            link.subscribers(),
+                            fanout - 1
+                        );
+                    }
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+                let mut child = spawn_role(config, "pong", &id)?;
+                let result = measure(link, config, &mut child);
+                finish_child(child, result.is_ok())?;
+                result
+            };
+            let result = match config.transport {
+                Transport::Iceoryx2 => with_iceoryx2(&id, Role::Ping, config.wait, body),
+                _ => with_bus(&id, Role::Ping, config.wait, body),
+            };
+            // The sinks got the last message too.
+            for sink in sinks {
+                finish_child(sink, result.is_ok())?;
+            }
             let _ = protocol::release_prefix(&id);
             result
         }
         Transport::Uds => {
+            if fanout > 1 {
+                bail!("--fanout is for iceoryx2 and bus only");
+            }
             let path = std::env::temp_dir().join(format!("selforg-{id}.sock"));
             let _ = std::fs::remove_file(&path);
             let listener = UnixListener::bind(&path).with_context(|| format!("cannot bind {}", path.display()))?;
-            let mut child = spawn_pong(config, path.to_str().ok_or_else(|| anyhow!("socket path is not UTF-8"))?)?;
+            let mut child =
+                spawn_role(config, "pong", path.to_str().ok_or_else(|| anyhow!("socket path is not UTF-8"))?)?;
             let stream = accept_until(&listener, &mut child, START_TIMEOUT);
             let _ = std::fs::remove_file(&path);
             let result = stream.and_then(|s| {
@@ -211,6 +245,22 @@ pub fn pong(transport: Transport, wait: Wait, id: &str) -> anyhow::Result<()> {
             };
             echo(&mut UdsLink::new(stream, wait)?)
         }
+    }
+}
+
+/// A sink: receives every ping (iceoryx2 and bus) and drops it, until the last one.
+pub fn sink(transport: Transport, wait: Wait, id: &str) -> anyhow::Result<()> {
+    let drop_all = |link: &mut dyn Link| loop {
+        match link.recv(Duration::from_secs(30))? {
+            Some((message, _)) if message.seq == BYE => return Ok(()),
+            Some(_) => {}
+            None => bail!("sink: no message for 30 s"),
+        }
+    };
+    match transport {
+        Transport::Iceoryx2 => with_iceoryx2(id, Role::Sink, wait, drop_all),
+        Transport::Bus => with_bus(id, Role::Sink, wait, drop_all),
+        Transport::Uds => bail!("a sink is for iceoryx2 and bus only"),
     }
 }
 
@@ -302,9 +352,9 @@ fn handshake(link: &mut dyn Link, child: &mut Child) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn spawn_pong(config: &PingConfig, id: &str) -> anyhow::Result<Child> {
+fn spawn_role(config: &PingConfig, role: &str, id: &str) -> anyhow::Result<Child> {
     Command::new(&config.pong_exe)
-        .args(["pong", "--transport", config.transport.name(), "--wait", config.wait.name(), "--id", id])
+        .args([role, "--transport", config.transport.name(), "--wait", config.wait.name(), "--id", id])
         .spawn()
         .with_context(|| format!("cannot start {}", config.pong_exe.display()))
 }
@@ -357,6 +407,8 @@ fn accept_until(listener: &UnixListener, child: &mut Child, timeout: Duration) -
 enum Role {
     Ping,
     Pong,
+    /// Subscribes to the pings and drops them; its own service carries nothing.
+    Sink,
 }
 
 /// Service names of the two directions: (this side publishes, this side subscribes).
@@ -364,13 +416,18 @@ fn directions(role: Role) -> (&'static str, &'static str) {
     match role {
         Role::Ping => ("bench/ping", "bench/pong"),
         Role::Pong => ("bench/pong", "bench/ping"),
+        Role::Sink => ("bench/sink", "bench/ping"),
     }
 }
+
+/// Publishers a service admits (the sinks share `bench/sink`) and subscribers (the pong and the sinks).
+const MAX_PORTS: usize = 8;
 
 // ---------------------------------------------------------------------------------------------------------------
 // Raw iceoryx2
 
 struct Iceoryx2Link<'a> {
+    out_service: &'a iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, RawSample, ()>,
     publisher: &'a Publisher<ipc::Service, RawSample, ()>,
     notifier: &'a Notifier<ipc::Service>,
     subscriber: &'a Subscriber<ipc::Service, RawSample, ()>,
@@ -394,12 +451,19 @@ fn with_iceoryx2<R>(
             .publish_subscribe::<RawSample>()
             .history_size(0)
             .subscriber_max_buffer_size(16)
+            .max_publishers(MAX_PORTS)
+            .max_subscribers(MAX_PORTS)
             .open_or_create()
             .map_err(|e| iox_err(name, e))
     };
     let open_event = |name: &str| {
         let service_name = ServiceName::new(&format!("{name}/event")).map_err(|e| iox_err("service name", e))?;
-        node.service_builder(&service_name).event().open_or_create().map_err(|e| iox_err(name, e))
+        node.service_builder(&service_name)
+            .event()
+            .max_notifiers(MAX_PORTS)
+            .max_listeners(MAX_PORTS)
+            .open_or_create()
+            .map_err(|e| iox_err(name, e))
     };
     let out_service = open_pubsub(out_name)?;
     let in_service = open_pubsub(in_name)?;
@@ -415,6 +479,7 @@ fn with_iceoryx2<R>(
         Wait::BusyPoll => None,
     };
     let mut link = Iceoryx2Link {
+        out_service: &out_service,
         publisher: &publisher,
         notifier: &notifier,
         subscriber: &subscriber,
@@ -472,6 +537,11 @@ impl Link for Iceoryx2Link<'_> {
             }
         }
     }
+
+    fn subscribers(&self) -> usize {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        self.out_service.dynamic_config().number_of_subscribers()
+    }
 }
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -484,11 +554,15 @@ const fn bus_spec(name: &'static str, event_name: &'static str, attached_name: &
         .history_size(raw.history_size)
         .subscriber_buffer_size(raw.subscriber_buffer_size)
         .safe_overflow(raw.safe_overflow)
+        .max_subscribers(raw.max_subscribers)
         .attach_handshake(attached_name)
 }
 
 const BUS_PING: ServiceSpec<RawSample> = bus_spec("bench/ping", "bench/ping/event", "bench/ping/attached");
 const BUS_PONG: ServiceSpec<RawSample> = bus_spec("bench/pong", "bench/pong/event", "bench/pong/attached");
+/// What the sinks "publish" (nothing): one service for all of them.
+const BUS_SINK: ServiceSpec<RawSample> =
+    bus_spec("bench/sink", "bench/sink/event", "bench/sink/attached").max_publishers(MAX_PORTS);
 
 struct BusLink<'a> {
     sender: &'a Sender<RawSample>,
@@ -505,11 +579,13 @@ fn with_bus<R>(
     let name = match role {
         Role::Ping => "ping",
         Role::Pong => "pong",
+        Role::Sink => "sink",
     };
     let bus = Bus::open(BusConfig::new(prefix).with_busy_poll(wait == Wait::BusyPoll), name)?;
     let (out_spec, in_spec) = match role {
         Role::Ping => (BUS_PING, BUS_PONG),
         Role::Pong => (BUS_PONG, BUS_PING),
+        Role::Sink => (BUS_SINK, BUS_PING),
     };
     // Discard, as a paced pipeline sends: one message is in flight, so nothing is ever dropped.
     let sender = bus.publisher(out_spec, Backpressure::Discard)?;
@@ -543,6 +619,10 @@ impl Link for BusLink<'_> {
                 WaitOutcome::Ready | WaitOutcome::Tick => {}
             }
         }
+    }
+
+    fn subscribers(&self) -> usize {
+        self.sender.subscriber_count()
     }
 }
 
@@ -623,5 +703,9 @@ impl Link for UdsLink {
             }
         }
         Ok(Some((from_bytes(&bytes), monotonic_ns())))
+    }
+
+    fn subscribers(&self) -> usize {
+        1
     }
 }

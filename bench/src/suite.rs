@@ -64,6 +64,9 @@ pub fn path_receivers(stem: &str) -> Option<&'static [&'static str]> {
     })
 }
 
+/// Subscribers of `raw` (estimator, compensator, recorder): the fan-out of the first hop of raw → nav.
+pub const FANOUT_SUBSCRIBERS: usize = 3;
+
 /// Order of the paths in `latency.json` (others follow by name).
 pub const PATH_ORDER: [&str; 9] = [
     "raw_to_nav",
@@ -84,60 +87,70 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
     let limits_dir = config.env.work.join("limits");
     std::fs::create_dir_all(&config.env.work)?;
 
+    // One ping-pong, saved under limits/NAME; a failure is noted, not fatal.
+    let mut limit_errors = Map::new();
+    let mut measure = |name: String, transport: Transport, wait: Wait, rate_hz: Option<f64>, fanout: usize| {
+        let samples = match rate_hz {
+            Some(rate) => ((rate * config.paced_limit_seconds) as u64).clamp(50, config.pingpong_samples.max(50)),
+            None => config.pingpong_samples,
+        };
+        progress(&format!("limit {name}: {samples} round trips"));
+        let ping = PingConfig {
+            transport,
+            wait,
+            samples,
+            warmup: config.pingpong_warmup.min(samples),
+            rate_hz,
+            fanout,
+            pong_exe: config.pingpong_exe.clone(),
+        };
+        match pingpong::ping(&ping).and_then(|r| r.save(&limits_dir.join(&name)).map(|()| r)) {
+            Ok(result) => {
+                progress(&format!("  one-way p50 {:.2} µs", Percentiles::of(&result.one_way).p50));
+                Some(result)
+            }
+            Err(e) => {
+                progress(&format!("  failed: {e:#}"));
+                limit_errors.insert(name, json!(format!("{e:#}")));
+                None
+            }
+        }
+    };
+
     // 1. The bare limits, back to back.
     let mut limits: BTreeMap<(Transport, Wait), PingResult> = BTreeMap::new();
-    let mut limit_errors = Map::new();
     for transport in Transport::ALL {
         for wait in Wait::ALL {
             let name = format!("{}-{}", transport.name(), wait.name());
-            progress(&format!("limit {name}: {} round trips", config.pingpong_samples));
-            let ping = PingConfig {
-                transport,
-                wait,
-                samples: config.pingpong_samples,
-                warmup: config.pingpong_warmup,
-                rate_hz: None,
-                pong_exe: config.pingpong_exe.clone(),
-            };
-            match pingpong::ping(&ping) {
-                Ok(result) => {
-                    result.save(&limits_dir.join(&name))?;
-                    progress(&format!("  one-way p50 {:.2} µs", Percentiles::of(&result.one_way).p50));
-                    limits.insert((transport, wait), result);
-                }
-                Err(e) => {
-                    progress(&format!("  failed: {e:#}"));
-                    limit_errors.insert(name, json!(format!("{e:#}")));
-                }
+            if let Some(r) = measure(name, transport, wait, None, 1) {
+                limits.insert((transport, wait), r);
             }
         }
     }
-    // 2. The same, blocking, paced at the pipeline's rates (waking from idle costs more than back to back).
+    // 2. The same, blocking, paced at the pipeline's rates (waking an idle process costs more than back to
+    //    back), and raw iceoryx2 with the fan-out of `raw` (the last of FANOUT_SUBSCRIBERS receivers).
     let mut paced: BTreeMap<(Transport, u64), PingResult> = BTreeMap::new();
+    let mut fanout: BTreeMap<Option<u64>, PingResult> = BTreeMap::new();
+    let fanout_name = |rate: Option<f64>| {
+        format!(
+            "iceoryx2-blocking-fanout{FANOUT_SUBSCRIBERS}{}",
+            rate.map_or(String::new(), |r| format!("-{}hz", r as u64))
+        )
+    };
+    if let Some(r) = measure(fanout_name(None), Transport::Iceoryx2, Wait::Blocking, None, FANOUT_SUBSCRIBERS) {
+        fanout.insert(None, r);
+    }
     if config.paced_limit_seconds > 0.0 {
         for &rate in &config.rates_hz {
             for transport in [Transport::Iceoryx2, Transport::Uds] {
-                let samples = ((rate * config.paced_limit_seconds) as u64).clamp(50, config.pingpong_samples.max(50));
                 let name = format!("{}-blocking-{}hz", transport.name(), rate as u64);
-                progress(&format!("limit {name}: {samples} round trips"));
-                let ping = PingConfig {
-                    transport,
-                    wait: Wait::Blocking,
-                    samples,
-                    warmup: config.pingpong_warmup.min(samples),
-                    rate_hz: Some(rate),
-                    pong_exe: config.pingpong_exe.clone(),
-                };
-                match pingpong::ping(&ping) {
-                    Ok(result) => {
-                        result.save(&limits_dir.join(&name))?;
-                        paced.insert((transport, rate as u64), result);
-                    }
-                    Err(e) => {
-                        progress(&format!("  failed: {e:#}"));
-                        limit_errors.insert(name, json!(format!("{e:#}")));
-                    }
+                if let Some(r) = measure(name, transport, Wait::Blocking, Some(rate), 1) {
+                    paced.insert((transport, rate as u64), r);
                 }
+            }
+            let name = fanout_name(Some(rate));
+            if let Some(r) = measure(name, Transport::Iceoryx2, Wait::Blocking, Some(rate), FANOUT_SUBSCRIBERS) {
+                fanout.insert(Some(rate as u64), r);
             }
         }
     }
@@ -208,7 +221,8 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
     }
 
     machine.finish();
-    let report = build_report(config, &machine, &limits, &paced, limit_errors, &runs, &ladder, started.elapsed());
+    let limit_set = LimitSet { back_to_back: &limits, paced: &paced, fanout: &fanout };
+    let report = build_report(config, &machine, &limit_set, limit_errors, &runs, &ladder, started.elapsed());
     if let Some(parent) = config.json_path.parent() {
         std::fs::create_dir_all(parent)?;
     }
@@ -266,16 +280,25 @@ fn path_limit_p50(
 }
 
 #[allow(clippy::too_many_arguments)]
+/// Every limit measured.
+struct LimitSet<'a> {
+    back_to_back: &'a BTreeMap<(Transport, Wait), PingResult>,
+    /// Blocking, one round trip per period, by load \[Hz\].
+    paced: &'a BTreeMap<(Transport, u64), PingResult>,
+    /// Raw iceoryx2, blocking, FANOUT_SUBSCRIBERS subscribers: back to back (`None`) and by load.
+    fanout: &'a BTreeMap<Option<u64>, PingResult>,
+}
+
 fn build_report(
     config: &SuiteConfig,
     machine: &Machine,
-    limits: &BTreeMap<(Transport, Wait), PingResult>,
-    paced: &BTreeMap<(Transport, u64), PingResult>,
+    set: &LimitSet<'_>,
     limit_errors: Map<String, Value>,
     runs: &[(RunSpec, anyhow::Result<RunResult>)],
     ladder: &[(RunSpec, anyhow::Result<RunResult>)],
     elapsed: Duration,
 ) -> Value {
+    let (limits, paced) = (set.back_to_back, set.paced);
     // limits[transport][wait]
     let mut limits_json = Map::new();
     for transport in Transport::ALL {
@@ -301,7 +324,7 @@ fn build_report(
         let wait_entry = pipeline_json.entry(spec.wait.name()).or_insert_with(|| Value::Object(Map::new()));
         let value = match result {
             Ok(r) => {
-                let (value, raw_to_nav) = run_json(r, limits, paced);
+                let (value, raw_to_nav) = run_json(r, set);
                 if let (Some(_), Some(RawToNav { p50, p999, limit, paced_limit })) = (spec.rate_hz, raw_to_nav) {
                     let setting = format!("{}/{}", spec.wait.name(), spec.load_name());
                     adds.insert(setting.clone(), json!(round3((p50 / limit - 1.0) * 100.0)));
@@ -419,6 +442,17 @@ fn build_report(
         },
         "limits": limits_json,
         "limits_paced": paced_json,
+        "limits_fanout": {
+            "transport": "iceoryx2",
+            "wait": "blocking",
+            "subscribers": FANOUT_SUBSCRIBERS,
+            "back_to_back": set.fanout.get(&None).map(limit_json),
+            "paced": set
+                .fanout
+                .iter()
+                .filter_map(|(rate, r)| Some((format!("{}hz", (*rate)?), limit_json(r))))
+                .collect::<Map<String, Value>>(),
+        },
         "limit_errors": limit_errors,
         "pipeline": pipeline_json,
         "throughput": {
@@ -455,11 +489,8 @@ struct RawToNav {
 }
 
 /// One pipeline run as JSON, and its raw → nav summary when known.
-fn run_json(
-    r: &RunResult,
-    limits: &BTreeMap<(Transport, Wait), PingResult>,
-    paced: &BTreeMap<(Transport, u64), PingResult>,
-) -> (Value, Option<RawToNav>) {
+fn run_json(r: &RunResult, set: &LimitSet<'_>) -> (Value, Option<RawToNav>) {
+    let (limits, paced) = (set.back_to_back, set.paced);
     let mut paths = Map::new();
     let mut stems: Vec<&String> = r.hops.keys().collect();
     stems.sort_by_key(|s| (PATH_ORDER.iter().position(|p| p == s).unwrap_or(PATH_ORDER.len()), s.as_str()));
@@ -477,6 +508,12 @@ fn run_json(
     let raw_to_nav = r.hops.get("raw_to_nav").map(Percentiles::of).filter(|p| p.count > 0);
     let limit = path_limit_p50("raw_to_nav", r.spec.wait, limits, Transport::Iceoryx2);
     let uds_limit = path_limit_p50("raw_to_nav", r.spec.wait, limits, Transport::Uds);
+    // Blocking: the fan-out ping-pong's forward leg (into the last of the raw receivers) plus its back leg (a
+    // single-subscriber hop), at the run's rate when measured there.
+    let fanout_limit = (r.spec.wait == WaitSetting::Blocking)
+        .then(|| set.fanout.get(&r.spec.rate_hz.map(|rate| rate as u64)).or(set.fanout.get(&None)))
+        .flatten()
+        .map(|l| Percentiles::of(&l.forward).p50 + Percentiles::of(&l.back).p50);
     let paced_limit = r
         .spec
         .rate_hz
@@ -492,6 +529,8 @@ fn run_json(
             "uds_limit_p50_us": uds_limit.map(round3),
             "paced_limit_p50_us": paced_limit.map(round3),
             "ratio_p50_paced": paced_limit.map(|l| round3(p.p50 / l)),
+            "fanout_limit_p50_us": fanout_limit.map(round3),
+            "ratio_p50_fanout": fanout_limit.map(|l| round3(p.p50 / l)),
         }),
         _ => Value::Null,
     };

@@ -62,6 +62,8 @@ fn tiny_benchmark_writes_well_formed_json_and_svg() {
         }
     }
     assert_percentiles(&report["limits_paced"]["iceoryx2"]["blocking"]["1000hz"]["one_way_us"], 50, "limits_paced");
+    assert_percentiles(&report["limits_fanout"]["back_to_back"]["forward_us"], 200, "limits_fanout.back_to_back");
+    assert_percentiles(&report["limits_fanout"]["paced"]["1000hz"]["forward_us"], 50, "limits_fanout.paced");
     for (wait, load, samples) in
         [("blocking", "1000hz", 300), ("blocking", "afap", 400), ("busy-poll-path", "1000hz", 300)]
     {

@@ -36,6 +36,9 @@ enum Command {
         /// Start one round trip per period at this rate instead of back to back.
         #[arg(long)]
         rate_hz: Option<f64>,
+        /// Subscribers of the ping service: the pong plus FANOUT − 1 sinks that drop every ping (iceoryx2, bus).
+        #[arg(long, default_value_t = 1)]
+        fanout: usize,
         /// Save one_way.hdr, forward.hdr, back.hdr and rtt.hdr here.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -47,6 +50,16 @@ enum Command {
         #[arg(long, value_enum)]
         wait: Wait,
         /// The iceoryx2 prefix, or the socket path.
+        #[arg(long)]
+        id: String,
+    },
+    /// Receive every ping and drop it (started by `ping --fanout`).
+    Sink {
+        #[arg(long, value_enum)]
+        transport: Transport,
+        #[arg(long, value_enum)]
+        wait: Wait,
+        /// The iceoryx2 prefix.
         #[arg(long)]
         id: String,
     },
@@ -64,8 +77,9 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Ping { transport, wait, samples, warmup, rate_hz, out } => {
-            let config = PingConfig { transport, wait, samples, warmup, rate_hz, pong_exe: std::env::current_exe()? };
+        Command::Ping { transport, wait, samples, warmup, rate_hz, fanout, out } => {
+            let config =
+                PingConfig { transport, wait, samples, warmup, rate_hz, fanout, pong_exe: std::env::current_exe()? };
             let result = pingpong::ping(&config)?;
             if let Some(dir) = out {
                 result.save(&dir)?;
@@ -74,6 +88,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 "transport": transport.name(),
                 "wait": wait.name(),
                 "rate_hz": rate_hz,
+                "fanout": fanout,
                 "payload_bytes": size_of::<protocol::payloads::RawSample>(),
                 "one_way_us": Percentiles::of(&result.one_way),
                 "forward_us": Percentiles::of(&result.forward),
@@ -85,5 +100,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Pong { transport, wait, id } => pingpong::pong(transport, wait, &id),
+        Command::Sink { transport, wait, id } => pingpong::sink(transport, wait, &id),
     }
 }
