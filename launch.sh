@@ -56,7 +56,7 @@ while [[ $# -gt 0 ]]; do
     --kill) KILLS+=("${2:?--kill needs NAME@WHEN}"); shift 2 ;;
     --stall) STALLS+=("${2:?--stall needs NAME@WHEN:DURATION_S}"); shift 2 ;;
     --fault) FAULTS+=("${2:?--fault needs PARAM@AT_S:STEP[:RAMP[:UNTIL]]}"); shift 2 ;;
-    -h|--help) sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
 done

@@ -16,7 +16,8 @@
 #                next cycle end, a matter of the scenario)
 #   supervisor   its last mode command, published again right after the restore
 #   compensator  its first nav sample (after it has taken the latest estimate from the history)
-# The output also has each kill's "respawned_after_s" (when launch.sh saw the new pid) and the machine.
+# The output also has when launch.sh saw the new pid ("respawned_s"), the respawn delays it used, the machine
+# and its load before the run. The run directory stays in target/restart-times/run for inspection.
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -40,15 +41,17 @@ TOTAL=$(( KILLS * ${#PROCS[@]} ))
 WALL=$(awk -v n="$TOTAL" -v s="$SPACING" 'BEGIN { printf "%d", 3 + n * s + 20 }')
 DURATION=$(( (WALL * SPEED / 600 + 1) * 600 ))
 
-WORK=$(mktemp -d /tmp/selforg-restart-times.XXXXXX)
-trap 'rm -rf "$WORK"' EXIT
+# The run directory stays for inspection (logs, faults.json, restarts.json); the next measurement clears it.
+WORK="$ROOT/target/restart-times"
+rm -rf "$WORK" && mkdir -p "$WORK"
 sed -e "s/^duration_s = .*/duration_s = $DURATION/" "$ROOT/scenarios/no_fault.toml" > "$WORK/scenario.toml"
 ARGS=()
 for ((k = 0; k < TOTAL; k++)); do
   ARGS+=(--kill "${PROCS[k % ${#PROCS[@]}]}@$(awk -v k="$k" -v s="$SPACING" 'BEGIN { printf "%.2f", 2 + k * s }')")
 done
 
-(cd "$ROOT" && cargo build --release --quiet --bins)
+LOAD_BEFORE=$(cut -d' ' -f1 /proc/loadavg)
+(cd "$ROOT" && cargo build --release --quiet --bins -p sensor-sim -p estimator -p compensator -p supervisor -p recorder -p protocol)
 echo "restart_times.sh: $TOTAL kills over about ${WALL}s of a paced run (run directory $WORK/run)" >&2
 "$ROOT/launch.sh" --no-build --scenario "$WORK/scenario.toml" --out "$WORK/run" --prefix "restart-times-$$" \
   --speed "$SPEED" --max-restarts "$TOTAL" --stable-s 1 "${ARGS[@]}" > "$WORK/launch.out" 2> "$WORK/launch.err" || {
@@ -56,7 +59,7 @@ echo "restart_times.sh: $TOTAL kills over about ${WALL}s of a paced run (run dir
 
 MACHINE=$(printf '{"cpus": %s, "cpu": "%s", "kernel": "%s"}' "$(nproc)" \
   "$(grep -m1 'model name' /proc/cpuinfo | sed 's/.*: //; s/"/\\"/g')" "$(uname -r)")
-awk -v machine="$MACHINE" -v kills="$KILLS" -v spacing="$SPACING" '
+awk -v machine="$MACHINE" -v kills="$KILLS" -v spacing="$SPACING" -v load="$LOAD_BEFORE" '
   function field(line, key,   m) {
     if (match(line, "\"" key "\": [^,}]*")) { m = substr(line, RSTART, RLENGTH); sub(/^[^:]*: /, "", m); gsub(/"/, "", m); return m }
     return ""
@@ -69,7 +72,7 @@ awk -v machine="$MACHINE" -v kills="$KILLS" -v spacing="$SPACING" '
     n[p]++; t[p, n[p]] = field($0, "publishing_again_after_s"); r[p, n[p]] = field($0, "respawned_after_s")
   }
   END {
-    printf "{\n  \"machine\": %s,\n  \"kills_per_process\": %d,\n  \"spacing_s\": %s,\n  \"respawn_delay_s\": 0.2,\n  \"processes\": {", machine, kills, spacing
+    printf "{\n  \"machine\": %s,\n  \"kills_per_process\": %d,\n  \"spacing_s\": %s,\n  \"respawn_delay_s\": 0.2,\n  \"load_average_1min_before\": %s,\n  \"processes\": {", machine, kills, spacing, load
     split("sensor-sim estimator compensator supervisor", names, " ")
     for (k = 1; k <= 4; k++) {
       p = names[k]; m = n[p] + 0
@@ -82,6 +85,9 @@ awk -v machine="$MACHINE" -v kills="$KILLS" -v spacing="$SPACING" '
       printf "]}"
     }
     printf "\n  }\n}\n"
-  }' "$WORK/run/recoveries.jsonl" > "$OUT_FILE"
+  }' "$WORK/run/recoveries.jsonl" > "$OUT_FILE.tmp"
+# The respawn delays launch.sh used (all 0.2 s when every process ran --stable-s between its kills).
+DELAYS=$(awk '{ print $5 }' "$WORK/run/restarts.log" | sort | uniq -c | awk '{ printf "%s\"%s\": %s", (NR > 1 ? ", " : ""), $2, $1 }')
+sed "s|^  \"respawn_delay_s\": 0.2,|  \"respawn_delays_s\": {$DELAYS},|" "$OUT_FILE.tmp" > "$OUT_FILE" && rm -f "$OUT_FILE.tmp"
 cat "$OUT_FILE"
 echo "restart_times.sh: written to $OUT_FILE" >&2

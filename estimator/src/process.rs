@@ -21,6 +21,12 @@
 //! delivered now, and otherwise the new publisher's history holds it again for late joiners (the supervisor
 //! recognizes it as already seen, the compensator and the recorder as the same estimate). Its first
 //! publication after a start is logged (`first sample published since start (pid N)`).
+//!
+//! # Waiting for the supervisor
+//! At each boundary it waits up to [`DECISION_WAIT`] for the decision on the cycle just closed (lockstep).
+//! Meanwhile it keeps delivering the estimate history to new subscribers (a restarted supervisor gets the
+//! estimate it must answer within 50 ms) and, when the sensor is paced, moves arriving raw samples into a
+//! queue used after the decision, so a slow or restarting supervisor costs no samples.
 
 use crate::runner::{CycleReport, Epoch, EpochRejection, ModeRequest, Runner, RunnerConfig, RunnerState};
 use model::{PARAM_COUNT, ParamSet};
@@ -185,9 +191,14 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         log!(PROCESS, "first sample published since start (pid {})", std::process::id());
     }
     let mut first_published = last_estimate.is_some();
-    // Raw samples received while waiting for a decision at a boundary: taken out of the subscriber's buffer
-    // (which a paced sensor would overflow while the supervisor is slow or down) but used only after it.
+    // Raw samples received while waiting for a decision at a boundary from a paced sensor: taken out of the
+    // subscriber's buffer (which the sensor would overflow, losing samples, while the supervisor is slow or
+    // down) but used only after the decision. From an as-fast-as-possible sensor (`intended_ns` = `origin_ns`,
+    // see `RawSample`) they stay in the buffer: the sensor waits for room, nothing is lost, and the other
+    // consumers do not run further ahead of the estimator.
     let mut queued: VecDeque<RawSample> = VecDeque::new();
+    #[allow(unused_assignments)] // every sample sets it before a boundary is reached
+    let mut paced = false;
     'run: loop {
         // Accumulate until a cycle closes (one WaitSet per process: the waiter is rebuilt after each boundary).
         let mut waiter = bus.waiter(&[&raw, &modes])?.with_interval(Duration::from_secs(1))?;
@@ -225,6 +236,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                     },
                 };
                 counters.raw_received += 1;
+                paced = sample.intended_ns != sample.origin_ns;
                 track_gaps(&mut counters, &mut last_raw, &sample);
                 if let Err((why, what)) = screen(&sample, last_accepted) {
                     let count = counters.rejected.entry(why).or_default();
@@ -278,9 +290,10 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         };
         drop(waiter);
         // Lockstep at the boundary: wait for the decision on the cycle just closed before the next sample is
-        // used. Meanwhile raw samples are queued, and new subscribers of `estimate` (a restarted supervisor)
-        // get the history.
-        let mut mode_waiter = bus.waiter(&[&modes, &raw])?.with_interval(Duration::from_millis(50))?;
+        // used. Meanwhile raw samples of a paced sensor are queued, and new subscribers of `estimate` (a
+        // restarted supervisor) get the history.
+        let inputs: Vec<&dyn protocol::Wakeable> = if paced { vec![&modes, &raw] } else { vec![&modes] };
+        let mut mode_waiter = bus.waiter(&inputs)?.with_interval(Duration::from_millis(50))?;
         let deadline = std::time::Instant::now() + DECISION_WAIT;
         while last_decided_cycle.is_none_or(|c| c < closed_cycle) {
             let left = deadline.saturating_duration_since(std::time::Instant::now());
@@ -293,10 +306,12 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                 break 'run;
             }
             estimates.update_connections()?;
-            raw.drain(|sample| {
-                latency.record_since(sample.origin_ns, monotonic_ns());
-                queued.push_back(sample);
-            })?;
+            if paced {
+                raw.drain(|sample| {
+                    latency.record_since(sample.origin_ns, monotonic_ns());
+                    queued.push_back(sample);
+                })?;
+            }
             modes.drain(|c| {
                 if c.seq > mode_seq_seen {
                     mode_seq_seen = c.seq;
