@@ -4,7 +4,8 @@
 #
 #   1. measures the limits: a cross-process ping-pong with the pipeline's 120-byte RawSample over raw iceoryx2,
 #      over the protocol crate (a pipeline hop), and over a Unix domain socket, each blocking and busy-poll,
-#      back to back, and blocking paced at each pipeline load (waking an idle process costs more);
+#      back to back with ping and pong on different CPUs (and on one CPU, the best case), blocking paced at
+#      each pipeline load (waking an idle process costs more), and with raw's fan-out of 3 receivers;
 #   2. runs the pipeline through ./launch.sh, open loop at 100 Hz, 1 kHz and 10 kHz (sensor-sim sends each
 #      sample at its intended time; raw_to_nav_intended counts from that time, so there is no coordinated
 #      omission) and as fast as possible, for three wait settings: blocking, busy-poll-path (the compensator and
@@ -20,7 +21,8 @@
 #   machine      {cpus, cpu_model, virtualized, kernel, memory_gib, load_at_start, load_at_end}
 #   settings     what was run
 #   limits       {iceoryx2|bus|uds: {blocking|busy-poll: {one_way_us (RTT/2), forward_us, back_us, rtt_us,
-#                 round_trips_per_s}}}
+#                 round_trips_per_s}}}: back to back, ping on CPU 0, pong on CPU 1
+#   limits_same_core {iceoryx2|bus|uds: {blocking: the same with both on CPU 0}}
 #   limits_paced {iceoryx2|uds: {blocking: {LOAD: the same, one round trip per period}}}
 #   limits_fanout {transport, wait, subscribers: 3, back_to_back, paced {LOAD}}: iceoryx2 with raw's fan-out
 #   pipeline     {blocking|busy-poll-path|busy-poll-all: {100hz|1000hz|10000hz|afap: {load, rate_hz, samples,

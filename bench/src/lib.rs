@@ -26,7 +26,9 @@
 //!   actual send (`origin_ns`).
 //! - The limit of a hop is the bare ping-pong's one-way latency (RTT / 2) with the same payload (120 bytes) and
 //!   the same wait as the receiving process; a path's limit is the sum over its hops (raw → nav has two:
-//!   sensor-sim → compensator, compensator → recorder). Three versions: back to back (the best case), paced
+//!   sensor-sim → compensator, compensator → recorder). Ping and pong are pinned to two CPUs: left alone, the
+//!   scheduler puts a back-to-back pair on one CPU or two from run to run, and a blocking hop to another
+//!   (idle) CPU costs several times a local context switch. Three versions: back to back, paced
 //!   at the run's rate (blocking: the receiver has been idle for a period, as in the pipeline), and with the
 //!   fan-out of `raw` (forward leg into the last of 3 receivers plus the back leg).
 //!
@@ -39,7 +41,9 @@
 //! machine            {cpus, cpu_model, virtualized, kernel, memory_gib, load_at_start, load_at_end}
 //! settings           what was run (rates_hz, samples, max_seconds, afap_samples, waits, pingpong_samples, ...)
 //! limits             TRANSPORT (iceoryx2 | bus | uds) → WAIT (blocking | busy-poll) →
-//!                      {one_way_us, forward_us, back_us, rtt_us, round_trips_per_s}      back to back
+//!                      {one_way_us, forward_us, back_us, rtt_us, round_trips_per_s}      back to back,
+//!                      ping on CPU 0 and pong on CPU 1 (settings.limit_placement)
+//! limits_same_core   TRANSPORT → blocking → the same with ping and pong on CPU 0 (the best case)
 //! limits_paced       TRANSPORT → blocking → LOAD (e.g. 1000hz) → the same, one round trip per period
 //! limits_fanout      {transport: iceoryx2, wait: blocking, subscribers: 3, back_to_back, paced {LOAD}}: the
 //!                      same with the fan-out of `raw` (the pong is the last of 3 receivers of each ping)

@@ -12,6 +12,12 @@
 //! delivery and notification order, as the estimator and the recorder sit before the compensator on `raw`, so
 //! the forward leg shows what a fan-out costs the last receiver.
 //!
+//! Placement ([`Placement`]): a blocking hop costs very different amounts depending on whether the receiver
+//! wakes on the sender's CPU (a local context switch) or on another, idle one (an inter-processor wake-up,
+//! and on a VM the wake-up of a halted vCPU). Left to the scheduler, a back-to-back ping-pong lands in either
+//! mode from one run to the next, so the limits are measured pinned: ping and pong on two different CPUs
+//! (as most pipeline hops run, and as latency benchmarks usually pin), and on one CPU as the best case.
+//!
 //! The ping process spawns the pong (echo) process, shakes hands, sends `warmup` unmeasured rounds and then
 //! `samples` measured ones, one in flight at a time (closed loop), back to back or paced at `rate_hz`. Every
 //! message is stamped with `CLOCK_MONOTONIC` just before it is sent, and the receiver takes its stamp just after
@@ -101,8 +107,74 @@ pub struct PingConfig {
     pub rate_hz: Option<f64>,
     /// Subscribers of the ping service: the pong plus `fanout − 1` sinks (1 = a plain ping-pong).
     pub fanout: usize,
+    /// Where ping and pong run (the sinks run anywhere).
+    pub placement: Placement,
     /// The binary whose `pong` and `sink` subcommands echo and drop (`selforg-pingpong`).
     pub pong_exe: PathBuf,
+}
+
+/// Which CPUs the ping and the pong run on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Placement {
+    /// Wherever the scheduler puts them.
+    Free,
+    /// Ping on the first CPU, pong on the second.
+    CrossCore(usize, usize),
+    /// Both on this CPU.
+    SameCore(usize),
+}
+
+impl Placement {
+    /// `free`, `cpu0-cpu1`, `cpu0`.
+    pub fn name(self) -> String {
+        match self {
+            Placement::Free => "free".to_string(),
+            Placement::CrossCore(a, b) => format!("cpu{a}-cpu{b}"),
+            Placement::SameCore(a) => format!("cpu{a}"),
+        }
+    }
+
+    /// (ping's CPU, pong's CPU), `None` = any.
+    fn cpus(self) -> (Option<usize>, Option<usize>) {
+        match self {
+            Placement::Free => (None, None),
+            Placement::CrossCore(a, b) => (Some(a), Some(b)),
+            Placement::SameCore(a) => (Some(a), Some(a)),
+        }
+    }
+}
+
+/// Restricts the calling thread to `cpu`, or lets it run on every CPU (`None`); returns the previous mask.
+pub fn pin_to(cpu: Option<usize>) -> anyhow::Result<libc::cpu_set_t> {
+    // SAFETY: cpu_set_t is plain data; sched_{get,set}affinity(0, ...) act on the calling thread.
+    unsafe {
+        let mut old: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, size_of::<libc::cpu_set_t>(), &mut old) != 0 {
+            bail!("sched_getaffinity: {}", std::io::Error::last_os_error());
+        }
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        match cpu {
+            Some(c) => libc::CPU_SET(c, &mut set),
+            None => {
+                let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+                for c in 0..n.max(1) {
+                    libc::CPU_SET(c, &mut set);
+                }
+            }
+        }
+        if libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set) != 0 {
+            bail!("cannot run on CPU {cpu:?}: {}", std::io::Error::last_os_error());
+        }
+        Ok(old)
+    }
+}
+
+fn restore_affinity(mask: &libc::cpu_set_t) {
+    // SAFETY: as in pin_to.
+    unsafe {
+        libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), mask);
+    }
 }
 
 /// The histograms of one ping-pong (ns; see the module docs).
@@ -170,6 +242,13 @@ trait Link {
 
 /// The ping side: spawns the pong, measures, stops it.
 pub fn ping(config: &PingConfig) -> anyhow::Result<PingResult> {
+    let previous = pin_to(config.placement.cpus().0)?;
+    let result = ping_pinned(config);
+    restore_affinity(&previous);
+    result
+}
+
+fn ping_pinned(config: &PingConfig) -> anyhow::Result<PingResult> {
     let id = format!("bench-{}-{}", std::process::id(), monotonic_ns() % 1_000_000_007);
     let fanout = config.fanout.max(1);
     match config.transport {
@@ -353,8 +432,13 @@ fn handshake(link: &mut dyn Link, child: &mut Child) -> anyhow::Result<()> {
 }
 
 fn spawn_role(config: &PingConfig, role: &str, id: &str) -> anyhow::Result<Child> {
+    let cpu = match (role, config.placement.cpus().1) {
+        ("pong", Some(cpu)) => cpu.to_string(),
+        _ => "any".to_string(),
+    };
     Command::new(&config.pong_exe)
         .args([role, "--transport", config.transport.name(), "--wait", config.wait.name(), "--id", id])
+        .args(["--cpu", &cpu])
         .spawn()
         .with_context(|| format!("cannot start {}", config.pong_exe.display()))
 }

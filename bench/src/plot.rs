@@ -40,6 +40,8 @@ pub const PALETTE: [RGBColor; 7] = [
 pub const LIMIT: RGBColor = RGBColor(0, 0, 0);
 /// The Unix-socket limit.
 pub const SOCKET: RGBColor = RGBColor(140, 140, 140);
+/// The iceoryx2 limit with both ends on one CPU.
+pub const SAME_CORE: RGBColor = RGBColor(150, 110, 200);
 
 const PANEL_W: u32 = 560;
 const PANEL_H: u32 = 520;

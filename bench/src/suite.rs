@@ -8,9 +8,9 @@ use std::time::{Duration, Instant};
 use serde_json::{Map, Value, json};
 
 use crate::machine::Machine;
-use crate::pingpong::{self, PingConfig, PingResult, Transport, Wait};
+use crate::pingpong::{self, PingConfig, PingResult, Placement, Transport, Wait};
 use crate::pipeline::{self, Env, RunResult, RunSpec, WaitSetting};
-use crate::plot::{self, Curve, LIMIT, PALETTE, Panel, SOCKET};
+use crate::plot::{self, Curve, LIMIT, PALETTE, Panel, SAME_CORE, SOCKET};
 use crate::stats::{Percentiles, curve, round3};
 
 /// What to run.
@@ -64,6 +64,17 @@ pub fn path_receivers(stem: &str) -> Option<&'static [&'static str]> {
     })
 }
 
+/// Where the limits are measured: ping on CPU 0, pong on CPU 1 (the scheduler alone puts a back-to-back
+/// ping-pong on one CPU or on two from one run to the next, and the blocking latency differs several times);
+/// wherever the scheduler likes on a single-CPU machine.
+pub fn primary_placement() -> Placement {
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2 {
+        Placement::CrossCore(0, 1)
+    } else {
+        Placement::Free
+    }
+}
+
 /// Subscribers of `raw` (estimator, compensator, recorder): the fan-out of the first hop of raw → nav.
 pub const FANOUT_SUBSCRIBERS: usize = 3;
 
@@ -89,41 +100,55 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
 
     // One ping-pong, saved under limits/NAME; a failure is noted, not fatal.
     let mut limit_errors = Map::new();
-    let mut measure = |name: String, transport: Transport, wait: Wait, rate_hz: Option<f64>, fanout: usize| {
-        let samples = match rate_hz {
-            Some(rate) => ((rate * config.paced_limit_seconds) as u64).clamp(50, config.pingpong_samples.max(50)),
-            None => config.pingpong_samples,
-        };
-        progress(&format!("limit {name}: {samples} round trips"));
-        let ping = PingConfig {
-            transport,
-            wait,
-            samples,
-            warmup: config.pingpong_warmup.min(samples),
-            rate_hz,
-            fanout,
-            pong_exe: config.pingpong_exe.clone(),
-        };
-        match pingpong::ping(&ping).and_then(|r| r.save(&limits_dir.join(&name)).map(|()| r)) {
-            Ok(result) => {
-                progress(&format!("  one-way p50 {:.2} µs", Percentiles::of(&result.one_way).p50));
-                Some(result)
+    let primary = primary_placement();
+    let mut measure =
+        |name: String, transport: Transport, wait: Wait, rate_hz: Option<f64>, fanout: usize, placement| {
+            let samples = match rate_hz {
+                Some(rate) => ((rate * config.paced_limit_seconds) as u64).clamp(50, config.pingpong_samples.max(50)),
+                None => config.pingpong_samples,
+            };
+            progress(&format!("limit {name}: {samples} round trips"));
+            let ping = PingConfig {
+                transport,
+                wait,
+                samples,
+                warmup: config.pingpong_warmup.min(samples),
+                rate_hz,
+                fanout,
+                placement,
+                pong_exe: config.pingpong_exe.clone(),
+            };
+            match pingpong::ping(&ping).and_then(|r| r.save(&limits_dir.join(&name)).map(|()| r)) {
+                Ok(result) => {
+                    progress(&format!("  one-way p50 {:.2} µs", Percentiles::of(&result.one_way).p50));
+                    Some(result)
+                }
+                Err(e) => {
+                    progress(&format!("  failed: {e:#}"));
+                    limit_errors.insert(name, json!(format!("{e:#}")));
+                    None
+                }
             }
-            Err(e) => {
-                progress(&format!("  failed: {e:#}"));
-                limit_errors.insert(name, json!(format!("{e:#}")));
-                None
-            }
-        }
-    };
+        };
 
     // 1. The bare limits, back to back.
     let mut limits: BTreeMap<(Transport, Wait), PingResult> = BTreeMap::new();
     for transport in Transport::ALL {
         for wait in Wait::ALL {
             let name = format!("{}-{}", transport.name(), wait.name());
-            if let Some(r) = measure(name, transport, wait, None, 1) {
+            if let Some(r) = measure(name, transport, wait, None, 1, primary) {
                 limits.insert((transport, wait), r);
+            }
+        }
+    }
+    // 1b. Blocking with ping and pong on one CPU: the best case (a local context switch instead of a wake-up of
+    //     another CPU).
+    let mut same_core: BTreeMap<Transport, PingResult> = BTreeMap::new();
+    if primary != Placement::Free {
+        for transport in Transport::ALL {
+            let name = format!("{}-blocking-samecore", transport.name());
+            if let Some(r) = measure(name, transport, Wait::Blocking, None, 1, Placement::SameCore(0)) {
+                same_core.insert(transport, r);
             }
         }
     }
@@ -137,19 +162,21 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
             rate.map_or(String::new(), |r| format!("-{}hz", r as u64))
         )
     };
-    if let Some(r) = measure(fanout_name(None), Transport::Iceoryx2, Wait::Blocking, None, FANOUT_SUBSCRIBERS) {
+    if let Some(r) = measure(fanout_name(None), Transport::Iceoryx2, Wait::Blocking, None, FANOUT_SUBSCRIBERS, primary)
+    {
         fanout.insert(None, r);
     }
     if config.paced_limit_seconds > 0.0 {
         for &rate in &config.rates_hz {
             for transport in [Transport::Iceoryx2, Transport::Uds] {
                 let name = format!("{}-blocking-{}hz", transport.name(), rate as u64);
-                if let Some(r) = measure(name, transport, Wait::Blocking, Some(rate), 1) {
+                if let Some(r) = measure(name, transport, Wait::Blocking, Some(rate), 1, primary) {
                     paced.insert((transport, rate as u64), r);
                 }
             }
             let name = fanout_name(Some(rate));
-            if let Some(r) = measure(name, Transport::Iceoryx2, Wait::Blocking, Some(rate), FANOUT_SUBSCRIBERS) {
+            if let Some(r) = measure(name, Transport::Iceoryx2, Wait::Blocking, Some(rate), FANOUT_SUBSCRIBERS, primary)
+            {
                 fanout.insert(Some(rate as u64), r);
             }
         }
@@ -221,13 +248,13 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
     }
 
     machine.finish();
-    let limit_set = LimitSet { back_to_back: &limits, paced: &paced, fanout: &fanout };
+    let limit_set = LimitSet { back_to_back: &limits, same_core: &same_core, paced: &paced, fanout: &fanout };
     let report = build_report(config, &machine, &limit_set, limit_errors, &runs, &ladder, started.elapsed());
     if let Some(parent) = config.json_path.parent() {
         std::fs::create_dir_all(parent)?;
     }
     std::fs::write(&config.json_path, serde_json::to_string_pretty(&report)? + "\n")?;
-    draw(config, &machine, &limits, &paced, &runs)?;
+    draw(config, &machine, &limit_set, &runs)?;
     Ok(report)
 }
 
@@ -283,6 +310,8 @@ fn path_limit_p50(
 /// Every limit measured.
 struct LimitSet<'a> {
     back_to_back: &'a BTreeMap<(Transport, Wait), PingResult>,
+    /// Blocking, ping and pong on one CPU.
+    same_core: &'a BTreeMap<Transport, PingResult>,
     /// Blocking, one round trip per period, by load \[Hz\].
     paced: &'a BTreeMap<(Transport, u64), PingResult>,
     /// Raw iceoryx2, blocking, FANOUT_SUBSCRIBERS subscribers: back to back (`None`) and by load.
@@ -428,6 +457,7 @@ fn build_report(
         "machine": machine,
         "settings": {
             "payload_bytes": size_of::<protocol::payloads::RawSample>(),
+            "limit_placement": primary_placement().name(),
             "rates_hz": config.rates_hz,
             "samples": config.samples,
             "max_seconds": config.max_seconds,
@@ -441,6 +471,11 @@ fn build_report(
             "throughput_seconds": config.throughput_seconds,
         },
         "limits": limits_json,
+        "limits_same_core": set
+            .same_core
+            .iter()
+            .map(|(t, r)| (t.name().to_string(), json!({ "blocking": limit_json(r) })))
+            .collect::<Map<String, Value>>(),
         "limits_paced": paced_json,
         "limits_fanout": {
             "transport": "iceoryx2",
@@ -562,10 +597,10 @@ fn run_json(r: &RunResult, set: &LimitSet<'_>) -> (Value, Option<RawToNav>) {
 fn draw(
     config: &SuiteConfig,
     machine: &Machine,
-    limits: &BTreeMap<(Transport, Wait), PingResult>,
-    paced: &BTreeMap<(Transport, u64), PingResult>,
+    set: &LimitSet<'_>,
     runs: &[(RunSpec, anyhow::Result<RunResult>)],
 ) -> anyhow::Result<()> {
+    let (limits, paced) = (set.back_to_back, set.paced);
     let waits: Vec<WaitSetting> = {
         let mut w: Vec<WaitSetting> = runs.iter().map(|(s, _)| s.wait).collect();
         w.dedup();
@@ -584,6 +619,16 @@ fn draw(
                     dashed: true,
                 });
             }
+        }
+        if wait == Wait::Blocking
+            && let Some(l) = set.same_core.get(&Transport::Iceoryx2)
+        {
+            out.push(Curve {
+                label: format!("limit: {}iceoryx2, both on one CPU", if hops > 1.0 { "2 × " } else { "" }),
+                points: curve(&l.one_way, hops),
+                color: SAME_CORE,
+                dashed: true,
+            });
         }
         out
     };

@@ -63,6 +63,9 @@ fn tiny_benchmark_writes_well_formed_json_and_svg() {
     }
     assert_percentiles(&report["limits_paced"]["iceoryx2"]["blocking"]["1000hz"]["one_way_us"], 50, "limits_paced");
     assert_percentiles(&report["limits_fanout"]["back_to_back"]["forward_us"], 200, "limits_fanout.back_to_back");
+    if report["machine"]["cpus"].as_u64() >= Some(2) {
+        assert_percentiles(&report["limits_same_core"]["iceoryx2"]["blocking"]["one_way_us"], 200, "limits_same_core");
+    }
     assert_percentiles(&report["limits_fanout"]["paced"]["1000hz"]["forward_us"], 50, "limits_fanout.paced");
     for (wait, load, samples) in
         [("blocking", "1000hz", 300), ("blocking", "afap", 400), ("busy-poll-path", "1000hz", 300)]

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use bench::pingpong::{self, PingConfig, Transport, Wait};
+use bench::pingpong::{self, PingConfig, Placement, Transport, Wait};
 use bench::stats::Percentiles;
 use clap::{Parser, Subcommand};
 
@@ -39,6 +39,12 @@ enum Command {
         /// Subscribers of the ping service: the pong plus FANOUT − 1 sinks that drop every ping (iceoryx2, bus).
         #[arg(long, default_value_t = 1)]
         fanout: usize,
+        /// Run the ping on this CPU (with --pong-cpu).
+        #[arg(long, requires = "pong_cpu")]
+        ping_cpu: Option<usize>,
+        /// Run the pong on this CPU (with --ping-cpu; the same CPU for both is allowed).
+        #[arg(long, requires = "ping_cpu")]
+        pong_cpu: Option<usize>,
         /// Save one_way.hdr, forward.hdr, back.hdr and rtt.hdr here.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -52,6 +58,9 @@ enum Command {
         /// The iceoryx2 prefix, or the socket path.
         #[arg(long)]
         id: String,
+        /// The CPU to run on, or "any".
+        #[arg(long, default_value = "any")]
+        cpu: String,
     },
     /// Receive every ping and drop it (started by `ping --fanout`).
     Sink {
@@ -62,6 +71,9 @@ enum Command {
         /// The iceoryx2 prefix.
         #[arg(long)]
         id: String,
+        /// The CPU to run on, or "any".
+        #[arg(long, default_value = "any")]
+        cpu: String,
     },
 }
 
@@ -75,11 +87,25 @@ fn main() -> ExitCode {
     }
 }
 
+/// `--cpu N` or `any`.
+fn pin(cpu: &str) -> anyhow::Result<()> {
+    let cpu = match cpu {
+        "any" => None,
+        n => Some(n.parse().map_err(|_| anyhow::anyhow!("--cpu '{n}': expected a CPU number or 'any'"))?),
+    };
+    pingpong::pin_to(cpu).map(|_| ())
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Ping { transport, wait, samples, warmup, rate_hz, fanout, out } => {
-            let config =
-                PingConfig { transport, wait, samples, warmup, rate_hz, fanout, pong_exe: std::env::current_exe()? };
+        Command::Ping { transport, wait, samples, warmup, rate_hz, fanout, ping_cpu, pong_cpu, out } => {
+            let placement = match (ping_cpu, pong_cpu) {
+                (Some(a), Some(b)) if a == b => Placement::SameCore(a),
+                (Some(a), Some(b)) => Placement::CrossCore(a, b),
+                _ => Placement::Free,
+            };
+            let pong_exe = std::env::current_exe()?;
+            let config = PingConfig { transport, wait, samples, warmup, rate_hz, fanout, placement, pong_exe };
             let result = pingpong::ping(&config)?;
             if let Some(dir) = out {
                 result.save(&dir)?;
@@ -89,6 +115,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 "wait": wait.name(),
                 "rate_hz": rate_hz,
                 "fanout": fanout,
+                "placement": placement.name(),
                 "payload_bytes": size_of::<protocol::payloads::RawSample>(),
                 "one_way_us": Percentiles::of(&result.one_way),
                 "forward_us": Percentiles::of(&result.forward),
@@ -99,7 +126,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("{}", serde_json::to_string_pretty(&json)?);
             Ok(())
         }
-        Command::Pong { transport, wait, id } => pingpong::pong(transport, wait, &id),
-        Command::Sink { transport, wait, id } => pingpong::sink(transport, wait, &id),
+        Command::Pong { transport, wait, id, cpu } => {
+            pin(&cpu)?;
+            pingpong::pong(transport, wait, &id)
+        }
+        Command::Sink { transport, wait, id, cpu } => {
+            pin(&cpu)?;
+            pingpong::sink(transport, wait, &id)
+        }
     }
 }
