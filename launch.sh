@@ -121,7 +121,16 @@ for spec in "${FAULTS[@]}"; do
     [[ -n "${until:-}" ]] && echo "until_s = $until"
   } >> "$RUN_SCENARIO"
 done
-"$BIN/sensor-sim" check --scenario "$RUN_SCENARIO" >/dev/null || die "scenario with the --fault entries rejected (see the line above)"
+# --speed goes into the run's scenario, so every process (not only the sensor) knows the run is paced.
+if [[ -n "$SPEED" ]]; then
+  [[ "$SPEED" =~ ^[0-9]+([.][0-9]*)?([eE][+-]?[0-9]+)?$ ]] || die "--speed '$SPEED': expected a number >= 0"
+  if grep -qE '^[[:space:]]*speed[[:space:]]*=' "$RUN_SCENARIO"; then
+    sed -i -E "s/^([[:space:]]*)speed[[:space:]]*=.*/\1speed = $SPEED   # from launch.sh --speed/" "$RUN_SCENARIO"
+  else
+    sed -i -E "0,/^\[run\]/s//[run]\nspeed = $SPEED   # from launch.sh --speed/" "$RUN_SCENARIO"
+  fi
+fi
+"$BIN/sensor-sim" check --scenario "$RUN_SCENARIO" >/dev/null || die "scenario with the --fault or --speed options rejected (see the line above)"
 INDEX=0
 for spec in "${FAULTS[@]}"; do
   IFS='@:' read -r param at step ramp until <<< "$spec"

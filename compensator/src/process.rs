@@ -1,6 +1,8 @@
 //! `compensator run`: for every raw sample one nav sample, computed with the newest compensation.
 //!
-//! The newest estimate is taken first at every wake-up, then every pending raw sample is compensated.
+//! The newest estimate is taken first at every wake-up, then every pending raw sample is compensated. In an
+//! as-fast-as-possible run (speed 0) a sample of cycle j + 1 waits for the estimate of cycle j
+//! ([`estimate_due`]), as it would in real time: the nav solution depends on simulated time only.
 //! Counters: DIR/stats/compensator.json (rewritten every second and at the end).
 //!
 //! # Faults
@@ -97,6 +99,78 @@ fn take_estimate(
     *active = Some(ActiveCompensation::from_estimate(&e));
 }
 
+/// In an as-fast-as-possible run, the cycle boundary a sample must wait for: the estimate of the cycle that
+/// ended at or before the sample's time (boundary = ⌊t / cycle_s⌋·cycle_s) exists in simulated time before the
+/// sample does, so the compensator waits for it instead of racing the estimator (which may be a subscriber
+/// buffer behind): the nav solution then depends on the simulated time only, not on the processes' timing.
+/// `None` when the compensation in use is already that recent, or for the first cycle (nothing to wait for).
+fn estimate_due(sample: &RawSample, active: Option<&ActiveCompensation>, cycle_s: f64) -> Option<f64> {
+    let boundary = (sample.t_s / cycle_s).floor() * cycle_s;
+    let have = active.map_or(0.0, |a| a.cycle_end_s);
+    (boundary > 0.0 && have < boundary - 1e-9 * cycle_s).then_some(boundary)
+}
+
+/// How long an as-fast compensator waits for a due estimate before going on without it (then until an
+/// estimate arrives again it does not wait).
+pub const ESTIMATE_WAIT: Duration = Duration::from_secs(2);
+
+/// What compensating one raw sample needs across samples.
+struct Handler {
+    last: Last,
+    last_gap: Option<(u64, u64)>,
+    error: Option<protocol::BusError>,
+}
+
+impl Handler {
+    /// Screens, compensates and publishes one raw sample.
+    fn take(
+        &mut self,
+        sample: &RawSample,
+        active: Option<&ActiveCompensation>,
+        liveness: Liveness,
+        nav: &protocol::Sender<protocol::payloads::NavSample>,
+        counters: &mut Counters,
+        raw_latency: &mut LatencyHistogram,
+    ) {
+        let received_ns = monotonic_ns();
+        counters.raw_received += 1;
+        if let Some((instance, seq)) = self.last_gap
+            && instance == sample.sensor_instance
+            && sample.seq > seq + 1
+        {
+            counters.raw_gaps += sample.seq - seq - 1;
+        }
+        self.last_gap = Some((sample.sensor_instance, sample.seq));
+        if let Err((why, what)) = screen(sample, self.last) {
+            let count = counters.rejected.entry(why).or_default();
+            *count += 1;
+            if *count <= 5 || *count % LOG_EVERY == 0 {
+                log!(PROCESS, "rejected sample ({why}, {count} so far): {what}");
+            }
+            return;
+        }
+        self.last = Some((sample.sensor_instance, sample.seq, sample.t_s));
+        raw_latency.record_since(sample.origin_ns, received_ns);
+        let mut out = compensate(sample, active);
+        out.received_ns = received_ns;
+        if !liveness.all_up() {
+            counters.nav_degraded_upstream_down += 1;
+            out.degraded = 1;
+        }
+        counters.nav_degraded += u64::from(out.degraded);
+        out.published_ns = monotonic_ns();
+        match nav.send(out) {
+            Ok(_) => {
+                counters.nav_published += 1;
+                if counters.nav_published == 1 {
+                    log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+                }
+            }
+            Err(e) => self.error = Some(e),
+        }
+    }
+}
+
 pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyhow::Result<()> {
     let started_ns = monotonic_ns();
     run_dir.create()?;
@@ -128,72 +202,69 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         }
     }
 
-    let mut waiter = bus.waiter(&[&raw, &estimates])?.with_interval(Duration::from_secs(1))?;
-    let mut last: Last = None;
-    let mut last_gap: Option<(u64, u64)> = None;
+    let as_fast = scenario.run().speed == 0.0;
+    let cycle_s = scenario.run().cycle_s;
+    let mut handler = Handler { last: None, last_gap: None, error: None };
     let mut reported = Liveness { estimator: true, supervisor: true };
-    let mut error = None;
-    loop {
-        match waiter.wait()? {
-            WaitOutcome::Stop => break,
-            WaitOutcome::Tick => {
-                nav.update_connections()?;
-                save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
-                raw_latency.save(&raw_latency_path)?;
-                estimate_latency.save(&estimate_latency_path)?;
-            }
-            WaitOutcome::Ready | WaitOutcome::Timeout => {}
-        }
-        estimates.drain(|e| take_estimate(e, &mut counters, &mut active, &mut estimate_latency, started_ns))?;
-        let liveness = upstream.liveness();
-        if liveness != reported {
-            match liveness.down() {
-                down if down.is_empty() => log!(PROCESS, "estimator and supervisor running again: nav no longer flagged degraded for that"),
-                down => log!(PROCESS, "{} down: nav goes on with compensation id {}, flagged degraded",
-                    down.join(" and "), active.map_or(0, |a| a.id)),
-            }
-            reported = liveness;
-        }
-        raw.drain(|sample| {
-            let received_ns = monotonic_ns();
-            counters.raw_received += 1;
-            if let Some((instance, seq)) = last_gap
-                && instance == sample.sensor_instance
-                && sample.seq > seq + 1
-            {
-                counters.raw_gaps += sample.seq - seq - 1;
-            }
-            last_gap = Some((sample.sensor_instance, sample.seq));
-            if let Err((why, what)) = screen(&sample, last) {
-                let count = counters.rejected.entry(why).or_default();
-                *count += 1;
-                if *count <= 5 || *count % LOG_EVERY == 0 {
-                    log!(PROCESS, "rejected sample ({why}, {count} so far): {what}");
+    let mut held: Option<RawSample> = None;
+    // After a wait that timed out, samples are compensated with what there is until an estimate arrives again.
+    let mut hold_for_estimates = true;
+    'run: loop {
+        // Compensate until a sample needs an estimate that has not arrived (one WaitSet per process: the waiter
+        // is rebuilt after each such wait).
+        let mut waiter = bus.waiter(&[&raw, &estimates])?.with_interval(Duration::from_secs(1))?;
+        let due_boundary_s = 'compensate: loop {
+            match waiter.wait()? {
+                WaitOutcome::Stop => break 'run,
+                WaitOutcome::Tick => {
+                    nav.update_connections()?;
+                    save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
+                    raw_latency.save(&raw_latency_path)?;
+                    estimate_latency.save(&estimate_latency_path)?;
                 }
-                return;
+                WaitOutcome::Ready | WaitOutcome::Timeout => {}
             }
-            last = Some((sample.sensor_instance, sample.seq, sample.t_s));
-            raw_latency.record_since(sample.origin_ns, received_ns);
-            let mut out = compensate(&sample, active.as_ref());
-            out.received_ns = received_ns;
-            if !liveness.all_up() {
-                counters.nav_degraded_upstream_down += 1;
-                out.degraded = 1;
-            }
-            counters.nav_degraded += u64::from(out.degraded);
-            out.published_ns = monotonic_ns();
-            match nav.send(out) {
-                Ok(_) => {
-                    counters.nav_published += 1;
-                    if counters.nav_published == 1 {
-                        log!(PROCESS, "first sample published since start (pid {})", std::process::id());
-                    }
+            let before = counters.estimates_received;
+            estimates.drain(|e| take_estimate(e, &mut counters, &mut active, &mut estimate_latency, started_ns))?;
+            hold_for_estimates |= counters.estimates_received > before;
+            let liveness = upstream.liveness();
+            if liveness != reported {
+                match liveness.down() {
+                    down if down.is_empty() => log!(PROCESS, "estimator and supervisor running again: nav no longer flagged degraded for that"),
+                    down => log!(PROCESS, "{} down: nav goes on with compensation id {}, flagged degraded",
+                        down.join(" and "), active.map_or(0, |a| a.id)),
                 }
-                Err(e) => error = Some(e),
+                reported = liveness;
             }
-        })?;
-        if let Some(e) = error.take() {
-            return Err(e.into());
+            loop {
+                let Some(sample) = held.take().map_or_else(|| raw.try_recv(), |s| Ok(Some(s)))? else { break };
+                if as_fast && hold_for_estimates && liveness.estimator
+                    && let Some(boundary) = estimate_due(&sample, active.as_ref(), cycle_s)
+                {
+                    held = Some(sample);
+                    break 'compensate boundary;
+                }
+                handler.take(&sample, active.as_ref(), liveness, &nav, &mut counters, &mut raw_latency);
+                if let Some(e) = handler.error.take() {
+                    return Err(e.into());
+                }
+            }
+        };
+        drop(waiter);
+        // In simulated time the estimate of the cycle that ended at the boundary exists before the next sample.
+        let mut waiter = bus.waiter(&[&estimates])?;
+        let deadline = Instant::now() + ESTIMATE_WAIT;
+        while active.is_none_or(|a| a.cycle_end_s < due_boundary_s) {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() || !upstream.liveness().estimator {
+                hold_for_estimates = false;
+                log!(PROCESS, "no estimate for the cycle ending at {due_boundary_s} s within {ESTIMATE_WAIT:?}: compensating with what there is until one arrives");
+                break;
+            }
+            if waiter.wait_timeout(left.min(Duration::from_millis(50)))? == WaitOutcome::Stop {
+                break 'run;
+            }
+            estimates.drain(|e| take_estimate(e, &mut counters, &mut active, &mut estimate_latency, started_ns))?;
         }
     }
     raw_latency.save(&raw_latency_path)?;
