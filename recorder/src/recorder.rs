@@ -36,7 +36,8 @@ impl Expected {
 pub const RAW_TO_NAV: &str = "raw_to_nav";
 /// Latency file stem of raw → nav open loop: from the raw sample's intended send time (`raw.intended_ns`, set by a
 /// paced sensor-sim) to the recorder's reception of its nav sample, so a late sender counts too (no coordinated
-/// omission). Nav samples whose raw sample the recorder has not seen are left out.
+/// omission). A nav sample may arrive before its own raw sample (the compensator was served first): its reception
+/// time waits for the raw sample then. Nav samples whose raw sample never arrives are left out.
 pub const RAW_TO_NAV_INTENDED: &str = "raw_to_nav_intended";
 /// Latency file stem of raw → recorder (`raw.origin_ns` to the recorder's reception of the raw sample).
 pub const RAW_TO_RECORDER: &str = "raw_to_recorder";
@@ -139,13 +140,23 @@ pub struct Recorder<S: Sink> {
     commands: BTreeMap<u64, ModeCommand>,
     commands_received: u64,
     latency: Latencies,
-    /// `(seq, intended_ns)` of recent raw samples, at `seq % INTENDED_SLOTS`, for [`RAW_TO_NAV_INTENDED`].
-    intended: Box<[(u64, u64)]>,
+    /// For [`RAW_TO_NAV_INTENDED`], at `seq % INTENDED_SLOTS`: whichever of a sample's raw and nav arrived first.
+    intended: Box<[(u64, FirstStamp)]>,
     restored_without_truth: u64,
 }
 
-/// Raw samples whose intended send time is remembered until their nav sample arrives.
+/// Samples whose first stamp (raw or nav) is remembered until the other one arrives.
 const INTENDED_SLOTS: usize = 1 << 16;
+
+/// What arrived first of a sample's raw and nav, for the open-loop latency.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FirstStamp {
+    None,
+    /// The raw sample, with its intended send time \[ns\].
+    Intended(u64),
+    /// The nav sample, with its reception time \[ns\].
+    NavReceived(u64),
+}
 
 impl<S: Sink> Recorder<S> {
     /// A recorder expecting `expected`, writing its records to `sink`.
@@ -175,7 +186,7 @@ impl<S: Sink> Recorder<S> {
             commands: BTreeMap::new(),
             commands_received: 0,
             latency: Latencies::default(),
-            intended: vec![(u64::MAX, 0); INTENDED_SLOTS].into_boxed_slice(),
+            intended: vec![(u64::MAX, FirstStamp::None); INTENDED_SLOTS].into_boxed_slice(),
             restored_without_truth: 0,
         }
     }
@@ -186,7 +197,14 @@ impl<S: Sink> Recorder<S> {
         if self.raw.insert(raw.seq) {
             self.latency.raw_to_recorder.record_since(raw.origin_ns, now_ns);
         }
-        self.intended[raw.seq as usize % INTENDED_SLOTS] = (raw.seq, raw.intended_ns);
+        let slot = &mut self.intended[raw.seq as usize % INTENDED_SLOTS];
+        match *slot {
+            (seq, FirstStamp::NavReceived(nav_ns)) if seq == raw.seq => {
+                self.latency.raw_to_nav_intended.record_since(raw.intended_ns, nav_ns);
+                *slot = (seq, FirstStamp::None);
+            }
+            _ => *slot = (raw.seq, FirstStamp::Intended(raw.intended_ns)),
+        }
     }
 
     /// A truth sample: joined with its nav sample.
@@ -208,10 +226,13 @@ impl<S: Sink> Recorder<S> {
             self.degraded += 1;
         }
         self.latency.raw_to_nav.record_since(nav.origin_ns, now_ns);
-        if let (seq, intended_ns) = self.intended[nav.seq as usize % INTENDED_SLOTS]
-            && seq == nav.seq
-        {
-            self.latency.raw_to_nav_intended.record_since(intended_ns, now_ns);
+        let slot = &mut self.intended[nav.seq as usize % INTENDED_SLOTS];
+        match *slot {
+            (seq, FirstStamp::Intended(intended_ns)) if seq == nav.seq => {
+                self.latency.raw_to_nav_intended.record_since(intended_ns, now_ns);
+                *slot = (seq, FirstStamp::None);
+            }
+            _ => *slot = (nav.seq, FirstStamp::NavReceived(now_ns)),
         }
         self.latency.nav_to_recorder.record_since(nav.published_ns, now_ns);
         let latency_us = now_ns.saturating_sub(nav.origin_ns) as f64 / 1000.0;
@@ -560,7 +581,7 @@ pub(crate) mod tests {
 
     #[test]
     fn open_loop_latency_counts_from_the_intended_send_time() {
-        let mut r = Recorder::new(Expected { samples: 3, cycles: 1 }, NullSink);
+        let mut r = Recorder::new(Expected { samples: 4, cycles: 1 }, NullSink);
         for seq in 0..2 {
             // Sent 30 µs late; its nav arrives 100 µs after it was sent.
             let intended_ns = 1_000_000 * seq;
@@ -568,11 +589,15 @@ pub(crate) mod tests {
             let nav = NavSample { origin_ns: intended_ns + 30_000, ..nav(seq) };
             r.on_nav(&nav, intended_ns + 130_000).unwrap();
         }
-        r.on_nav(&nav(2), 2_100_000).unwrap(); // its raw sample never arrived: left out of the open-loop histogram
+        r.on_nav(&nav(2), 2_100_000).unwrap(); // its raw sample never arrives: left out of the open-loop histogram
+        // Nav before its raw sample: counted when the raw sample comes, from the nav's reception time.
+        r.on_nav(&NavSample { origin_ns: 3_000_000, ..nav(3) }, 3_120_000).unwrap();
+        r.on_raw(&RawSample { intended_ns: 3_000_000, origin_ns: 3_000_000, ..raw(3) }, 3_150_000);
         let l = r.latencies();
-        assert_eq!((l.raw_to_nav.count(), l.raw_to_nav_intended.count()), (3, 2));
+        assert_eq!((l.raw_to_nav.count(), l.raw_to_nav_intended.count()), (4, 3));
+        assert!((l.raw_to_nav_intended.histogram().min() as f64 - 120_000.0).abs() < 200.0);
         assert!((l.raw_to_nav_intended.histogram().max() as f64 - 130_000.0).abs() < 200.0);
-        assert!((l.raw_to_nav.histogram().max() as f64 - 100_000.0).abs() < 200.0);
+        assert!((l.raw_to_nav.histogram().max() as f64 - 120_000.0).abs() < 200.0);
     }
 
     #[test]
