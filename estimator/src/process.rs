@@ -169,7 +169,8 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let fixed_mode = scenario.run().mode != RunMode::Auto;
     let latency_path = run_dir.latency("raw_to_estimator");
     let mut latency = LatencyHistogram::load(&latency_path)?.unwrap_or_default();
-    // Supervisor decision (ModeCommand::decided_ns) → received here.
+    // Supervisor decision (ModeCommand::decided_ns) → received here. Saved only when the process stops: one
+    // file write (with fsync) less per cycle boundary, where every raw sample waits.
     let mode_latency_path = run_dir.latency("mode_to_estimator");
     let mut mode_latency = LatencyHistogram::load(&mode_latency_path)?.unwrap_or_default();
 
@@ -275,7 +276,6 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                         log!(PROCESS, "first sample published since start (pid {})", std::process::id());
                     }
                     latency.save(&latency_path)?;
-                    mode_latency.save(&mode_latency_path)?;
                     save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
                 }
                 if let Some(report) = reports.last() {
