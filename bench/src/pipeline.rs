@@ -304,15 +304,38 @@ fn stop_leftovers(dir: &Path, prefix: &str) {
     }
 }
 
-/// `(samples, seconds)` of sensor-sim's last "finished after N samples in X s" log line.
+/// `(samples, seconds)` of sensor-sim's last "finished after N samples in X s" log line. X is printed with
+/// 10 ms resolution, so the time is taken from the millisecond stamps of that line and of the "publishing …"
+/// line before it when both are there (X otherwise).
 pub fn published(log: &Path) -> Option<(u64, f64)> {
     let text = std::fs::read_to_string(log).ok()?;
-    let line = text.lines().rev().find(|l| l.contains(" after ") && l.contains(" samples in "))?;
+    let lines: Vec<&str> = text.lines().collect();
+    let end = lines.iter().rposition(|l| l.contains(" after ") && l.contains(" samples in "))?;
+    let line = lines[end];
     let after = line.split(" after ").nth(1)?;
-    let mut words = after.split_whitespace();
-    let n: u64 = words.next()?.parse().ok()?;
-    let seconds: f64 = after.split(" samples in ").nth(1)?.split_whitespace().next()?.parse().ok()?;
+    let n: u64 = after.split_whitespace().next()?.parse().ok()?;
+    let printed: f64 = after.split(" samples in ").nth(1)?.split_whitespace().next()?.parse().ok()?;
+    let start = lines[..end].iter().rposition(|l| l.contains(": publishing "));
+    let stamped = start.and_then(|start| {
+        let d = stamp_s(line)? - stamp_s(lines[start])?;
+        Some(if d < 0.0 { d + 86_400.0 } else { d })
+    });
+    // The stamps bracket the loop (plus a checkpoint), so they may only exceed the printed time a little.
+    let seconds = match stamped {
+        Some(d) if d > 0.0 && (d - printed).abs() <= 0.02 + 0.01 * printed => d,
+        _ => printed,
+    };
     Some((n, seconds))
+}
+
+/// Seconds of the day of a log line's `YYYY-MM-DDTHH:MM:SS.mmmZ` stamp.
+fn stamp_s(line: &str) -> Option<f64> {
+    let time = line.get(11..23)?;
+    let mut parts = time.split(':');
+    let h: f64 = parts.next()?.parse().ok()?;
+    let m: f64 = parts.next()?.parse().ok()?;
+    let s: f64 = parts.next()?.parse().ok()?;
+    Some(h * 3600.0 + m * 60.0 + s)
 }
 
 /// Every `STEM.hdr` of `dir`.
@@ -452,7 +475,10 @@ mod tests {
             "2026-12-14T03:25:24.384Z sensor-sim: publishing 20000 samples\n2026-12-14T03:25:44.387Z sensor-sim: finished after 20000 samples in 20.00 s (next seq 20000); raw sender: SendStats { sent: 20000 }\n",
         )
         .unwrap();
-        assert_eq!(published(&log), Some((20000, 20.0)));
+        // The stamps (20.003 s apart) are finer than the printed 20.00 s.
+        let (n, s) = published(&log).unwrap();
+        assert_eq!(n, 20000);
+        assert!((s - 20.003).abs() < 1e-9, "{s}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
