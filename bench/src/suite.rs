@@ -606,6 +606,10 @@ fn draw(
         w.dedup();
         w
     };
+    let placement_label = match primary_placement() {
+        Placement::CrossCore(a, b) => format!("CPU {a} → {b}"),
+        _ => "back to back".to_string(),
+    };
     let limit_curves = |wait: Wait, hops: f64| -> Vec<Curve> {
         let mut out = Vec::new();
         for (transport, color, what) in
@@ -613,7 +617,7 @@ fn draw(
         {
             if let Some(l) = limits.get(&(transport, wait)) {
                 out.push(Curve {
-                    label: format!("limit: {}{what}, back to back", if hops > 1.0 { "2 × " } else { "" }),
+                    label: format!("limit: {}{what}, {}", if hops > 1.0 { "2 × " } else { "" }, placement_label),
                     points: curve(&l.one_way, hops),
                     color,
                     dashed: true,
@@ -624,7 +628,7 @@ fn draw(
             && let Some(l) = set.same_core.get(&Transport::Iceoryx2)
         {
             out.push(Curve {
-                label: format!("limit: {}iceoryx2, both on one CPU", if hops > 1.0 { "2 × " } else { "" }),
+                label: format!("limit: {}iceoryx2, one CPU", if hops > 1.0 { "2 × " } else { "" }),
                 points: curve(&l.one_way, hops),
                 color: SAME_CORE,
                 dashed: true,
