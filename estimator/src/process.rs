@@ -134,6 +134,7 @@ pub fn runner_config(scenario: &Scenario) -> RunnerConfig {
         reduced: ParamSet::REDUCED_DEFAULT,
         initial_active: if run.mode == RunMode::Reduced { ParamSet::REDUCED_DEFAULT } else { ParamSet::FULL },
         sample_period_s: Some(1.0 / run.rate_hz),
+        run_end_s: Some(run.duration_s),
     }
 }
 

@@ -36,6 +36,9 @@ pub struct RunnerConfig {
     /// Time between samples [s], if known: a cycle then closes on its last sample (the next is due at t + period ≥ t1 − period/2)
     /// instead of waiting for the first sample of the next one, so the last cycle of a run is solved too.
     pub sample_period_s: Option<f64>,
+    /// End of the run [s], if known: with the sample period, a last cycle cut short by the end of the run
+    /// closes on the run's last sample, so a duration that is not a whole number of cycles loses no estimate.
+    pub run_end_s: Option<f64>,
 }
 
 /// One epoch of INS indications and meter readings, as the process receives it.
@@ -210,8 +213,9 @@ impl Runner {
         }
         self.state.last_t_s = Some(epoch.t_s);
         self.last_seq = epoch.seq;
+        let end_s = self.config.run_end_s.map_or(self.cycle_end_s(), |run_end| run_end.min(self.cycle_end_s()));
         if let Some(period) = self.config.sample_period_s
-            && epoch.t_s + 1.5 * period >= self.cycle_end_s()
+            && epoch.t_s + 1.5 * period >= end_s
         {
             reports.push(self.close_cycle());
         }

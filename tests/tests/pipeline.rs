@@ -120,3 +120,18 @@ fn a_second_raw_publisher_is_refused() {
     assert!(holder.wait().unwrap().success());
     assert_clean(&run);
 }
+
+/// A duration that is not a whole number of cycles: the last, shorter cycle is estimated too, on the run's
+/// last sample, and the run is complete.
+#[test]
+fn a_last_partial_cycle_is_estimated() {
+    let run = Run::new("partial_cycle");
+    let path = write_scenario(&run.dir, "partial.toml", &short_text().replace("duration_s = 7200", "duration_s = 6900"));
+    let out = run.launch(&path, &[], CAP);
+    assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stderr), run.logs());
+    let s = run.summary();
+    assert_eq!(s["complete"], true, "{}", run.logs());
+    assert_eq!(s["cycles"].as_array().unwrap().len(), 12);
+    assert_eq!(s["samples"]["nav"].as_u64(), Some(6900));
+    assert_clean(&run);
+}
