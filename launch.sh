@@ -146,7 +146,13 @@ export SELFORG_PREFIX="$PREFIX" SELFORG_RUN_DIR="$OUT" SELFORG_SCENARIO="$RUN_SC
 # (the only writer) whenever a line was added; the recorder copies it into summary.json.
 FAULT_LINES=-1
 sync_faults() {
-  local n; n=$(cat "$OUT/faults.jsonl" "$OUT/recoveries.jsonl" 2>/dev/null | wc -l)
+  # Counted with builtins only: this runs ten times a second beside the pipeline (a fork costs ~1 ms of CPU).
+  local n=0 f lines
+  for f in "$OUT/faults.jsonl" "$OUT/recoveries.jsonl"; do
+    [[ -f "$f" ]] || continue
+    mapfile -t lines < "$f"
+    n=$((n + ${#lines[@]}))
+  done
   [[ $n -eq $FAULT_LINES ]] && return
   FAULT_LINES=$n
   {

@@ -175,7 +175,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let started_ns = monotonic_ns();
     run_dir.create()?;
     let backpressure = if scenario.run().speed > 0.0 { Backpressure::Discard } else { Backpressure::Block };
-    let mut upstream = Upstream::new(&bus_config.prefix)?;
+    let upstream = Upstream::start(&bus_config.prefix)?;
     let bus = Bus::open(bus_config, PROCESS)?;
     let raw = bus.subscriber(services::RAW)?;
     let estimates = bus.subscriber(services::ESTIMATE)?;

@@ -7,11 +7,18 @@
 //! happened. A stopped (SIGSTOP) process still has a live node: a stall shows up instead as a compensation
 //! that gets too old ([`ActiveCompensation::is_stale_at`](crate::compensate::ActiveCompensation::is_stale_at)).
 //!
-//! Listing the nodes costs a few file operations per node, so it is done at most every [`CHECK_EVERY`].
+//! Listing the nodes costs a few file operations per node (0.6–0.9 ms on the 2-vCPU VM), far more than
+//! compensating a sample (≈ 1 µs). So it is not done on the data path: a watcher thread lists them every
+//! [`CHECK_EVERY`] (sleeping in between) and publishes the answer in an atomic the data path reads for free.
+//! Measured (bench, 1 kHz): done inline it put a 0.6–4 ms delay on one nav sample every 50 ms and alone made
+//! raw → nav p99.9 2.4 ms.
 
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::{CallbackProgression, Node, NodeState, ipc};
-use std::time::{Duration, Instant};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
+use std::thread::JoinHandle;
+use std::time::Duration;
 
 /// The longest a dead upstream process goes unnoticed.
 pub const CHECK_EVERY: Duration = Duration::from_millis(50);
@@ -35,43 +42,97 @@ impl Liveness {
     pub fn down(&self) -> Vec<&'static str> {
         [(self.estimator, WATCHED[0]), (self.supervisor, WATCHED[1])].into_iter().filter(|(up, _)| !up).map(|(_, n)| n).collect()
     }
+
+    fn to_bits(self) -> u8 {
+        u8::from(self.estimator) | u8::from(self.supervisor) << 1
+    }
+
+    fn from_bits(bits: u8) -> Liveness {
+        Liveness { estimator: bits & 1 != 0, supervisor: bits & 2 != 0 }
+    }
 }
 
-/// Rate-limited liveness of the upstream processes under one prefix.
+/// Lists the nodes under `config`'s prefix once. `None` when listing failed (that says nothing about the
+/// processes).
+fn list(config: &iceoryx2::config::Config) -> Option<Liveness> {
+    let mut seen = Liveness { estimator: false, supervisor: false };
+    Node::<ipc::Service>::list(config, |state| {
+        if let NodeState::Alive(view) = state
+            && let Some(details) = view.details()
+        {
+            match details.name().as_str() {
+                "estimator" => seen.estimator = true,
+                "supervisor" => seen.supervisor = true,
+                _ => {}
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .ok()
+    .map(|_| seen)
+}
+
+/// What the watcher thread and the data path share.
+struct Shared {
+    liveness_bits: AtomicU8,
+    stop: AtomicBool,
+}
+
+/// The liveness of the upstream processes under one prefix, kept current by a watcher thread (stopped and
+/// joined on drop).
 pub struct Upstream {
-    config: iceoryx2::config::Config,
-    checked: Option<Instant>,
-    last: Liveness,
+    shared: Arc<Shared>,
+    watcher: Option<JoinHandle<()>>,
 }
 
 impl Upstream {
-    pub fn new(prefix: &str) -> Result<Upstream, protocol::BusError> {
-        Ok(Upstream { config: protocol::iceoryx2_config(prefix)?, checked: None, last: Liveness { estimator: true, supervisor: true } })
+    /// Lists the nodes once (so the first answer is a real one), then starts the watcher thread.
+    pub fn start(prefix: &str) -> Result<Upstream, protocol::BusError> {
+        let config = protocol::iceoryx2_config(prefix)?;
+        let first = list(&config).unwrap_or(Liveness { estimator: true, supervisor: true });
+        let shared = Arc::new(Shared { liveness_bits: AtomicU8::new(first.to_bits()), stop: AtomicBool::new(false) });
+        let watched = Arc::clone(&shared);
+        let watcher = std::thread::Builder::new()
+            .name("upstream-liveness".into())
+            .spawn(move || {
+                while !watched.stop.load(Ordering::Acquire) {
+                    std::thread::park_timeout(CHECK_EVERY);
+                    if let Some(now) = list(&config) {
+                        watched.liveness_bits.store(now.to_bits(), Ordering::Release);
+                    }
+                }
+            })
+            .expect("spawning the upstream-liveness thread");
+        Ok(Upstream { shared, watcher: Some(watcher) })
     }
 
-    /// The liveness, listed again if the last look is older than [`CHECK_EVERY`]. A failure to list keeps the
-    /// previous answer (it says nothing about the processes).
-    pub fn liveness(&mut self) -> Liveness {
-        if self.checked.is_some_and(|t| t.elapsed() < CHECK_EVERY) {
-            return self.last;
+    /// The latest listed liveness (at most [`CHECK_EVERY`] plus one listing old). Costs one atomic load.
+    pub fn liveness(&self) -> Liveness {
+        Liveness::from_bits(self.shared.liveness_bits.load(Ordering::Acquire))
+    }
+}
+
+impl Drop for Upstream {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::Release);
+        if let Some(watcher) = self.watcher.take() {
+            watcher.thread().unpark();
+            let _ = watcher.join();
         }
-        self.checked = Some(Instant::now());
-        let mut seen = Liveness { estimator: false, supervisor: false };
-        let listed = Node::<ipc::Service>::list(&self.config, |state| {
-            if let NodeState::Alive(view) = state
-                && let Some(details) = view.details()
-            {
-                match details.name().as_str() {
-                    "estimator" => seen.estimator = true,
-                    "supervisor" => seen.supervisor = true,
-                    _ => {}
-                }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn liveness_bits_round_trip() {
+        for estimator in [false, true] {
+            for supervisor in [false, true] {
+                let l = Liveness { estimator, supervisor };
+                assert_eq!(Liveness::from_bits(l.to_bits()), l);
             }
-            CallbackProgression::Continue
-        });
-        if listed.is_ok() {
-            self.last = seen;
         }
-        self.last
     }
 }

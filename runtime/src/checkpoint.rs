@@ -1,5 +1,13 @@
-//! Checkpoints: JSON written to a temporary file, flushed, then renamed over the old one, so a process killed
-//! at any instant leaves either the previous or the new checkpoint, never a torn one.
+//! Checkpoints: JSON written to a temporary file, then renamed over the old one, so a process killed at any
+//! instant leaves either the previous or the new checkpoint, never a torn one.
+//!
+//! Durability is the restart contract's (architecture.md): a checkpoint survives the death of the process that
+//! wrote it — the written pages belong to the kernel once `write` returns. It is not synced to the disk: an
+//! fsync costs 1–5 ms on the VM's virtual disk and the sensor checkpoints every 100 ms on its publishing
+//! thread (measured: the fsyncs were a 1–2 ms raw → nav delay ten times a second). A machine crash can lose the
+//! last checkpoints (or, on file systems without rename ordering, leave an empty file, which
+//! [`load_checkpoint`] reports as corrupt, naming the file): a run does not survive its machine anyway, its
+//! shared memory does not.
 
 use serde::{Serialize, de::DeserializeOwned};
 use std::io::Write;
@@ -13,13 +21,13 @@ pub enum CheckpointError {
     Corrupt { path: PathBuf, source: serde_json::Error },
 }
 
-/// Writes `bytes` to `path` atomically (temporary file in the same directory, fsync, rename).
+/// Writes `bytes` to `path` atomically with respect to process death (temporary file in the same directory,
+/// then rename; no fsync, see the module docs).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
     let io = |source| CheckpointError::Io { path: path.to_path_buf(), source };
     let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
     let mut file = std::fs::File::create(&tmp).map_err(io)?;
     file.write_all(bytes).map_err(io)?;
-    file.sync_all().map_err(io)?;
     std::fs::rename(&tmp, path).map_err(io)
 }
 

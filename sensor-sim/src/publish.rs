@@ -92,11 +92,12 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir, options
         if speed > 0.0 {
             sleep_until(intended_ns);
         }
-        truth.send(truth_payload(&sample))?;
+        // raw first: it is the latency path (truth only feeds the recorder, which would otherwise be woken first).
         let mut payload = raw_payload(&sample, instance);
         payload.origin_ns = monotonic_ns();
         payload.intended_ns = if speed > 0.0 { intended_ns } else { payload.origin_ns };
         raw.send(payload)?;
+        truth.send(truth_payload(&sample))?;
         published += 1;
         if published == 1 {
             log!(PROCESS, "first sample published since start (pid {})", std::process::id());
