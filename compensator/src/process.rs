@@ -5,6 +5,10 @@
 //! ([`estimate_due`]), as it would in real time: the nav solution depends on simulated time only.
 //! Counters: DIR/stats/compensator.json (rewritten every second and at the end).
 //!
+//! Latency: nothing slow runs on this thread while samples flow. The upstream liveness is listed by a
+//! watcher thread and the histograms are saved by a saver thread, both under `SCHED_IDLE`
+//! ([`runtime::sched`]).
+//!
 //! # Faults
 //! - Restart: a (re)started compensator gets the latest estimate from the service's history. When an estimate
 //!   was published in this run before (the estimator's checkpoint exists) and the estimator is running, it
@@ -186,6 +190,8 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let (raw_latency_path, estimate_latency_path) = (run_dir.latency("raw_to_compensator"), run_dir.latency("estimate_to_compensator"));
     let mut raw_latency = LatencyHistogram::load(&raw_latency_path)?.unwrap_or_default();
     let mut estimate_latency = LatencyHistogram::load(&estimate_latency_path)?.unwrap_or_default();
+    // Saves every second off this thread (≈ 0.5 ms each); the last ones below are written synchronously.
+    let saver = runtime::latency::HistogramSaver::start(PROCESS);
 
     if run_dir.checkpoint("estimator").exists() && upstream.liveness().estimator {
         let deadline = Instant::now() + HISTORY_WAIT;
@@ -219,8 +225,8 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                 WaitOutcome::Tick => {
                     nav.update_connections()?;
                     save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
-                    raw_latency.save(&raw_latency_path)?;
-                    estimate_latency.save(&estimate_latency_path)?;
+                    saver.save(&raw_latency_path, &raw_latency);
+                    saver.save(&estimate_latency_path, &estimate_latency);
                 }
                 WaitOutcome::Ready | WaitOutcome::Timeout => {}
             }
@@ -267,6 +273,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             estimates.drain(|e| take_estimate(e, &mut counters, &mut active, &mut estimate_latency, started_ns))?;
         }
     }
+    saver.finish();
     raw_latency.save(&raw_latency_path)?;
     estimate_latency.save(&estimate_latency_path)?;
     save_checkpoint(&run_dir.stats(PROCESS), &counters)?;

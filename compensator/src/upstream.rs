@@ -10,6 +10,8 @@
 //! Listing the nodes costs a few file operations per node (0.6–0.9 ms on the 2-vCPU VM), far more than
 //! compensating a sample (≈ 1 µs). So it is not done on the data path: a watcher thread lists them every
 //! [`CHECK_EVERY`] (sleeping in between) and publishes the answer in an atomic the data path reads for free.
+//! The thread runs under `SCHED_IDLE` ([`runtime::sched`]): when it shares a CPU with the data path (the
+//! compensator pinned beside the sensor), a raw sample arriving preempts the listing at once.
 //! Measured (bench, 1 kHz): done inline it put a 0.6–4 ms delay on one nav sample every 50 ms and alone made
 //! raw → nav p99.9 2.4 ms.
 
@@ -95,6 +97,10 @@ impl Upstream {
         let watcher = std::thread::Builder::new()
             .name("upstream-liveness".into())
             .spawn(move || {
+                // Runs only when the CPU has nothing else to do: the data path preempts it.
+                if let Err(e) = runtime::sched::make_current_thread_background() {
+                    runtime::log!("compensator", "warning: the upstream-liveness thread stays at normal priority: {e}");
+                }
                 while !watched.stop.load(Ordering::Acquire) {
                     std::thread::park_timeout(CHECK_EVERY);
                     if let Some(now) = list(&config) {

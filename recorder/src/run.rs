@@ -120,7 +120,7 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     let estimate = bus.subscriber(services::ESTIMATE)?;
     let mode = bus.subscriber(services::MODE)?;
     let raw = bus.subscriber(services::RAW)?;
-    let ports = Ports { raw, truth, estimate, mode, nav };
+    let ports = Ports { raw, truth, estimate, mode, nav, saver: runtime::latency::HistogramSaver::start(PROCESS) };
     let mut waiter = bus
         .waiter(&[&ports.raw, &ports.truth, &ports.estimate, &ports.mode, &ports.nav])?
         .with_interval(options.flush_every)?;
@@ -169,6 +169,9 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     drop(waiter);
 
     recorder.finish()?;
+    // The queued saves first (they write the same files), then the final histograms.
+    let Ports { saver, .. } = ports;
+    saver.finish();
     save_latencies(&recorder, &run_dir);
     let cx = SummaryContext {
         scenario_path: &args.scenario,
@@ -219,6 +222,8 @@ struct Ports {
     estimate: Receiver<protocol::payloads::Estimate>,
     mode: Receiver<protocol::payloads::ModeCommand>,
     nav: Receiver<protocol::payloads::NavSample>,
+    /// Writes the latency histograms off the nav path.
+    saver: runtime::latency::HistogramSaver,
 }
 
 /// How many samples one drain took from each receiver.
@@ -238,8 +243,8 @@ impl Drained {
 }
 
 impl Ports {
-    /// Empties every receiver into `recorder`; saves the latency histograms when an estimate (a cycle end)
-    /// arrived.
+    /// Empties every receiver into `recorder`; queues the latency histograms for saving when an estimate (a
+    /// cycle end) arrived (written by the saver thread, off the nav path: ≈ 0.5 ms per histogram).
     fn drain<S: Sink>(&self, recorder: &mut Recorder<S>, run_dir: &RunDir) -> Result<Drained, RecorderError> {
         let mut n = Drained::default();
         while let Some(command) = self.mode.try_recv()? {
@@ -263,7 +268,9 @@ impl Ports {
             n.nav += 1;
         }
         if n.estimate > 0 {
-            save_latencies(recorder, run_dir);
+            for (stem, histogram) in recorder.latencies().named() {
+                self.saver.save(&run_dir.latency(stem), histogram);
+            }
         }
         Ok(n)
     }

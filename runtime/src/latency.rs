@@ -104,3 +104,89 @@ mod tests {
         assert_eq!(a.negative, 1);
     }
 }
+
+/// Saves latency histograms on a background thread, so the process's own thread never pays for it.
+///
+/// A save serializes the histogram (V2 + deflate) and writes it: ≈ 0.5 ms per histogram on the 2-vCPU VM,
+/// which on the data path's CPU delayed nav samples at every cycle end. [`save`](Self::save) only clones the
+/// histogram (≈ 10 µs) and queues it; the saver thread runs under `SCHED_IDLE` ([`crate::sched`]), so it
+/// writes when the CPU has nothing else to do. Saves of one path are written in the order they were queued.
+/// A failed save is logged naming the file and counted ([`finish`](Self::finish) returns the count); it never
+/// stops the process (a histogram is a measurement, not state).
+pub struct HistogramSaver {
+    queue: Option<crossbeam_channel::Sender<(std::path::PathBuf, LatencyHistogram)>>,
+    thread: Option<std::thread::JoinHandle<u64>>,
+}
+
+impl HistogramSaver {
+    /// Starts the saver thread; `process` names the process in its log lines.
+    pub fn start(process: &'static str) -> HistogramSaver {
+        let (queue, saves) = crossbeam_channel::unbounded::<(std::path::PathBuf, LatencyHistogram)>();
+        let thread = std::thread::Builder::new()
+            .name("histogram-saver".into())
+            .spawn(move || {
+                if let Err(e) = crate::sched::make_current_thread_background() {
+                    crate::log!(process, "warning: the histogram saver stays at normal priority: {e}");
+                }
+                let mut failed = 0;
+                for (path, histogram) in saves {
+                    if let Err(e) = histogram.save(&path) {
+                        failed += 1;
+                        crate::log!(process, "warning: {}: {e}", path.display());
+                    }
+                }
+                failed
+            })
+            .expect("spawning the histogram-saver thread");
+        HistogramSaver { queue: Some(queue), thread: Some(thread) }
+    }
+
+    /// Queues a copy of `histogram` to be saved to `path`.
+    pub fn save(&self, path: &Path, histogram: &LatencyHistogram) {
+        let copy = LatencyHistogram { histogram: histogram.histogram.clone(), negative: histogram.negative };
+        if let Some(queue) = &self.queue {
+            // The receiver lives as long as the thread, which ends only after `finish` dropped the sender.
+            let _ = queue.send((path.to_path_buf(), copy));
+        }
+    }
+
+    /// Writes everything queued, stops the thread and returns how many saves failed.
+    pub fn finish(mut self) -> u64 {
+        self.stop()
+    }
+
+    fn stop(&mut self) -> u64 {
+        drop(self.queue.take());
+        self.thread.take().map_or(0, |t| t.join().unwrap_or(1))
+    }
+}
+
+impl Drop for HistogramSaver {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+#[cfg(test)]
+mod saver_tests {
+    use super::*;
+
+    #[test]
+    fn queued_saves_are_written_in_order_and_finish_waits_for_them() {
+        let dir = std::env::temp_dir().join(format!("selforg-saver-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("hop.hdr");
+        let saver = HistogramSaver::start("test");
+        let mut h = LatencyHistogram::new();
+        for n in 1..=50u64 {
+            h.record_since(0, 1000 * n);
+            saver.save(&path, &h);
+        }
+        assert_eq!(saver.finish(), 0);
+        assert_eq!(LatencyHistogram::load(&path).unwrap().unwrap().count(), 50, "the last save queued is the file");
+        let bad = HistogramSaver::start("test");
+        bad.save(&dir.join("missing-dir").join("x.hdr"), &h);
+        assert_eq!(bad.finish(), 1, "a failed save is counted");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

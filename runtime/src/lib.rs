@@ -1,5 +1,5 @@
 //! What every selforg process shares that is not the IPC contract: the common command-line options, the run
-//! directory's layout, atomic checkpoints, log lines and latency histogram files.
+//! directory's layout, atomic checkpoints, log lines, latency histogram files and background scheduling.
 //!
 //! # Layout
 //! - [`args`]: `--prefix`, `--run-dir`, `--scenario`, `--busy-poll` ([`ProcessArgs`]).
@@ -7,12 +7,14 @@
 //! - [`checkpoint`]: write-temporary-then-rename JSON checkpoints.
 //! - [`log`]: one-line, time-stamped log messages naming the process.
 //! - [`latency`]: HDR histograms of one hop, saved to and merged from the run directory.
+//! - [`sched`]: background threads under `SCHED_IDLE`, so housekeeping never delays the data path.
 
 pub mod args;
 pub mod checkpoint;
 pub mod latency;
 pub mod log;
 pub mod run_dir;
+pub mod sched;
 
 pub use args::ProcessArgs;
 pub use checkpoint::{CheckpointError, load_checkpoint, save_checkpoint, write_atomic};
