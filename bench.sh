@@ -8,8 +8,9 @@
 #      each pipeline load (waking an idle process costs more), and with raw's fan-out of 3 receivers;
 #   2. runs the pipeline through ./launch.sh, open loop at 100 Hz, 1 kHz and 10 kHz (sensor-sim sends each
 #      sample at its intended time; raw_to_nav_intended counts from that time, so there is no coordinated
-#      omission) and as fast as possible, for three wait settings: blocking, busy-poll-path (the compensator and
-#      the recorder spin), busy-poll-all (launch.sh --busy-poll, 1 kHz only);
+#      omission) and as fast as possible, for four wait settings: blocking, blocking-pinned (launch.sh --pin:
+#      sensor-sim, compensator, recorder on CPU 0, the others on CPU 1; open loop only), busy-poll-path (the
+#      compensator and the recorder spin), busy-poll-all (launch.sh --busy-poll, 1 kHz only);
 #   3. finds the throughput: the as-fast-as-possible rate with zero loss, and open-loop runs at 25k ... 250k
 #      samples/s until one loses a sample or cannot keep its rate (twice);
 #   4. writes bench/latency.json and bench/latency.svg (run directories and histograms stay in bench/out).
@@ -25,15 +26,16 @@
 #   limits_same_core {iceoryx2|bus|uds: {blocking: the same with both on CPU 0}}
 #   limits_paced {iceoryx2|uds: {blocking: {LOAD: the same, one round trip per period}}}
 #   limits_fanout {transport, wait, subscribers: 3, back_to_back, paced {LOAD}}: iceoryx2 with raw's fan-out
-#   pipeline     {blocking|busy-poll-path|busy-poll-all: {100hz|1000hz|10000hz|afap: {load, rate_hz, samples,
+#   pipeline     {blocking|blocking-pinned|busy-poll-path|busy-poll-all: {100hz|1000hz|10000hz|afap: {load, rate_hz, samples,
 #                 busy_poll, published_rate_hz, complete, zero_loss, loss{...}, wall_s, load_1min_before, run_dir,
-#                 paths_us {raw_to_nav, raw_to_nav_intended, raw_to_compensator, nav_to_recorder,
+#                 paths_us {raw_to_nav, raw_to_nav_steady (after the first 0.25 s), raw_to_nav_intended,
+#                           raw_to_compensator, nav_to_recorder,
 #                           raw_to_estimator, raw_to_recorder, estimate_to_compensator, estimate_to_supervisor,
 #                           mode_to_estimator},
 #                 p50_over_hop_limit {PATH: p50 / sum of its hops' back-to-back limits},
 #                 raw_to_nav_vs_limit {hops, limit_p50_us, ratio_p50, adds_pct, uds_limit_p50_us,
 #                                      paced_limit_p50_us, ratio_p50_paced, fanout_limit_p50_us,
-#                                      ratio_p50_fanout}}}}
+#                                      ratio_p50_fanout, same_core_limit_p50_us, ratio_p50_same_core}}}}
 #   throughput   {max_zero_loss_samples_per_s, afap_samples_per_s, afap_zero_loss, open_loop_max_sustained_hz,
 #                 open_loop [{rate_hz, published_rate_hz, zero_loss, loss, sustained, raw_to_nav_intended_us}]}
 #   comparison   {iceoryx2_vs_uds {WAIT: {iceoryx2_one_way_p50_us, uds_one_way_p50_us, uds_over_iceoryx2}},

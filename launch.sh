@@ -2,7 +2,7 @@
 # Runs one pipeline: recorder, estimator, compensator, supervisor and sensor-sim as separate processes under
 # one iceoryx2 prefix, waits for the scenario to end, stops everything cleanly and prints a summary.
 #
-#   ./launch.sh [--scenario FILE] [--out DIR] [--prefix P] [--busy-poll] [--speed S]
+#   ./launch.sh [--scenario FILE] [--out DIR] [--prefix P] [--busy-poll] [--pin] [--speed S]
 #               [--no-respawn] [--max-restarts N] [--stable-s S] [--no-build] [--resume]
 #               [--kill NAME@WHEN]... [--stall NAME@WHEN:DURATION_S]... [--fault PARAM@AT_S:STEP[:RAMP_PER_S[:UNTIL_S]]]...
 #
@@ -18,6 +18,9 @@
 # listed in DIR/restarts.json; injected faults and observed recoveries (the respawned process publishing
 # again) in DIR/faults.json; both end up in summary.json. While it runs, DIR/pids/NAME.pid holds each pid.
 # Ctrl-C stops everything cleanly; shutdown escalates SIGINT, then SIGTERM, then SIGKILL, 5 s apart.
+# --pin is the low-latency layout for paced runs: the raw -> nav path (sensor-sim, compensator, recorder) shares
+# CPU 0 (its hops never wait for another CPU to wake up), the estimator and the supervisor get the other CPUs
+# (needs 2 or more CPUs and taskset). As-fast runs go faster unpinned: the scheduler spreads their load.
 set -uo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -25,6 +28,7 @@ SCENARIO="$ROOT/scenarios/default.toml"
 OUT=""
 PREFIX=""
 BUSY_POLL=""
+PIN=0
 SPEED=""
 RESPAWN=1
 MAX_RESTARTS=5
@@ -47,6 +51,7 @@ while [[ $# -gt 0 ]]; do
     --out) OUT=${2:?--out needs a directory}; shift 2 ;;
     --prefix) PREFIX=${2:?--prefix needs a value}; shift 2 ;;
     --busy-poll) BUSY_POLL="--busy-poll"; shift ;;
+    --pin) PIN=1; shift ;;
     --speed) SPEED=${2:?--speed needs a value}; shift 2 ;;
     --no-respawn) RESPAWN=0; shift ;;
     --max-restarts) MAX_RESTARTS=${2:?--max-restarts needs a number}; shift 2 ;;
@@ -56,7 +61,7 @@ while [[ $# -gt 0 ]]; do
     --kill) KILLS+=("${2:?--kill needs NAME@WHEN}"); shift 2 ;;
     --stall) STALLS+=("${2:?--stall needs NAME@WHEN:DURATION_S}"); shift 2 ;;
     --fault) FAULTS+=("${2:?--fault needs PARAM@AT_S:STEP[:RAMP[:UNTIL]]}"); shift 2 ;;
-    -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
 done
@@ -77,6 +82,24 @@ for spec in "${STALLS[@]}"; do
   [[ "$spec" =~ ^([a-z-]+)@$WHEN:$NUMBER$ ]] || die "--stall '$spec': expected NAME@WHEN:DURATION_S (WHEN: SECONDS, sim=SECONDS or cycle-end=N)"
   is_process "${BASH_REMATCH[1]}" || die "--stall '$spec': '${BASH_REMATCH[1]}' is not one of ${PROCESSES[*]}"
 done
+
+# --pin: the CPUs of each process (empty: wherever the scheduler puts it).
+PATH_CPU=""
+OTHER_CPUS=""
+if [[ $PIN -eq 1 ]]; then
+  command -v taskset >/dev/null || die "--pin needs taskset (util-linux)"
+  CPUS=$(nproc)
+  (( CPUS >= 2 )) || die "--pin needs 2 or more CPUs; this machine offers $CPUS"
+  PATH_CPU=0
+  OTHER_CPUS="1-$((CPUS - 1))"
+fi
+cpus_of() { # name -> CPU list for taskset, or ""
+  [[ $PIN -eq 1 ]] || return 0
+  case "$1" in
+    sensor-sim|compensator|recorder) echo "$PATH_CPU" ;;
+    *) echo "$OTHER_CPUS" ;;
+  esac
+}
 
 # SELFORG_BIN_DIR picks other binaries (the tests use those of their own build profile).
 BIN="${SELFORG_BIN_DIR:-$ROOT/target/release}"
@@ -211,8 +234,13 @@ pid_of() { cat "$OUT/pids/$1.pid" 2>/dev/null; }
 
 KEEPERS=()
 start() { # name args...
-  local name=$1; shift
-  keep "$name" "$BIN/$name" "$@" &
+  local name=$1 cpus; shift
+  cpus=$(cpus_of "$name")
+  if [[ -n "$cpus" ]]; then
+    keep "$name" taskset -c "$cpus" "$BIN/$name" "$@" &
+  else
+    keep "$name" "$BIN/$name" "$@" &
+  fi
   KEEPERS+=($!)
 }
 
@@ -383,10 +411,14 @@ inject() { # index kind spec
 # --- the run ---------------------------------------------------------------------------------------------
 START_NS=$(now_ns)
 say "run directory $OUT, prefix $PREFIX, scenario $SCENARIO"
-# Consumers first, so the sensor finds its subscribers; the sensor waits for the three raw subscribers.
-start recorder run $BUSY_POLL
-start estimator run $BUSY_POLL
+[[ $PIN -eq 1 ]] && say "pinned: sensor-sim, compensator, recorder on CPU $PATH_CPU; estimator, supervisor on CPUs $OTHER_CPUS"
+# Consumers first, so the sensor finds its subscribers; the sensor waits for the three raw subscribers. The
+# compensator first of all: iceoryx2 notifies raw's listeners in the order they attached, so it usually wakes
+# first. (The recorder subscribes to nav before raw, so it never misses the first nav samples.)
 start compensator run $BUSY_POLL
+start estimator run $BUSY_POLL
+start recorder run $BUSY_POLL
+RECORDER_KEEPER=${KEEPERS[-1]}
 start supervisor run $BUSY_POLL
 start sensor-sim run $BUSY_POLL ${SPEED:+--speed "$SPEED"}
 
@@ -394,8 +426,8 @@ for spec in "${KILLS[@]}"; do inject "$INDEX" kill "$spec" & INJECTORS+=($!); IN
 for spec in "${STALLS[@]}"; do inject "$INDEX" stall "$spec" & INJECTORS+=($!); INDEX=$((INDEX + 1)); done
 
 # The run ends when the recorder has everything (it exits by itself) or is gone for good: when its keeper
-# (the first one started) is done.
-while kill -0 "${KEEPERS[0]}" 2>/dev/null; do sync_faults; nap 0.1; done
+# is done.
+while kill -0 "$RECORDER_KEEPER" 2>/dev/null; do sync_faults; nap 0.1; done
 stop_all
 sync_faults
 "$BIN/selforg-bus" cleanup --prefix "$PREFIX" >/dev/null 2>&1 || true

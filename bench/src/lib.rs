@@ -30,7 +30,12 @@
 //!   scheduler puts a back-to-back pair on one CPU or two from run to run, and a blocking hop to another
 //!   (idle) CPU costs several times a local context switch. Three versions: back to back, paced
 //!   at the run's rate (blocking: the receiver has been idle for a period, as in the pipeline), and with the
-//!   fan-out of `raw` (forward leg into the last of 3 receivers plus the back leg).
+//!   fan-out of `raw` (forward leg into the last of 3 receivers plus the back leg). A pinned run
+//!   (`blocking-pinned`) has both hops on one CPU, so it is also compared with the one-CPU limit.
+//! - Warm-up: `raw_to_nav_steady` is `raw_to_nav` without the samples of the first `settings.warmup_s` wall
+//!   seconds of an open-loop run (processes connecting, pages faulting in, first-time code paths), built from
+//!   the recorder's per-sample `nav.csv`; the ping-pongs leave out their first `pingpong_warmup` round trips
+//!   the same way. `raw_to_nav` keeps everything, and the targets list both.
 //!
 //! # `latency.json`
 //!
@@ -48,17 +53,20 @@
 //! limits_fanout      {transport: iceoryx2, wait: blocking, subscribers: 3, back_to_back, paced {LOAD}}: the
 //!                      same with the fan-out of `raw` (the pong is the last of 3 receivers of each ping)
 //! limit_errors       NAME → message, for a limit that could not be measured
-//! pipeline           WAIT (blocking | busy-poll-path | busy-poll-all) → LOAD (100hz | 1000hz | ... | afap) →
+//! pipeline           WAIT (blocking | blocking-pinned | busy-poll-path | busy-poll-all) →
+//!                    LOAD (100hz | 1000hz | ... | afap; blocking-pinned and busy-poll-all: open loop only) →
 //!                      {load, rate_hz, samples, busy_poll, published, published_s, published_rate_hz, complete,
 //!                       zero_loss, loss {recorder_lost, nav_missing, estimator_raw_gaps, compensator_raw_gaps},
 //!                       wall_s, load_1min_before, run_dir,
-//!                       paths_us {raw_to_nav, raw_to_nav_intended, raw_to_compensator, nav_to_recorder,
+//!                       paths_us {raw_to_nav, raw_to_nav_steady (open loop), raw_to_nav_intended,
+//!                                 raw_to_compensator, nav_to_recorder,
 //!                                 raw_to_estimator, raw_to_recorder, estimate_to_compensator,
 //!                                 estimate_to_supervisor, mode_to_estimator},
 //!                       p50_over_hop_limit {PATH → p50 / its limit},
 //!                       raw_to_nav_vs_limit {hops, limit_p50_us, ratio_p50, adds_pct, uds_limit_p50_us,
 //!                                            paced_limit_p50_us, ratio_p50_paced,
-//!                                            fanout_limit_p50_us, ratio_p50_fanout}}
+//!                                            fanout_limit_p50_us, ratio_p50_fanout,
+//!                                            same_core_limit_p50_us, ratio_p50_same_core (pinned)}}
 //!                    (or {error} for a run that failed)
 //! throughput         {max_zero_loss_samples_per_s, afap_samples_per_s, afap_zero_loss,
 //!                     open_loop_max_sustained_hz, open_loop [{rate_hz, samples, published_rate_hz, zero_loss,

@@ -4,8 +4,9 @@
 //! - Load: open loop at a fixed rate (the scenario's `rate_hz` with `speed = 1`; sensor-sim sends sample k at
 //!   its intended time and never waits for a consumer, a full buffer loses samples), or as fast as possible
 //!   (`speed = 0`: every sender blocks while a buffer is full, nothing is lost, queues fill up).
-//! - Wait: [`WaitSetting`] — everyone blocks, the processes on the raw → nav path spin (compensator, recorder),
-//!   or all five spin (`launch.sh --busy-poll`). Per-process busy-poll goes through `SELFORG_BIN_DIR`: a
+//! - Wait: [`WaitSetting`] — everyone blocks (scheduled freely, or pinned with `launch.sh --pin`: the raw → nav
+//!   path on one CPU, the estimator and the supervisor on the other), the processes on the raw → nav path spin
+//!   (compensator, recorder), or all five spin (`launch.sh --busy-poll`). Per-process busy-poll goes through `SELFORG_BIN_DIR`: a
 //!   directory of two-line wrapper scripts that add `--busy-poll` to `run` of the chosen processes, so
 //!   `launch.sh` itself runs unchanged.
 
@@ -24,8 +25,11 @@ pub const PROCESSES: [&str; 5] = ["recorder", "estimator", "compensator", "super
 /// Who spins in a pipeline run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
 pub enum WaitSetting {
-    /// Every process blocks in a WaitSet.
+    /// Every process blocks in a WaitSet, wherever the scheduler puts it.
     Blocking,
+    /// Every process blocks, pinned by `launch.sh --pin`: sensor-sim, compensator and recorder (the raw → nav
+    /// path) on CPU 0, estimator and supervisor on the other CPUs.
+    BlockingPinned,
     /// The compensator and the recorder (both ends of the raw → nav path) spin; the others block.
     BusyPollPath,
     /// All five processes spin (`launch.sh --busy-poll`).
@@ -34,12 +38,14 @@ pub enum WaitSetting {
 
 impl WaitSetting {
     /// All, in report order.
-    pub const ALL: [WaitSetting; 3] = [WaitSetting::Blocking, WaitSetting::BusyPollPath, WaitSetting::BusyPollAll];
+    pub const ALL: [WaitSetting; 4] =
+        [WaitSetting::Blocking, WaitSetting::BlockingPinned, WaitSetting::BusyPollPath, WaitSetting::BusyPollAll];
 
     /// Name on the command line and in `latency.json`.
     pub fn name(self) -> &'static str {
         match self {
             WaitSetting::Blocking => "blocking",
+            WaitSetting::BlockingPinned => "blocking-pinned",
             WaitSetting::BusyPollPath => "busy-poll-path",
             WaitSetting::BusyPollAll => "busy-poll-all",
         }
@@ -53,7 +59,7 @@ impl WaitSetting {
     /// The processes that spin.
     pub fn busy_processes(self) -> &'static [&'static str] {
         match self {
-            WaitSetting::Blocking => &[],
+            WaitSetting::Blocking | WaitSetting::BlockingPinned => &[],
             WaitSetting::BusyPollPath => &["compensator", "recorder"],
             WaitSetting::BusyPollAll => &PROCESSES,
         }
@@ -61,7 +67,12 @@ impl WaitSetting {
 
     /// Whether the receivers of the raw → nav path (compensator, recorder) spin.
     pub fn path_spins(self) -> bool {
-        self != WaitSetting::Blocking
+        !self.blocks()
+    }
+
+    /// Whether every process blocks (pinned or not).
+    pub fn blocks(self) -> bool {
+        matches!(self, WaitSetting::Blocking | WaitSetting::BlockingPinned)
     }
 }
 
@@ -73,7 +84,14 @@ pub struct RunSpec {
     pub rate_hz: Option<f64>,
     /// Samples in the run.
     pub samples: u64,
+    /// Samples at the start left out of [`STEADY_RAW_TO_NAV`] (processes connect, pages fault in, first-time
+    /// code paths run).
+    pub warmup_samples: u64,
 }
+
+/// Stem of the raw → nav histogram after the warm-up ([`RunSpec::warmup_samples`]), built from the recorder's
+/// `records/nav.csv` (its `latency_us` column is the same measurement as `raw_to_nav`, per sample).
+pub const STEADY_RAW_TO_NAV: &str = "raw_to_nav_steady";
 
 impl RunSpec {
     /// `100hz`, `1000hz`, …, or `afap`.
@@ -223,6 +241,10 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
     cmd.arg("--no-build").arg("--scenario").arg(&scenario_path).arg("--out").arg(&dir).args(["--prefix", prefix]);
     let bin_dir = match spec.wait {
         WaitSetting::Blocking => env.bin_dir.clone(),
+        WaitSetting::BlockingPinned => {
+            cmd.arg("--pin");
+            env.bin_dir.clone()
+        }
         WaitSetting::BusyPollAll => {
             cmd.arg("--busy-poll");
             env.bin_dir.clone()
@@ -260,13 +282,18 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
         compensator_raw_gaps: stat("compensator", "raw_gaps"),
     };
     let (published, published_s) = published(&dir.join("logs/sensor-sim.log")).unwrap_or((0, 0.0));
+    let mut hops = load_hops(&dir.join("latency"))?;
+    if spec.rate_hz.is_some() {
+        let nav_csv = dir.join("records/nav.csv");
+        hops.insert(STEADY_RAW_TO_NAV.to_string(), steady_raw_to_nav(&nav_csv, spec.warmup_samples)?);
+    }
     Ok(RunResult {
         spec: spec.clone(),
         complete: summary["complete"].as_bool().unwrap_or(false),
         loss,
         published,
         published_s,
-        hops: load_hops(&dir.join("latency"))?,
+        hops,
         dir,
         wall_s,
         load_before,
@@ -336,6 +363,34 @@ fn stamp_s(line: &str) -> Option<f64> {
     let m: f64 = parts.next()?.parse().ok()?;
     let s: f64 = parts.next()?.parse().ok()?;
     Some(h * 3600.0 + m * 60.0 + s)
+}
+
+/// raw → nav of the samples with `seq ≥ warmup_samples`, from a recorder's `nav.csv` (columns `seq` and
+/// `latency_us`, found by name).
+pub fn steady_raw_to_nav(nav_csv: &Path, warmup_samples: u64) -> anyhow::Result<LatencyHistogram> {
+    let text = std::fs::read_to_string(nav_csv).with_context(|| format!("cannot read {}", nav_csv.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let column = |name: &str| {
+        header.iter().position(|h| *h == name).with_context(|| format!("{}: no column '{name}'", nav_csv.display()))
+    };
+    let (seq_col, latency_col) = (column("seq")?, column("latency_us")?);
+    let mut histogram = LatencyHistogram::new();
+    for (n, line) in lines.enumerate() {
+        let fields: Vec<&str> = line.split(',').collect();
+        let field = |col: usize| fields.get(col).copied().unwrap_or("");
+        let seq: u64 = field(seq_col)
+            .parse()
+            .with_context(|| format!("{}:{}: seq '{}' is not a number", nav_csv.display(), n + 2, field(seq_col)))?;
+        if seq < warmup_samples || field(latency_col).is_empty() {
+            continue;
+        }
+        let latency_us: f64 = field(latency_col).parse().with_context(|| {
+            format!("{}:{}: latency_us '{}' is not a number", nav_csv.display(), n + 2, field(latency_col))
+        })?;
+        histogram.record_since(0, (latency_us * 1000.0).round() as u64);
+    }
+    Ok(histogram)
 }
 
 /// Every `STEM.hdr` of `dir`.
@@ -450,7 +505,7 @@ mod tests {
 
     #[test]
     fn scenario_clock_is_replaced_and_faults_removed() {
-        let spec = RunSpec { wait: WaitSetting::Blocking, rate_hz: Some(1000.0), samples: 20_000 };
+        let spec = RunSpec { wait: WaitSetting::Blocking, rate_hz: Some(1000.0), samples: 20_000, warmup_samples: 250 };
         let text = scenario_toml(BASE, &spec);
         assert!(text.contains("duration_s = 20.0\n"), "{text}");
         assert!(text.contains("rate_hz = 1000.0\n"));
@@ -463,6 +518,21 @@ mod tests {
         let afap = scenario_toml(BASE, &RunSpec { rate_hz: None, samples: 500, ..spec });
         assert!(afap.contains("duration_s = 500.0\n") && afap.contains("speed = 0.0\n"));
         assert!(afap.contains("cycle_s = 500.0\n"), "{afap}");
+    }
+
+    #[test]
+    fn steady_state_leaves_out_the_warm_up_and_names_bad_lines() {
+        let dir = std::env::temp_dir().join(format!("selforg-bench-nav-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let csv = dir.join("nav.csv");
+        std::fs::write(&csv, "seq,t_s,latency_us\n0,0,5000\n1,0.001,40\n2,0.002,60\n3,0.003,\n").unwrap();
+        let h = steady_raw_to_nav(&csv, 1).unwrap();
+        assert_eq!(h.count(), 2, "seq 0 is warm-up, seq 3 has no latency");
+        assert!(h.histogram().max() < 61_000, "the 5 ms warm-up sample is left out");
+        std::fs::write(&csv, "seq,t_s,latency_us\n0,0,abc\n").unwrap();
+        let err = steady_raw_to_nav(&csv, 0).err().expect("a bad latency is an error").to_string();
+        assert!(err.contains("nav.csv:2") && err.contains("abc"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -39,6 +39,8 @@ pub struct SuiteConfig {
     pub pingpong_warmup: u64,
     /// Wall seconds of each paced (same-rate) blocking ping-pong; 0 = none.
     pub paced_limit_seconds: f64,
+    /// Wall seconds at the start of every open-loop run left out of `raw_to_nav_steady`.
+    pub warmup_s: f64,
     /// Open-loop rates tried for the zero-loss throughput, in increasing order \[Hz\].
     pub throughput_rates_hz: Vec<f64>,
     /// Wall seconds of each of those runs.
@@ -49,13 +51,20 @@ impl SuiteConfig {
     fn samples_at(&self, rate_hz: f64) -> u64 {
         ((rate_hz * self.max_seconds) as u64).clamp(self.min_samples.min(self.samples), self.samples)
     }
+
+    /// The open-loop run of `wait` at `rate_hz`.
+    fn open_loop(&self, wait: WaitSetting, rate_hz: f64) -> RunSpec {
+        let samples = self.samples_at(rate_hz);
+        let warmup_samples = ((rate_hz * self.warmup_s) as u64).min(samples / 2);
+        RunSpec { wait, rate_hz: Some(rate_hz), samples, warmup_samples }
+    }
 }
 
 /// The hops of the paths reported, by histogram stem: the processes receiving each hop in order (their wait
 /// decides which limit applies).
 pub fn path_receivers(stem: &str) -> Option<&'static [&'static str]> {
     Some(match stem {
-        "raw_to_nav" | "raw_to_nav_intended" => &["compensator", "recorder"],
+        "raw_to_nav" | "raw_to_nav_steady" | "raw_to_nav_intended" => &["compensator", "recorder"],
         "raw_to_compensator" | "estimate_to_compensator" => &["compensator"],
         "nav_to_recorder" | "raw_to_recorder" => &["recorder"],
         "raw_to_estimator" | "mode_to_estimator" => &["estimator"],
@@ -79,8 +88,9 @@ pub fn primary_placement() -> Placement {
 pub const FANOUT_SUBSCRIBERS: usize = 3;
 
 /// Order of the paths in `latency.json` (others follow by name).
-pub const PATH_ORDER: [&str; 9] = [
+pub const PATH_ORDER: [&str; 10] = [
     "raw_to_nav",
+    "raw_to_nav_steady",
     "raw_to_nav_intended",
     "raw_to_compensator",
     "nav_to_recorder",
@@ -187,14 +197,18 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
     for &wait in &config.waits {
         if wait == WaitSetting::BusyPollAll {
             for &rate in &config.busy_all_rates_hz {
-                specs.push(RunSpec { wait, rate_hz: Some(rate), samples: config.samples_at(rate) });
+                specs.push(config.open_loop(wait, rate));
             }
             continue;
         }
         for &rate in &config.rates_hz {
-            specs.push(RunSpec { wait, rate_hz: Some(rate), samples: config.samples_at(rate) });
+            specs.push(config.open_loop(wait, rate));
         }
-        specs.push(RunSpec { wait, rate_hz: None, samples: pipeline::afap_samples(config.afap_samples) });
+        // Pinning is the layout for paced runs: an as-fast run goes faster with its load spread by the scheduler.
+        if wait != WaitSetting::BlockingPinned {
+            let samples = pipeline::afap_samples(config.afap_samples);
+            specs.push(RunSpec { wait, rate_hz: None, samples, warmup_samples: 0 });
+        }
     }
     let mut runs: Vec<(RunSpec, anyhow::Result<RunResult>)> = Vec::new();
     for (n, spec) in specs.into_iter().enumerate() {
@@ -202,9 +216,10 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
         let result = run_pipeline(config, &spec, n);
         match &result {
             Ok(r) => progress(&format!(
-                "  raw_to_nav p50 {:.1} µs, p99.9 {:.1} µs, {:.0} samples/s, loss {:?}",
+                "  raw_to_nav p50 {:.1} µs, p99.9 {:.1} µs (after the warm-up {:.1} µs), {:.0} samples/s, loss {:?}",
                 r.hops.get("raw_to_nav").map_or(0.0, |h| Percentiles::of(h).p50),
                 r.hops.get("raw_to_nav").map_or(0.0, |h| Percentiles::of(h).p999),
+                r.hops.get(pipeline::STEADY_RAW_TO_NAV).map_or(f64::NAN, |h| Percentiles::of(h).p999),
                 r.published_rate_hz(),
                 r.loss
             )),
@@ -222,6 +237,7 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
                 wait: WaitSetting::Blocking,
                 rate_hz: Some(rate),
                 samples: ((rate * config.throughput_seconds) as u64).max(1),
+                warmup_samples: 0,
             };
             progress(&format!(
                 "throughput {rate} Hz: {} samples{}",
@@ -354,26 +370,39 @@ fn build_report(
         let value = match result {
             Ok(r) => {
                 let (value, raw_to_nav) = run_json(r, set);
-                if let (Some(_), Some(RawToNav { p50, p999, limit, paced_limit })) = (spec.rate_hz, raw_to_nav) {
+                if let (Some(_), Some(RawToNav { p50, p999, p999_steady, limit, paced_limit, same_core_limit })) =
+                    (spec.rate_hz, raw_to_nav)
+                {
                     let setting = format!("{}/{}", spec.wait.name(), spec.load_name());
                     adds.insert(setting.clone(), json!(round3((p50 / limit - 1.0) * 100.0)));
                     match spec.wait {
-                        WaitSetting::Blocking => {
+                        WaitSetting::Blocking | WaitSetting::BlockingPinned => {
                             targets.push(target(
-                                "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits (back to back) ≤ 1.25",
+                                "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits (back to back, across CPUs) ≤ 1.25",
                                 &setting,
                                 p50 / limit,
                                 1.25,
                             ));
                             if let Some(paced_limit) = paced_limit {
                                 targets.push(target(
-                                    "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits (same rate) ≤ 1.25",
+                                    "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits (same rate, across CPUs) ≤ 1.25",
                                     &setting,
                                     p50 / paced_limit,
                                     1.25,
                                 ));
                             }
-                            targets.push(target("blocking: raw_to_nav p99.9 [µs] < 1000", &setting, p999, 1000.0));
+                            if let Some(same_core_limit) = same_core_limit {
+                                targets.push(target(
+                                    "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits (back to back, one CPU, as pinned) ≤ 1.25",
+                                    &setting,
+                                    p50 / same_core_limit,
+                                    1.25,
+                                ));
+                            }
+                            if let Some(p999_steady) = p999_steady {
+                                targets.push(target("blocking: raw_to_nav p99.9 [µs] < 1000 (after the warm-up)", &setting, p999_steady, 1000.0));
+                            }
+                            targets.push(target("blocking: raw_to_nav p99.9 [µs] < 1000 (whole run, start-up included)", &setting, p999, 1000.0));
                         }
                         WaitSetting::BusyPollPath | WaitSetting::BusyPollAll => targets.push(target(
                             "busy-poll: raw_to_nav p50 / sum of the bare busy-poll per-hop limits ≤ 2",
@@ -467,6 +496,7 @@ fn build_report(
             "pingpong_samples": config.pingpong_samples,
             "pingpong_warmup": config.pingpong_warmup,
             "paced_limit_seconds": config.paced_limit_seconds,
+            "warmup_s": config.warmup_s,
             "throughput_rates_hz": config.throughput_rates_hz,
             "throughput_seconds": config.throughput_seconds,
         },
@@ -517,6 +547,10 @@ fn target(name: &str, setting: &str, measured: f64, bound: f64) -> Value {
 struct RawToNav {
     p50: f64,
     p999: f64,
+    /// p99.9 after the warm-up (open-loop runs).
+    p999_steady: Option<f64>,
+    /// Sum of the one-CPU per-hop limits, for pinned runs (both hops of the path run on one CPU).
+    same_core_limit: Option<f64>,
     /// Sum of the back-to-back per-hop limits.
     limit: f64,
     /// Sum of the same-rate (paced) per-hop limits, for blocking open-loop runs.
@@ -545,16 +579,24 @@ fn run_json(r: &RunResult, set: &LimitSet<'_>) -> (Value, Option<RawToNav>) {
     let uds_limit = path_limit_p50("raw_to_nav", r.spec.wait, limits, Transport::Uds);
     // Blocking: the fan-out ping-pong's forward leg (into the last of the raw receivers) plus its back leg (a
     // single-subscriber hop), at the run's rate when measured there.
-    let fanout_limit = (r.spec.wait == WaitSetting::Blocking)
+    let fanout_limit = r
+        .spec
+        .wait
+        .blocks()
         .then(|| set.fanout.get(&r.spec.rate_hz.map(|rate| rate as u64)).or(set.fanout.get(&None)))
         .flatten()
         .map(|l| Percentiles::of(&l.forward).p50 + Percentiles::of(&l.back).p50);
     let paced_limit = r
         .spec
         .rate_hz
-        .filter(|_| r.spec.wait == WaitSetting::Blocking)
+        .filter(|_| r.spec.wait.blocks())
         .and_then(|rate| paced.get(&(Transport::Iceoryx2, rate as u64)))
         .map(|l| 2.0 * Percentiles::of(&l.one_way).p50);
+    let same_core_limit = (r.spec.wait == WaitSetting::BlockingPinned)
+        .then(|| set.same_core.get(&Transport::Bus))
+        .flatten()
+        .map(|l| 2.0 * Percentiles::of(&l.one_way).p50);
+    let p999_steady = r.hops.get(pipeline::STEADY_RAW_TO_NAV).map(Percentiles::of).filter(|p| p.count > 0).map(|p| p.p999);
     let vs_limit = match (raw_to_nav, limit) {
         (Some(p), Some(limit)) if limit > 0.0 => json!({
             "hops": 2,
@@ -566,6 +608,8 @@ fn run_json(r: &RunResult, set: &LimitSet<'_>) -> (Value, Option<RawToNav>) {
             "ratio_p50_paced": paced_limit.map(|l| round3(p.p50 / l)),
             "fanout_limit_p50_us": fanout_limit.map(round3),
             "ratio_p50_fanout": fanout_limit.map(|l| round3(p.p50 / l)),
+            "same_core_limit_p50_us": same_core_limit.map(round3),
+            "ratio_p50_same_core": same_core_limit.map(|l| round3(p.p50 / l)),
         }),
         _ => Value::Null,
     };
@@ -588,7 +632,9 @@ fn run_json(r: &RunResult, set: &LimitSet<'_>) -> (Value, Option<RawToNav>) {
         "raw_to_nav_vs_limit": vs_limit,
     });
     let summary = match (raw_to_nav, limit) {
-        (Some(p), Some(l)) if l > 0.0 => Some(RawToNav { p50: p.p50, p999: p.p999, limit: l, paced_limit }),
+        (Some(p), Some(l)) if l > 0.0 => {
+            Some(RawToNav { p50: p.p50, p999: p.p999, p999_steady, limit: l, paced_limit, same_core_limit })
+        }
         _ => None,
     };
     (value, summary)
@@ -656,7 +702,7 @@ fn draw(
                 });
             }
             // The same-rate limit of the path, in the load's colour (blocking only: paced limits are blocking).
-            if wait == WaitSetting::Blocking
+            if wait.blocks()
                 && let Some(l) = spec.rate_hz.and_then(|rate| paced.get(&(Transport::Iceoryx2, rate as u64)))
             {
                 curves.push(Curve {

@@ -39,7 +39,9 @@ fn tiny_benchmark_writes_well_formed_json_and_svg() {
     cmd.arg("--root").arg(root()).arg("--bin-dir").arg(&bins);
     cmd.arg("--work").arg(dir.join("work")).arg("--json").arg(&json_path).arg("--svg").arg(&svg_path);
     cmd.args(["--rates-hz", "1000", "--samples", "300", "--min-samples", "300", "--afap-samples", "400"]);
-    cmd.args(["--waits", "blocking,busy-poll-path", "--pingpong-samples", "200", "--pingpong-warmup", "20"]);
+    let pinned = std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2;
+    let waits = if pinned { "blocking,blocking-pinned,busy-poll-path" } else { "blocking,busy-poll-path" };
+    cmd.args(["--waits", waits, "--pingpong-samples", "200", "--pingpong-warmup", "20", "--warmup-s", "0.05"]);
     cmd.args(["--paced-limit-seconds", "0.1", "--throughput-rates-hz", "2000", "--throughput-seconds", "0.2"]);
     cmd.stdout(Stdio::null()).stderr(Stdio::piped());
     let (ok, stderr) = run_capped(cmd, Duration::from_secs(240));
@@ -67,9 +69,12 @@ fn tiny_benchmark_writes_well_formed_json_and_svg() {
         assert_percentiles(&report["limits_same_core"]["iceoryx2"]["blocking"]["one_way_us"], 200, "limits_same_core");
     }
     assert_percentiles(&report["limits_fanout"]["paced"]["1000hz"]["forward_us"], 50, "limits_fanout.paced");
-    for (wait, load, samples) in
-        [("blocking", "1000hz", 300), ("blocking", "afap", 400), ("busy-poll-path", "1000hz", 300)]
-    {
+    let mut runs = vec![("blocking", "1000hz", 300), ("blocking", "afap", 400), ("busy-poll-path", "1000hz", 300)];
+    if pinned {
+        runs.push(("blocking-pinned", "1000hz", 300));
+        assert!(report["pipeline"]["blocking-pinned"].get("afap").is_none(), "pinning is for open-loop runs");
+    }
+    for (wait, load, samples) in runs {
         let run = &report["pipeline"][wait][load];
         assert!(run.get("error").is_none(), "pipeline.{wait}.{load} failed: {run:#}");
         assert_eq!(run["samples"], samples);
@@ -82,6 +87,11 @@ fn tiny_benchmark_writes_well_formed_json_and_svg() {
             assert_percentiles(&paths[path], 1, &format!("pipeline.{wait}.{load}.{path}"));
         }
         assert!(run["raw_to_nav_vs_limit"]["ratio_p50"].is_number(), "{run:#}");
+        if load != "afap" {
+            // 0.05 s at 1 kHz: the first 50 samples are the warm-up.
+            assert_percentiles(&paths["raw_to_nav_steady"], samples - 50, &format!("pipeline.{wait}.{load}.raw_to_nav_steady"));
+            assert!(paths["raw_to_nav_steady"]["count"].as_u64() <= Some(samples - 50), "{paths:#}");
+        }
     }
     assert!(report["throughput"]["max_zero_loss_samples_per_s"].is_number());
     assert!(report["throughput"]["open_loop"].as_array().is_some_and(|a| !a.is_empty()));

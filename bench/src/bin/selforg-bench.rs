@@ -41,8 +41,9 @@ struct Cli {
     /// Samples of the as-fast-as-possible run (per wait setting; rounded up to whole 3600-sample cycles).
     #[arg(long, default_value_t = 201_600)]
     afap_samples: u64,
-    /// Wait settings: blocking, busy-poll-path (compensator and recorder spin), busy-poll-all.
-    #[arg(long, value_delimiter = ',', default_value = "blocking,busy-poll-path,busy-poll-all")]
+    /// Wait settings: blocking, blocking-pinned (launch.sh --pin: the raw → nav path on CPU 0; open loop only),
+    /// busy-poll-path (compensator and recorder spin), busy-poll-all.
+    #[arg(long, value_delimiter = ',', default_value = "blocking,blocking-pinned,busy-poll-path,busy-poll-all")]
     waits: Vec<String>,
     /// Loads of busy-poll-all [Hz] (five spinning processes; no as-fast-as-possible run).
     #[arg(long, value_delimiter = ',', default_value = "1000")]
@@ -55,6 +56,9 @@ struct Cli {
     /// Wall seconds of each paced blocking ping-pong at the pipeline's loads (0 = none).
     #[arg(long, default_value_t = 5.0)]
     paced_limit_seconds: f64,
+    /// Wall seconds at the start of each open-loop run left out of raw_to_nav_steady (start-up transients).
+    #[arg(long, default_value_t = 0.25)]
+    warmup_s: f64,
     /// Open-loop rates tried for the zero-loss throughput [Hz], increasing; stops at the first not sustained twice.
     #[arg(long, value_delimiter = ',', default_value = "25000,50000,75000,100000,150000,200000,250000")]
     throughput_rates_hz: Vec<f64>,
@@ -123,6 +127,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         pingpong_samples: cli.pingpong_samples,
         pingpong_warmup: cli.pingpong_warmup,
         paced_limit_seconds: cli.paced_limit_seconds,
+        warmup_s: cli.warmup_s,
         throughput_rates_hz: cli.throughput_rates_hz,
         throughput_seconds: cli.throughput_seconds,
     };
