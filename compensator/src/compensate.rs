@@ -40,6 +40,59 @@ impl ActiveCompensation {
     }
 }
 
+/// The newest compensation and the one it replaced: a sample is compensated with the newest one only from the
+/// end of the cycle that produced it on.
+///
+/// In real time that is automatic (the estimate of a cycle exists only after its last sample); in an
+/// as-fast-as-possible run the estimator may publish it while the compensator still has samples of that cycle
+/// waiting, and applying it to them would make nav depend on the processes' timing (measured: the position RMS
+/// of the default run moved in its fourth digit from run to run).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Compensations {
+    pub newest: Option<ActiveCompensation>,
+    before_newest: Before,
+}
+
+/// What was in force before the newest compensation.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+enum Before {
+    /// Not known: the newest came from the service's history (a restarted compensator).
+    #[default]
+    Unknown,
+    /// No compensation (the newest is the run's first).
+    Uncompensated,
+    Compensation(ActiveCompensation),
+}
+
+impl Compensations {
+    /// Makes `next` the newest; the newest so far becomes the one before it (the same id again changes nothing
+    /// of that). `from_history`: `next` was published before this process started.
+    pub fn replace(&mut self, next: ActiveCompensation, from_history: bool) {
+        if self.newest.is_none_or(|n| n.id != next.id) {
+            self.before_newest = match self.newest {
+                Some(newest) => Before::Compensation(newest),
+                None if from_history => Before::Unknown,
+                None => Before::Uncompensated,
+            };
+        }
+        self.newest = Some(next);
+    }
+
+    /// The compensation for a sample at `t_s` (`None`: uncompensated): the newest, unless the sample lies
+    /// before the end of the newest's cycle; then the one before it (the newest when that is not known).
+    pub fn for_sample(&self, t_s: f64) -> Option<&ActiveCompensation> {
+        let newest = self.newest.as_ref()?;
+        if t_s >= newest.cycle_end_s - 1e-9 * newest.cycle_s {
+            return Some(newest);
+        }
+        match &self.before_newest {
+            Before::Compensation(before) => Some(before),
+            Before::Uncompensated => None,
+            Before::Unknown => Some(newest),
+        }
+    }
+}
+
 /// The nav sample for `raw` with `active` (none yet: the INS indication unchanged, flagged degraded).
 /// Stamps (`received_ns`, `published_ns`) are left to the caller.
 pub fn compensate(raw: &RawSample, active: Option<&ActiveCompensation>) -> NavSample {
@@ -121,5 +174,28 @@ mod tests {
         let none = compensate(&raw, None);
         assert_eq!((none.degraded, none.compensation_id), (1, 0));
         assert_eq!(none.position_m, raw.ins_position_m);
+    }
+
+    /// The newest compensation applies from the end of its cycle on; before that the one it replaced does.
+    #[test]
+    fn a_compensation_applies_from_the_end_of_its_cycle() {
+        let of = |id: u64, t1_s: f64| {
+            let mut e = Estimate::zeroed();
+            (e.compensation_id, e.t0_s, e.t1_s) = (id, t1_s - 3600.0, t1_s);
+            ActiveCompensation::from_estimate(&e)
+        };
+        let mut c = Compensations::default();
+        assert_eq!(c.for_sample(10.0), None);
+        c.replace(of(1, 3600.0), false);
+        assert_eq!(c.for_sample(3599.0), None, "the run's first cycle stays uncompensated");
+        assert_eq!(c.for_sample(3600.0).map(|a| a.id), Some(1));
+        c.replace(of(2, 7200.0), false);
+        c.replace(of(2, 7200.0), false);
+        assert_eq!(c.for_sample(7199.0).map(|a| a.id), Some(1), "a sample of cycle 2 itself; the same estimate again changes nothing");
+        assert_eq!(c.for_sample(7200.0).map(|a| a.id), Some(2));
+        assert_eq!(c.for_sample(9000.0).map(|a| a.id), Some(2));
+        let mut restarted = Compensations::default();
+        restarted.replace(of(5, 18000.0), true);
+        assert_eq!(restarted.for_sample(17999.0).map(|a| a.id), Some(5), "from the history: nothing older known");
     }
 }

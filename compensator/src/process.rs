@@ -1,6 +1,7 @@
 //! `compensator run`: for every raw sample one nav sample, computed with the newest compensation.
 //!
-//! The newest estimate is taken first at every wake-up, then every pending raw sample is compensated. In an
+//! The newest estimate is taken first at every wake-up, then every pending raw sample is compensated, with the
+//! newest compensation from the end of the cycle that produced it on ([`Compensations`]). In an
 //! as-fast-as-possible run (speed 0) a sample of cycle j + 1 waits for the estimate of cycle j
 //! ([`estimate_due`]), as it would in real time: the nav solution depends on simulated time only.
 //! Counters: DIR/stats/compensator.json (rewritten every second and at the end).
@@ -23,7 +24,7 @@
 //!   rejected this way as duplicates.
 //! - Its first nav sample after a start is logged (`first sample published since start (pid N)`).
 
-use crate::compensate::{ActiveCompensation, compensate};
+use crate::compensate::{ActiveCompensation, Compensations, compensate};
 use crate::upstream::{Liveness, Upstream};
 use protocol::payloads::RawSample;
 use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
@@ -84,11 +85,12 @@ fn screen(raw: &RawSample, last: Last) -> Result<(), (&'static str, String)> {
 fn take_estimate(
     e: protocol::payloads::Estimate,
     counters: &mut Counters,
-    active: &mut Option<ActiveCompensation>,
+    compensations: &mut Compensations,
     latency: &mut LatencyHistogram,
     started_ns: u64,
 ) {
     counters.estimates_received += 1;
+    let active = compensations.newest;
     if active.is_some_and(|a| e.compensation_id < a.id) {
         counters.estimates_out_of_order += 1;
         return;
@@ -100,7 +102,7 @@ fn take_estimate(
         }
         log!(PROCESS, "applying compensation id {} from cycle {} (origin {} s)", e.compensation_id, e.cycle, e.compensation_origin_s);
     }
-    *active = Some(ActiveCompensation::from_estimate(&e));
+    compensations.replace(ActiveCompensation::from_estimate(&e), e.published_ns < started_ns);
 }
 
 /// In an as-fast-as-possible run, the cycle boundary a sample must wait for: the estimate of the cycle that
@@ -184,7 +186,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let raw = bus.subscriber(services::RAW)?;
     let estimates = bus.subscriber(services::ESTIMATE)?;
     let nav = bus.publisher(services::NAV, backpressure)?;
-    let mut active: Option<ActiveCompensation> = None;
+    let mut compensations = Compensations::default();
     let mut counters = Counters::default();
     // A restarted compensator continues its histograms.
     let (raw_latency_path, estimate_latency_path) = (run_dir.latency("raw_to_compensator"), run_dir.latency("estimate_to_compensator"));
@@ -197,13 +199,13 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         let deadline = Instant::now() + HISTORY_WAIT;
         let mut waiter = bus.waiter(&[&estimates])?;
         loop {
-            estimates.drain(|e| take_estimate(e, &mut counters, &mut active, &mut estimate_latency, started_ns))?;
+            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_latency, started_ns))?;
             let left = deadline.saturating_duration_since(Instant::now());
-            if active.is_some() || left.is_zero() || waiter.wait_timeout(left)? == WaitOutcome::Stop {
+            if compensations.newest.is_some() || left.is_zero() || waiter.wait_timeout(left)? == WaitOutcome::Stop {
                 break;
             }
         }
-        if active.is_none() {
+        if compensations.newest.is_none() {
             log!(PROCESS, "no estimate from the history within {HISTORY_WAIT:?}: nav is uncompensated (degraded) until one arrives");
         }
     }
@@ -231,26 +233,26 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                 WaitOutcome::Ready | WaitOutcome::Timeout => {}
             }
             let before = counters.estimates_received;
-            estimates.drain(|e| take_estimate(e, &mut counters, &mut active, &mut estimate_latency, started_ns))?;
+            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_latency, started_ns))?;
             hold_for_estimates |= counters.estimates_received > before;
             let liveness = upstream.liveness();
             if liveness != reported {
                 match liveness.down() {
                     down if down.is_empty() => log!(PROCESS, "estimator and supervisor running again: nav no longer flagged degraded for that"),
                     down => log!(PROCESS, "{} down: nav goes on with compensation id {}, flagged degraded",
-                        down.join(" and "), active.map_or(0, |a| a.id)),
+                        down.join(" and "), compensations.newest.map_or(0, |a| a.id)),
                 }
                 reported = liveness;
             }
             loop {
                 let Some(sample) = held.take().map_or_else(|| raw.try_recv(), |s| Ok(Some(s)))? else { break };
                 if as_fast && hold_for_estimates && liveness.estimator
-                    && let Some(boundary) = estimate_due(&sample, active.as_ref(), cycle_s)
+                    && let Some(boundary) = estimate_due(&sample, compensations.newest.as_ref(), cycle_s)
                 {
                     held = Some(sample);
                     break 'compensate boundary;
                 }
-                handler.take(&sample, active.as_ref(), liveness, &nav, &mut counters, &mut raw_latency);
+                handler.take(&sample, compensations.for_sample(sample.t_s), liveness, &nav, &mut counters, &mut raw_latency);
                 if let Some(e) = handler.error.take() {
                     return Err(e.into());
                 }
@@ -260,7 +262,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         // In simulated time the estimate of the cycle that ended at the boundary exists before the next sample.
         let mut waiter = bus.waiter(&[&estimates])?;
         let deadline = Instant::now() + ESTIMATE_WAIT;
-        while active.is_none_or(|a| a.cycle_end_s < due_boundary_s) {
+        while compensations.newest.is_none_or(|a| a.cycle_end_s < due_boundary_s) {
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() || !upstream.liveness().estimator {
                 hold_for_estimates = false;
@@ -270,7 +272,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             if waiter.wait_timeout(left.min(Duration::from_millis(50)))? == WaitOutcome::Stop {
                 break 'run;
             }
-            estimates.drain(|e| take_estimate(e, &mut counters, &mut active, &mut estimate_latency, started_ns))?;
+            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_latency, started_ns))?;
         }
     }
     saver.finish();

@@ -10,8 +10,13 @@
 //! Listing the nodes costs a few file operations per node (0.6–0.9 ms on the 2-vCPU VM), far more than
 //! compensating a sample (≈ 1 µs). So it is not done on the data path: a watcher thread lists them every
 //! [`CHECK_EVERY`] (sleeping in between) and publishes the answer in an atomic the data path reads for free.
-//! The thread runs under `SCHED_IDLE` ([`runtime::sched`]): when it shares a CPU with the data path (the
-//! compensator pinned beside the sensor), a raw sample arriving preempts the listing at once.
+//! The thread runs at nice 19 ([`runtime::sched`]): when it shares a CPU with the data path (the compensator
+//! pinned beside the sensor), a raw sample arriving preempts the listing, yet under full load it still runs.
+//!
+//! Start-up: a process not seen yet counts as up for [`STARTUP_GRACE`] after the compensator started (the
+//! processes start together, in no guaranteed order), and as down once it was seen and is gone, or when the
+//! grace ends without it. (Counting it down at once would flag the first nav samples degraded and, in an
+//! as-fast run, skip the wait for the first estimates, making nav depend on which process started first.)
 //! Measured (bench, 1 kHz): done inline it put a 0.6–4 ms delay on one nav sample every 50 ms and alone made
 //! raw → nav p99.9 2.4 ms.
 
@@ -24,6 +29,9 @@ use std::time::Duration;
 
 /// The longest a dead upstream process goes unnoticed.
 pub const CHECK_EVERY: Duration = Duration::from_millis(50);
+
+/// How long a watched process that has not been seen yet counts as up after the compensator started.
+pub const STARTUP_GRACE: Duration = Duration::from_secs(2);
 
 /// The node names watched (the process names on the bus).
 pub const WATCHED: [&str; 2] = ["estimator", "supervisor"];
@@ -88,24 +96,32 @@ pub struct Upstream {
 }
 
 impl Upstream {
-    /// Lists the nodes once (so the first answer is a real one), then starts the watcher thread.
+    /// Starts the watcher thread, which lists the nodes at once and then every [`CHECK_EVERY`].
     pub fn start(prefix: &str) -> Result<Upstream, protocol::BusError> {
         let config = protocol::iceoryx2_config(prefix)?;
-        let first = list(&config).unwrap_or(Liveness { estimator: true, supervisor: true });
-        let shared = Arc::new(Shared { liveness_bits: AtomicU8::new(first.to_bits()), stop: AtomicBool::new(false) });
+        let all_up = Liveness { estimator: true, supervisor: true };
+        let shared = Arc::new(Shared { liveness_bits: AtomicU8::new(all_up.to_bits()), stop: AtomicBool::new(false) });
+        let started = std::time::Instant::now();
         let watched = Arc::clone(&shared);
         let watcher = std::thread::Builder::new()
             .name("upstream-liveness".into())
             .spawn(move || {
-                // Runs only when the CPU has nothing else to do: the data path preempts it.
-                if let Err(e) = runtime::sched::make_current_thread_background() {
+                if let Err(e) = runtime::sched::make_current_thread_low_priority() {
                     runtime::log!("compensator", "warning: the upstream-liveness thread stays at normal priority: {e}");
                 }
+                let mut seen = Liveness { estimator: false, supervisor: false };
                 while !watched.stop.load(Ordering::Acquire) {
-                    std::thread::park_timeout(CHECK_EVERY);
-                    if let Some(now) = list(&config) {
+                    if let Some(listed) = list(&config) {
+                        seen.estimator |= listed.estimator;
+                        seen.supervisor |= listed.supervisor;
+                        let grace = started.elapsed() < STARTUP_GRACE;
+                        let now = Liveness {
+                            estimator: listed.estimator || (grace && !seen.estimator),
+                            supervisor: listed.supervisor || (grace && !seen.supervisor),
+                        };
                         watched.liveness_bits.store(now.to_bits(), Ordering::Release);
                     }
+                    std::thread::park_timeout(CHECK_EVERY);
                 }
             })
             .expect("spawning the upstream-liveness thread");

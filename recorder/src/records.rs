@@ -122,31 +122,46 @@ fn num(value: f64) -> String {
 
 /// One `nav.csv` line (without the newline).
 pub fn nav_line(row: &NavRow) -> String {
+    let mut line = String::new();
+    write_nav_line(&mut line, row);
+    line
+}
+
+/// Appends `value` as [`num`] formats it (nothing for a non-finite value), without allocating.
+fn push_num(out: &mut String, value: f64) {
+    use std::fmt::Write as _;
+    if value.is_finite() {
+        let _ = write!(out, "{value}");
+    }
+}
+
+/// Appends one `nav.csv` line (without the newline) to `out`: the recorder's hot path, one call per nav sample,
+/// so it formats in place (the field-by-field `String`s and `join` it replaced were 21 allocations a row and
+/// about a third of the recorder's time in as-fast runs).
+pub fn write_nav_line(out: &mut String, row: &NavRow) {
+    use std::fmt::Write as _;
     let n = &row.nav;
-    let truth =
-        |f: fn(&protocol::payloads::TruthSample) -> f64| row.truth.as_ref().map_or(String::new(), |t| num(f(t)));
-    [
-        n.seq.to_string(),
-        num(n.t_s),
-        num(n.velocity_mps),
-        num(n.angle_rad),
-        num(n.position_m),
-        num(n.sigma_velocity_mps),
-        num(n.sigma_angle_rad),
-        num(n.sigma_position_m),
-        n.compensation_id.to_string(),
-        n.degraded.to_string(),
-        truth(|t| t.vehicle_velocity_mps),
-        truth(|t| t.vehicle_angle_rad),
-        truth(|t| t.vehicle_position_m),
-        num(row.uncompensated_error_velocity_mps()),
-        num(row.uncompensated_error_position_m()),
-        num(row.compensated_error_velocity_mps()),
-        num(row.compensated_error_angle_rad()),
-        num(row.compensated_error_position_m()),
-        num(row.latency_us),
-    ]
-    .join(",")
+    let truth = row.truth.as_ref();
+    let _ = write!(out, "{},", n.seq);
+    for value in [n.t_s, n.velocity_mps, n.angle_rad, n.position_m, n.sigma_velocity_mps, n.sigma_angle_rad, n.sigma_position_m] {
+        push_num(out, value);
+        out.push(',');
+    }
+    let _ = write!(out, "{},{},", n.compensation_id, n.degraded);
+    for value in [
+        truth.map_or(f64::NAN, |t| t.vehicle_velocity_mps),
+        truth.map_or(f64::NAN, |t| t.vehicle_angle_rad),
+        truth.map_or(f64::NAN, |t| t.vehicle_position_m),
+        row.uncompensated_error_velocity_mps(),
+        row.uncompensated_error_position_m(),
+        row.compensated_error_velocity_mps(),
+        row.compensated_error_angle_rad(),
+        row.compensated_error_position_m(),
+    ] {
+        push_num(out, value);
+        out.push(',');
+    }
+    push_num(out, row.latency_us);
 }
 
 /// One `cycles.csv` line (without the newline).
@@ -273,6 +288,8 @@ pub struct CsvSink {
     nav: CsvFile,
     cycles: CsvFile,
     modes: CsvFile,
+    /// The nav line being formatted (reused: no allocation per row).
+    nav_line: String,
 }
 
 impl CsvSink {
@@ -283,6 +300,7 @@ impl CsvSink {
             nav: CsvFile::create(dir.join(NAV_CSV), &nav_header())?,
             cycles: CsvFile::create(dir.join(CYCLES_CSV), &cycles_header())?,
             modes: CsvFile::create(dir.join(MODES_CSV), &modes_header())?,
+            nav_line: String::with_capacity(512),
         })
     }
 }
@@ -296,13 +314,16 @@ impl CsvSink {
             nav: CsvFile::append(dir.join(NAV_CSV), &nav_header())?,
             cycles: CsvFile::append(dir.join(CYCLES_CSV), &cycles_header())?,
             modes: CsvFile::append(dir.join(MODES_CSV), &modes_header())?,
+            nav_line: String::with_capacity(512),
         })
     }
 }
 
 impl Sink for CsvSink {
     fn nav(&mut self, row: &NavRow) -> Result<(), RecorderError> {
-        self.nav.line(&nav_line(row))
+        self.nav_line.clear();
+        write_nav_line(&mut self.nav_line, row);
+        self.nav.line(&self.nav_line)
     }
 
     fn cycle(&mut self, estimate: &Estimate) -> Result<(), RecorderError> {
