@@ -110,7 +110,8 @@ mod tests {
 /// A save serializes the histogram (V2 + deflate) and writes it: ≈ 0.5 ms per histogram on the 2-vCPU VM,
 /// which on the data path's CPU delayed nav samples at every cycle end. [`save`](Self::save) only clones the
 /// histogram (≈ 10 µs) and queues it; the saver thread runs under `SCHED_IDLE` ([`crate::sched`]), so it
-/// writes when the CPU has nothing else to do. Saves of one path are written in the order they were queued.
+/// writes when the CPU has nothing else to do. Of the saves of one file queued meanwhile only the newest is
+/// written (in an as-fast run the recorder queues four every 17 ms).
 /// A failed save is logged naming the file and counted ([`finish`](Self::finish) returns the count); it never
 /// stops the process (a histogram is a measurement, not state).
 pub struct HistogramSaver {
@@ -129,10 +130,15 @@ impl HistogramSaver {
                     crate::log!(process, "warning: the histogram saver stays at normal priority: {e}");
                 }
                 let mut failed = 0;
-                for (path, histogram) in saves {
-                    if let Err(e) = histogram.save(&path) {
-                        failed += 1;
-                        crate::log!(process, "warning: {}: {e}", path.display());
+                while let Ok(first) = saves.recv() {
+                    // Only the newest copy of each file is worth writing: coalesce what queued up meanwhile.
+                    let mut newest = std::collections::BTreeMap::from([first]);
+                    newest.extend(saves.try_iter());
+                    for (path, histogram) in newest {
+                        if let Err(e) = histogram.save(&path) {
+                            failed += 1;
+                            crate::log!(process, "warning: {}: {e}", path.display());
+                        }
                     }
                 }
                 failed
@@ -172,7 +178,7 @@ mod saver_tests {
     use super::*;
 
     #[test]
-    fn queued_saves_are_written_in_order_and_finish_waits_for_them() {
+    fn the_newest_queued_save_is_the_file_and_finish_waits_for_it() {
         let dir = std::env::temp_dir().join(format!("selforg-saver-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("hop.hdr");
