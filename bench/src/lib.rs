@@ -66,6 +66,8 @@
 //!                       raw_to_nav_vs_limit {hops, limit_p50_us, ratio_p50, adds_pct, uds_limit_p50_us,
 //!                                            paced_limit_p50_us, ratio_p50_paced,
 //!                                            fanout_limit_p50_us, ratio_p50_fanout,
+//!                                            paced_two_hop_p999_us (the paced bare round trip's p99.9:
+//!                                            two hops' tail at the run's rate), steady_p999_over_paced_two_hop_p999,
 //!                                            same_core_limit_p50_us, ratio_p50_same_core (pinned)}}
 //!                    (or {error} for a run that failed)
 //! throughput         {max_zero_loss_samples_per_s, afap_samples_per_s, afap_zero_loss,

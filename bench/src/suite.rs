@@ -592,6 +592,13 @@ fn run_json(r: &RunResult, set: &LimitSet<'_>) -> (Value, Option<RawToNav>) {
         .filter(|_| r.spec.wait.blocks())
         .and_then(|rate| paced.get(&(Transport::Iceoryx2, rate as u64)))
         .map(|l| 2.0 * Percentiles::of(&l.one_way).p50);
+    // The tail of two bare hops at the run's rate: the paced ping-pong's round trip (ping → pong → ping).
+    let paced_two_hop_p999 = r
+        .spec
+        .rate_hz
+        .filter(|_| r.spec.wait.blocks())
+        .and_then(|rate| paced.get(&(Transport::Iceoryx2, rate as u64)))
+        .map(|l| Percentiles::of(&l.rtt).p999);
     let same_core_limit = (r.spec.wait == WaitSetting::BlockingPinned)
         .then(|| set.same_core.get(&Transport::Bus))
         .flatten()
@@ -608,6 +615,8 @@ fn run_json(r: &RunResult, set: &LimitSet<'_>) -> (Value, Option<RawToNav>) {
             "ratio_p50_paced": paced_limit.map(|l| round3(p.p50 / l)),
             "fanout_limit_p50_us": fanout_limit.map(round3),
             "ratio_p50_fanout": fanout_limit.map(|l| round3(p.p50 / l)),
+            "paced_two_hop_p999_us": paced_two_hop_p999.map(round3),
+            "steady_p999_over_paced_two_hop_p999": paced_two_hop_p999.zip(p999_steady).map(|(l, p)| round3(p / l)),
             "same_core_limit_p50_us": same_core_limit.map(round3),
             "ratio_p50_same_core": same_core_limit.map(|l| round3(p.p50 / l)),
         }),
