@@ -31,10 +31,11 @@ struct Cli {
     /// Open-loop loads of the pipeline [Hz], comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "100,1000,10000")]
     rates_hz: Vec<f64>,
-    /// Samples per open-loop run, at most --max-seconds worth, at least --min-samples.
+    /// Samples per open-loop run, at most --max-seconds worth, at least --min-samples. (100 Hz gets 6000 in
+    /// 60 s: its p99.9 is then the 6th largest sample, not the 2nd.)
     #[arg(long, default_value_t = 20_000)]
     samples: u64,
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 60.0)]
     max_seconds: f64,
     #[arg(long, default_value_t = 2_000)]
     min_samples: u64,
