@@ -127,11 +127,13 @@ pub fn nav_line(row: &NavRow) -> String {
     line
 }
 
-/// Appends `value` as [`num`] formats it (nothing for a non-finite value), without allocating.
+/// Appends the shortest text that reads back as exactly `value` (nothing for a non-finite value), without
+/// allocating. zmij (Schubfach) instead of `Display`: the same round trip, a third of the time — float
+/// formatting was the largest cost of the recorder, the pipeline's throughput bottleneck. Very small and very
+/// large values get an exponent (`8.84e-6`), which every CSV reader parses.
 fn push_num(out: &mut String, value: f64) {
-    use std::fmt::Write as _;
     if value.is_finite() {
-        let _ = write!(out, "{value}");
+        out.push_str(zmij::Buffer::new().format_finite(value));
     }
 }
 
@@ -362,7 +364,13 @@ mod tests {
         assert_eq!(fields.len(), NAV_COLUMNS.len());
         let col = |name: &str| &fields[NAV_COLUMNS.iter().position(|c| *c == name).unwrap()];
         assert_eq!(col("compensated_error_position_m"), "2.5");
-        assert_eq!(col("uncompensated_error_position_m"), "300");
+        assert_eq!(col("uncompensated_error_position_m"), "300.0");
+        let mut text = String::new();
+        for value in [0.1 + 0.2, -9.059611894543453e-6, 6.371e6, f64::MIN_POSITIVE, 1e300] {
+            text.clear();
+            push_num(&mut text, value);
+            assert_eq!(text.parse::<f64>().unwrap().to_bits(), value.to_bits(), "{text} reads back as {value:e}");
+        }
         assert_eq!(col("latency_us"), "42.5");
 
         let without = nav_line(&NavRow { truth: None, ..row });
