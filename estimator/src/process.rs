@@ -174,6 +174,9 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     // file write (with fsync) less per cycle boundary, where every raw sample waits.
     let mode_latency_path = run_dir.latency("mode_to_estimator");
     let mut mode_latency = LatencyHistogram::load(&mode_latency_path)?.unwrap_or_default();
+    // Saves at every cycle end off this thread (≈ 0.5 ms each, which would delay the wait for the supervisor's
+    // answer); the last ones below are written synchronously.
+    let saver = runtime::latency::HistogramSaver::start(PROCESS);
 
     let bus = Bus::open(bus_config, PROCESS)?;
     let raw = bus.subscriber(services::RAW)?;
@@ -276,7 +279,8 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                         first_published = true;
                         log!(PROCESS, "first sample published since start (pid {})", std::process::id());
                     }
-                    latency.save(&latency_path)?;
+                    saver.save(&latency_path, &latency);
+                    saver.save(&mode_latency_path, &mode_latency);
                     save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
                 }
                 if let Some(report) = reports.last() {
@@ -325,6 +329,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             }
         }
     }
+    saver.finish();
     latency.save(&latency_path)?;
     mode_latency.save(&mode_latency_path)?;
     save_checkpoint(&run_dir.stats(PROCESS), &counters)?;

@@ -86,6 +86,9 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     }
     let latency_path = run_dir.latency("estimate_to_supervisor");
     let mut latency = LatencyHistogram::load(&latency_path)?.unwrap_or_default();
+    // Saves after every answer off this thread (≈ 0.5 ms, which would delay the estimator waiting for the
+    // answer when both share a CPU); the last one below is written synchronously.
+    let saver = runtime::latency::HistogramSaver::start(PROCESS);
 
     let bus = Bus::open(bus_config, PROCESS)?;
     let estimates = bus.subscriber(services::ESTIMATE)?;
@@ -149,9 +152,10 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                 first_published = true;
                 log!(PROCESS, "first sample published since start (pid {})", std::process::id());
             }
-            latency.save(&latency_path)?;
+            saver.save(&latency_path, &latency);
         }
     }
+    saver.finish();
     latency.save(&latency_path)?;
     log!(PROCESS, "stopped in {} mode after command {}", state.policy.mode(), state.last_command_seq);
     Ok(())
