@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Latency benchmark of the pipeline, per hop and end to end, against the bare transport, in one run (about
-# 4 minutes on 2 cores). Builds the release binaries, then runs target/release/selforg-bench, which:
+# 6.5 minutes on 2 cores). Builds the release binaries, then runs target/release/selforg-bench, which:
 #
 #   1. measures the limits: a cross-process ping-pong with the pipeline's 120-byte RawSample over raw iceoryx2,
 #      over the protocol crate (a pipeline hop), and over a Unix domain socket, each blocking and busy-poll,
