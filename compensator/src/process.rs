@@ -7,7 +7,7 @@
 //! Counters: DIR/stats/compensator.json (rewritten every second and at the end).
 //!
 //! Latency: nothing slow runs on this thread while samples flow. The upstream liveness is listed by a
-//! watcher thread and the histograms are saved by a saver thread, both under `SCHED_IDLE`
+//! watcher thread and the histograms are saved by a saver thread, both at nice 19
 //! ([`runtime::sched`]).
 //!
 //! # Faults

@@ -109,8 +109,8 @@ mod tests {
 ///
 /// A save serializes the histogram (V2 + deflate) and writes it: ≈ 0.5 ms per histogram on the 2-vCPU VM,
 /// which on the data path's CPU delayed nav samples at every cycle end. [`save`](Self::save) only clones the
-/// histogram (≈ 10 µs) and queues it; the saver thread runs under `SCHED_IDLE` ([`crate::sched`]), so it
-/// writes when the CPU has nothing else to do. Of the saves of one file queued meanwhile only the newest is
+/// histogram (≈ 10 µs) and queues it; the saver thread runs at nice 19 ([`crate::sched`]), so the data path
+/// preempts it. Of the saves of one file queued meanwhile only the newest is
 /// written (in an as-fast run the recorder queues four every 17 ms).
 /// A failed save is logged naming the file and counted ([`finish`](Self::finish) returns the count); it never
 /// stops the process (a histogram is a measurement, not state).
@@ -126,7 +126,7 @@ impl HistogramSaver {
         let thread = std::thread::Builder::new()
             .name("histogram-saver".into())
             .spawn(move || {
-                if let Err(e) = crate::sched::make_current_thread_background() {
+                if let Err(e) = crate::sched::make_current_thread_low_priority() {
                     crate::log!(process, "warning: the histogram saver stays at normal priority: {e}");
                 }
                 let mut failed = 0;

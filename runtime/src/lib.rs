@@ -7,7 +7,7 @@
 //! - [`checkpoint`]: write-temporary-then-rename JSON checkpoints.
 //! - [`log`]: one-line, time-stamped log messages naming the process.
 //! - [`latency`]: HDR histograms of one hop, saved to and merged from the run directory.
-//! - [`sched`]: background threads under `SCHED_IDLE`, so housekeeping never delays the data path.
+//! - [`sched`]: background threads at nice 19, so housekeeping never delays the data path.
 
 pub mod args;
 pub mod checkpoint;

@@ -1,27 +1,19 @@
 //! Scheduling of background threads: work that must never delay the data path.
 //!
-//! - [`make_current_thread_background`]: Linux's `SCHED_IDLE` policy runs a thread only when its CPU has nothing
-//!   else to run, and any normal thread that wakes up on that CPU preempts it at once: for housekeeping without
-//!   a deadline of its own (saving latency histograms, ≈ 0.5 ms each).
-//! - [`make_current_thread_low_priority`]: nice 19, for background work that must keep running under full load
-//!   (listing the iceoryx2 nodes every 50 ms to notice a dead upstream process, 0.5–0.9 ms of CPU on the 2-vCPU
-//!   VM): `SCHED_IDLE` could starve it for as long as the CPUs stay busy.
+//! [`make_current_thread_low_priority`] gives a thread nice 19: it gets about 1.5 % of a contended CPU, and a
+//! nice-0 thread waking on its CPU preempts it. Used for the compensator's upstream-liveness listing (0.5–0.9 ms
+//! of CPU every 50 ms on the 2-vCPU VM) and for saving latency histograms (≈ 0.5 ms each).
+//!
+//! Not `SCHED_IDLE`, though it looks like the better fit: a `SCHED_IDLE` thread runs only while its CPU is
+//! otherwise idle, so under load it can be off the CPU for a long time while holding a lock the data path needs
+//! (the allocator's, when it frees the histogram copy it was handed; stderr's): a priority inversion that
+//! lasts until the CPU goes idle. Measured with the histogram saver under `SCHED_IDLE`: a 137 ms recorder stall
+//! at 10 kHz that lost 99 nav samples; and the liveness thread starved in as-fast runs. A nice-19 thread holding
+//! a lock gets the CPU back within a scheduling period.
 //!
 //! No privilege is needed to lower one's own priority.
 
-/// Puts the calling thread (only it: Linux applies the policy per thread) under `SCHED_IDLE`.
-pub fn make_current_thread_background() -> std::io::Result<()> {
-    let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: pid 0 names the calling thread; `param` is a valid sched_param for SCHED_IDLE (priority 0).
-    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
-    if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error()) }
-}
-
 /// Gives the calling thread (only it: Linux applies nice values per thread) the lowest normal priority, nice 19.
-///
-/// For background work that must still run under full load (a `SCHED_IDLE` thread can starve while the CPUs
-/// are busy, as in an as-fast-as-possible run): a nice-19 thread gets about 1.5 % of a contended CPU, and a
-/// nice-0 thread waking on its CPU preempts it.
 pub fn make_current_thread_low_priority() -> std::io::Result<()> {
     // SAFETY: gettid has no preconditions.
     let tid = unsafe { libc::gettid() };
@@ -30,11 +22,10 @@ pub fn make_current_thread_low_priority() -> std::io::Result<()> {
     if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error()) }
 }
 
-/// The calling thread's scheduling policy (`libc::SCHED_*`).
-pub fn current_thread_policy() -> std::io::Result<i32> {
-    // SAFETY: pid 0 names the calling thread; no memory is passed.
-    let policy = unsafe { libc::sched_getscheduler(0) };
-    if policy >= 0 { Ok(policy) } else { Err(std::io::Error::last_os_error()) }
+/// The calling thread's nice value.
+pub fn current_thread_nice() -> i32 {
+    // SAFETY: gettid has no preconditions; getpriority on our own thread id passes no memory.
+    unsafe { libc::getpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t) }
 }
 
 #[cfg(test)]
@@ -42,27 +33,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_low_priority_thread_gets_nice_19() {
+    fn a_low_priority_thread_gets_nice_19_and_leaves_the_others_alone() {
+        let before = current_thread_nice();
         let nice = std::thread::spawn(|| {
             make_current_thread_low_priority().unwrap();
-            // SAFETY: as above.
-            unsafe { libc::getpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t) }
+            current_thread_nice()
         })
         .join()
         .unwrap();
         assert_eq!(nice, 19);
-    }
-
-    #[test]
-    fn a_background_thread_runs_under_sched_idle_and_leaves_the_others_alone() {
-        let before = current_thread_policy().unwrap();
-        let policy = std::thread::spawn(|| {
-            make_current_thread_background().unwrap();
-            current_thread_policy().unwrap()
-        })
-        .join()
-        .unwrap();
-        assert_eq!(policy, libc::SCHED_IDLE);
-        assert_eq!(current_thread_policy().unwrap(), before, "only the calling thread changes policy");
+        assert_eq!(current_thread_nice(), before, "only the calling thread changes priority");
     }
 }
