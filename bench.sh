@@ -28,6 +28,7 @@
 #   limits_fanout {transport, wait, subscribers: 3, back_to_back, paced {LOAD}}: iceoryx2 with raw's fan-out
 #   pipeline     {blocking|blocking-pinned|busy-poll-path|busy-poll-all: {100hz|1000hz|10000hz|afap: {load, rate_hz, samples,
 #                 busy_poll, published_rate_hz, complete, zero_loss, loss{...}, wall_s, load_1min_before, run_dir,
+#                 machine_timer_lateness_us (how late a bench thread's 5 ms timer woke: the machine's own stalls),
 #                 paths_us {raw_to_nav, raw_to_nav_steady (after the first 0.25 s), raw_to_nav_intended,
 #                           raw_to_compensator, nav_to_recorder,
 #                           raw_to_estimator, raw_to_recorder, estimate_to_compensator, estimate_to_supervisor,

@@ -58,6 +58,8 @@
 //!                      {load, rate_hz, samples, busy_poll, published, published_s, published_rate_hz, complete,
 //!                       zero_loss, loss {recorder_lost, nav_missing, estimator_raw_gaps, compensator_raw_gaps},
 //!                       wall_s, load_1min_before, run_dir,
+//!                       machine_timer_lateness_us (a bench thread's 5 ms timer, how late it woke during the
+//!                         run: the machine's own stalls, which delay the pipeline's samples too),
 //!                       paths_us {raw_to_nav, raw_to_nav_steady (open loop), raw_to_nav_intended,
 //!                                 raw_to_compensator, nav_to_recorder,
 //!                                 raw_to_estimator, raw_to_recorder, estimate_to_compensator,

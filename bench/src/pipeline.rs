@@ -219,6 +219,26 @@ pub struct RunResult {
     pub wall_s: f64,
     /// The machine's 1-minute load average just before the run (other work adds noise).
     pub load_before: f64,
+    /// How late a bench thread's [`PROBE_PERIOD`] timer woke up while the run went on (ns): the stalls of the
+    /// machine itself (host scheduling of the vCPUs, the kernel), which hit the pipeline's samples too.
+    pub machine_lateness: LatencyHistogram,
+}
+
+/// Period of the machine-stall probe: long enough not to load the machine, short enough that every stall of
+/// a few ms overlaps a wake-up.
+pub const PROBE_PERIOD: Duration = Duration::from_millis(5);
+
+/// A thread that sleeps [`PROBE_PERIOD`] at a time and records how late it woke up, until `stop`.
+fn machine_probe(stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> std::thread::JoinHandle<LatencyHistogram> {
+    std::thread::spawn(move || {
+        let mut lateness = LatencyHistogram::new();
+        while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            let due_ns = protocol::monotonic_ns() + PROBE_PERIOD.as_nanos() as u64;
+            std::thread::sleep(PROBE_PERIOD);
+            lateness.record_since(due_ns, protocol::monotonic_ns());
+        }
+        lateness
+    })
 }
 
 impl RunResult {
@@ -254,7 +274,11 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
     cmd.env("SELFORG_BIN_DIR", &bin_dir);
     let load_before = crate::machine::loadavg()[0];
     let started = Instant::now();
+    let stop_probe = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let probe = machine_probe(stop_probe.clone());
     let output = run_capped(cmd, cap).with_context(|| format!("launch.sh for {name}"));
+    stop_probe.store(true, std::sync::atomic::Ordering::Relaxed);
+    let machine_lateness = probe.join().unwrap_or_default();
     stop_leftovers(&dir, prefix);
     let output = output?;
     let wall_s = started.elapsed().as_secs_f64();
@@ -297,6 +321,7 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
         dir,
         wall_s,
         load_before,
+        machine_lateness,
     })
 }
 

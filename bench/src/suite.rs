@@ -216,12 +216,13 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
         let result = run_pipeline(config, &spec, n);
         match &result {
             Ok(r) => progress(&format!(
-                "  raw_to_nav p50 {:.1} µs, p99.9 {:.1} µs (after the warm-up {:.1} µs), {:.0} samples/s, loss {:?}",
+                "  raw_to_nav p50 {:.1} µs, p99.9 {:.1} µs (after the warm-up {:.1} µs), {:.0} samples/s, loss {:?}; machine stalls up to {:.0} µs",
                 r.hops.get("raw_to_nav").map_or(0.0, |h| Percentiles::of(h).p50),
                 r.hops.get("raw_to_nav").map_or(0.0, |h| Percentiles::of(h).p999),
                 r.hops.get(pipeline::STEADY_RAW_TO_NAV).map_or(f64::NAN, |h| Percentiles::of(h).p999),
                 r.published_rate_hz(),
-                r.loss
+                r.loss,
+                Percentiles::of(&r.machine_lateness).max
             )),
             Err(e) => progress(&format!("  failed: {e:#}")),
         }
@@ -635,6 +636,7 @@ fn run_json(r: &RunResult, set: &LimitSet<'_>) -> (Value, Option<RawToNav>) {
         "loss": r.loss,
         "wall_s": round3(r.wall_s),
         "load_1min_before": r.load_before,
+        "machine_timer_lateness_us": Percentiles::of(&r.machine_lateness),
         "run_dir": r.dir.display().to_string(),
         "paths_us": paths,
         "p50_over_hop_limit": ratios,

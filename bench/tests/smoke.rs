@@ -87,6 +87,7 @@ fn tiny_benchmark_writes_well_formed_json_and_svg() {
             assert_percentiles(&paths[path], 1, &format!("pipeline.{wait}.{load}.{path}"));
         }
         assert!(run["raw_to_nav_vs_limit"]["ratio_p50"].is_number(), "{run:#}");
+        assert_percentiles(&run["machine_timer_lateness_us"], 1, &format!("pipeline.{wait}.{load}.machine_timer_lateness_us"));
         if load != "afap" {
             // 0.05 s at 1 kHz: the first 50 samples are the warm-up.
             assert_percentiles(&paths["raw_to_nav_steady"], samples - 50, &format!("pipeline.{wait}.{load}.raw_to_nav_steady"));
