@@ -287,6 +287,11 @@ impl<S: Sink> Recorder<S> {
         self.nav.covers(self.expected.samples) && self.has_all_cycles()
     }
 
+    /// Nav samples waiting in the join for their truth sample.
+    pub fn navs_waiting_for_truth(&self) -> usize {
+        self.join.waiting().1
+    }
+
     /// Whether an estimate arrived for every cycle `0..expected.cycles`.
     pub fn has_all_cycles(&self) -> bool {
         let c = self.expected.cycles;

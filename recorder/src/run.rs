@@ -36,6 +36,9 @@ use crate::summary::{self, EndReason, Summary, SummaryContext};
 /// Process name on the bus and in log lines.
 pub const PROCESS: &str = "recorder";
 
+/// How long a complete run waits for the truth of its last nav samples (see [`run`]).
+pub const TRUTH_GRACE: Duration = Duration::from_millis(500);
+
 /// How `recorder run` behaves beyond the common [`ProcessArgs`].
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -166,6 +169,18 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     };
     // Whatever is still pending (a stop may land between a wake-up and the drain).
     ports.drain(&mut recorder, &run_dir)?;
+    // sensor-sim publishes a sample's truth just after its raw sample, so the last nav samples can be complete
+    // before their truth is in: give it a moment rather than write them without truth.
+    if end == EndReason::Complete {
+        let deadline = Instant::now() + TRUTH_GRACE;
+        while recorder.navs_waiting_for_truth() > 0 {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() || waiter.wait_timeout(left)? == WaitOutcome::Stop {
+                break;
+            }
+            ports.drain(&mut recorder, &run_dir)?;
+        }
+    }
     drop(waiter);
 
     recorder.finish()?;

@@ -55,6 +55,8 @@ fn default_scenario_compensates_ten_times_better() {
     let s = run.summary();
     assert_eq!(s["samples"]["nav"].as_u64(), Some(86_400));
     assert_eq!(s["samples"]["lost"].as_u64(), Some(0));
+    // Truth follows each raw sample; the recorder waits for the last ones rather than write nav without truth.
+    assert_eq!(s["samples"]["nav_without_truth"].as_u64(), Some(0), "{:#}", s["samples"]);
     let un = s["nav_error"]["uncompensated"]["position_rms_m"].as_f64().unwrap();
     let comp = s["nav_error"]["compensated"]["position_rms_m"].as_f64().unwrap();
     assert!(comp * 10.0 <= un, "compensated {comp} m vs uncompensated {un} m");
