@@ -158,7 +158,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             last_estimate = checkpoint
                 .last_estimate
                 .as_deref()
-                .map(estimate_from_hex)
+                .map(protocol::payloads::from_hex::<Estimate>)
                 .transpose()
                 .map_err(|why| anyhow::anyhow!("{}: last_estimate: {why}", checkpoint_path.display()))?;
             Runner::restore(config, state)
@@ -269,7 +269,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                         .iter()
                         .map(|report| Estimate { published_ns: monotonic_ns(), ..build_estimate(report, sample.origin_ns, &mut counters) })
                         .collect();
-                    let last = published.last().map(estimate_to_hex);
+                    let last = published.last().map(protocol::payloads::to_hex);
                     save_checkpoint(&checkpoint_path, &EstimatorCheckpoint { runner: runner.state().clone(), last_estimate: last })?;
                     for estimate in published {
                         estimates.send(estimate)?;
@@ -430,29 +430,6 @@ fn build_estimate(report: &CycleReport, last_origin_ns: u64, counters: &mut Coun
     e
 }
 
-/// The payload's bytes in hex.
-fn estimate_to_hex(e: &Estimate) -> String {
-    // SAFETY: `Estimate` is `#[repr(C)]`, `Copy`, made of numbers only, with every gap an explicit `_pad`
-    // field (its layout is asserted in `protocol::payloads`), so all its bytes are initialized.
-    let bytes = unsafe { std::slice::from_raw_parts((e as *const Estimate).cast::<u8>(), size_of::<Estimate>()) };
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// The inverse of [`estimate_to_hex`].
-fn estimate_from_hex(hex: &str) -> Result<Estimate, String> {
-    let size = size_of::<Estimate>();
-    if hex.len() != 2 * size || !hex.is_ascii() {
-        return Err(format!("expected {} hex digits, found {} characters", 2 * size, hex.len()));
-    }
-    let mut e = Estimate::zeroed();
-    // SAFETY: as in `estimate_to_hex`; every bit pattern is a valid value of its number fields.
-    let bytes = unsafe { std::slice::from_raw_parts_mut((&mut e as *mut Estimate).cast::<u8>(), size) };
-    for (k, byte) in bytes.iter_mut().enumerate() {
-        *byte = u8::from_str_radix(&hex[2 * k..2 * k + 2], 16).map_err(|_| format!("not hex at {}", 2 * k))?;
-    }
-    Ok(e)
-}
-
 fn flatten(m: &[[f64; PARAM_COUNT]; PARAM_COUNT]) -> [f64; PARAM_COUNT * PARAM_COUNT] {
     std::array::from_fn(|k| m[k / PARAM_COUNT][k % PARAM_COUNT])
 }
@@ -500,14 +477,14 @@ mod tests {
         state.compensation = e.compensation;
         state.compensation_covariance[2][3] = -1.0 / 7.0;
         state.last_t_s = Some(2699.0);
-        let checkpoint = EstimatorCheckpoint { runner: state.clone(), last_estimate: Some(estimate_to_hex(&e)) };
+        let checkpoint = EstimatorCheckpoint { runner: state.clone(), last_estimate: Some(protocol::payloads::to_hex(&e)) };
         let text = serde_json::to_string_pretty(&checkpoint).unwrap();
         assert!(text.contains("\n  \"cycle\": 0,"), "launch.sh reads the top-level cycle: {text}");
         let back: EstimatorCheckpoint = serde_json::from_str(&text).unwrap();
         assert_eq!(back.runner, state);
-        let restored = estimate_from_hex(back.last_estimate.as_deref().unwrap()).unwrap();
+        let restored = protocol::payloads::from_hex::<Estimate>(back.last_estimate.as_deref().unwrap()).unwrap();
         assert_eq!(restored.compensation.map(f64::to_bits), e.compensation.map(f64::to_bits));
         assert_eq!((restored.cycle, restored.compensation_id, restored.sigma[3]), (4, 6, f64::INFINITY));
-        assert!(estimate_from_hex("00ff").is_err());
+        assert!(protocol::payloads::from_hex::<Estimate>("00ff").is_err());
     }
 }

@@ -270,6 +270,53 @@ macro_rules! zeroed_default {
 
 zeroed_default!(RawSample, TruthSample, Estimate, NavSample);
 
+/// A payload whose every byte is initialized and for which every bit pattern is a valid value: `repr(C)`,
+/// numbers and arrays of numbers only, every gap an explicit `_pad` field (layouts asserted in this module's
+/// tests). Such a value can be stored as its bytes, as the write-ahead checkpoints do ([`to_hex`]).
+///
+/// # Safety
+/// Implement it only for types with the properties above.
+pub unsafe trait PlainBytes: Copy {
+    /// The all-zero value.
+    fn all_zero() -> Self;
+}
+
+// SAFETY: see each type's layout assertions below; all numbers, explicit padding.
+unsafe impl PlainBytes for Estimate {
+    fn all_zero() -> Self {
+        Self::zeroed()
+    }
+}
+
+// SAFETY: as for `Estimate`.
+unsafe impl PlainBytes for ModeCommand {
+    fn all_zero() -> Self {
+        Self::zeroed()
+    }
+}
+
+/// The payload's bytes in hex (two lower-case digits per byte, in memory order).
+pub fn to_hex<T: PlainBytes>(value: &T) -> String {
+    // SAFETY: `PlainBytes` guarantees every byte of `T` is initialized.
+    let bytes = unsafe { std::slice::from_raw_parts((value as *const T).cast::<u8>(), size_of::<T>()) };
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The inverse of [`to_hex`]; an error says what is wrong with `hex`.
+pub fn from_hex<T: PlainBytes>(hex: &str) -> Result<T, String> {
+    let size = size_of::<T>();
+    if hex.len() != 2 * size || !hex.is_ascii() {
+        return Err(format!("expected {} hex digits, found {} characters", 2 * size, hex.len()));
+    }
+    let mut value = T::all_zero();
+    // SAFETY: `PlainBytes` guarantees every bit pattern is a valid `T`.
+    let bytes = unsafe { std::slice::from_raw_parts_mut((&mut value as *mut T).cast::<u8>(), size) };
+    for (k, byte) in bytes.iter_mut().enumerate() {
+        *byte = u8::from_str_radix(&hex[2 * k..2 * k + 2], 16).map_err(|_| format!("not hex at {}", 2 * k))?;
+    }
+    Ok(value)
+}
+
 impl ModeCommand {
     /// All fields zero (numbers 0, flags cleared, padding zero). Note that `monitored_param` 0
     /// means f1; [`ModeCommand::default`] sets it to [`NO_MONITORED_PARAM`] instead.

@@ -94,7 +94,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let estimates = bus.subscriber(services::ESTIMATE)?;
     let modes = bus.publisher(services::MODE, Backpressure::Block)?;
     if let Some(hex) = &state.last_command {
-        let command = command_from_hex(hex).map_err(|why| anyhow::anyhow!("{}: last_command: {why}", checkpoint_path.display()))?;
+        let command = protocol::payloads::from_hex::<ModeCommand>(hex).map_err(|why| anyhow::anyhow!("{}: last_command: {why}", checkpoint_path.display()))?;
         modes.send(command)?;
         log!(PROCESS, "published command {} (decided at cycle {}) again after the restart", command.seq, command.decided_at_cycle);
         log!(PROCESS, "first sample published since start (pid {})", std::process::id());
@@ -126,7 +126,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                     log!(PROCESS, "cycle {}: no decision: {error}; {commanded} mode restated", estimate.cycle);
                     state.last_command_seq += 1;
                     let command = restatement(state.last_command_seq, estimate.cycle, commanded);
-                    state.last_command = Some(command_to_hex(&command));
+                    state.last_command = Some(protocol::payloads::to_hex(&command));
                     save_checkpoint(&checkpoint_path, &state)?;
                     modes.send(command)?;
                     continue;
@@ -145,7 +145,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             let commanded = if pinned { initial } else { record.command };
             let command = build_command(state.last_command_seq, &record, commanded, switch && !pinned);
             // Write-ahead (module docs).
-            state.last_command = Some(command_to_hex(&command));
+            state.last_command = Some(protocol::payloads::to_hex(&command));
             save_checkpoint(&checkpoint_path, &state)?;
             modes.send(command)?;
             if !first_published {
@@ -203,29 +203,6 @@ fn build_command(seq: u64, record: &DecisionRecord, commanded: Mode, switch: boo
     command.threshold_high = record.upper_threshold.unwrap_or(f64::NAN);
     command.decided_ns = monotonic_ns();
     command
-}
-
-/// The payload's bytes in hex.
-fn command_to_hex(c: &ModeCommand) -> String {
-    // SAFETY: `ModeCommand` is `#[repr(C)]`, `Copy`, made of numbers only, every gap an explicit `_pad` field
-    // (layout asserted in `protocol::payloads`): all its bytes are initialized.
-    let bytes = unsafe { std::slice::from_raw_parts((c as *const ModeCommand).cast::<u8>(), size_of::<ModeCommand>()) };
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// The inverse of [`command_to_hex`].
-fn command_from_hex(hex: &str) -> Result<ModeCommand, String> {
-    let size = size_of::<ModeCommand>();
-    if hex.len() != 2 * size || !hex.is_ascii() {
-        return Err(format!("expected {} hex digits, found {} characters", 2 * size, hex.len()));
-    }
-    let mut c = ModeCommand::zeroed();
-    // SAFETY: as in `command_to_hex`; every bit pattern is a valid value of its number fields.
-    let bytes = unsafe { std::slice::from_raw_parts_mut((&mut c as *mut ModeCommand).cast::<u8>(), size) };
-    for (k, byte) in bytes.iter_mut().enumerate() {
-        *byte = u8::from_str_radix(&hex[2 * k..2 * k + 2], 16).map_err(|_| format!("not hex at {}", 2 * k))?;
-    }
-    Ok(c)
 }
 
 /// A restatement of `commanded` as the answer to cycle `cycle`, when the estimate gave nothing to test.
@@ -301,9 +278,9 @@ mod tests {
     #[test]
     fn command_round_trips_through_hex() {
         let c = restatement(12, 7, Mode::Reduced);
-        let back = command_from_hex(&command_to_hex(&c)).unwrap();
+        let back = protocol::payloads::from_hex::<ModeCommand>(&protocol::payloads::to_hex(&c)).unwrap();
         assert_eq!((back.seq, back.decided_at_cycle, back.mode, back.reason_code), (12, 7, MODE_REDUCED, REASON_RESTATED));
         assert!(back.statistic.is_nan() && back.decided_ns == c.decided_ns);
-        assert!(command_from_hex("zz").is_err());
+        assert!(protocol::payloads::from_hex::<ModeCommand>("zz").is_err());
     }
 }
