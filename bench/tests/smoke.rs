@@ -23,7 +23,7 @@ fn bin_dir() -> PathBuf {
         cargo.arg("--release");
     }
     assert!(cargo.status().expect("run cargo build").success(), "cargo build --bins failed");
-    root().join("target").join(if release { "release" } else { "debug" })
+    std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| root().join("target")).join(if release { "release" } else { "debug" })
 }
 
 #[test]

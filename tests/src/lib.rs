@@ -28,7 +28,7 @@ pub fn bin_dir() -> &'static Path {
         }
         let status = cargo.status().expect("run cargo build");
         assert!(status.success(), "cargo build --bins failed");
-        root().join("target").join(if release { "release" } else { "debug" })
+        std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| root().join("target")).join(if release { "release" } else { "debug" })
     })
 }
 
