@@ -85,5 +85,6 @@ pub mod machine;
 pub mod pingpong;
 pub mod pipeline;
 pub mod plot;
+pub mod scale;
 pub mod stats;
 pub mod suite;
