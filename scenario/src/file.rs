@@ -12,6 +12,7 @@
 //! [[fault]]             # zero or more changes of a true value during the run
 //! [sprt]                # sequential-test settings, passed to the supervisor as they are
 //! [vehicle]             # optional true motion
+//! [record]              # optional: what the recorder writes per sample (crate::record)
 //! ```
 
 use serde::Deserialize;
@@ -43,6 +44,9 @@ pub struct ScenarioFile {
     /// The vehicle's true motion. Optional: an absent table means the vehicle stands still.
     #[serde(default)]
     pub vehicle: Option<Spanned<VehicleTable>>,
+    /// What the recorder writes per sample (`crate::record`). Optional: every sample, Arrow.
+    #[serde(default)]
+    pub record: Option<Spanned<crate::record::RecordTable>>,
 }
 
 /// `[run]`: the clock of the run.

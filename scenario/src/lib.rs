@@ -48,8 +48,10 @@ pub mod error;
 pub mod fault;
 pub mod file;
 mod locate;
+pub mod record;
 pub mod scenario;
 
 pub use error::{Location, ScenarioError};
 pub use fault::Fault;
+pub use record::{NavSelection, Record, RecordFormat};
 pub use scenario::{Noise, Run, RunMode, Scenario, Vehicle};

@@ -11,6 +11,7 @@
 //! - `[[fault]]`: 0 ≤ at_s ≤ duration_s; param a valid name and not f3, f4, f5 (see [`crate::fault`]); step and
 //!   ramp_per_s finite; until_s finite and > at_s.
 //! - `[vehicle]`: velocity_mps finite.
+//! - `[record]`: `nav` is "all", "every:N" (N ≥ 1) or "none"; `format` is "arrow" or "csv" (`crate::record`).
 //! - Anywhere: unknown keys and tables are errors; a missing required key is an error.
 
 use crate::error::{Location, ScenarioError};
@@ -105,6 +106,7 @@ pub struct Scenario {
     faults: Vec<Fault>,
     sprt: toml::Table,
     vehicle: Vehicle,
+    record: crate::record::Record,
 }
 
 impl Scenario {
@@ -142,6 +144,11 @@ impl Scenario {
 
     pub fn faults(&self) -> &[Fault] {
         &self.faults
+    }
+
+    /// `[record]`: what the recorder writes per sample.
+    pub fn record(&self) -> &crate::record::Record {
+        &self.record
     }
 
     /// The `[sprt]` table as written (empty if absent); the supervisor validates it.
@@ -285,6 +292,10 @@ impl Checker<'_> {
             },
             None => Vehicle::default(),
         };
+        let record = match &file.record {
+            Some(r) => self.record(r.get_ref())?,
+            None => crate::record::Record::default(),
+        };
         Ok(Scenario {
             origin: self.origin.to_string(),
             run,
@@ -294,7 +305,20 @@ impl Checker<'_> {
             faults,
             sprt: file.sprt,
             vehicle,
+            record,
         })
+    }
+
+    /// `[record]`: each key parsed by its `FromStr` (the rule in the error is that parser's message).
+    fn record(&self, table: &crate::record::RecordTable) -> Result<crate::record::Record, ScenarioError> {
+        let mut record = crate::record::Record::default();
+        if let Some(v) = &table.nav {
+            record.nav = v.get_ref().parse().map_err(|rule: String| self.invalid("[record]", "nav", v, &rule))?;
+        }
+        if let Some(v) = &table.format {
+            record.format = v.get_ref().parse().map_err(|rule: String| self.invalid("[record]", "format", v, &rule))?;
+        }
+        Ok(record)
     }
 
     fn run(&self, file: &ScenarioFile) -> Result<Run, ScenarioError> {
