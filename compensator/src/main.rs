@@ -1,6 +1,7 @@
 //! `compensator run`: the compensation process of the pipeline.
 
 use clap::{Parser, Subcommand};
+use runtime::status::Exit;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -19,17 +20,24 @@ enum Command {
     },
 }
 
+/// Exit codes (`runtime::status::Exit`): 2 for a bad scenario or a second compensator on the prefix (not
+/// worth a restart), 1 for any other failure.
 fn main() -> ExitCode {
     let Command::Run { common } = Cli::parse().command;
+    runtime::status::init(&common.run_dir, "compensator");
     let result = scenario::Scenario::from_file(&common.scenario).map_err(anyhow::Error::from).and_then(|scenario| {
         let bus = protocol::BusConfig::new(common.prefix.clone()).with_busy_poll(common.busy_poll);
         compensator::process::run(&scenario, bus, &runtime::RunDir::new(&common.run_dir))
     });
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => Exit::Ok.into(),
         Err(e) => {
             eprintln!("compensator: {e:#}");
-            ExitCode::from(2)
+            let config = e.chain().any(|c| {
+                c.is::<scenario::ScenarioError>()
+                    || matches!(c.downcast_ref::<protocol::BusError>(), Some(protocol::BusError::PublisherExists { .. }))
+            });
+            if config { Exit::Config } else { Exit::Failure }.into()
         }
     }
 }

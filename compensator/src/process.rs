@@ -170,6 +170,7 @@ impl Handler {
                 counters.nav_published += 1;
                 if counters.nav_published == 1 {
                     log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+                    runtime::status::first_publication();
                 }
             }
             Err(e) => self.error = Some(e),

@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 use estimator::offline::{OfflineRequest, run};
 use model::ParamSet;
 use std::path::PathBuf;
+use runtime::status::Exit;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -44,13 +45,15 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Run { common } => {
-            let result = scenario::Scenario::from_file(&common.scenario).map_err(anyhow::Error::from).and_then(|scenario| {
-                let bus = protocol::BusConfig::new(common.prefix.clone()).with_busy_poll(common.busy_poll);
-                estimator::process::run(&scenario, bus, &runtime::RunDir::new(&common.run_dir))
-            });
-            match result {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => fail(2, format!("estimator: {e:#}")),
+            runtime::status::init(&common.run_dir, "estimator");
+            let scenario = match scenario::Scenario::from_file(&common.scenario) {
+                Ok(s) => s,
+                Err(e) => return fail(Exit::Config.code(), format!("estimator: {e}")),
+            };
+            let bus = protocol::BusConfig::new(common.prefix.clone()).with_busy_poll(common.busy_poll);
+            match estimator::process::run(&scenario, bus, &runtime::RunDir::new(&common.run_dir)) {
+                Ok(()) => Exit::Ok.into(),
+                Err(e) => fail(exit_of(&e).code(), format!("estimator: {e:#}")),
             }
         }
         Command::Offline { input, params, prior, skip_invalid, origin_s } => {
@@ -68,6 +71,15 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// `run`: a second estimator on the prefix is a configuration error (`Exit::Config`, not respawned), anything
+/// else a failure (`Exit::Failure`).
+fn exit_of(err: &anyhow::Error) -> Exit {
+    let config = err
+        .chain()
+        .any(|e| matches!(e.downcast_ref::<protocol::BusError>(), Some(protocol::BusError::PublisherExists { .. })));
+    if config { Exit::Config } else { Exit::Failure }
 }
 
 fn fail(code: u8, message: String) -> ExitCode {

@@ -194,6 +194,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         log!(PROCESS, "published the estimate of cycle {} (compensation id {}) again after the restart",
             estimate.cycle, estimate.compensation_id);
         log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+        runtime::status::first_publication();
     }
     let mut first_published = last_estimate.is_some();
     // Raw samples received while waiting for a decision at a boundary from a paced sensor: taken out of the
@@ -278,6 +279,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                     if !first_published {
                         first_published = true;
                         log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+                        runtime::status::first_publication();
                     }
                     saver.save(&latency_path, &latency);
                     saver.save(&mode_latency_path, &mode_latency);

@@ -1,7 +1,9 @@
 //! `recorder`: records a pipeline run (`run`), redraws its pictures from the records (`plot`) or prints its
-//! summary (`report`). Errors are one line on stderr and exit code 2.
+//! summary (`report`). Errors are one line on stderr; exit code 2 for a bad option or scenario, 1 for any
+//! other failure (`runtime::status::Exit`).
 
 use std::path::PathBuf;
+use runtime::status::Exit;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -51,9 +53,10 @@ enum Command {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run { common, grace_s, idle_timeout_s, no_plots } => {
+            runtime::status::init(&common.run_dir, "recorder");
             for (name, value) in [("--grace-s", grace_s), ("--idle-timeout-s", idle_timeout_s)] {
                 if !(value.is_finite() && value >= 0.0) {
-                    anyhow::bail!("{name} {value}: must be finite and >= 0");
+                    return Err(anyhow::Error::new(BadOption(format!("{name} {value}: must be finite and >= 0"))));
                 }
             }
             let options = recorder::RunOptions {
@@ -79,12 +82,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A command-line value clap cannot check.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct BadOption(String);
+
 fn main() -> ExitCode {
     match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => Exit::Ok.into(),
         Err(e) => {
             eprintln!("recorder: {e:#}");
-            ExitCode::from(2)
+            let config = e.chain().any(|c| {
+                c.is::<BadOption>()
+                    || c.is::<scenario::ScenarioError>()
+                    || matches!(c.downcast_ref::<recorder::RecorderError>(), Some(recorder::RecorderError::Scenario(_)))
+            });
+            if config { Exit::Config } else { Exit::Failure }.into()
         }
     }
 }

@@ -8,6 +8,7 @@
 //! - [`log`]: one-line, time-stamped log messages naming the process.
 //! - [`latency`]: HDR histograms of one hop, saved to and merged from the run directory.
 //! - [`sched`]: background threads at nice 19, so housekeeping never delays the data path.
+//! - [`status`]: what a process tells its launcher: exit codes by meaning and `DIR/status/NAME.json`.
 
 pub mod args;
 pub mod checkpoint;
@@ -15,6 +16,7 @@ pub mod latency;
 pub mod log;
 pub mod run_dir;
 pub mod sched;
+pub mod status;
 
 pub use args::ProcessArgs;
 pub use checkpoint::{CheckpointError, load_checkpoint, save_checkpoint, write_atomic};

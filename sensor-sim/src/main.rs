@@ -1,11 +1,13 @@
 //! `sensor-sim`: publishes a scenario's samples (`run`), validates a scenario (`check`) or writes its
-//! simulated samples as CSV (`dump`). Errors are one line on stderr and exit code 2.
+//! simulated samples as CSV (`dump`). Errors are one line on stderr; the exit code says what kind
+//! (`runtime::status::Exit`: 2 for a bad option or scenario and for a second sensor-sim, 1 otherwise).
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use scenario::Scenario;
 use sensor_sim::Simulator;
 use std::path::PathBuf;
+use runtime::status::Exit;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -52,11 +54,12 @@ enum Command {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run { common, wait_subscribers, wait_timeout_s, speed } => {
+            runtime::status::init(&common.run_dir, "sensor-sim");
             let scenario = Scenario::from_file(&common.scenario)?;
             if let Some(s) = speed
                 && !(s.is_finite() && s >= 0.0)
             {
-                anyhow::bail!("--speed {s}: must be finite and >= 0");
+                return Err(anyhow::Error::new(BadOption(format!("--speed {s}: must be finite and >= 0"))));
             }
             let options = sensor_sim::publish::PublishOptions {
                 wait_subscribers,
@@ -83,12 +86,28 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A command-line value clap cannot check.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct BadOption(String);
+
+/// Configuration errors (a bad scenario or option, a second sensor-sim on the prefix) exit with
+/// `Exit::Config`, so a launcher does not respawn them; everything else is `Exit::Failure`.
+fn exit_of(err: &anyhow::Error) -> Exit {
+    let config = err.chain().any(|e| {
+        e.is::<scenario::ScenarioError>()
+            || e.is::<BadOption>()
+            || matches!(e.downcast_ref::<protocol::BusError>(), Some(protocol::BusError::PublisherExists { .. }))
+    });
+    if config { Exit::Config } else { Exit::Failure }
+}
+
 fn main() -> ExitCode {
     match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => Exit::Ok.into(),
         Err(err) => {
             eprintln!("sensor-sim: {err:#}");
-            ExitCode::from(2)
+            exit_of(&err).into()
         }
     }
 }

@@ -101,6 +101,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir, options
         published += 1;
         if published == 1 {
             log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+            runtime::status::first_publication();
         }
         if (sample.seq + 1) % samples_per_cycle == 0 || last_checkpoint.elapsed() >= CHECKPOINT_EVERY {
             save_checkpoint(&checkpoint_path, &checkpoint_at(sample.seq + 1, false))?;

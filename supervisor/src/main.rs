@@ -1,6 +1,7 @@
 //! `supervisor`: `run` is the pipeline process; `oc` runs the sequential test alone on simulated sequences.
 
 use clap::{Args, Parser, Subcommand};
+use runtime::status::Exit;
 use supervisor::oc::{self, OcInput};
 
 #[derive(Parser)]
@@ -59,7 +60,9 @@ struct OcArgs {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run { common } => {
-            let scenario = scenario::Scenario::from_file(&common.scenario)?;
+            runtime::status::init(&common.run_dir, "supervisor");
+            let scenario = scenario::Scenario::from_file(&common.scenario).map_err(config_error)?;
+            supervisor::process::sprt_config(&scenario).map_err(config_error)?;
             let bus = protocol::BusConfig::new(common.prefix.clone()).with_busy_poll(common.busy_poll);
             supervisor::process::run(&scenario, bus, &runtime::RunDir::new(&common.run_dir))?;
         }
@@ -69,7 +72,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 OcInput { spec, sigma: a.sigma, level: a.level, runs: a.runs, seed: a.seed, max_cycles: a.max_cycles };
             let report = oc::run_oc(&input).map_err(|e| {
                 let (key, value, rule) = e.parts();
-                anyhow::anyhow!("{} = {value}: must satisfy {rule}", flags(key))
+                config_error(format!("{} = {value}: must satisfy {rule}", flags(key)))
             })?;
             println!("{}", serde_json::to_string(&report)?);
         }
@@ -82,9 +85,27 @@ fn flags(key: &str) -> String {
     key.split(" + ").map(|k| format!("--{}", k.replace('_', "-"))).collect::<Vec<_>>().join(" + ")
 }
 
-fn main() {
-    if let Err(error) = run(Cli::parse()) {
-        eprintln!("supervisor: {error}");
-        std::process::exit(2);
+/// A bad scenario or `[sprt]` table, or a bad `oc` option: not worth a restart.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct ConfigError(String);
+
+fn config_error(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::Error::new(ConfigError(e.to_string()))
+}
+
+/// Exit codes (`runtime::status::Exit`): 2 for a configuration error or a second supervisor on the prefix,
+/// 1 for any other failure.
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => Exit::Ok.into(),
+        Err(error) => {
+            eprintln!("supervisor: {error}");
+            let config = error.chain().any(|e| {
+                e.is::<ConfigError>()
+                    || matches!(e.downcast_ref::<protocol::BusError>(), Some(protocol::BusError::PublisherExists { .. }))
+            });
+            if config { Exit::Config } else { Exit::Failure }.into()
+        }
     }
 }

@@ -98,6 +98,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         modes.send(command)?;
         log!(PROCESS, "published command {} (decided at cycle {}) again after the restart", command.seq, command.decided_at_cycle);
         log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+        runtime::status::first_publication();
     }
     let mut first_published = state.last_command.is_some();
     let mut waiter = bus.waiter(&[&estimates])?.with_interval(CONNECTION_CHECK)?;
@@ -151,6 +152,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             if !first_published {
                 first_published = true;
                 log!(PROCESS, "first sample published since start (pid {})", std::process::id());
+                runtime::status::first_publication();
             }
             saver.save(&latency_path, &latency);
         }
