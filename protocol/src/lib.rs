@@ -8,8 +8,10 @@
 //! | [`payloads`] | the five `#[repr(C)]` payload types, their bit and mode constants, layout checks |
 //! | [`services`] | the service names (the only place they are spelled) and each one's settings |
 //! | `bus` | [`Bus`]/[`BusConfig`]: one iceoryx2 node per process under a prefix; port factory |
-//! | `port` | [`Sender`] (publisher + notifier), [`Receiver`] (subscriber + listener), [`Backpressure`] |
-//! | `waiter` | [`Waiter`]: block on several receivers (WaitSet) or busy-poll; stop handling |
+//! | `port` | [`Sender`] (publisher + notifiers), [`Receiver`] (subscriber + listener), [`Wake`], [`Backpressure`] |
+//! | `wakeups` | the sender side of waking: per-sample and batch notifications, [`flush_batches_due_by`] |
+//! | `waiter` | [`Waiter`]: block on several receivers (WaitSet) or busy-poll; the lost wake-up guard; stop handling |
+//! | `stamp` | [`Stamped`]: each payload's send stamp |
 //! | [`attach`] | the attach handshake of the lossless services and its [`AttachAck`](attach::AttachAck) |
 //! | `stop` | [`stop_requested`] / [`request_stop`]: SIGINT, SIGTERM |
 //! | `prefix` | prefix validation, [`prefix_from_env_or`], dead-node cleanup, [`shm_entries_for_prefix`] |
@@ -66,9 +68,9 @@
 //! |---|---|---|---|---|---|---|---|
 //! | `selforg/raw` | `selforg.RawSample.v1` | sensor-sim | estimator, compensator, recorder | 0 | 1024 | off | 8 |
 //! | `selforg/truth` | `selforg.TruthSample.v1` | sensor-sim | recorder | 0 | 1024 | off | 8 |
-//! | `selforg/estimate` | `selforg.Estimate.v1` | estimator | supervisor, compensator, recorder | 1 | 64 | on | 8 |
+//! | `selforg/estimate` | `selforg.Estimate.v2` | estimator | supervisor, compensator, recorder | 1 | 64 | on | 8 |
 //! | `selforg/mode` | `selforg.ModeCommand.v1` | supervisor | estimator, recorder | 1 | 16 | on | 8 |
-//! | `selforg/nav` | `selforg.NavSample.v1` | compensator | recorder | 0 | 1024 | off | 8 |
+//! | `selforg/nav` | `selforg.NavSample.v2` | compensator | recorder | 0 | 1024 | off | 8 |
 //!
 //! - Subscribers request a buffer of the "subscriber buffer" size and a history of the
 //!   "history" size.
@@ -152,7 +154,7 @@
 //! `vehicle_velocity_mps` @40, `vehicle_angle_rad` @48, `vehicle_position_m` @56 (true motion),
 //! `params` \[f64; 8\] @64 (true f1..f8, SI), `origin_ns` u64 @128.
 //!
-//! [`Estimate`](payloads::Estimate), 1512 bytes:
+//! [`Estimate`](payloads::Estimate), 1856 bytes:
 //!
 //! | offset | field | type | unit / meaning |
 //! |---|---|---|---|
@@ -180,6 +182,19 @@
 //! | 1488 | `last_raw_seq` | u64 | last raw `seq` in the cycle |
 //! | 1496 | `last_raw_origin_ns` | u64 | its `origin_ns` |
 //! | 1504 | `published_ns` | u64 | ns, just before publishing |
+//! | 1512 | `meters_in_use` | u8 | meters the estimate rests on (bits as `meters_present`) |
+//! | 1513 | `reformed_dropped_mask` | u8 | parameters dropped because the meters in use cannot determine them |
+//! | 1514 | `meters_degraded` | u8 | 1 = no observable set with the meters in use: no estimate, compensation kept |
+//! | 1515 | `_pad_meters` | \[u8; 5\] | zero |
+//! | 1520 | `meters` | \[`MeterReport`; 3\] | velocity, angle, position (112 bytes each, below) |
+//!
+//! [`MeterReport`](payloads::MeterReport), 112 bytes (σ in the meter's unit: m/s, rad, m): `state` u8 @0
+//! (0 nominal, 1 re-weighted, 2 excluded), `event` u8 @1 (0 none, 1 excluded, 2 re-weighted, 3 readmitted),
+//! `reason` u8 @2 (0 none, 1 noise, 2 collapse, 3 dead, 4 gated, 5 passed, 6 noise excessive),
+//! `passing_cycles` u8 @3, `_pad` \[u8; 4\] @4, `sigma_nominal_si` @8, `sigma_used_si` @16 (∞ when
+//! excluded), `sigma_estimated_si` @24 (σ·√ν), `rows_used` u64 @32, `samples_gated` u64 @40, `samples_seen`
+//! u64 @48, `nu` @56 (χ²_m/E\[χ²_m\]), `expected_chi2` @64, `llr_noise` @72, `llr_collapse` @80,
+//! `threshold_low` @88, `threshold_high` @96 (Wald's ln B, ln A), `last_reading_t_s` @104.
 //!
 //! [`ModeCommand`](payloads::ModeCommand), 64 bytes: `seq` u64 @0 (from 1), `mode` u8 @8,
 //! `active_mask` u8 @9, `forget_prior` u8 @10 (1 = drop priors of re-activated parameters),
@@ -190,7 +205,7 @@
 //! [`NavSample`](payloads::NavSample), 104 bytes: `seq` u64 @0 (the raw `seq`), `t_s` @8,
 //! `velocity_mps` @16, `angle_rad` @24, `position_m` @32 (compensated), `sigma_velocity_mps`
 //! @40, `sigma_angle_rad` @48, `sigma_position_m` @56, `compensation_id` u64 @64, `degraded` u8
-//! @72, `_pad` \[u8; 7\] @73, `origin_ns` u64 @80 (of the raw sample), `received_ns` u64 @88,
+//! @72, `meters_mask` u8 @73 (meters the compensation rests on), `_pad` \[u8; 6\] @74, `origin_ns` u64 @80 (of the raw sample), `received_ns` u64 @88,
 //! `published_ns` u64 @96.
 //!
 //! ## Stopping, crashing, restarting
@@ -217,20 +232,24 @@ mod clock;
 mod error;
 mod port;
 mod prefix;
+mod stamp;
 mod stop;
 mod waiter;
+mod wakeups;
 
 pub use attach::ATTACH_TIMEOUT;
 pub use bus::{Bus, BusConfig};
 pub use clock::monotonic_ns;
 pub use error::BusError;
 pub use port::{
-    BLOCK_SLEEP, BLOCK_YIELDS, Backpressure, Payload, Receiver, SendStats, Sender, Wakeable,
+    BLOCK_SLEEP, BLOCK_YIELDS, Backpressure, Payload, Receiver, SendStats, Sender, Wake, Wakeable,
 };
 pub use prefix::{
     CleanupReport, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV, cleanup_dead_nodes, iceoryx2_config,
     prefix_from_env_or, release_prefix, shm_entries_for_prefix, validate_prefix,
 };
 pub use services::ServiceSpec;
+pub use stamp::Stamped;
 pub use stop::{request_stop, stop_requested};
-pub use waiter::{WaitOutcome, Waiter};
+pub use waiter::{TICK_FOUND_DATA_AGE, WaitOutcome, Waiter};
+pub use wakeups::flush_batches_due_by;

@@ -124,7 +124,7 @@ pub struct TruthSample {
 /// (`m[row * 8 + col]`). Entries of inactive parameters are 0.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("selforg.Estimate.v1")]
+#[type_name("selforg.Estimate.v2")]
 pub struct Estimate {
     /// Cycle counter of the estimator, 0, 1, 2, … (survives estimator restarts via checkpoint).
     pub cycle: u64,
@@ -176,6 +176,98 @@ pub struct Estimate {
     pub last_raw_origin_ns: u64,
     /// `CLOCK_MONOTONIC` \[ns\] taken just before publishing this estimate.
     pub published_ns: u64,
+    /// Meters the estimate of this cycle rests on (bits as [`RawSample::meters_present`]): not excluded,
+    /// possibly re-weighted.
+    pub meters_in_use: u8,
+    /// Parameters left out of the active set because the meters in use cannot determine them (bit i =
+    /// f(i+1)); they keep their compensation, and their uncertainty stays in `compensation_covariance`.
+    pub reformed_dropped_mask: u8,
+    /// 1 = no observable parameter set remains with the meters in use: no estimate, the compensation is
+    /// the previous one (consumers flag what rests on it degraded); 0 = normal.
+    pub meters_degraded: u8,
+    /// Explicit padding to the next 8-byte boundary; always zero.
+    pub _pad_meters: [u8; 5],
+    /// Per meter (0 velocity, 1 angle, 2 position): its state, σ, gate and variance-test statistics in
+    /// this cycle.
+    pub meters: [MeterReport; METER_COUNT],
+}
+
+/// Number of external meters (velocity, angle, position), the order of [`Estimate::meters`].
+pub const METER_COUNT: usize = 3;
+
+/// Value of [`MeterReport::state`]: the meter is used with its nominal σ.
+pub const METER_STATE_NOMINAL: u8 = 0;
+/// Value of [`MeterReport::state`]: the meter is used with a re-estimated σ (`sigma_used_si`).
+pub const METER_STATE_REWEIGHTED: u8 = 1;
+/// Value of [`MeterReport::state`]: the meter is not used (still watched for re-admission).
+pub const METER_STATE_EXCLUDED: u8 = 2;
+
+/// Value of [`MeterReport::event`]: nothing changed in this cycle.
+pub const METER_EVENT_NONE: u8 = 0;
+/// Value of [`MeterReport::event`]: the meter was excluded in this cycle.
+pub const METER_EVENT_EXCLUDED: u8 = 1;
+/// Value of [`MeterReport::event`]: the meter's σ was re-estimated and its rows re-weighted in this cycle.
+pub const METER_EVENT_REWEIGHTED: u8 = 2;
+/// Value of [`MeterReport::event`]: the meter returned to its nominal σ in this cycle.
+pub const METER_EVENT_READMITTED: u8 = 3;
+
+/// Value of [`MeterReport::reason`]: no event.
+pub const METER_REASON_NONE: u8 = 0;
+/// Value of [`MeterReport::reason`]: the variance test accepted λσ² (a noise increase).
+pub const METER_REASON_NOISE: u8 = 1;
+/// Value of [`MeterReport::reason`]: the lower-tail variance test accepted a collapse (a stuck meter).
+pub const METER_REASON_COLLAPSE: u8 = 2;
+/// Value of [`MeterReport::reason`]: no reading for longer than the dead timeout.
+pub const METER_REASON_DEAD: u8 = 3;
+/// Value of [`MeterReport::reason`]: the gate rejected far more than its nominal rate.
+pub const METER_REASON_GATED: u8 = 4;
+/// Value of [`MeterReport::reason`]: the residuals passed for the probation cycles (re-admission).
+pub const METER_REASON_PASSED: u8 = 5;
+/// Value of [`MeterReport::reason`]: the variance test accepted a noise level too high to be believed
+/// (σ̂ beyond the exclusion ratio): the meter is excluded rather than re-weighted.
+pub const METER_REASON_NOISE_EXCESSIVE: u8 = 6;
+
+/// One meter's part of an [`Estimate`]: state, σ, gate and variance-test statistics of one cycle. σ fields
+/// are in the meter's unit (velocity m/s, angle rad, position m), hence the `_si` suffix.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct MeterReport {
+    /// [`METER_STATE_NOMINAL`], [`METER_STATE_REWEIGHTED`] or [`METER_STATE_EXCLUDED`], as used in this cycle.
+    pub state: u8,
+    /// [`METER_EVENT_NONE`], [`METER_EVENT_EXCLUDED`], [`METER_EVENT_REWEIGHTED`] or [`METER_EVENT_READMITTED`].
+    pub event: u8,
+    /// Why (`METER_REASON_*`).
+    pub reason: u8,
+    /// Consecutive passing cycles counted towards re-admission (saturates at 255).
+    pub passing_cycles: u8,
+    /// Explicit padding to the next 8-byte boundary; always zero.
+    pub _pad: [u8; 4],
+    /// The σ the meter claims (its raw samples' σ) \[meter unit\].
+    pub sigma_nominal_si: f64,
+    /// The σ its rows were weighted with in this cycle's solution (∞ when excluded) \[meter unit\].
+    pub sigma_used_si: f64,
+    /// σ̂ estimated from this cycle's post-fit residuals, σ_nominal·√ν (NaN without readings) \[meter unit\].
+    pub sigma_estimated_si: f64,
+    /// Readings that entered this cycle's solution.
+    pub rows_used: u64,
+    /// Readings rejected by the per-sample gate in this cycle.
+    pub samples_gated: u64,
+    /// Readings present in this cycle (the meter's bit set in the raw samples).
+    pub samples_seen: u64,
+    /// ν = χ²_m / E\[χ²_m\] of this cycle's post-fit residuals, at the nominal σ (NaN without readings).
+    pub nu: f64,
+    /// k = E\[χ²_m\] under H0, the degrees of freedom of the variance test's increment.
+    pub expected_chi2: f64,
+    /// Wald's log-likelihood ratio of the noise test (H1: λ_up·σ²) after this cycle.
+    pub llr_noise: f64,
+    /// Wald's log-likelihood ratio of the collapse test (H1: λ_down·σ²) after this cycle.
+    pub llr_collapse: f64,
+    /// ln(β/(1−α)): accept H0 at or below.
+    pub threshold_low: f64,
+    /// ln((1−β)/α): accept H1 at or above.
+    pub threshold_high: f64,
+    /// Simulated time of the meter's last reading \[s\] (NaN: none yet).
+    pub last_reading_t_s: f64,
 }
 
 /// A mode switch decided by the supervisor. Published on [`MODE`](crate::services::MODE)
@@ -216,7 +308,7 @@ pub struct ModeCommand {
 /// [`NAV`](crate::services::NAV), one per [`RawSample`].
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("selforg.NavSample.v1")]
+#[type_name("selforg.NavSample.v2")]
 pub struct NavSample {
     /// The `seq` of the raw sample this solution was computed from.
     pub seq: u64,
@@ -236,10 +328,14 @@ pub struct NavSample {
     pub sigma_position_m: f64,
     /// `Estimate::compensation_id` of the compensation applied (0 = none yet).
     pub compensation_id: u64,
-    /// 1 = degraded (no compensation yet, or it is stale); 0 = nominal.
+    /// 1 = degraded (no compensation yet, or it is stale, or the estimator could not re-form around the
+    /// meters left); 0 = nominal.
     pub degraded: u8,
+    /// Meters the applied compensation rests on (bits as [`RawSample::meters_present`];
+    /// [`Estimate::meters_in_use`] of the estimate applied; 0 = no compensation yet).
+    pub meters_mask: u8,
     /// Explicit padding to the next 8-byte boundary; always zero.
-    pub _pad: [u8; 7],
+    pub _pad: [u8; 6],
     /// `origin_ns` of the raw sample \[ns\] (end-to-end latency = `published_ns - origin_ns`).
     pub origin_ns: u64,
     /// `CLOCK_MONOTONIC` \[ns\] when the compensator received the raw sample.
@@ -268,7 +364,7 @@ macro_rules! zeroed_default {
     )*};
 }
 
-zeroed_default!(RawSample, TruthSample, Estimate, NavSample);
+zeroed_default!(RawSample, TruthSample, Estimate, NavSample, MeterReport);
 
 /// A payload whose every byte is initialized and for which every bit pattern is a valid value: `repr(C)`,
 /// numbers and arrays of numbers only, every gap an explicit `_pad` field (layouts asserted in this module's
@@ -346,6 +442,11 @@ impl RawSample {
 }
 
 impl Estimate {
+    /// The report of meter `k` (0 velocity, 1 angle, 2 position).
+    pub fn meter(&self, k: usize) -> &MeterReport {
+        &self.meters[k]
+    }
+
     /// Whether parameter index `param` (0 = f1 … 7 = f8) was active in this cycle.
     pub fn is_active(&self, param: usize) -> bool {
         param < PARAM_COUNT && self.active_mask & (1 << param) != 0
@@ -376,7 +477,6 @@ const _: () = assert!(size_of::<TruthSample>() == 136);
 const _: () = assert!(offset_of!(TruthSample, params) == 64);
 const _: () = assert!(offset_of!(TruthSample, origin_ns) == 128);
 
-const _: () = assert!(size_of::<Estimate>() == 1512);
 const _: () = assert!(offset_of!(Estimate, mode) == 8);
 const _: () = assert!(offset_of!(Estimate, t0_s) == 16);
 const _: () = assert!(offset_of!(Estimate, delta) == 40);
@@ -385,6 +485,16 @@ const _: () = assert!(offset_of!(Estimate, residual_chi2) == 872);
 const _: () = assert!(offset_of!(Estimate, compensation) == 896);
 const _: () = assert!(offset_of!(Estimate, compensation_id) == 1472);
 const _: () = assert!(offset_of!(Estimate, published_ns) == 1504);
+const _: () = assert!(offset_of!(Estimate, meters_in_use) == 1512);
+const _: () = assert!(offset_of!(Estimate, meters) == 1520);
+const _: () = assert!(size_of::<Estimate>() == 1520 + 3 * 112);
+
+const _: () = assert!(size_of::<MeterReport>() == 112);
+const _: () = assert!(offset_of!(MeterReport, _pad) == 4);
+const _: () = assert!(offset_of!(MeterReport, sigma_nominal_si) == 8);
+const _: () = assert!(offset_of!(MeterReport, rows_used) == 32);
+const _: () = assert!(offset_of!(MeterReport, nu) == 56);
+const _: () = assert!(offset_of!(MeterReport, last_reading_t_s) == 104);
 
 const _: () = assert!(size_of::<ModeCommand>() == 64);
 const _: () = assert!(offset_of!(ModeCommand, decided_at_cycle) == 16);
@@ -394,5 +504,7 @@ const _: () = assert!(offset_of!(ModeCommand, decided_ns) == 56);
 
 const _: () = assert!(size_of::<NavSample>() == 104);
 const _: () = assert!(offset_of!(NavSample, degraded) == 72);
+const _: () = assert!(offset_of!(NavSample, meters_mask) == 73);
+const _: () = assert!(offset_of!(NavSample, _pad) == 74);
 const _: () = assert!(offset_of!(NavSample, origin_ns) == 80);
 const _: () = assert!(offset_of!(NavSample, published_ns) == 96);

@@ -79,6 +79,11 @@ fn estimate(cycle: u64) -> Estimate {
         last_raw_seq: 123_456,
         last_raw_origin_ns: 987_654_321,
         published_ns: 987_654_999,
+        meters_in_use: 0b011,
+        reformed_dropped_mask: 0b0100_0000,
+        meters_degraded: 0,
+        _pad_meters: [0; 5],
+        meters: [protocol::payloads::MeterReport { state: 1, event: 2, reason: 1, rows_used: 3600, nu: v(9), ..protocol::payloads::MeterReport::zeroed() }; 3],
     }
 }
 
@@ -111,7 +116,8 @@ fn nav(seq: u64) -> NavSample {
         sigma_position_m: v(7),
         compensation_id: 77,
         degraded: 1,
-        _pad: [0; 7],
+        meters_mask: 0b101,
+        _pad: [0; 6],
         origin_ns: 100,
         received_ns: 200,
         published_ns: 300,
