@@ -12,6 +12,8 @@
 //! [[fault]]             # zero or more changes of a true value during the run
 //! [sprt]                # sequential-test settings, passed to the supervisor as they are
 //! [vehicle]             # optional true motion
+//! [[meter_fault]]       # zero or more meter failures (crate::meters)
+//! [meters]              # optional gate and variance-test settings (crate::meters)
 //! [record]              # optional: what the recorder writes per sample (crate::record)
 //! ```
 
@@ -44,6 +46,13 @@ pub struct ScenarioFile {
     /// The vehicle's true motion. Optional: an absent table means the vehicle stands still.
     #[serde(default)]
     pub vehicle: Option<Spanned<VehicleTable>>,
+    /// Failures and unstable operation of the external meters (`[[meter_fault]]`, zero or more;
+    /// `crate::meters`).
+    #[serde(default)]
+    pub meter_fault: Vec<Spanned<MeterFaultTable>>,
+    /// Settings of the meters' gate and variance tests (`crate::meters::MeterSettings`). Optional: defaults.
+    #[serde(default)]
+    pub meters: Option<Spanned<MetersTable>>,
     /// What the recorder writes per sample (`crate::record`). Optional: every sample, Arrow.
     #[serde(default)]
     pub record: Option<Spanned<crate::record::RecordTable>>,
@@ -103,4 +112,38 @@ pub struct FaultTable {
 pub struct VehicleTable {
     /// Constant ground speed [m/s], finite (default 0); position = velocity·t, angle = position / R.
     pub velocity_mps: Option<Spanned<f64>>,
+}
+
+/// `[[meter_fault]]`: a meter fails or degrades from `at_s` on (`crate::meters`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeterFaultTable {
+    /// "velocity", "angle" or "position".
+    pub meter: Spanned<String>,
+    /// "dead", "stuck", "noise" or "outliers".
+    pub kind: Spanned<String>,
+    /// Start [s], within [0, duration_s].
+    pub at_s: Spanned<f64>,
+    /// Optional end [s], > at_s: the meter recovers here.
+    pub until_s: Option<Spanned<f64>>,
+    /// noise: true σ = factor × nominal σ; outliers: error size in nominal σ. Required for those, refused otherwise.
+    pub factor: Option<Spanned<f64>>,
+    /// outliers only: fraction of the samples hit, in (0, 1].
+    pub rate: Option<Spanned<f64>>,
+}
+
+/// `[meters]`: the gate and the variance tests of the meters (every key optional; defaults in
+/// `crate::meters::MeterSettings`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MetersTable {
+    pub gate_sigma: Option<Spanned<f64>>,
+    pub alpha: Option<Spanned<f64>>,
+    pub beta: Option<Spanned<f64>>,
+    pub lambda_noise: Option<Spanned<f64>>,
+    pub lambda_collapse: Option<Spanned<f64>>,
+    pub exclude_sigma_ratio: Option<Spanned<f64>>,
+    pub dead_timeout_s: Option<Spanned<f64>>,
+    pub rejected_fraction_limit: Option<Spanned<f64>>,
+    pub probation_cycles: Option<Spanned<i64>>,
 }

@@ -9,6 +9,8 @@
 //! - [`file`]: the file format as serde structs; each key's doc comment is its documentation.
 //! - [`scenario`]: the validated [`Scenario`] (parsing, validation rules, accessors in column order).
 //! - [`fault`]: [`Fault`] and the true parameters at a time t (steps and ramps).
+//! - [`meters`]: [`MeterFault`] (dead, stuck, noisy, outliers) and the `[meters]` settings of the gate and the
+//!   variance tests.
 //! - [`error`]: [`ScenarioError`], one line naming the file, line, column, table, key and value.
 //!
 //! # Example
@@ -48,10 +50,12 @@ pub mod error;
 pub mod fault;
 pub mod file;
 mod locate;
+pub mod meters;
 pub mod record;
 pub mod scenario;
 
 pub use error::{Location, ScenarioError};
 pub use fault::Fault;
+pub use meters::{MeterCondition, MeterFault, MeterFaultKind, MeterSettings, condition_at};
 pub use record::{NavSelection, Record, RecordFormat};
 pub use scenario::{Noise, Run, RunMode, Scenario, Vehicle};

@@ -11,12 +11,19 @@
 //! - `[[fault]]`: 0 ≤ at_s ≤ duration_s; param a valid name and not f3, f4, f5 (see [`crate::fault`]); step and
 //!   ramp_per_s finite; until_s finite and > at_s.
 //! - `[vehicle]`: velocity_mps finite.
+//! - `[[meter_fault]]`: meter "velocity", "angle" or "position"; kind "dead", "stuck", "noise" or "outliers";
+//!   0 ≤ at_s ≤ duration_s; until_s finite and > at_s; factor > 0 and finite, required for noise and outliers and
+//!   refused for dead and stuck; rate in (0, 1], required for outliers and refused otherwise.
+//! - `[meters]`: gate_sigma > 0; 0 < alpha, beta < 0.5; lambda_noise > 1; 0 < lambda_collapse < 1;
+//!   exclude_sigma_ratio > √lambda_noise; dead_timeout_s > 0; 0 < rejected_fraction_limit ≤ 1;
+//!   probation_cycles an integer ≥ 1; all finite.
 //! - `[record]`: `nav` is "all", "every:N" (N ≥ 1) or "none"; `format` is "arrow" or "csv" (`crate::record`).
 //! - Anywhere: unknown keys and tables are errors; a missing required key is an error.
 
 use crate::error::{Location, ScenarioError};
 use crate::fault::Fault;
-use crate::file::{FaultTable, ScenarioFile};
+use crate::file::{FaultTable, MeterFaultTable, MetersTable, ScenarioFile};
+use crate::meters::{MeterFault, MeterFaultKind, MeterSettings};
 use crate::locate::{array_entry_name, from_toml_error};
 use model::{ErrorState, PARAM_COUNT, Param};
 use std::collections::BTreeMap;
@@ -107,6 +114,8 @@ pub struct Scenario {
     sprt: toml::Table,
     vehicle: Vehicle,
     record: crate::record::Record,
+    meter_faults: Vec<MeterFault>,
+    meters: MeterSettings,
 }
 
 impl Scenario {
@@ -144,6 +153,16 @@ impl Scenario {
 
     pub fn faults(&self) -> &[Fault] {
         &self.faults
+    }
+
+    /// `[[meter_fault]]`: the meters' failures and degradations, in file order.
+    pub fn meter_faults(&self) -> &[MeterFault] {
+        &self.meter_faults
+    }
+
+    /// `[meters]`: the gate and variance-test settings (defaults where absent).
+    pub fn meters(&self) -> &MeterSettings {
+        &self.meters
     }
 
     /// `[record]`: what the recorder writes per sample.
@@ -296,7 +315,19 @@ impl Checker<'_> {
             Some(r) => self.record(r.get_ref())?,
             None => crate::record::Record::default(),
         };
+        let meter_faults = file
+            .meter_fault
+            .iter()
+            .enumerate()
+            .map(|(i, f)| self.meter_fault(&array_entry_name("meter_fault", i), f, &run))
+            .collect::<Result<Vec<_>, _>>()?;
+        let meters = match &file.meters {
+            Some(m) => self.meters(m.get_ref())?,
+            None => MeterSettings::default(),
+        };
         Ok(Scenario {
+            meter_faults,
+            meters,
             origin: self.origin.to_string(),
             run,
             noise,
@@ -319,6 +350,83 @@ impl Checker<'_> {
             record.format = v.get_ref().parse().map_err(|rule: String| self.invalid("[record]", "format", v, &rule))?;
         }
         Ok(record)
+    }
+
+    fn meter_fault(&self, table: &str, spanned: &Spanned<MeterFaultTable>, run: &Run) -> Result<MeterFault, ScenarioError> {
+        let raw = spanned.get_ref();
+        let meter: model::MeasurementKind = raw
+            .meter
+            .get_ref()
+            .parse()
+            .map_err(|_| self.invalid(table, "meter", &raw.meter, "must be \"velocity\", \"angle\" or \"position\""))?;
+        let kind = MeterFaultKind::ALL
+            .into_iter()
+            .find(|k| k.name() == raw.kind.get_ref())
+            .ok_or_else(|| self.invalid(table, "kind", &raw.kind, "must be \"dead\", \"stuck\", \"noise\" or \"outliers\""))?;
+        let at = &raw.at_s;
+        let at_s = self.check(
+            table,
+            "at_s",
+            at,
+            (0.0..=run.duration_s).contains(at.get_ref()),
+            &format!("must be within [0, duration_s = {}]", run.duration_s),
+        )?;
+        let until_s = match &raw.until_s {
+            Some(u) => Some(self.check(
+                table,
+                "until_s",
+                u,
+                *u.get_ref() > at_s && u.get_ref().is_finite(),
+                &format!("must be finite and > at_s = {at_s}"),
+            )?),
+            None => None,
+        };
+        let needs_factor = matches!(kind, MeterFaultKind::Noise | MeterFaultKind::Outliers);
+        let factor = match (&raw.factor, needs_factor) {
+            (Some(f), true) => self.positive(table, "factor", f)?,
+            (Some(f), false) => {
+                return Err(self.invalid(table, "factor", f, &format!("has no meaning for kind \"{}\" (only noise and outliers)", kind.name())));
+            }
+            (None, true) => return Err(self.missing(table, &format!("factor (required for kind \"{}\")", kind.name()), spanned)),
+            (None, false) => 1.0,
+        };
+        let rate = match (&raw.rate, kind == MeterFaultKind::Outliers) {
+            (Some(r), true) => self.check(table, "rate", r, *r.get_ref() > 0.0 && *r.get_ref() <= 1.0, "must be in (0, 1]")?,
+            (Some(r), false) => {
+                return Err(self.invalid(table, "rate", r, &format!("has no meaning for kind \"{}\" (only outliers)", kind.name())));
+            }
+            (None, true) => return Err(self.missing(table, "rate (required for kind \"outliers\")", spanned)),
+            (None, false) => 0.0,
+        };
+        Ok(MeterFault { meter, kind, at_s, until_s, factor, rate })
+    }
+
+    fn meters(&self, raw: &MetersTable) -> Result<MeterSettings, ScenarioError> {
+        let t = "[meters]";
+        let mut m = MeterSettings::default();
+        let get = |key: &str, value: &Option<Spanned<f64>>, ok: &dyn Fn(f64) -> bool, rule: &str, slot: &mut f64| {
+            if let Some(v) = value {
+                *slot = self.check(t, key, v, v.get_ref().is_finite() && ok(*v.get_ref()), rule)?;
+            }
+            Ok::<(), ScenarioError>(())
+        };
+        get("gate_sigma", &raw.gate_sigma, &|v| v > 0.0, "must be > 0 and finite", &mut m.gate_sigma)?;
+        get("alpha", &raw.alpha, &|v| v > 0.0 && v < 0.5, "must be in (0, 0.5)", &mut m.alpha)?;
+        get("beta", &raw.beta, &|v| v > 0.0 && v < 0.5, "must be in (0, 0.5)", &mut m.beta)?;
+        get("lambda_noise", &raw.lambda_noise, &|v| v > 1.0, "must be > 1 and finite (H1: λ·σ²)", &mut m.lambda_noise)?;
+        get("lambda_collapse", &raw.lambda_collapse, &|v| v > 0.0 && v < 1.0, "must be in (0, 1) (H1: λ·σ²)", &mut m.lambda_collapse)?;
+        get("dead_timeout_s", &raw.dead_timeout_s, &|v| v > 0.0, "must be > 0 and finite", &mut m.dead_timeout_s)?;
+        get("rejected_fraction_limit", &raw.rejected_fraction_limit, &|v| v > 0.0 && v <= 1.0, "must be in (0, 1]", &mut m.rejected_fraction_limit)?;
+        let lambda = m.lambda_noise;
+        get("exclude_sigma_ratio", &raw.exclude_sigma_ratio, &|v| v > lambda.sqrt(), &format!("must be finite and > √lambda_noise = {}", lambda.sqrt()), &mut m.exclude_sigma_ratio)?;
+        if let Some(p) = &raw.probation_cycles {
+            let v = *p.get_ref();
+            if !(1..=255).contains(&v) {
+                return Err(self.invalid(t, "probation_cycles", p, "must be an integer in [1, 255]"));
+            }
+            m.probation_cycles = v as u32;
+        }
+        Ok(m)
     }
 
     fn run(&self, file: &ScenarioFile) -> Result<Run, ScenarioError> {

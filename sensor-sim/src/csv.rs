@@ -7,7 +7,8 @@ use crate::simulate::{SimSample, Simulator};
 use model::Param;
 use std::io::{self, Write};
 
-/// The header row: seq, t_s, INS, meter, σ, true error, true f1..f8 (SI names), vehicle.
+/// The header row: seq, t_s, INS, meter, σ, true error, true f1..f8 (SI names), vehicle, then the meter bits:
+/// `meters_present` (bit k: meter k has a reading) and `outliers` (bit k: meter k's reading carries an outlier).
 pub fn header() -> String {
     let mut columns: Vec<String> = [
         "seq",
@@ -29,6 +30,7 @@ pub fn header() -> String {
     .into();
     columns.extend(Param::ALL.iter().map(|p| format!("true_{}", p.name())));
     columns.extend(["vehicle_velocity_mps", "vehicle_angle_rad", "vehicle_position_m"].map(String::from));
+    columns.extend(["meters_present", "outliers"].map(String::from));
     columns.join(",")
 }
 
@@ -45,7 +47,7 @@ pub fn row(sample: &SimSample) -> String {
         .chain(&sample.vehicle)
         .map(|x| format!("{x:?}"))
         .collect::<Vec<_>>();
-    format!("{},{}", sample.seq, numbers.join(","))
+    format!("{},{},{},{}", sample.seq, numbers.join(","), sample.present, sample.outliers)
 }
 
 /// Writes the header and every remaining sample of `sim`; returns the number of rows written.
@@ -76,10 +78,13 @@ mod tests {
             truth_error: ErrorState { velocity_mps: 0.1, tilt_rad: 1e-5, position_m: 34.5 },
             true_params: [2e-4, 4.8e-8, 0.2, 5e-5, 50.0, 0.02, 1e-5, 10.0],
             vehicle: [0.0, 0.0, 0.0],
+            present: 0b111,
+            outliers: 0b001,
         };
         let row = row(&sample);
         assert_eq!(row.split(',').count(), header().split(',').count());
-        assert_eq!(header().split(',').count(), 25);
+        assert_eq!(header().split(',').count(), 27);
+        assert!(row.ends_with(",7,1"), "{row}");
         let values: Vec<f64> = row.split(',').map(|v| v.parse().unwrap()).collect();
         assert_eq!(values[3], 4.8e-8);
         assert_eq!(values[15], 4.8e-8);

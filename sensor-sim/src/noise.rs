@@ -27,6 +27,24 @@ pub fn meter_noise(seed: u64, seq: u64, sigma: [f64; 3]) -> [f64; 3] {
     sigma.map(|s| s * rng.sample::<f64, _>(StandardNormal))
 }
 
+/// Tag of the outlier stream (a key distinct from the noise's for the same (seed, k)).
+const OUTLIER_TAG: &[u8; 16] = b"selforg-outliers";
+
+/// Sample `seq`'s outlier draws per meter (velocity, angle, position): a uniform u ∈ [0, 1) (the sample is hit
+/// when u < rate) and a sign ±1, counter-based like the noise, so a resumed run draws the same outliers.
+pub fn outlier_draws(seed: u64, seq: u64) -> [(f64, f64); 3] {
+    let mut key = [0u8; 32];
+    key[..8].copy_from_slice(&seed.to_le_bytes());
+    key[8..16].copy_from_slice(&seq.to_le_bytes());
+    key[16..].copy_from_slice(OUTLIER_TAG);
+    let mut rng = StdRng::from_seed(key);
+    [0; 3].map(|_| {
+        let u: f64 = rng.random();
+        let sign = if rng.random::<bool>() { 1.0 } else { -1.0 };
+        (u, sign)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

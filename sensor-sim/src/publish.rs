@@ -19,7 +19,7 @@
 //!   times recoveries with that line.
 
 use crate::{SimSample, Simulator};
-use protocol::payloads::{METERS_ALL, RawSample, TruthSample};
+use protocol::payloads::{RawSample, TruthSample};
 use protocol::{Backpressure, Bus, BusConfig, Sender, monotonic_ns, services, stop_requested};
 use runtime::{RunDir, load_checkpoint, log, save_checkpoint};
 use scenario::Scenario;
@@ -158,7 +158,7 @@ pub fn raw_payload(sample: &SimSample, instance: u64) -> RawSample {
     [p.ins_velocity_mps, p.ins_angle_rad, p.ins_position_m] = sample.ins;
     [p.meter_velocity_mps, p.meter_angle_rad, p.meter_position_m] = sample.meter;
     [p.sigma_velocity_mps, p.sigma_angle_rad, p.sigma_position_m] = sample.sigma;
-    p.meters_present = METERS_ALL;
+    p.meters_present = sample.present;
     p.sensor_instance = instance;
     p
 }

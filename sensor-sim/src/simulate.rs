@@ -11,13 +11,19 @@
 //! so INS − meter = (δv − f6, (δs/R − φ) − f7, δs − f8) − n, which is `model.md`'s l_v, l_a, l_p ("Measurements",
 //! position in metres) plus zero-mean white noise n ~ N(0, σ²) per meter ([`crate::noise`]).
 //!
+//! Meter faults (`[[meter_fault]]`, `scenario::meters`) act on the readings only: a dead meter's bit in `present`
+//! is cleared (its reading is then the healthy one, never to be used); a stuck meter repeats the reading of
+//! the last sample before the fault (recomputed: the reading of sample j depends only on j); a noisy meter's
+//! noise is factor·n; an outlier adds ±factor·σ to the reading of a sample hit (counter-based draw,
+//! [`crate::noise::outlier_draws`]). The σ in the sample stays the nominal one.
+//!
 //! Samples are k = 0, 1, …, N − 1 with N = ⌊duration_s·rate_hz⌋ ([`Scenario::sample_count`]): every sample
 //! time is < duration_s, and a cycle [j·cycle_s, (j + 1)·cycle_s) holds cycle_s·rate_hz of them.
 
 use crate::integrate::propagate;
-use crate::noise::meter_noise;
-use model::{EARTH_RADIUS_M, ErrorState, PARAM_COUNT, Param};
-use scenario::Scenario;
+use crate::noise::{meter_noise, outlier_draws};
+use model::{EARTH_RADIUS_M, ErrorState, MeasurementKind, PARAM_COUNT, Param};
+use scenario::{Scenario, condition_at};
 
 /// One simulated sample. Arrays of three are (velocity [m/s], angle [rad], position [m]), the order of
 /// `model::MeasurementKind::index`.
@@ -39,6 +45,10 @@ pub struct SimSample {
     pub true_params: [f64; PARAM_COUNT],
     /// The vehicle's true velocity, angle and position.
     pub vehicle: [f64; 3],
+    /// Bit k set: meter k has a reading (cleared by a `dead` meter fault); the bits of `meters_present`.
+    pub present: u8,
+    /// Bit k set: meter k's reading carries an outlier (`outliers` meter fault), for evaluation.
+    pub outliers: u8,
 }
 
 impl SimSample {
@@ -116,24 +126,68 @@ impl Simulator {
         let t_s = self.scenario.sample_time_s(seq);
         let e = self.state;
         let true_params = self.scenario.true_params_at(t_s);
-        let bias =
-            [Param::VelocityMeterBias, Param::AngleMeterBias, Param::PositionMeterBias].map(|p| true_params[p.index()]);
         let velocity_mps = self.scenario.vehicle().velocity_mps;
         let position_m = velocity_mps * t_s;
         let vehicle = [velocity_mps, position_m / EARTH_RADIUS_M, position_m];
         let ins_error = [e.velocity_mps, e.angle_error_rad(), e.position_m];
         let sigma = self.scenario.noise().sigmas();
-        let noise = meter_noise(self.scenario.run().seed, seq, sigma);
+        let mut meter = [0.0; 3];
+        let mut present = 0;
+        let mut outliers = 0;
+        for kind in MeasurementKind::ALL {
+            let k = kind.index();
+            let condition = condition_at(self.scenario.meter_faults(), kind, t_s);
+            if !condition.dead {
+                present |= 1 << k;
+            }
+            let reading_seq = match condition.stuck_since_s {
+                // The last sample before the fault started (the first sample when it starts at 0).
+                Some(since_s) => ((since_s * self.scenario.run().rate_hz * (1.0 - 1e-12)).ceil() as u64).saturating_sub(1).min(seq),
+                None => seq,
+            };
+            let (value, hit) = self.reading(kind, reading_seq);
+            meter[k] = value;
+            if hit {
+                outliers |= 1 << k;
+            }
+        }
         SimSample {
             seq,
             t_s,
             ins: [0, 1, 2].map(|i| vehicle[i] + ins_error[i]),
-            meter: [0, 1, 2].map(|i| vehicle[i] + bias[i] + noise[i]),
+            meter,
             sigma,
             truth_error: e,
             true_params,
             vehicle,
+            present,
+            outliers,
         }
+    }
+
+    /// The reading meter `kind` gives at sample `seq` (a function of seq alone): truth + bias + noise (times the
+    /// noise factor of a `noise` fault) + an outlier if one hits; and whether one hit.
+    fn reading(&self, kind: MeasurementKind, seq: u64) -> (f64, bool) {
+        let k = kind.index();
+        let t_s = self.scenario.sample_time_s(seq);
+        let bias = self.scenario.true_params_at(t_s)[[Param::VelocityMeterBias, Param::AngleMeterBias, Param::PositionMeterBias][k].index()];
+        let velocity_mps = self.scenario.vehicle().velocity_mps;
+        let position_m = velocity_mps * t_s;
+        let vehicle = [velocity_mps, position_m / EARTH_RADIUS_M, position_m][k];
+        let sigma = self.scenario.noise().sigmas();
+        let seed = self.scenario.run().seed;
+        let condition = condition_at(self.scenario.meter_faults(), kind, t_s);
+        let noise = meter_noise(seed, seq, sigma)[k] * condition.noise_factor;
+        let mut value = vehicle + bias + noise;
+        let mut hit = false;
+        if let Some((rate, size)) = condition.outliers {
+            let (u, sign) = outlier_draws(seed, seq)[k];
+            if u < rate {
+                value += sign * size * sigma[k];
+                hit = true;
+            }
+        }
+        (value, hit)
     }
 
     /// Moves the truth from t_k to t_{k+1}.
@@ -215,5 +269,36 @@ velocity_mps = 10
         assert!(Simulator::resume_at(&s, 200).next_sample().is_none());
         assert!(Simulator::resume_at(&s, 5000).next_sample().is_none());
         assert_eq!(Simulator::resume_at(&s, 199).next_sample().unwrap().seq, 199);
+    }
+
+    /// Dead clears the bit, stuck repeats the reading before at_s, noise scales the noise, outliers hit about
+    /// `rate` of the samples (200 samples at rate 0.25: 50 expected, σ = 6.1; the bound 25..75 is 4σ, and
+    /// the seed is fixed) with ±factor·σ, and a resumed simulator draws the same.
+    #[test]
+    fn meter_faults_act_on_the_readings_only() {
+        let text = format!(
+            "{TEXT}[[meter_fault]]\nmeter = \"angle\"\nkind = \"dead\"\nat_s = 10\nuntil_s = 20\n\
+             [[meter_fault]]\nmeter = \"position\"\nkind = \"stuck\"\nat_s = 30.25\n\
+             [[meter_fault]]\nmeter = \"velocity\"\nkind = \"outliers\"\nat_s = 0\nfactor = 20\nrate = 0.25\n"
+        );
+        let s = Scenario::from_str(&text, "test").unwrap();
+        let healthy: Vec<SimSample> = Simulator::new(&Scenario::from_str(TEXT, "test").unwrap()).collect();
+        let faulty: Vec<SimSample> = Simulator::new(&s).collect();
+        for (h, f) in healthy.iter().zip(&faulty) {
+            assert_eq!(h.ins, f.ins);
+            assert_eq!(f.present & 0b010 == 0, (10.0..20.0).contains(&f.t_s), "t = {}", f.t_s);
+            if f.t_s >= 30.25 {
+                assert_eq!(f.meter[2], healthy[60].meter[2], "stuck at the reading of t = 30 s");
+            } else {
+                assert_eq!(f.meter[2], h.meter[2]);
+            }
+            let hit = f.outliers & 1 != 0;
+            let jump = (f.meter[0] - h.meter[0]).abs();
+            assert!(if hit { (jump - 20.0 * 0.05).abs() < 1e-9 } else { jump == 0.0 }, "t = {}: {jump}", f.t_s);
+        }
+        let hits = faulty.iter().filter(|f| f.outliers & 1 != 0).count();
+        assert!((25..75).contains(&hits), "{hits} hits of 200");
+        let resumed: Vec<SimSample> = Simulator::resume_at(&s, 150).collect();
+        assert_eq!(resumed, faulty[150..]);
     }
 }
