@@ -55,6 +55,29 @@ struct Counters {
     raw_gaps: u64,
     /// Raw samples without a nav sample, by reason: non_finite_time, non_finite_ins, out_of_order_or_duplicate.
     rejected: BTreeMap<&'static str, u64>,
+    /// Interval ticks that found a sample waiting without a wake-up ([`protocol::Bus::tick_found_data`]; 0).
+    tick_found_data: u64,
+    /// Peak resident memory so far [KiB].
+    max_rss_kib: u64,
+}
+
+impl Counters {
+    /// Writes DIR/stats/compensator.json with the bus's and the process's figures of now.
+    fn save(&mut self, run_dir: &RunDir, bus: &Bus) -> anyhow::Result<()> {
+        self.tick_found_data = bus.tick_found_data();
+        self.max_rss_kib = runtime::resources::max_rss_kib();
+        save_checkpoint(&run_dir.stats(PROCESS), self)?;
+        Ok(())
+    }
+}
+
+/// The estimate hop's histogram and where its file goes: saved synchronously once the run's last estimate
+/// is in, so the file counts every estimate of a complete run while the processes still run.
+struct EstimateHop {
+    latency: LatencyHistogram,
+    path: std::path::PathBuf,
+    last_cycle: u64,
+    started_ns: u64,
 }
 
 /// The last accepted raw sample: sensor instance, seq, time.
@@ -82,13 +105,7 @@ fn screen(raw: &RawSample, last: Last) -> Result<(), (&'static str, String)> {
 }
 
 /// Takes one estimate: the newest compensation replaces the one in use; an older one is counted and ignored.
-fn take_estimate(
-    e: protocol::payloads::Estimate,
-    counters: &mut Counters,
-    compensations: &mut Compensations,
-    latency: &mut LatencyHistogram,
-    started_ns: u64,
-) {
+fn take_estimate(e: protocol::payloads::Estimate, counters: &mut Counters, compensations: &mut Compensations, hop: &mut EstimateHop) {
     counters.estimates_received += 1;
     let active = compensations.newest;
     if active.is_some_and(|a| e.compensation_id < a.id) {
@@ -97,12 +114,17 @@ fn take_estimate(
     }
     if active.is_none_or(|a| a.id != e.compensation_id) {
         // One published before this process started comes from the history: no latency sample.
-        if e.published_ns >= started_ns {
-            latency.record_since(e.published_ns, monotonic_ns());
+        if e.published_ns >= hop.started_ns {
+            hop.latency.record_since(e.published_ns, monotonic_ns());
+        }
+        if e.cycle == hop.last_cycle
+            && let Err(error) = hop.latency.save(&hop.path)
+        {
+            log!(PROCESS, "warning: {}: {error}", hop.path.display());
         }
         log!(PROCESS, "applying compensation id {} from cycle {} (origin {} s)", e.compensation_id, e.cycle, e.compensation_origin_s);
     }
-    compensations.replace(ActiveCompensation::from_estimate(&e), e.published_ns < started_ns);
+    compensations.replace(ActiveCompensation::from_estimate(&e), e.published_ns < hop.started_ns);
 }
 
 /// In an as-fast-as-possible run, the cycle boundary a sample must wait for: the estimate of the cycle that
@@ -125,6 +147,10 @@ struct Handler {
     last: Last,
     last_gap: Option<(u64, u64)>,
     error: Option<protocol::BusError>,
+    /// `seq` of the run's last sample: before its nav sample goes out the raw hop's histogram is saved
+    /// synchronously, so a recorder that completes on that nav sample finds it complete.
+    run_last_seq: u64,
+    raw_latency_path: std::path::PathBuf,
 }
 
 impl Handler {
@@ -164,6 +190,11 @@ impl Handler {
             out.degraded = 1;
         }
         counters.nav_degraded += u64::from(out.degraded);
+        if sample.seq == self.run_last_seq
+            && let Err(error) = raw_latency.save(&self.raw_latency_path)
+        {
+            log!(PROCESS, "warning: {}: {error}", self.raw_latency_path.display());
+        }
         out.published_ns = monotonic_ns();
         match nav.send(out) {
             Ok(_) => {
@@ -192,7 +223,12 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     // A restarted compensator continues its histograms.
     let (raw_latency_path, estimate_latency_path) = (run_dir.latency("raw_to_compensator"), run_dir.latency("estimate_to_compensator"));
     let mut raw_latency = LatencyHistogram::load(&raw_latency_path)?.unwrap_or_default();
-    let mut estimate_latency = LatencyHistogram::load(&estimate_latency_path)?.unwrap_or_default();
+    let mut estimate_hop = EstimateHop {
+        latency: LatencyHistogram::load(&estimate_latency_path)?.unwrap_or_default(),
+        path: estimate_latency_path.clone(),
+        last_cycle: scenario.cycle_count() - 1,
+        started_ns,
+    };
     // Saves every second off this thread (≈ 0.5 ms each); the last ones below are written synchronously.
     let saver = runtime::latency::HistogramSaver::start(PROCESS);
 
@@ -200,7 +236,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         let deadline = Instant::now() + HISTORY_WAIT;
         let mut waiter = bus.waiter(&[&estimates])?;
         loop {
-            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_latency, started_ns))?;
+            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_hop))?;
             let left = deadline.saturating_duration_since(Instant::now());
             if compensations.newest.is_some() || left.is_zero() || waiter.wait_timeout(left)? == WaitOutcome::Stop {
                 break;
@@ -213,7 +249,13 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
 
     let as_fast = scenario.run().speed == 0.0;
     let cycle_s = scenario.run().cycle_s;
-    let mut handler = Handler { last: None, last_gap: None, error: None };
+    let mut handler = Handler {
+        last: None,
+        last_gap: None,
+        error: None,
+        run_last_seq: scenario.sample_count() - 1,
+        raw_latency_path: raw_latency_path.clone(),
+    };
     let mut reported = Liveness { estimator: true, supervisor: true };
     let mut held: Option<RawSample> = None;
     // After a wait that timed out, samples are compensated with what there is until an estimate arrives again.
@@ -227,14 +269,14 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                 WaitOutcome::Stop => break 'run,
                 WaitOutcome::Tick => {
                     nav.update_connections()?;
-                    save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
+                    counters.save(run_dir, &bus)?;
                     saver.save(&raw_latency_path, &raw_latency);
-                    saver.save(&estimate_latency_path, &estimate_latency);
+                    saver.save(&estimate_latency_path, &estimate_hop.latency);
                 }
                 WaitOutcome::Ready | WaitOutcome::Timeout => {}
             }
             let before = counters.estimates_received;
-            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_latency, started_ns))?;
+            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_hop))?;
             hold_for_estimates |= counters.estimates_received > before;
             let liveness = upstream.liveness();
             if liveness != reported {
@@ -273,13 +315,14 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             if waiter.wait_timeout(left.min(Duration::from_millis(50)))? == WaitOutcome::Stop {
                 break 'run;
             }
-            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_latency, started_ns))?;
+            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_hop))?;
         }
     }
+    // The queued saves first (same files), then the final ones.
     saver.finish();
     raw_latency.save(&raw_latency_path)?;
-    estimate_latency.save(&estimate_latency_path)?;
-    save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
+    estimate_hop.latency.save(&estimate_latency_path)?;
+    counters.save(run_dir, &bus)?;
     log!(PROCESS, "stopped: {}", serde_json::to_string(&counters)?);
     Ok(())
 }

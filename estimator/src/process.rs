@@ -71,6 +71,20 @@ struct Counters {
     mode_commands_refused: u64,
     estimates_published: u64,
     cycles_without_solution: u64,
+    /// Interval ticks that found a sample waiting without a wake-up ([`protocol::Bus::tick_found_data`]; 0).
+    tick_found_data: u64,
+    /// Peak resident memory so far [KiB].
+    max_rss_kib: u64,
+}
+
+impl Counters {
+    /// Writes DIR/stats/estimator.json with the bus's and the process's figures of now.
+    fn save(&mut self, run_dir: &RunDir, bus: &Bus) -> anyhow::Result<()> {
+        self.tick_found_data = bus.tick_found_data();
+        self.max_rss_kib = runtime::resources::max_rss_kib();
+        save_checkpoint(&run_dir.stats(PROCESS), self)?;
+        Ok(())
+    }
 }
 
 /// Screens one raw sample as a whole (see the module docs): the reason and a description when it is rejected.
@@ -179,8 +193,11 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let saver = runtime::latency::HistogramSaver::start(PROCESS);
 
     let bus = Bus::open(bus_config, PROCESS)?;
-    let raw = bus.subscriber(services::RAW)?;
+    // Off the latency path: woken once per batch of raw samples (`protocol::Wake`), per command on `mode`.
+    let raw = bus.subscriber_with(services::RAW, protocol::Wake::Batch)?;
     let modes = bus.subscriber(services::MODE)?;
+    let run_last_seq = scenario.sample_count() - 1;
+    let last_cycle = scenario.cycle_count() - 1;
     let estimates = bus.publisher(services::ESTIMATE, Backpressure::Block)?;
     let mut supervisor_answers = true;
     let mut last_decided_cycle: Option<u64> = None;
@@ -222,6 +239,9 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                 if c.seq > mode_seq_seen {
                     mode_seq_seen = c.seq;
                     mode_latency.record_since(c.decided_ns, monotonic_ns());
+                    if c.decided_at_cycle == last_cycle {
+                        save_or_warn(&mode_latency, &mode_latency_path);
+                    }
                 }
                 commands.push(c)
             })?;
@@ -272,6 +292,10 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                         .collect();
                     let last = published.last().map(protocol::payloads::to_hex);
                     save_checkpoint(&checkpoint_path, &EstimatorCheckpoint { runner: runner.state().clone(), last_estimate: last })?;
+                    if sample.seq == run_last_seq {
+                        // The run's last estimate: its hop's file is complete before a recorder can complete on it.
+                        save_or_warn(&latency, &latency_path);
+                    }
                     for estimate in published {
                         estimates.send(estimate)?;
                         counters.estimates_published += 1;
@@ -283,7 +307,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                     }
                     saver.save(&latency_path, &latency);
                     saver.save(&mode_latency_path, &mode_latency);
-                    save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
+                    counters.save(run_dir, &bus)?;
                 }
                 if let Some(report) = reports.last() {
                     if !supervisor_answers && last_decided_cycle.is_some_and(|c| c + 1 >= report.cycle) {
@@ -323,6 +347,9 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                 if c.seq > mode_seq_seen {
                     mode_seq_seen = c.seq;
                     mode_latency.record_since(c.decided_ns, monotonic_ns());
+                    if c.decided_at_cycle == last_cycle {
+                        save_or_warn(&mode_latency, &mode_latency_path);
+                    }
                 }
                 commands.push(c)
             })?;
@@ -331,12 +358,20 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             }
         }
     }
+    // The queued saves first (same files), then the final ones.
     saver.finish();
     latency.save(&latency_path)?;
     mode_latency.save(&mode_latency_path)?;
-    save_checkpoint(&run_dir.stats(PROCESS), &counters)?;
+    counters.save(run_dir, &bus)?;
     log!(PROCESS, "stopped at cycle {}: {}", runner.state().cycle, serde_json::to_string(&counters)?);
     Ok(())
+}
+
+/// Saves a histogram now (end of the run's part of a hop); a failure is logged (a measurement, not state).
+fn save_or_warn(histogram: &LatencyHistogram, path: &std::path::Path) {
+    if let Err(error) = histogram.save(path) {
+        log!(PROCESS, "warning: {}: {error}", path.display());
+    }
 }
 
 /// One mode command (or the supervisor's restatement of the current mode) from the `mode` service.

@@ -24,11 +24,12 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::attach::{ACK_BUFFER, AckSender, AttachAck, AttachWait};
 use crate::error::BusError;
-use crate::port::{Backpressure, Payload, Receiver, Sender, Wakeable, blocking_handler};
+use crate::port::{Backpressure, Payload, Receiver, Sender, Wake, Wakeable, blocking_handler};
 use crate::prefix::{self, CleanupReport};
 use crate::services::ServiceSpec;
 use crate::stop;
 use crate::waiter::Waiter;
+use crate::wakeups::Wakeups;
 
 /// How a process joins the bus.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -78,6 +79,9 @@ pub struct Bus {
     process: String,
     busy_poll: bool,
     cleanup: CleanupReport,
+    /// Interval ticks of this process's waiters that found a sample waiting (see
+    /// [`Bus::tick_found_data`]).
+    pub(crate) tick_found_data: Cell<u64>,
 }
 
 impl Bus {
@@ -136,6 +140,7 @@ impl Bus {
             process: process_name.to_string(),
             busy_poll: cfg.busy_poll,
             cleanup,
+            tick_found_data: Cell::new(0),
         })
     }
 
@@ -189,11 +194,28 @@ impl Bus {
             e => self.port_error("publisher", spec.name, e),
         })?;
 
-        let event = self.open_event(&spec)?;
+        let event = self.open_event(&spec, spec.event_name)?;
         let notifier = event.notifier_builder().create().map_err(|e| match e {
             NotifierCreateError::ExceedsMaxSupportedNotifiers => self.publisher_exists(&spec),
             e => self.port_error("notifier", spec.event_name, e),
         })?;
+        let batch_event = match spec.batch_event_name {
+            Some(name) => Some(self.open_event(&spec, name)?),
+            None => None,
+        };
+        let batch = match &batch_event {
+            Some(factory) => {
+                let name = spec.batch_event_name.unwrap_or(spec.event_name);
+                let batch_notifier = factory.notifier_builder().create().map_err(|e| match e {
+                    NotifierCreateError::ExceedsMaxSupportedNotifiers => {
+                        self.publisher_exists(&spec)
+                    }
+                    e => self.port_error("notifier", name, e),
+                })?;
+                Some((batch_notifier, spec.batch_every))
+            }
+            None => None,
+        };
 
         // Subscribers that registered before the publisher may not have opened their end of
         // the connection; they are the ones the first send waits for. Those of this very node
@@ -215,9 +237,10 @@ impl Bus {
             attach: RefCell::new(attach),
             service: spec.name,
             publisher,
-            notifier,
+            wakeups: Wakeups::new(spec.name, notifier, batch),
             pubsub,
             _event: event,
+            _batch_event: batch_event,
             history: spec.history_size > 0,
             subscribers_seen: Cell::new(0),
             sent: Cell::new(0),
@@ -226,9 +249,20 @@ impl Bus {
         })
     }
 
-    /// Creates the receiving end of `spec`: its subscriber (buffer and history as in the spec)
-    /// and the listener of its event service.
+    /// Creates the receiving end of `spec`, woken on every sample: its subscriber (buffer and
+    /// history as in the spec) and the listener of its event service.
     pub fn subscriber<T: Payload>(&self, spec: ServiceSpec<T>) -> Result<Receiver<T>, BusError> {
+        self.subscriber_with(spec, Wake::EverySample)
+    }
+
+    /// Creates the receiving end of `spec`, woken as `wake` says: on every sample (the listener
+    /// of `<name>/event`) or once per batch (the listener of `<name>/batch`; services without a
+    /// batch event fall back to every sample).
+    pub fn subscriber_with<T: Payload>(
+        &self,
+        spec: ServiceSpec<T>,
+        wake: Wake,
+    ) -> Result<Receiver<T>, BusError> {
         let pubsub = self.open_pubsub(&spec)?;
         let subscriber = pubsub
             .subscriber_builder()
@@ -246,14 +280,18 @@ impl Bus {
                 e => self.port_error("subscriber", spec.name, e),
             })?;
 
-        let event = self.open_event(&spec)?;
+        let (wake, event_name) = match (wake, spec.batch_event_name) {
+            (Wake::Batch, Some(batch_name)) => (Wake::Batch, batch_name),
+            _ => (Wake::EverySample, spec.event_name),
+        };
+        let event = self.open_event(&spec, event_name)?;
         let listener = event.listener_builder().create().map_err(|e| match e {
             ListenerCreateError::ExceedsMaxSupportedListeners => BusError::TooManySubscribers {
-                service: spec.event_name.to_string(),
+                service: event_name.to_string(),
                 prefix: self.prefix.clone(),
                 max: spec.max_subscribers,
             },
-            e => self.port_error("listener", spec.event_name, e),
+            e => self.port_error("listener", event_name, e),
         })?;
 
         let ack = match spec.attached_name {
@@ -283,9 +321,11 @@ impl Bus {
             service: spec.name,
             subscriber,
             listener,
+            wake,
             pubsub,
             _event: event,
             received: Cell::new(0),
+            peeked: Cell::new(None),
         })
     }
 
@@ -316,6 +356,14 @@ impl Bus {
     /// Whether waiters spin instead of blocking.
     pub fn busy_poll(&self) -> bool {
         self.busy_poll
+    }
+
+    /// How often an interval tick of this process's waiters found a sample that had been waiting
+    /// longer than [`TICK_FOUND_DATA_AGE`](crate::TICK_FOUND_DATA_AGE) without a wake-up: a lost
+    /// wake-up. 0 in a fault-free run (a stopped or killed sender can leave a batch un-notified).
+    /// Every process writes it as `tick_found_data` into `DIR/stats/NAME.json`.
+    pub fn tick_found_data(&self) -> u64 {
+        self.tick_found_data.get()
     }
 
     /// What [`Bus::open`] cleaned up after dead processes of the prefix.
@@ -372,8 +420,9 @@ impl Bus {
     fn open_event<T>(
         &self,
         spec: &ServiceSpec<T>,
+        event_name: &'static str,
     ) -> Result<event::PortFactory<ipc::Service>, BusError> {
-        let name = self.service_name(spec.event_name)?;
+        let name = self.service_name(event_name)?;
         self.node
             .service_builder(&name)
             .event()
@@ -382,10 +431,10 @@ impl Bus {
             .open_or_create()
             .map_err(|e| match e {
                 EventOpenOrCreateError::EventOpenError(open) => {
-                    self.settings_error(spec, spec.event_name, open)
+                    self.settings_error(spec, event_name, open)
                 }
                 e => BusError::OpenService {
-                    service: spec.event_name.to_string(),
+                    service: event_name.to_string(),
                     prefix: self.prefix.clone(),
                     cause: format!("{e:?}"),
                 },

@@ -3,12 +3,12 @@
 
 use std::cell::{Cell, RefCell};
 use std::fmt::Debug;
+use std::rc::Rc;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -18,7 +18,9 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::attach::{AckSender, AttachWait};
 use crate::error::BusError;
+use crate::stamp::Stamped;
 use crate::stop;
+use crate::wakeups::{self, Wakeups};
 
 /// What a payload type must be to travel over the bus: the types of
 /// [`payloads`](crate::payloads) are.
@@ -39,6 +41,20 @@ pub enum Backpressure {
     Discard,
 }
 
+/// How a [`Receiver`] wants to be woken, chosen when it subscribes
+/// ([`Bus::subscriber_with`](crate::Bus::subscriber_with)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// On every sample (`<name>/event`): for the latency path (the compensator's `raw`).
+    EverySample,
+    /// Once per batch of [`ServiceSpec::batch_every`](crate::ServiceSpec::batch_every) samples,
+    /// and whenever the sender would otherwise leave a sample waiting longer than
+    /// [`BATCH_MAX_AGE`](crate::services::BATCH_MAX_AGE) (`<name>/batch`): for consumers off
+    /// the latency path (the estimator's `raw`, the recorder's streams). On a service without a
+    /// batch event (`estimate`, `mode`) it is the same as [`Wake::EverySample`].
+    Batch,
+}
+
 /// Sleep per retry of a [`Backpressure::Block`] sender after its first [`BLOCK_YIELDS`] retries.
 pub const BLOCK_SLEEP: Duration = Duration::from_micros(50);
 
@@ -57,16 +73,18 @@ pub struct SendStats {
     pub undelivered: u64,
 }
 
-/// The sending end of one service: a publisher and the notifier of the paired event service.
+/// The sending end of one service: a publisher and the notifiers of the paired event services.
 ///
 /// [`Sender::send`] writes the sample straight into shared memory, delivers it to every
-/// subscriber and then wakes their listeners.
+/// subscriber and then wakes their listeners: the per-sample ones every time, the batch ones
+/// per batch (see [`Wake`] and the crate docs, "Sending and waking").
 pub struct Sender<T: Payload> {
     pub(crate) service: &'static str,
     pub(crate) publisher: Publisher<ipc::Service, T, ()>,
-    pub(crate) notifier: Notifier<ipc::Service>,
+    pub(crate) wakeups: Rc<Wakeups>,
     pub(crate) pubsub: publish_subscribe::PortFactory<ipc::Service, T, ()>,
     pub(crate) _event: event::PortFactory<ipc::Service>,
+    pub(crate) _batch_event: Option<event::PortFactory<ipc::Service>>,
     pub(crate) history: bool,
     pub(crate) subscribers_seen: Cell<u128>,
     pub(crate) sent: Cell<u64>,
@@ -101,9 +119,18 @@ impl<T: Payload> Sender<T> {
         } else {
             // Costs a system call only when a listener has drained its previous notification;
             // while the consumer is still busy, iceoryx2 coalesces notifications.
-            self.notifier.notify().map_err(|e| self.send_error(e))?;
+            self.wakeups.delivered()?;
         }
         Ok(delivered)
+    }
+
+    /// Notifies the batch listeners now if a sample is still un-notified. [`Waiter`]s and
+    /// [`flush_batches_due_by`](crate::flush_batches_due_by) do this when it is due; call it
+    /// before a pause the bus cannot see.
+    ///
+    /// [`Waiter`]: crate::Waiter
+    pub fn flush(&self) -> Result<(), BusError> {
+        self.wakeups.flush()
     }
 
     /// Connects subscribers that joined since the last send and, on services with history,
@@ -117,7 +144,7 @@ impl<T: Payload> Sender<T> {
         if self.history {
             let fingerprint = self.subscriber_fingerprint();
             if fingerprint != self.subscribers_seen.replace(fingerprint) {
-                self.notifier.notify().map_err(|e| self.send_error(e))?;
+                self.wakeups.notify_all()?;
             }
         }
         Ok(())
@@ -166,7 +193,7 @@ impl<T: Payload> Sender<T> {
                 return Ok(());
             }
             // Wake idle receivers: their drain connects them and sends the acknowledgement.
-            self.notifier.notify().map_err(|e| self.send_error(e))?;
+            self.wakeups.notify_all()?;
             std::thread::sleep(Duration::from_millis(1));
         }
     }
@@ -215,6 +242,13 @@ impl<T: Payload> Sender<T> {
     }
 }
 
+impl<T: Payload> Drop for Sender<T> {
+    fn drop(&mut self) {
+        // Before the publisher goes: a stopping sender leaves no delivered sample un-notified.
+        let _ = self.wakeups.flush();
+    }
+}
+
 impl<T: Payload> Debug for Sender<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Sender")
@@ -234,6 +268,10 @@ pub(crate) fn blocking_handler(
         if stop::stop_requested() {
             return BackpressureAction::DiscardData;
         }
+        // The full subscriber must be woken even if it waits for a batch, and the subscribers
+        // that already hold this sample's predecessors too (their notification comes only after
+        // the send returns). Coalesced: free while nobody consumed the last notification.
+        wakeups::wake_all_on_this_thread();
         if info.retries < BLOCK_YIELDS {
             std::thread::yield_now();
         } else {
@@ -243,18 +281,22 @@ pub(crate) fn blocking_handler(
     }
 }
 
-/// The receiving end of one service: a subscriber and the listener of the paired event service.
+/// The receiving end of one service: a subscriber and the listener of the paired event service
+/// (`<name>/event`, or `<name>/batch` with [`Wake::Batch`]).
 ///
 /// After every wake-up of a [`Waiter`](crate::Waiter), drain it: call [`Receiver::try_recv`]
-/// until it returns `Ok(None)` (or use [`Receiver::drain`]). Samples left in the buffer do not
-/// wake the waiter again.
+/// until it returns `Ok(None)` (or use [`Receiver::drain`]).
 pub struct Receiver<T: Payload> {
     pub(crate) service: &'static str,
     pub(crate) subscriber: Subscriber<ipc::Service, T, ()>,
     pub(crate) listener: Listener<ipc::Service>,
+    pub(crate) wake: Wake,
     pub(crate) pubsub: publish_subscribe::PortFactory<ipc::Service, T, ()>,
     pub(crate) _event: event::PortFactory<ipc::Service>,
     pub(crate) received: Cell<u64>,
+    /// A sample taken out of shared memory by [`Wakeable::wake_oldest_sent_ns`], returned first
+    /// by the next [`Receiver::try_recv`].
+    pub(crate) peeked: Cell<Option<T>>,
     /// Lossless services: acknowledges new publishers (see [`attach`](crate::attach)).
     pub(crate) ack: Option<AckSender>,
 }
@@ -264,6 +306,10 @@ impl<T: Payload> Receiver<T> {
     /// empty. On `None` it also connects to publishers that appeared since the last time and
     /// acknowledges them (the attach handshake of the lossless services).
     pub fn try_recv(&self) -> Result<Option<T>, BusError> {
+        if let Some(value) = self.peeked.take() {
+            self.received.set(self.received.get() + 1);
+            return Ok(Some(value));
+        }
         match self.subscriber.receive() {
             Ok(Some(sample)) => {
                 self.received.set(self.received.get() + 1);
@@ -300,9 +346,17 @@ impl<T: Payload> Receiver<T> {
 
     /// Whether a sample is pending (without taking it).
     pub fn has_pending(&self) -> Result<bool, BusError> {
+        if self.peeked.get().is_some() {
+            return Ok(true);
+        }
         self.subscriber
             .has_samples()
             .map_err(|e| self.receive_error(e))
+    }
+
+    /// How this receiver is woken.
+    pub fn wake(&self) -> Wake {
+        self.wake
     }
 
     /// Samples received so far.
@@ -344,12 +398,15 @@ pub trait Wakeable: private::Sealed {
     /// Whether a sample is pending (for busy polling).
     #[doc(hidden)]
     fn wake_pending(&self) -> Result<bool, BusError>;
+    /// The send stamp of the oldest pending sample, if any (it stays pending).
+    #[doc(hidden)]
+    fn wake_oldest_sent_ns(&self) -> Result<Option<u64>, BusError>;
     /// Connect to and acknowledge new publishers (called by the Waiter on every wake-up).
     #[doc(hidden)]
     fn wake_housekeeping(&self) -> Result<(), BusError>;
 }
 
-impl<T: Payload> Wakeable for Receiver<T> {
+impl<T: Payload + Stamped> Wakeable for Receiver<T> {
     fn wake_service(&self) -> &'static str {
         self.service
     }
@@ -362,6 +419,19 @@ impl<T: Payload> Wakeable for Receiver<T> {
         self.has_pending()
     }
 
+    fn wake_oldest_sent_ns(&self) -> Result<Option<u64>, BusError> {
+        let peeked = match self.peeked.take() {
+            Some(value) => Some(value),
+            None => match self.subscriber.receive() {
+                Ok(sample) => sample.map(|s| *s.payload()),
+                Err(e) => return Err(self.receive_error(e)),
+            },
+        };
+        let stamp = peeked.as_ref().map(Stamped::sent_ns);
+        self.peeked.set(peeked);
+        Ok(stamp)
+    }
+
     fn wake_housekeeping(&self) -> Result<(), BusError> {
         self.acknowledge_publishers()
     }
@@ -369,5 +439,5 @@ impl<T: Payload> Wakeable for Receiver<T> {
 
 mod private {
     pub trait Sealed {}
-    impl<T: super::Payload> Sealed for super::Receiver<T> {}
+    impl<T: super::Payload + super::Stamped> Sealed for super::Receiver<T> {}
 }

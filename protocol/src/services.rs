@@ -16,7 +16,10 @@
 //!
 //! Each service admits exactly one publisher (a second one is refused) and up to
 //! [`MAX_SUBSCRIBERS`] subscribers. The lossless services (`raw`, `truth`, `nav`) also have an
-//! acknowledgement service `<name>/attached` for the attach handshake ([`attach`](crate::attach)).
+//! acknowledgement service `<name>/attached` for the attach handshake ([`attach`](crate::attach))
+//! and a second event service `<name>/batch` for receivers that are woken once per batch of
+//! samples instead of once per sample ([`Wake::Batch`](crate::Wake::Batch); the rule the sender
+//! follows is in the crate docs, "Sending and waking").
 
 use core::fmt;
 use core::marker::PhantomData;
@@ -51,6 +54,23 @@ pub const NAV_NAME: &str = "selforg/nav";
 /// Name of the event service paired with [`NAV_NAME`].
 pub const NAV_EVENT_NAME: &str = "selforg/nav/event";
 
+/// Name of the batch event service of [`RAW_NAME`] (see [`Wake::Batch`](crate::Wake::Batch)).
+pub const RAW_BATCH_NAME: &str = "selforg/raw/batch";
+/// Name of the batch event service of [`TRUTH_NAME`].
+pub const TRUTH_BATCH_NAME: &str = "selforg/truth/batch";
+/// Name of the batch event service of [`NAV_NAME`].
+pub const NAV_BATCH_NAME: &str = "selforg/nav/batch";
+
+/// A sender notifies `<name>/batch` after this many samples delivered since its last batch
+/// notification (well below [`STREAM_BUFFER`], so a batch receiver woken at a full batch still
+/// has 7/8 of its buffer free while it drains).
+pub const BATCH_EVERY: usize = 128;
+
+/// A sender never leaves a delivered sample un-notified on `<name>/batch` for longer than this:
+/// before it sleeps, blocks in a [`Waiter`](crate::Waiter) or retries a full subscriber it
+/// notifies every batch that would be older by then (and a waiting process wakes up for it).
+pub const BATCH_MAX_AGE: std::time::Duration = std::time::Duration::from_millis(5);
+
 /// Name of the attach-acknowledgement service of [`RAW_NAME`] (see [`attach`](crate::attach)).
 pub const RAW_ATTACHED_NAME: &str = "selforg/raw/attached";
 /// Name of the attach-acknowledgement service of [`TRUTH_NAME`].
@@ -77,7 +97,8 @@ pub const RAW: ServiceSpec<RawSample> = ServiceSpec::new(RAW_NAME, RAW_EVENT_NAM
     .history_size(0)
     .subscriber_buffer_size(STREAM_BUFFER)
     .safe_overflow(false)
-    .attach_handshake(RAW_ATTACHED_NAME);
+    .attach_handshake(RAW_ATTACHED_NAME)
+    .batch_wake(RAW_BATCH_NAME, BATCH_EVERY);
 
 /// `selforg/truth`: the true error state and disturbances behind each raw sample.
 ///
@@ -88,7 +109,8 @@ pub const TRUTH: ServiceSpec<TruthSample> =
         .history_size(0)
         .subscriber_buffer_size(STREAM_BUFFER)
         .safe_overflow(false)
-        .attach_handshake(TRUTH_ATTACHED_NAME);
+        .attach_handshake(TRUTH_ATTACHED_NAME)
+    .batch_wake(TRUTH_BATCH_NAME, BATCH_EVERY);
 
 /// `selforg/estimate`: one [`Estimate`] per estimator cycle (ΔF, covariance, cumulative
 /// compensation).
@@ -128,7 +150,8 @@ pub const NAV: ServiceSpec<NavSample> = ServiceSpec::new(NAV_NAME, NAV_EVENT_NAM
     .history_size(0)
     .subscriber_buffer_size(STREAM_BUFFER)
     .safe_overflow(false)
-    .attach_handshake(NAV_ATTACHED_NAME);
+    .attach_handshake(NAV_ATTACHED_NAME)
+    .batch_wake(NAV_BATCH_NAME, BATCH_EVERY);
 
 /// Everything needed to open one data service and its paired event service, typed by its
 /// payload so that `bus.publisher(RAW, ..)` can only ever send [`RawSample`]s.
@@ -156,6 +179,12 @@ pub struct ServiceSpec<T> {
     /// Name of the attach-acknowledgement service (lossless services only): a blocking sender
     /// waits, before its first sample, until the subscribers that predate it have connected.
     pub attached_name: Option<&'static str>,
+    /// Name of the batch event service (lossless services only): receivers that subscribe with
+    /// [`Wake::Batch`](crate::Wake::Batch) listen there and are woken every
+    /// [`ServiceSpec::batch_every`] samples (or sooner, see [`BATCH_MAX_AGE`]).
+    pub batch_event_name: Option<&'static str>,
+    /// Samples per batch notification (0 when the service has no batch event).
+    pub batch_every: usize,
     _payload: PhantomData<fn() -> T>,
 }
 
@@ -177,6 +206,8 @@ impl<T> ServiceSpec<T> {
             max_subscribers: MAX_SUBSCRIBERS,
             safe_overflow: true,
             attached_name: None,
+            batch_event_name: None,
+            batch_every: 0,
             _payload: PhantomData,
         }
     }
@@ -217,6 +248,14 @@ impl<T> ServiceSpec<T> {
         self
     }
 
+    /// Sets [`ServiceSpec::batch_event_name`] and [`ServiceSpec::batch_every`] (≥ 1).
+    pub const fn batch_wake(mut self, batch_event_name: &'static str, every: usize) -> Self {
+        assert!(every >= 1, "a batch has at least one sample");
+        self.batch_event_name = Some(batch_event_name);
+        self.batch_every = every;
+        self
+    }
+
     /// The same settings for another payload type (tests use it to provoke a type mismatch).
     pub const fn with_payload<U>(self) -> ServiceSpec<U> {
         ServiceSpec {
@@ -229,6 +268,8 @@ impl<T> ServiceSpec<T> {
             max_subscribers: self.max_subscribers,
             safe_overflow: self.safe_overflow,
             attached_name: self.attached_name,
+            batch_event_name: self.batch_event_name,
+            batch_every: self.batch_every,
             _payload: PhantomData,
         }
     }
@@ -255,6 +296,8 @@ impl<T> fmt::Debug for ServiceSpec<T> {
             .field("max_subscribers", &self.max_subscribers)
             .field("safe_overflow", &self.safe_overflow)
             .field("attached_name", &self.attached_name)
+            .field("batch_event_name", &self.batch_event_name)
+            .field("batch_every", &self.batch_every)
             .finish()
     }
 }

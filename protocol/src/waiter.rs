@@ -29,9 +29,11 @@ use iceoryx2::prelude::{CallbackProgression, WaitSet, WaitSetGuard, ipc};
 use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::bus::Bus;
+use crate::clock::monotonic_ns;
 use crate::error::BusError;
 use crate::port::Wakeable;
 use crate::stop;
+use crate::wakeups;
 
 /// Longest single block inside [`Waiter::wait`]: a signal that lands just before the WaitSet
 /// blocks is still noticed within this time.
@@ -40,13 +42,24 @@ const STOP_POLL: Duration = Duration::from_millis(200);
 /// Spins between two checks of the clock and the stop flag in busy-poll mode.
 const BUSY_CHECK_EVERY: u32 = 1024;
 
+/// A sample that an interval tick finds pending after it has waited this long since it was sent
+/// counts as a lost wake-up ([`Bus::tick_found_data`]). Far above any delay between a send and
+/// its notification in a fault-free run (at most [`BATCH_MAX_AGE`](crate::services::BATCH_MAX_AGE)
+/// plus scheduling; this VM stalls up to ~30 ms), and the longest latency issue 10 accepts on any
+/// hop.
+pub const TICK_FOUND_DATA_AGE: Duration = Duration::from_millis(250);
+
+/// Log the first few ticks that found data, then every this many.
+const LOG_TICK_FOUND_DATA_EVERY: u64 = 100;
+
 /// Why [`Waiter::wait`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WaitOutcome {
     /// At least one receiver may have data: drain all of them until empty. Also returned by the
     /// first call, so samples that arrived before the waiter existed are not missed.
     Ready,
-    /// The interval set with [`Waiter::with_interval`] elapsed.
+    /// The interval set with [`Waiter::with_interval`] elapsed. Receivers may have data as well:
+    /// drain them as after [`WaitOutcome::Ready`]. Under full load a tick is never skipped.
     Tick,
     /// The timeout given to [`Waiter::wait_timeout`] elapsed without data.
     Timeout,
@@ -59,6 +72,29 @@ pub enum WaitOutcome {
 /// `WaitSet` on their listeners and uses no CPU while idle; with
 /// [`BusConfig::busy_poll`](crate::BusConfig::busy_poll) it spins on the receivers instead, for
 /// the lowest latency on a machine with a core to spare.
+///
+/// # Before it blocks (the lost wake-up of iceoryx2 0.10, and batches)
+///
+/// iceoryx2's `ipc` event (`iceoryx2-cal-0.10.0/src/event/common.rs`, a Unix datagram socket
+/// behind a shared IDLE / PENDING / NOTIFIED state) loses a wake-up when a notify races the
+/// listener's `try_wait`: the listener swaps NOTIFIED → IDLE; the notifier then sees IDLE, goes
+/// PENDING, sends a datagram and sets NOTIFIED; the listener's `empty_buffer()` then reads that
+/// datagram. The state is left NOTIFIED with an empty socket: every later notify returns early
+/// (no datagram) and the listener's file descriptor never becomes readable again, so a WaitSet
+/// on it sleeps until its next timeout. Every `try_wait` can race like this. So, before every
+/// block, this waiter
+///
+/// 1. notifies this thread's batches that are due ([`BATCH_MAX_AGE`](crate::services::BATCH_MAX_AGE));
+/// 2. calls `try_wait` on every listener that fired (or on all, before the first block): a
+///    NOTIFIED state with an empty socket goes back to IDLE;
+/// 3. checks every receiver for pending samples and returns [`WaitOutcome::Ready`] instead of
+///    blocking if one has any. A notifier that raced step 2 delivered its sample before it
+///    notified, so step 3 sees the sample; the next pass repeats step 2 on that listener.
+///
+/// It blocks only when every receiver is empty, at most until the interval's next tick, the
+/// caller's deadline, the next due batch or [`STOP_POLL`]. A tick on which no listener fired
+/// but a receiver holds a sample older than [`TICK_FOUND_DATA_AGE`] is counted
+/// ([`Bus::tick_found_data`]).
 pub struct Waiter<'a> {
     bus: &'a Bus,
     receivers: Vec<&'a dyn Wakeable>,
@@ -66,22 +102,16 @@ pub struct Waiter<'a> {
     interval: Option<Duration>,
     next_tick: Option<Instant>,
     first: bool,
+    /// Per receiver: `try_wait` is due before the next block (it fired, or the waiter is new).
+    needs_reset: Vec<bool>,
 }
 
 enum Mode<'a> {
     Blocking {
         waitset: &'a WaitSet<ipc::Service>,
         guards: Vec<WaitSetGuard<'a, 'a, ipc::Service>>,
-        tick: Option<WaitSetGuard<'a, 'static, ipc::Service>>,
     },
     BusyPoll,
-}
-
-/// What one pass of the WaitSet saw.
-#[derive(Default)]
-struct Fired {
-    receivers: Vec<usize>,
-    tick: bool,
 }
 
 impl<'a> Waiter<'a> {
@@ -105,11 +135,7 @@ impl<'a> Waiter<'a> {
                     })?;
                 guards.push(guard);
             }
-            Mode::Blocking {
-                waitset,
-                guards,
-                tick: None,
-            }
+            Mode::Blocking { waitset, guards }
         };
         Ok(Self {
             bus,
@@ -118,21 +144,13 @@ impl<'a> Waiter<'a> {
             interval: None,
             next_tick: None,
             first: true,
+            needs_reset: vec![true; receivers.len()],
         })
     }
 
     /// Also wake up every `interval` with [`WaitOutcome::Tick`] (checkpoints, periodic
     /// `update_connections`, status output).
     pub fn with_interval(mut self, interval: Duration) -> Result<Self, BusError> {
-        if let Mode::Blocking { waitset, tick, .. } = &mut self.mode {
-            *tick = Some(
-                waitset
-                    .attach_interval(interval)
-                    .map_err(|e| BusError::Wait {
-                        cause: format!("cannot attach an interval of {interval:?}: {e:?}"),
-                    })?,
-            );
-        }
         self.interval = Some(interval);
         self.next_tick = Some(Instant::now() + interval);
         Ok(self)
@@ -164,61 +182,114 @@ impl<'a> Waiter<'a> {
         }
     }
 
-    fn wait_blocking(&mut self, deadline: Option<Instant>) -> Result<WaitOutcome, BusError> {
-        let Mode::Blocking {
-            waitset,
-            guards,
-            tick,
-        } = &self.mode
-        else {
-            unreachable!("wait_blocking is only called in blocking mode");
-        };
-        loop {
-            let now = Instant::now();
-            let remaining = match deadline {
-                Some(d) if d <= now => return Ok(WaitOutcome::Timeout),
-                Some(d) => d - now,
-                None => Duration::MAX,
-            };
-            let mut fired = Fired::default();
-            let result = if guards.is_empty() && tick.is_none() {
-                // Only a timeout to wait for: the WaitSet refuses to wait on nothing.
-                std::thread::sleep(remaining.min(STOP_POLL));
-                Ok(WaitSetRunResult::AllEventsHandled)
-            } else {
-                waitset.wait_and_process_once_with_timeout(
-                    |id| {
-                        for (i, guard) in guards.iter().enumerate() {
-                            if id.has_event_from(guard) {
-                                fired.receivers.push(i);
-                            }
-                        }
-                        if tick.as_ref().is_some_and(|t| id.has_event_from(t)) {
-                            fired.tick = true;
-                        }
-                        CallbackProgression::Continue
-                    },
-                    remaining.min(STOP_POLL),
-                )
-            };
-            match result {
-                Ok(WaitSetRunResult::TerminationRequest) => {
-                    stop::note_termination_request();
-                    return Ok(WaitOutcome::Stop);
-                }
-                // A signal interrupted the wait; it is a stop if it was SIGINT/SIGTERM.
-                Ok(WaitSetRunResult::Interrupt) => {}
-                Ok(WaitSetRunResult::AllEventsHandled | WaitSetRunResult::StopRequest) => {}
-                Err(e) => {
-                    return Err(BusError::Wait {
-                        cause: format!("{e:?}"),
-                    });
-                }
+    /// Takes the tick if it is due at `now`.
+    fn take_tick(&mut self, now: Instant) -> bool {
+        match (self.next_tick, self.interval) {
+            (Some(next), Some(interval)) if now >= next => {
+                // Never a burst of ticks after a long pause: the next one is an interval away.
+                self.next_tick = Some(now + interval);
+                true
             }
-            // Consume the notifications so the WaitSet blocks again next time; the caller
-            // then drains the subscribers (in this order, no wake-up is lost).
-            for &i in &fired.receivers {
-                let receiver = self.receivers[i];
+            _ => false,
+        }
+    }
+
+    /// [`WaitOutcome::Tick`] if the tick is due, else [`WaitOutcome::Ready`].
+    fn data_outcome(&mut self) -> WaitOutcome {
+        if self.take_tick(Instant::now()) {
+            WaitOutcome::Tick
+        } else {
+            WaitOutcome::Ready
+        }
+    }
+
+    fn wait_blocking(&mut self, deadline: Option<Instant>) -> Result<WaitOutcome, BusError> {
+        loop {
+            // Steps 1-3 of the type's docs: due batches, listener reset, pending check.
+            wakeups::flush_batches_due_by(monotonic_ns())?;
+            self.reset_listeners()?;
+            if self.any_pending()? {
+                return Ok(self.data_outcome());
+            }
+            let now = Instant::now();
+            if deadline.is_some_and(|d| d <= now) {
+                return Ok(WaitOutcome::Timeout);
+            }
+            if self.take_tick(now) {
+                return Ok(WaitOutcome::Tick);
+            }
+            let mut timeout = STOP_POLL;
+            for until in [deadline, self.next_tick].into_iter().flatten() {
+                timeout = timeout.min(until.saturating_duration_since(now));
+            }
+            if let Some(due_ns) = wakeups::earliest_batch_due_ns() {
+                timeout = timeout.min(Duration::from_nanos(due_ns.saturating_sub(monotonic_ns())));
+            }
+            let fired = self.block_once(timeout)?;
+            let Some(fired) = fired else {
+                return Ok(WaitOutcome::Stop);
+            };
+            self.housekeeping()?;
+            if stop::stop_requested() {
+                return Ok(WaitOutcome::Stop);
+            }
+            if fired {
+                return Ok(self.data_outcome());
+            }
+            if self.take_tick(Instant::now()) {
+                self.check_tick_found_data()?;
+                return Ok(WaitOutcome::Tick);
+            }
+        }
+    }
+
+    /// One pass of the WaitSet (or a sleep when there is no listener). `None` on a termination
+    /// request; else whether any listener fired (those are marked for reset).
+    fn block_once(&mut self, timeout: Duration) -> Result<Option<bool>, BusError> {
+        let Mode::Blocking { waitset, guards } = &self.mode else {
+            unreachable!("block_once is only called in blocking mode");
+        };
+        if guards.is_empty() {
+            // Only a timeout or a tick to wait for: the WaitSet refuses to wait on nothing.
+            std::thread::sleep(timeout);
+            return Ok(Some(false));
+        }
+        let mut fired = Vec::new();
+        let result = waitset.wait_and_process_once_with_timeout(
+            |id| {
+                for (i, guard) in guards.iter().enumerate() {
+                    if id.has_event_from(guard) {
+                        fired.push(i);
+                    }
+                }
+                CallbackProgression::Continue
+            },
+            timeout,
+        );
+        match result {
+            Ok(WaitSetRunResult::TerminationRequest) => {
+                stop::note_termination_request();
+                return Ok(None);
+            }
+            // A signal interrupted the wait; it is a stop if it was SIGINT/SIGTERM.
+            Ok(WaitSetRunResult::Interrupt) => {}
+            Ok(WaitSetRunResult::AllEventsHandled | WaitSetRunResult::StopRequest) => {}
+            Err(e) => {
+                return Err(BusError::Wait {
+                    cause: format!("{e:?}"),
+                });
+            }
+        }
+        for &i in &fired {
+            self.needs_reset[i] = true;
+        }
+        Ok(Some(!fired.is_empty()))
+    }
+
+    /// Consumes the notifications of every listener that fired since its last reset (step 2).
+    fn reset_listeners(&mut self) -> Result<(), BusError> {
+        for (receiver, needs_reset) in self.receivers.iter().zip(self.needs_reset.iter_mut()) {
+            if std::mem::take(needs_reset) {
                 receiver
                     .wake_listener()
                     .try_wait(|_| {})
@@ -227,17 +298,44 @@ impl<'a> Waiter<'a> {
                         cause: format!("cannot consume notifications: {e:?}"),
                     })?;
             }
-            self.housekeeping()?;
-            if stop::stop_requested() {
-                return Ok(WaitOutcome::Stop);
-            }
-            if !fired.receivers.is_empty() {
-                return Ok(WaitOutcome::Ready);
-            }
-            if fired.tick {
-                return Ok(WaitOutcome::Tick);
+        }
+        Ok(())
+    }
+
+    fn any_pending(&self) -> Result<bool, BusError> {
+        for receiver in &self.receivers {
+            if receiver.wake_pending()? {
+                return Ok(true);
             }
         }
+        Ok(false)
+    }
+
+    /// A tick on which no listener fired, after a block that began with every receiver empty: a
+    /// sample pending now that was sent long before was never notified (a lost wake-up).
+    fn check_tick_found_data(&self) -> Result<(), BusError> {
+        let now_ns = monotonic_ns();
+        for receiver in &self.receivers {
+            let Some(sent_ns) = receiver.wake_oldest_sent_ns()? else {
+                continue;
+            };
+            let waited = Duration::from_nanos(now_ns.saturating_sub(sent_ns));
+            if waited >= TICK_FOUND_DATA_AGE {
+                let count = self.bus.tick_found_data.get() + 1;
+                self.bus.tick_found_data.set(count);
+                if count <= 5 || count.is_multiple_of(LOG_TICK_FOUND_DATA_EVERY) {
+                    eprintln!(
+                        "{}: an interval tick found a sample of '{}' waiting for {:.1} ms without \
+                         a wake-up ({count} so far: a lost wake-up, or a sender stopped \
+                         between its send and its notification)",
+                        self.bus.process_name(),
+                        receiver.wake_service(),
+                        waited.as_secs_f64() * 1e3
+                    );
+                }
+            }
+        }
+        Ok(())
     }
 
     fn wait_busy(&mut self, deadline: Option<Instant>) -> Result<WaitOutcome, BusError> {
@@ -245,22 +343,18 @@ impl<'a> Waiter<'a> {
         // makes further notifies of the sender free (no system call).
         let mut spins: u32 = 0;
         loop {
-            for receiver in &self.receivers {
-                if receiver.wake_pending()? {
-                    return Ok(WaitOutcome::Ready);
-                }
+            if self.any_pending()? {
+                return Ok(self.data_outcome());
             }
             spins = spins.wrapping_add(1);
             if spins.is_multiple_of(BUSY_CHECK_EVERY) {
+                wakeups::flush_batches_due_by(monotonic_ns())?;
                 self.housekeeping()?;
                 if stop::stop_requested() {
                     return Ok(WaitOutcome::Stop);
                 }
                 let now = Instant::now();
-                if let (Some(next), Some(interval)) = (self.next_tick, self.interval)
-                    && now >= next
-                {
-                    self.next_tick = Some(now + interval);
+                if self.take_tick(now) {
                     return Ok(WaitOutcome::Tick);
                 }
                 if deadline.is_some_and(|d| now >= d) {

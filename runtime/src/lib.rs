@@ -8,12 +8,14 @@
 //! - [`log`]: one-line, time-stamped log messages naming the process.
 //! - [`latency`]: HDR histograms of one hop, saved to and merged from the run directory.
 //! - [`sched`]: background threads at nice 19, so housekeeping never delays the data path.
+//! - [`resources`]: the process's peak memory ([`resources::max_rss_kib`]) for its stats file.
 //! - [`status`]: what a process tells its launcher: exit codes by meaning and `DIR/status/NAME.json`.
 
 pub mod args;
 pub mod checkpoint;
 pub mod latency;
 pub mod log;
+pub mod resources;
 pub mod run_dir;
 pub mod sched;
 pub mod status;

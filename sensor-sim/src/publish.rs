@@ -44,6 +44,43 @@ pub struct SensorCheckpoint {
     pub next_t_s: f64,
 }
 
+/// DIR/stats/sensor-sim.json: what it sent (rewritten at every cycle end and at the end).
+#[derive(Debug, Serialize)]
+struct Stats {
+    samples_published: u64,
+    raw_sent: u64,
+    /// Retries of blocked sends (a subscriber's buffer was full).
+    raw_retries: u64,
+    /// Samples that reached no subscriber.
+    raw_undelivered: u64,
+    truth_sent: u64,
+    truth_retries: u64,
+    truth_undelivered: u64,
+    /// Always 0: the simulator waits in no [`protocol::Waiter`]; listed so every process's stats have it.
+    tick_found_data: u64,
+    /// Peak resident memory so far [KiB].
+    max_rss_kib: u64,
+}
+
+impl Stats {
+    fn save(run_dir: &RunDir, bus: &Bus, published: u64, raw: &Sender<RawSample>, truth: &Sender<TruthSample>) -> anyhow::Result<()> {
+        let (r, t) = (raw.stats(), truth.stats());
+        let stats = Stats {
+            samples_published: published,
+            raw_sent: r.sent,
+            raw_retries: r.retries,
+            raw_undelivered: r.undelivered,
+            truth_sent: t.sent,
+            truth_retries: t.retries,
+            truth_undelivered: t.undelivered,
+            tick_found_data: bus.tick_found_data(),
+            max_rss_kib: runtime::resources::max_rss_kib(),
+        };
+        save_checkpoint(&run_dir.stats(PROCESS), &stats)?;
+        Ok(())
+    }
+}
+
 /// Options of `sensor-sim run` beyond the common ones.
 #[derive(Debug, Clone)]
 pub struct PublishOptions {
@@ -89,8 +126,8 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir, options
             break;
         }
         let intended_ns = if speed > 0.0 { start_ns + (sample.t_s / speed * 1e9) as u64 } else { 0 };
-        if speed > 0.0 {
-            sleep_until(intended_ns);
+        if speed > 0.0 && !sleep_until(intended_ns)? {
+            break;
         }
         // raw first: it is the latency path (truth only feeds the recorder, which would otherwise be woken first).
         let mut payload = raw_payload(&sample, instance);
@@ -103,13 +140,21 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir, options
             log!(PROCESS, "first sample published since start (pid {})", std::process::id());
             runtime::status::first_publication();
         }
-        if (sample.seq + 1) % samples_per_cycle == 0 || last_checkpoint.elapsed() >= CHECKPOINT_EVERY {
+        let cycle_end = (sample.seq + 1) % samples_per_cycle == 0;
+        if cycle_end || last_checkpoint.elapsed() >= CHECKPOINT_EVERY {
             save_checkpoint(&checkpoint_path, &checkpoint_at(sample.seq + 1, false))?;
             last_checkpoint = Instant::now();
         }
+        if cycle_end {
+            Stats::save(run_dir, &bus, published, &raw, &truth)?;
+        }
     }
+    // Nothing delivered stays un-notified while the last files are written.
+    raw.flush()?;
+    truth.flush()?;
     let finished = sim.next_seq() >= sim.sample_count() && !stop_requested();
     save_checkpoint(&checkpoint_path, &checkpoint_at(sim.next_seq(), finished))?;
+    Stats::save(run_dir, &bus, published, &raw, &truth)?;
     let stats = raw.stats();
     log!(PROCESS, "{} after {published} samples in {:.2} s (next seq {}); raw sender: {stats:?}",
         if finished { "finished" } else { "stopped" }, started.elapsed().as_secs_f64(), sim.next_seq());
@@ -135,10 +180,23 @@ fn wait_for_subscribers(raw: &Sender<RawSample>, expected: usize, timeout: Durat
     }
 }
 
-fn sleep_until(deadline_ns: u64) {
-    let now = monotonic_ns();
-    if deadline_ns > now {
-        std::thread::sleep(Duration::from_nanos(deadline_ns - now));
+/// Longest single sleep of a paced run: a stop request is noticed within this time even at a slow speed.
+const SLEEP_SLICE: Duration = Duration::from_millis(100);
+
+/// Sleeps until `deadline_ns` (pacing); first notifies the batch receivers of every sample that would
+/// otherwise wait longer than [`protocol::services::BATCH_MAX_AGE`] meanwhile. `false` when a stop was
+/// requested.
+fn sleep_until(deadline_ns: u64) -> Result<bool, protocol::BusError> {
+    protocol::flush_batches_due_by(deadline_ns)?;
+    loop {
+        if stop_requested() {
+            return Ok(false);
+        }
+        let now = monotonic_ns();
+        if deadline_ns <= now {
+            return Ok(true);
+        }
+        std::thread::sleep(Duration::from_nanos(deadline_ns - now).min(SLEEP_SLICE));
     }
 }
 

@@ -41,6 +41,28 @@ pub const REASON_COMPENSATED: u32 = 2;
 /// How often the supervisor looks for new subscribers of `mode` (to deliver the history to them).
 pub const CONNECTION_CHECK: Duration = Duration::from_millis(100);
 
+/// DIR/stats/supervisor.json: what it received and answered (rewritten after every answer and at the end).
+#[derive(Debug, Default, Serialize)]
+struct Stats {
+    estimates_received: u64,
+    /// Estimates of a cycle already answered (a restarted estimator's or the history's replay).
+    estimates_stale: u64,
+    commands_published: u64,
+    /// Interval ticks that found a sample waiting without a wake-up ([`protocol::Bus::tick_found_data`]; 0).
+    tick_found_data: u64,
+    /// Peak resident memory so far [KiB].
+    max_rss_kib: u64,
+}
+
+impl Stats {
+    fn save(&mut self, run_dir: &RunDir, bus: &Bus) -> anyhow::Result<()> {
+        self.tick_found_data = bus.tick_found_data();
+        self.max_rss_kib = runtime::resources::max_rss_kib();
+        save_checkpoint(&run_dir.stats(PROCESS), self)?;
+        Ok(())
+    }
+}
+
 /// What survives a restart.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct SupervisorCheckpoint {
@@ -103,12 +125,15 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let mut first_published = state.last_command.is_some();
     let mut waiter = bus.waiter(&[&estimates])?.with_interval(CONNECTION_CHECK)?;
     let mut pending = Vec::new();
+    let mut stats = Stats::default();
+    let last_cycle = scenario.cycle_count() - 1;
     loop {
         if waiter.wait()? == WaitOutcome::Stop {
             break;
         }
         modes.update_connections()?;
         estimates.drain(|e| pending.push((e, monotonic_ns())))?;
+        stats.estimates_received += pending.len() as u64;
         for (estimate, received_ns) in pending.drain(..) {
             // The tests as this cycle's estimates leave them, before a decision restarts them (for sprt.csv).
             let statistics = updated_statistics(&state.policy, &cycle_result(&estimate));
@@ -118,6 +143,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                     record
                 }
                 Err(PolicyError::Stale { cycle, last }) => {
+                    stats.estimates_stale += 1;
                     log!(PROCESS, "estimate of cycle {cycle} already seen (last {last}): ignored");
                     continue;
                 }
@@ -130,6 +156,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                     state.last_command = Some(protocol::payloads::to_hex(&command));
                     save_checkpoint(&checkpoint_path, &state)?;
                     modes.send(command)?;
+                    stats.commands_published += 1;
                     continue;
                 }
             };
@@ -148,17 +175,27 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             // Write-ahead (module docs).
             state.last_command = Some(protocol::payloads::to_hex(&command));
             save_checkpoint(&checkpoint_path, &state)?;
+            if estimate.cycle == last_cycle
+                && let Err(error) = latency.save(&latency_path)
+            {
+                // The run's last answer: the hop's file is complete before the command goes out.
+                log!(PROCESS, "warning: {}: {error}", latency_path.display());
+            }
             modes.send(command)?;
+            stats.commands_published += 1;
             if !first_published {
                 first_published = true;
                 log!(PROCESS, "first sample published since start (pid {})", std::process::id());
                 runtime::status::first_publication();
             }
             saver.save(&latency_path, &latency);
+            stats.save(run_dir, &bus)?;
         }
     }
+    // The queued saves first (same file), then the final one.
     saver.finish();
     latency.save(&latency_path)?;
+    stats.save(run_dir, &bus)?;
     log!(PROCESS, "stopped in {} mode after command {}", state.policy.mode(), state.last_command_seq);
     Ok(())
 }

@@ -7,4 +7,5 @@ mod util;
 mod crash;
 mod cross_process;
 mod errors;
+mod iceoryx2_race;
 mod roundtrip;
