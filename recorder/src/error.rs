@@ -18,6 +18,7 @@ pub enum RecorderError {
         /// The file or directory.
         path: PathBuf,
         /// What the operating system said.
+        #[source]
         source: std::io::Error,
     },
     /// A CSV file of the run directory is malformed (`recorder plot` reads them back).
@@ -29,6 +30,15 @@ pub enum RecorderError {
         line: usize,
         /// What is wrong there.
         message: String,
+    },
+    /// An Arrow IPC record could not be written or read.
+    #[error("{path}: {source}")]
+    Arrow {
+        /// The `.arrow` file.
+        path: PathBuf,
+        /// What the Arrow library said.
+        #[source]
+        source: arrow_schema::ArrowError,
     },
     /// A plot could not be drawn.
     #[error("{path}: cannot draw the plot: {message}")]

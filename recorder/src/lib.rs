@@ -37,9 +37,13 @@
 //! SI throughout, as in the column and key names: `_s` simulated seconds, `_m` metres, `_mps` m/s, `_rad`
 //! radians, `_us` microseconds, `_ns` `CLOCK_MONOTONIC` nanoseconds; `wall_s` is wall-clock seconds.
 
+pub mod arrow_nav;
+pub mod decimate;
 pub mod error;
 pub mod join;
+pub mod nav_reader;
 pub mod plot;
+pub mod progress;
 pub mod recorder;
 pub mod records;
 pub mod report;
@@ -48,11 +52,14 @@ pub mod run;
 pub mod stats;
 pub mod summary;
 pub mod table;
+pub mod usage;
 
 pub use error::RecorderError;
 pub use join::{Join, NavRow};
 pub use recorder::{Expected, Recorder, SampleCounts};
-pub use records::{CsvSink, NullSink, Sink};
+pub use decimate::Decimation;
+pub use nav_reader::{nav_rows, read_nav};
+pub use records::{NullSink, RecordSink, Sink};
 pub use run::{RunOptions, RunReport, run};
 pub use stats::SeqSet;
 pub use summary::{EndReason, Summary};

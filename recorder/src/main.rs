@@ -10,7 +10,7 @@ use std::time::Duration;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "recorder", about = "Records a selforg run: CSV records, latency, summary.json and plots")]
+#[command(name = "recorder", about = "Records a selforg run: Arrow or CSV records, latency, summary.json and plots")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -32,8 +32,16 @@ enum Command {
         /// Do not draw position_error.svg and sprt.svg at the end.
         #[arg(long)]
         no_plots: bool,
+        /// Which nav samples get a row in the per-sample record: all, every:N, none (default: the scenario's
+        /// [record] nav, else all).
+        #[arg(long, value_parser = parse::<scenario::NavSelection>)]
+        record_nav: Option<scenario::NavSelection>,
+        /// Format of the per-sample record: arrow or csv (default: the scenario's [record] format, else arrow).
+        #[arg(long, value_parser = parse::<scenario::RecordFormat>)]
+        record_format: Option<scenario::RecordFormat>,
     },
-    /// Redraw DIR/position_error.svg and DIR/sprt.svg from DIR/records/*.csv.
+    /// Redraw DIR/position_error.svg and DIR/sprt.svg from DIR/records/decimation.json (written by `run`),
+    /// cycles.csv and sprt.csv.
     Plot {
         /// Run directory holding records/.
         #[arg(long, env = "SELFORG_RUN_DIR", default_value = "runs/latest")]
@@ -52,7 +60,7 @@ enum Command {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Run { common, grace_s, idle_timeout_s, no_plots } => {
+        Command::Run { common, grace_s, idle_timeout_s, no_plots, record_nav, record_format } => {
             runtime::status::init(&common.run_dir, "recorder");
             for (name, value) in [("--grace-s", grace_s), ("--idle-timeout-s", idle_timeout_s)] {
                 if !(value.is_finite() && value >= 0.0) {
@@ -63,6 +71,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 grace: Duration::from_secs_f64(grace_s),
                 idle_timeout: (idle_timeout_s > 0.0).then(|| Duration::from_secs_f64(idle_timeout_s)),
                 plots: !no_plots,
+                record_nav,
+                record_format,
                 ..recorder::RunOptions::default()
             };
             recorder::run(&common, &options)?;
@@ -71,7 +81,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let scenario = scenario.map(scenario::Scenario::from_file).transpose()?;
             let faults = scenario.as_ref().map_or_else(Vec::new, |s| recorder::plot::FaultMark::of(s.faults()));
             let duration_s = scenario.as_ref().map(|s| s.run().duration_s);
-            for file in recorder::plot::plot_run(&runtime::RunDir::new(run_dir), &faults, duration_s)? {
+            for file in recorder::plot::plot_run(&runtime::RunDir::new(run_dir), None, &faults, duration_s)? {
                 println!("{}", file.display());
             }
         }
@@ -86,6 +96,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 struct BadOption(String);
+
+/// A command-line value parsed by its `FromStr` (the error says what is accepted).
+fn parse<T: std::str::FromStr<Err = String>>(s: &str) -> Result<T, String> {
+    s.parse()
+}
 
 fn main() -> ExitCode {
     match run(Cli::parse()) {

@@ -1,4 +1,4 @@
-//! The pictures of a run, drawn from its CSV records with plotters' SVG backend (text is written as SVG
+//! The pictures of a run, drawn with plotters' SVG backend (text is written as SVG
 //! `<text>` and laid out with plotters' built-in estimate, so no font or system library is needed):
 //!
 //! - `DIR/position_error.svg`: the position error against truth over simulated time \[h\]. Top panel: uncompensated
@@ -14,8 +14,10 @@
 //! scenario fault is a dashed vertical line numbered at its top. One legend strip under each picture's title
 //! names the series and the faults (`fault 1: gyro_drift_radps +5e-8 at 12.00 h`), so nothing covers the data.
 //!
-//! Long series are thinned to at most [`MAX_POINTS`] points per series by keeping the minimum and the maximum
-//! of each time bucket, so spikes survive and the SVG stays small.
+//! The position picture is drawn from the [`Decimation`] kept while recording (the smallest and the largest value
+//! of each series per column of the time axis, with their times), so spikes survive, the SVG stays small and
+//! nothing reads the per-sample record back: `recorder plot` loads `DIR/records/decimation.json`. The mode
+//! timeline comes from `cycles.csv` and the test statistics from `sprt.csv` (a row per cycle each).
 
 use std::path::{Path, PathBuf};
 
@@ -23,16 +25,15 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use runtime::RunDir;
 
+use crate::decimate::{Column, DECIMATION_JSON, Decimation};
 use crate::error::RecorderError;
-use crate::records::{CYCLES_CSV, NAV_CSV, SPRT_CSV};
+use crate::records::{CYCLES_CSV, SPRT_CSV};
 use crate::table::Table;
 
 /// File name of the position error picture in the run directory.
 pub const POSITION_ERROR_SVG: &str = "position_error.svg";
 /// File name of the sequential-test picture in the run directory.
 pub const SPRT_SVG: &str = "sprt.svg";
-/// Largest number of points drawn per series.
-pub const MAX_POINTS: usize = 4000;
 
 const WIDTH: u32 = 1200;
 const FULL_SHADE: RGBColor = RGBColor(255, 170, 60);
@@ -81,59 +82,53 @@ impl FaultMark {
     }
 }
 
-/// The nav series of `nav.csv` the position picture needs.
-#[derive(Debug, Clone, Default)]
-pub struct NavSeries {
-    /// Simulated time \[s\].
-    pub t_s: Vec<f64>,
-    /// Uncompensated position error \[m\] (NaN without truth).
-    pub uncompensated_m: Vec<f64>,
-    /// Compensated position error \[m\] (NaN without truth).
-    pub compensated_m: Vec<f64>,
-    /// 1σ of the compensated position \[m\].
-    pub sigma_m: Vec<f64>,
-    /// Whether the sample was flagged degraded.
-    pub degraded: Vec<bool>,
+/// The lines of the position picture, from a [`Decimation`]: per column its extremes in time order; a NaN point
+/// where the lines break (a column with a sample without truth, or a stretch without samples longer than 1.5
+/// sample periods).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PositionLines {
+    /// (t \[h\], uncompensated error \[m\]).
+    pub uncompensated: Vec<(f64, f64)>,
+    /// (t \[h\], compensated error \[m\]).
+    pub compensated: Vec<(f64, f64)>,
+    /// (t \[h\], largest 1σ \[m\]) per column.
+    pub sigma: Vec<(f64, f64)>,
+    /// The lower panel's y range: the non-degraded compensated errors and ±their 1σ (all samples when every
+    /// sample is degraded).
+    pub nominal_range: (f64, f64),
 }
 
-impl NavSeries {
-    /// Reads `nav.csv`; where samples are missing (a gap longer than 1.5 sample periods) a row of NaN is
-    /// inserted, so the lines break there instead of bridging the gap.
-    pub fn read(path: &Path) -> Result<NavSeries, RecorderError> {
-        let t = Table::read(path)?;
-        let series = NavSeries {
-            t_s: t.numbers("t_s")?,
-            uncompensated_m: t.numbers("uncompensated_error_position_m")?,
-            compensated_m: t.numbers("compensated_error_position_m")?,
-            sigma_m: t.numbers("sigma_position_m")?,
-            degraded: t.numbers("degraded")?.into_iter().map(|d| d != 0.0).collect(),
-        };
-        Ok(series.with_gaps_broken())
-    }
-
-    /// The same series with a NaN row inserted in every gap longer than 1.5 times the median sample period.
-    pub fn with_gaps_broken(self) -> NavSeries {
-        let mut steps: Vec<f64> = self.t_s.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
-        if steps.is_empty() {
-            return self;
-        }
-        let mid = steps.len() / 2;
-        let period = *steps.select_nth_unstable_by(mid, f64::total_cmp).1;
-        let mut out = NavSeries::default();
-        for i in 0..self.t_s.len() {
-            if i > 0 && self.t_s[i] - self.t_s[i - 1] > 1.5 * period {
-                out.t_s.push(0.5 * (self.t_s[i] + self.t_s[i - 1]));
-                out.uncompensated_m.push(f64::NAN);
-                out.compensated_m.push(f64::NAN);
-                out.sigma_m.push(f64::NAN);
-                out.degraded.push(false);
+impl PositionLines {
+    /// The lines of `d`.
+    pub fn of(d: &Decimation) -> PositionLines {
+        let h = |t: f64| t / SECONDS_PER_HOUR;
+        let mut out = PositionLines::default();
+        let mut previous: Option<&Column> = None;
+        for c in d.columns.iter().filter(|c| c.samples > 0) {
+            let broken = c.without_truth > 0 || previous.is_some_and(|p| d.gap_between(p, c));
+            if broken {
+                let t = h(previous.map_or(c.first_t_s, |p| 0.5 * (p.last_t_s + c.first_t_s)));
+                for line in [&mut out.uncompensated, &mut out.compensated, &mut out.sigma] {
+                    line.push((t, f64::NAN));
+                }
             }
-            out.t_s.push(self.t_s[i]);
-            out.uncompensated_m.push(self.uncompensated_m[i]);
-            out.compensated_m.push(self.compensated_m[i]);
-            out.sigma_m.push(self.sigma_m[i]);
-            out.degraded.push(self.degraded[i]);
+            let push = |line: &mut Vec<(f64, f64)>, e: Option<crate::decimate::Extremes>| {
+                line.extend(e.iter().flat_map(|e| e.points()).map(|(t, v)| (h(t), v)));
+            };
+            push(&mut out.uncompensated, c.uncompensated_m);
+            push(&mut out.compensated, c.compensated_m);
+            if let Some(s) = c.sigma_max_m {
+                out.sigma.push((h(0.5 * (c.first_t_s + c.last_t_s)), s));
+            }
+            previous = Some(c);
         }
+        let nominal = d.columns.iter().filter_map(|c| c.compensated_nominal_m).flat_map(|e| [e.min, e.max]);
+        let sigmas = d.columns.iter().filter_map(|c| c.sigma_nominal_max_m).flat_map(|s| [s, -s]);
+        let mut scale: Vec<f64> = nominal.chain(sigmas).collect();
+        if scale.is_empty() {
+            scale = d.columns.iter().filter_map(|c| c.compensated_m).flat_map(|e| [e.min, e.max]).collect();
+        }
+        out.nominal_range = padded_range(scale.into_iter());
         out
     }
 }
@@ -202,24 +197,30 @@ pub fn read_sprt(path: &Path) -> Result<Option<Vec<SprtSeries>>, RecorderError> 
     Ok(Some(out))
 }
 
-/// Draws both pictures of the run in `run_dir` from its records; returns the files written.
+/// Draws both pictures of the run in `run_dir` from `decimation` (`None`: from `DIR/records/decimation.json`)
+/// and the per-cycle records; returns the files written.
 ///
 /// `faults` are the scenario's faults (the vertical lines); `duration_s` the scenario's length, which fixes the
-/// time axis (`None`: the span of the data).
+/// time axis (`None`: the decimation's axis).
 pub fn plot_run(
     run_dir: &RunDir,
+    decimation: Option<&Decimation>,
     faults: &[FaultMark],
     duration_s: Option<f64>,
 ) -> Result<Vec<PathBuf>, RecorderError> {
-    let nav = NavSeries::read(&run_dir.record(NAV_CSV))?;
+    let loaded;
+    let decimation = match decimation {
+        Some(d) => d,
+        None => {
+            loaded = Decimation::load(&run_dir.record(DECIMATION_JSON))?;
+            &loaded
+        }
+    };
     let modes = read_modes(&run_dir.record(CYCLES_CSV))?;
     let sprt = read_sprt(&run_dir.record(SPRT_CSV))?;
-    let end_s = duration_s.unwrap_or_else(|| {
-        let data_end = nav.t_s.iter().chain(modes.iter().map(|m| &m.t1_s)).copied().filter(|t| t.is_finite());
-        data_end.fold(1.0, f64::max)
-    });
+    let end_s = duration_s.unwrap_or(decimation.end_s);
     let position = run_dir.file(POSITION_ERROR_SVG);
-    draw_position_error(&position, &nav, &modes, faults, end_s)?;
+    draw_position_error(&position, &PositionLines::of(decimation), &modes, faults, end_s)?;
     let sprt_path = run_dir.file(SPRT_SVG);
     draw_sprt(&sprt_path, sprt.as_deref(), &modes, faults, end_s)?;
     Ok(vec![position, sprt_path])
@@ -232,7 +233,7 @@ fn plot_error(path: &Path) -> impl Fn(String) -> RecorderError + '_ {
 /// Draws `position_error.svg` (see the module docs).
 pub fn draw_position_error(
     path: &Path,
-    nav: &NavSeries,
+    nav: &PositionLines,
     modes: &[ModeSpan],
     faults: &[FaultMark],
     end_s: f64,
@@ -259,7 +260,7 @@ fn e<E: std::fmt::Display>(err: E) -> String {
 
 fn position_error(
     path: &Path,
-    nav: &NavSeries,
+    nav: &PositionLines,
     modes: &[ModeSpan],
     faults: &[FaultMark],
     end_s: f64,
@@ -278,34 +279,21 @@ fn position_error(
     legend(&strip, &items)?;
     let (top, bottom) = body.split_vertically(410);
     let x_end_h = end_s / SECONDS_PER_HOUR;
-    let hours: Vec<f64> = nav.t_s.iter().map(|t| t / SECONDS_PER_HOUR).collect();
 
-    let uncomp = thin(&hours, &nav.uncompensated_m, MAX_POINTS);
-    let comp = thin(&hours, &nav.compensated_m, MAX_POINTS);
-    let (lo, hi) = padded_range(uncomp.iter().chain(comp.iter()).map(|p| p.1));
+    let (lo, hi) = padded_range(nav.uncompensated.iter().chain(nav.compensated.iter()).map(|p| p.1));
     panel(&top, "uncompensated and compensated", "position error [m]", x_end_h, (lo, hi), modes, faults, |chart| {
-        draw_line(chart, &uncomp, UNCOMPENSATED)?;
-        draw_line(chart, &comp, COMPENSATED)
+        draw_line(chart, &nav.uncompensated, UNCOMPENSATED)?;
+        draw_line(chart, &nav.compensated, COMPENSATED)
     })?;
 
     // Bottom: the compensated error alone, scaled to the samples that had a compensation.
-    let nominal =
-        |v: &[f64]| -> Vec<f64> { v.iter().zip(&nav.degraded).filter(|(_, d)| !**d).map(|(x, _)| *x).collect() };
-    let mut scale: Vec<f64> = nominal(&nav.compensated_m);
-    scale.extend(nominal(&nav.sigma_m).iter().flat_map(|s| [*s, -*s]));
-    if scale.iter().all(|v| !v.is_finite()) {
-        scale = nav.compensated_m.clone();
-    }
-    let (lo, hi) = padded_range(scale.iter().copied());
+    let (lo, hi) = nav.nominal_range;
     // Values off the scale (the degraded start) break the line; the σ band is clamped to the panel.
     let inside = |v: f64| if (lo..=hi).contains(&v) { v } else { f64::NAN };
     let clamp = |v: f64| if v.is_finite() { v.clamp(lo, hi) } else { v };
-    let comp_c: Vec<f64> = nav.compensated_m.iter().map(|v| inside(*v)).collect();
-    let up: Vec<f64> = nav.sigma_m.iter().map(|s| clamp(*s)).collect();
-    let down: Vec<f64> = nav.sigma_m.iter().map(|s| clamp(-*s)).collect();
-    let comp = thin(&hours, &comp_c, MAX_POINTS);
-    let up = thin(&hours, &up, MAX_POINTS);
-    let down = thin(&hours, &down, MAX_POINTS);
+    let comp: Vec<(f64, f64)> = nav.compensated.iter().map(|&(t, v)| (t, inside(v))).collect();
+    let up: Vec<(f64, f64)> = nav.sigma.iter().map(|&(t, s)| (t, clamp(s))).collect();
+    let down: Vec<(f64, f64)> = nav.sigma.iter().map(|&(t, s)| (t, clamp(-s))).collect();
     let title = "compensated alone, with the compensator's ±1σ (scaled to the non-degraded samples)";
     panel(&bottom, title, "position error [m]", x_end_h, (lo, hi), modes, faults, |chart| {
         // One polygon per stretch without a gap: +σ forward, then −σ backward.
@@ -601,40 +589,6 @@ fn draw_dashed(chart: &mut Chart<'_, '_>, points: &[(f64, f64)], color: RGBColor
     Ok(())
 }
 
-/// At most about `max_points` of (x, y): per bucket of x the first minimum and maximum, in x order; non-finite y
-/// values are kept as breaks (one per bucket).
-pub fn thin(x: &[f64], y: &[f64], max_points: usize) -> Vec<(f64, f64)> {
-    let n = x.len().min(y.len());
-    if n <= max_points {
-        return (0..n).map(|i| (x[i], y[i])).collect();
-    }
-    let buckets = (max_points / 2).max(1);
-    let mut out = Vec::with_capacity(max_points + buckets);
-    for b in 0..buckets {
-        let (start, end) = (b * n / buckets, (b + 1) * n / buckets);
-        let mut lo: Option<usize> = None;
-        let mut hi: Option<usize> = None;
-        let mut gap = None;
-        for i in start..end {
-            if !y[i].is_finite() {
-                gap.get_or_insert(i);
-                continue;
-            }
-            if lo.is_none_or(|l| y[i] < y[l]) {
-                lo = Some(i);
-            }
-            if hi.is_none_or(|h| y[i] > y[h]) {
-                hi = Some(i);
-            }
-        }
-        let mut picks: Vec<usize> = [lo, hi, gap].into_iter().flatten().collect();
-        picks.sort_unstable();
-        picks.dedup();
-        out.extend(picks.into_iter().map(|i| (x[i], y[i])));
-    }
-    out
-}
-
 /// \[min, max\] of the finite values with 8 % padding; (−1, 1) when there is none, ±1 around a constant.
 pub fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) =
@@ -668,18 +622,69 @@ fn short_number(v: f64) -> String {
 mod tests {
     use super::*;
 
+    use crate::decimate::COLUMNS;
+    use crate::join::NavRow;
+    use protocol::payloads::{NavSample, TruthSample};
+
+    /// A nav row at `t_s` with compensated error `comp_m`, uncompensated `unc_m` (no truth when NaN).
+    fn row(seq: u64, t_s: f64, comp_m: f64, unc_m: f64, degraded: bool) -> NavRow {
+        NavRow {
+            nav: NavSample {
+                seq,
+                t_s,
+                position_m: comp_m,
+                sigma_position_m: 8.0,
+                degraded: u8::from(degraded),
+                ..NavSample::zeroed()
+            },
+            truth: unc_m.is_finite().then(|| TruthSample { seq, t_s, error_position_m: unc_m, ..TruthSample::zeroed() }),
+            latency_us: 1.0,
+        }
+    }
+
+    /// The lines drawn from a decimation of 1 M samples show the same extremes as the full series (largest,
+    /// smallest, a one-sample spike), in time order, with a break at the sample without truth.
     #[test]
-    fn thinning_keeps_extremes_and_breaks() {
-        let x: Vec<f64> = (0..10_000).map(f64::from).collect();
-        let mut y: Vec<f64> = x.iter().map(|v| (v / 100.0).sin()).collect();
-        y[5000] = 50.0;
-        y[7000] = f64::NAN;
-        let t = thin(&x, &y, 1000);
-        assert!(t.len() <= 1000 + 500, "{}", t.len());
-        assert!(t.contains(&(5000.0, 50.0)));
-        assert!(t.iter().any(|p| p.1.is_nan()));
-        assert!(t.windows(2).all(|w| w[0].0 < w[1].0));
-        assert_eq!(thin(&x[..10], &y[..10], 1000).len(), 10);
+    fn lines_from_the_decimation_show_the_same_extremes() {
+        let n = 1_000_000u64;
+        let mut d = Decimation::new(n as f64 / 100.0);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for seq in 0..n {
+            let t = seq as f64 / 100.0;
+            let mut comp = 5.0 * (t / 700.0).sin() + 0.3 * ((seq * 7919) % 1000) as f64 / 1000.0;
+            if seq == 424_242 {
+                comp = -77.0; // a one-sample spike
+            }
+            let unc = if seq == 600_000 { f64::NAN } else { 300.0 * (t / 5000.0).sin() };
+            let r = row(seq, t, comp, unc, false);
+            if r.truth.is_some() {
+                lo = lo.min(comp);
+                hi = hi.max(comp);
+            }
+            d.add(&r);
+        }
+        let lines = PositionLines::of(&d);
+        let finite = |l: &[(f64, f64)]| l.iter().map(|p| p.1).filter(|v| v.is_finite()).collect::<Vec<f64>>();
+        let comp = finite(&lines.compensated);
+        assert_eq!(comp.iter().copied().fold(f64::INFINITY, f64::min), lo);
+        assert_eq!(comp.iter().copied().fold(f64::NEG_INFINITY, f64::max), hi);
+        assert!(lines.compensated.contains(&(424_242.0 / 100.0 / SECONDS_PER_HOUR, -77.0)), "the spike, at its time");
+        assert!(lines.compensated.len() <= 2 * COLUMNS + 2, "{} points", lines.compensated.len());
+        assert!(lines.compensated.windows(2).all(|w| w[0].0 <= w[1].0), "time order");
+        assert_eq!(lines.compensated.iter().filter(|p| p.1.is_nan()).count(), 1, "one break: the sample without truth");
+        assert!(lines.nominal_range.0 < -77.0 && lines.nominal_range.1 > 8.0, "{:?}", lines.nominal_range);
+    }
+
+    #[test]
+    fn gaps_in_nav_break_the_lines() {
+        let mut d = Decimation::new(11.0);
+        for (seq, t) in [0.0, 1.0, 2.0, 10.0, 11.0].into_iter().enumerate() {
+            d.add(&row(seq as u64, t, 1.0, 1.0, false));
+        }
+        let lines = PositionLines::of(&d);
+        let breaks: Vec<f64> = lines.compensated.iter().filter(|p| p.1.is_nan()).map(|p| p.0).collect();
+        assert_eq!(breaks, [6.0 / SECONDS_PER_HOUR]);
+        assert!(lines.sigma.iter().any(|p| p.1.is_nan()));
     }
 
     #[test]
@@ -705,22 +710,6 @@ mod tests {
     }
 
     #[test]
-    fn gaps_in_nav_break_the_lines() {
-        let t_s = vec![0.0, 1.0, 2.0, 10.0, 11.0];
-        let n = t_s.len();
-        let s = NavSeries {
-            t_s,
-            uncompensated_m: vec![1.0; n],
-            compensated_m: vec![1.0; n],
-            sigma_m: vec![1.0; n],
-            degraded: vec![false; n],
-        }
-        .with_gaps_broken();
-        assert_eq!(s.t_s, [0.0, 1.0, 2.0, 6.0, 10.0, 11.0]);
-        assert!(s.compensated_m[3].is_nan() && s.sigma_m[3].is_nan());
-    }
-
-    #[test]
     fn ranges_and_labels() {
         assert_eq!(padded_range([f64::NAN].into_iter()), (-1.0, 1.0));
         let (lo, hi) = padded_range([0.0, 10.0, f64::INFINITY].into_iter());
@@ -733,20 +722,19 @@ mod tests {
     }
 
     #[test]
-    fn draws_both_pictures_from_records() {
+    fn draws_both_pictures_from_the_decimation() {
         let dir = std::env::temp_dir().join(format!("recorder-plot-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let run_dir = RunDir::new(&dir);
         run_dir.create().unwrap();
-        let mut nav = crate::records::nav_header() + "\n";
+        let mut d = Decimation::new(7200.0);
         for seq in 0..7200u64 {
             let t = seq as f64;
             let unc = 300.0 * (t / 5000.0).sin() + t * 0.1;
             let comp = if seq < 600 { unc } else { 5.0 * (t / 900.0).sin() };
-            let (truth, deg) = if seq == 100 { (String::new(), 1) } else { (format!("{unc}"), u8::from(seq < 600)) };
-            nav += &format!("{seq},{t},0,0,0,0.1,1e-5,8,1,{deg},0,0,0,0.1,{truth},0,0,{comp},120\n");
+            d.add(&row(seq, t, comp, if seq == 100 { f64::NAN } else { unc }, seq < 600));
         }
-        std::fs::write(run_dir.record(NAV_CSV), nav).unwrap();
+        d.save(&run_dir.record(DECIMATION_JSON)).unwrap();
         let mut cycles = crate::records::cycles_header() + "\n";
         for c in 0..12u64 {
             let mode = if (6..8).contains(&c) || c == 0 { "full" } else { "reduced" };
@@ -757,7 +745,7 @@ mod tests {
         let faults = vec![FaultMark { at_s: 3600.0, label: "gyro_drift_radps +5e-8".into() }];
 
         // Without sprt.csv: a note and the mode timeline.
-        let files = plot_run(&run_dir, &faults, Some(7200.0)).unwrap();
+        let files = plot_run(&run_dir, Some(&d), &faults, Some(7200.0)).unwrap();
         let sprt = std::fs::read_to_string(&files[1]).unwrap();
         assert!(sprt.contains("no records/sprt.csv"), "{}", &sprt[..sprt.len().min(400)]);
 
@@ -769,7 +757,7 @@ mod tests {
             rows += &format!("{c},{},accel_bias_mps2,,-4.6,6.9,stay\n", (c + 1) * 600);
         }
         std::fs::write(run_dir.record(SPRT_CSV), rows).unwrap();
-        let files = plot_run(&run_dir, &faults, Some(7200.0)).unwrap();
+        let files = plot_run(&run_dir, None, &faults, Some(7200.0)).unwrap(); // from decimation.json
         let position = std::fs::read_to_string(&files[0]).unwrap();
         assert!(position.starts_with("<svg"));
         for text in [

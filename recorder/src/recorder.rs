@@ -11,24 +11,32 @@ use scenario::Scenario;
 use serde::Serialize;
 
 use crate::error::RecorderError;
+use crate::decimate::Decimation;
 use crate::join::{Join, NavRow};
 use crate::records::{Sink, cycle_line};
 use crate::stats::{NavErrorStats, SeqSet};
 
 /// What a complete run delivers: nav for every sample `0..samples` and an estimate for every cycle
-/// `0..cycles`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+/// `0..cycles`, over `duration_s` of simulated time (the pictures' time axis).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Expected {
     /// `Scenario::sample_count()`.
     pub samples: u64,
     /// `Scenario::cycle_count()`.
     pub cycles: u64,
+    /// The scenario's `duration_s` \[s\].
+    #[serde(skip)]
+    pub duration_s: f64,
 }
 
 impl Expected {
     /// The expectation of `scenario`.
     pub fn of(scenario: &Scenario) -> Expected {
-        Expected { samples: scenario.sample_count(), cycles: scenario.cycle_count() }
+        Expected {
+            samples: scenario.sample_count(),
+            cycles: scenario.cycle_count(),
+            duration_s: scenario.run().duration_s,
+        }
     }
 }
 
@@ -134,6 +142,7 @@ pub struct Recorder<S: Sink> {
     uncompensated: NavErrorStats,
     compensated: NavErrorStats,
     compensated_nominal: NavErrorStats,
+    decimation: Decimation,
     estimates: BTreeMap<u64, Estimate>,
     estimates_received: u64,
     estimate_duplicates: u64,
@@ -143,6 +152,7 @@ pub struct Recorder<S: Sink> {
     /// For [`RAW_TO_NAV_INTENDED`], at `seq % INTENDED_SLOTS`: whichever of a sample's raw and nav arrived first.
     intended: Box<[(u64, FirstStamp)]>,
     restored_without_truth: u64,
+    newest_t_s: Option<f64>,
 }
 
 /// Samples whose first stamp (raw or nav) is remembered until the other one arrives.
@@ -180,6 +190,7 @@ impl<S: Sink> Recorder<S> {
             uncompensated: NavErrorStats::default(),
             compensated: NavErrorStats::default(),
             compensated_nominal: NavErrorStats::default(),
+            decimation: Decimation::new(expected.duration_s),
             estimates: BTreeMap::new(),
             estimates_received: 0,
             estimate_duplicates: 0,
@@ -188,6 +199,7 @@ impl<S: Sink> Recorder<S> {
             latency: Latencies::default(),
             intended: vec![(u64::MAX, FirstStamp::None); INTENDED_SLOTS].into_boxed_slice(),
             restored_without_truth: 0,
+            newest_t_s: None,
         }
     }
 
@@ -243,7 +255,7 @@ impl<S: Sink> Recorder<S> {
 
     /// An estimate: kept per cycle (a later one for the same cycle replaces it) and written to the cycle record
     /// unless it is the same estimate again (as the service history delivers after a restart: same
-    /// `cycles.csv` line); the records are flushed (an estimate ends a cycle).
+    /// `cycles.csv` line); the records are written out (an estimate ends a cycle: [`Sink::end_cycle`]).
     pub fn on_estimate(&mut self, estimate: &Estimate) -> Result<(), RecorderError> {
         self.estimates_received += 1;
         let again = match self.estimates.insert(estimate.cycle, *estimate) {
@@ -256,7 +268,7 @@ impl<S: Sink> Recorder<S> {
         if !again {
             self.sink.cycle(estimate)?;
         }
-        self.sink.flush()
+        self.sink.end_cycle()
     }
 
     /// A mode command: kept by `seq`; written to the mode record the first time its `seq` is seen.
@@ -273,12 +285,13 @@ impl<S: Sink> Recorder<S> {
         self.sink.flush()
     }
 
-    /// Ends the run: nav samples still waiting for truth are written without it; the records are flushed.
+    /// Ends the run: nav samples still waiting for truth are written without it; the records are finished
+    /// (an Arrow file gets its footer).
     pub fn finish(&mut self) -> Result<(), RecorderError> {
         let rows = &mut self.rows;
         self.join.finish(&mut |row| rows.push(row));
         self.write_rows()?;
-        self.sink.flush()
+        self.sink.finish()
     }
 
     /// Whether the run is complete: nav for every sample `0..expected.samples` and an estimate for every cycle
@@ -360,6 +373,31 @@ impl<S: Sink> Recorder<S> {
         &self.commands
     }
 
+    /// The decimated series the position picture draws (every joined nav sample so far).
+    pub fn decimation(&self) -> &Decimation {
+        &self.decimation
+    }
+
+    /// Distinct nav samples received (restored ones included).
+    pub fn nav_distinct(&self) -> u64 {
+        self.nav.distinct()
+    }
+
+    /// The latest nav sample's simulated time \[s\] and the newest estimate (the highest cycle), for progress.
+    pub fn newest(&self) -> (Option<f64>, Option<&Estimate>) {
+        (self.newest_t_s, self.estimates.values().next_back())
+    }
+
+    /// Raw samples never received so far (gaps in `seq` below the largest seen): the progress file's `lost`.
+    pub fn lost_so_far(&self) -> u64 {
+        self.raw.gaps()
+    }
+
+    /// Ranges held by the sequence sets of raw and nav (what their memory grows with: gaps).
+    pub fn seq_ranges(&self) -> (usize, usize) {
+        (self.raw.ranges(), self.nav.ranges())
+    }
+
     /// The latency histograms measured by the recorder.
     pub fn latencies(&self) -> &Latencies {
         &self.latency
@@ -411,6 +449,10 @@ impl<S: Sink> Recorder<S> {
     }
 
     fn account(&mut self, row: &NavRow) {
+        self.decimation.add(row);
+        if row.nav.t_s.is_finite() && self.newest_t_s.is_none_or(|t| row.nav.t_s > t) {
+            self.newest_t_s = Some(row.nav.t_s);
+        }
         if row.truth.is_some() {
             self.uncompensated.add(row.uncompensated_error_position_m(), row.uncompensated_error_velocity_mps());
             let (p, v) = (row.compensated_error_position_m(), row.compensated_error_velocity_mps());
@@ -511,7 +553,7 @@ pub(crate) mod tests {
 
     #[test]
     fn joins_counts_and_errors() {
-        let mut r = Recorder::new(Expected { samples: 10, cycles: 1 }, MemorySink::default());
+        let mut r = Recorder::new(Expected { samples: 10, cycles: 1, duration_s: 10.0 }, MemorySink::default());
         for seq in 0..10 {
             if seq == 4 {
                 continue; // raw 4 lost to the recorder, but its nav arrives
@@ -568,7 +610,7 @@ pub(crate) mod tests {
 
     #[test]
     fn complete_needs_every_nav_and_every_cycle() {
-        let mut r = Recorder::new(Expected { samples: 3, cycles: 2 }, NullSink);
+        let mut r = Recorder::new(Expected { samples: 3, cycles: 2, duration_s: 3.0 }, NullSink);
         assert!(!r.input_ended());
         for seq in 0..3 {
             r.on_nav(&nav(seq), 0).unwrap();
@@ -586,7 +628,7 @@ pub(crate) mod tests {
 
     #[test]
     fn open_loop_latency_counts_from_the_intended_send_time() {
-        let mut r = Recorder::new(Expected { samples: 4, cycles: 1 }, NullSink);
+        let mut r = Recorder::new(Expected { samples: 4, cycles: 1, duration_s: 4.0 }, NullSink);
         for seq in 0..2 {
             // Sent 30 µs late; its nav arrives 100 µs after it was sent.
             let intended_ns = 1_000_000 * seq;
@@ -607,7 +649,7 @@ pub(crate) mod tests {
 
     #[test]
     fn mode_commands_are_written_once_per_seq() {
-        let mut r = Recorder::new(Expected { samples: 1, cycles: 1 }, MemorySink::default());
+        let mut r = Recorder::new(Expected { samples: 1, cycles: 1, duration_s: 1.0 }, MemorySink::default());
         let c = ModeCommand { seq: 1, ..ModeCommand::default() };
         r.on_mode(&c).unwrap();
         r.on_mode(&c).unwrap();

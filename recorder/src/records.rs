@@ -1,12 +1,14 @@
-//! The CSV records of a run under `DIR/records/`: `nav.csv` (one row per nav sample), `cycles.csv` (one row per
-//! distinct estimate) and `modes.csv` (one row per mode command), each with a header line.
+//! The records of a run under `DIR/records/`: the per-sample nav record (Arrow IPC files `nav-NNN.arrow`, see
+//! [`arrow_nav`](crate::arrow_nav), or `nav.csv`; all samples, every N-th or none, by the scenario's `[record]`
+//! table), `cycles.csv` (one row per distinct estimate) and `modes.csv` (one row per mode command), each CSV
+//! with a header line.
 //!
 //! `cycles.csv` gets a row per distinct estimate: an estimate received again unchanged (the service history after
 //! a restart) is not written twice; a changed one for the same cycle (a re-run cycle) is.
 //!
-//! Numbers are written in Rust's shortest round-trip form, SI units as in the column names; a value that does
+//! CSV numbers are written in Rust's shortest round-trip form, SI units as in the column names; a value that does
 //! not exist (no truth for a nav sample, an inactive parameter) is an empty field. [`Sink`] is what the
-//! [`Recorder`](crate::Recorder) writes to; [`CsvSink`] writes the files through buffered writers.
+//! [`Recorder`](crate::Recorder) writes to; [`RecordSink`] writes the files through buffered writers.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -14,7 +16,10 @@ use std::path::{Path, PathBuf};
 
 use model::Param;
 use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, PARAM_COUNT};
+use scenario::{NavSelection, Record, RecordFormat};
 
+use crate::arrow_nav::{self, ArrowNavWriter};
+use crate::decimate::DECIMATION_JSON;
 use crate::error::RecorderError;
 use crate::join::NavRow;
 
@@ -220,8 +225,17 @@ pub trait Sink {
     fn cycle(&mut self, estimate: &Estimate) -> Result<(), RecorderError>;
     /// One mode command (the first time its `seq` is seen).
     fn mode(&mut self, command: &ModeCommand) -> Result<(), RecorderError>;
-    /// Pushes everything buffered to its destination.
+    /// Pushes what is buffered to its destination (an Arrow record: see [`ArrowNavWriter::flush`]).
     fn flush(&mut self) -> Result<(), RecorderError>;
+    /// A cycle ended (an estimate arrived): everything so far goes to the files (an Arrow record writes its
+    /// waiting rows as a batch), so a recorder killed later loses nothing before this cycle end.
+    fn end_cycle(&mut self) -> Result<(), RecorderError> {
+        self.flush()
+    }
+    /// Ends the records: everything written, files closed validly (an Arrow file gets its footer).
+    fn finish(&mut self) -> Result<(), RecorderError> {
+        self.flush()
+    }
 }
 
 /// A sink that writes nothing (for tests and for replays that only need the summary).
@@ -285,47 +299,109 @@ impl CsvFile {
     }
 }
 
-/// Writes `nav.csv`, `cycles.csv` and `modes.csv` in a records directory (created or truncated).
-pub struct CsvSink {
-    nav: CsvFile,
+/// Where the nav rows go.
+enum NavOut {
+    Csv { file: CsvFile, line: String },
+    Arrow(ArrowNavWriter<BufWriter<File>>),
+    None,
+}
+
+/// Writes the nav record, `cycles.csv` and `modes.csv` in a records directory (see the module docs).
+pub struct RecordSink {
+    selection: NavSelection,
+    nav: NavOut,
     cycles: CsvFile,
     modes: CsvFile,
-    /// The nav line being formatted (reused: no allocation per row).
-    nav_line: String,
+    nav_rows: u64,
 }
 
-impl CsvSink {
-    /// Creates (truncating) the three files in `dir` and writes their header lines.
-    pub fn create(dir: &Path) -> Result<CsvSink, RecorderError> {
+impl RecordSink {
+    /// Starts the records of a new run in `dir`: nav records of an earlier run there (`nav.csv`,
+    /// `nav-*.arrow`, `decimation.json`) are removed, the CSV files created with their headers, the nav record
+    /// as `nav-000.arrow` or `nav.csv` (none with `nav = "none"`).
+    pub fn create(dir: &Path, record: Record) -> Result<RecordSink, RecorderError> {
         std::fs::create_dir_all(dir).map_err(RecorderError::io(dir))?;
-        Ok(CsvSink {
-            nav: CsvFile::create(dir.join(NAV_CSV), &nav_header())?,
+        let mut stale = arrow_nav::files(dir)?;
+        stale.extend([dir.join(NAV_CSV), dir.join(DECIMATION_JSON)]);
+        for path in stale {
+            match std::fs::remove_file(&path) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(RecorderError::Io { path, source: e }),
+                _ => {}
+            }
+        }
+        let nav = match (record.nav, record.format) {
+            (NavSelection::None, _) => NavOut::None,
+            (_, RecordFormat::Csv) => NavOut::Csv { file: CsvFile::create(dir.join(NAV_CSV), &nav_header())?, line: String::with_capacity(512) },
+            (_, RecordFormat::Arrow) => NavOut::Arrow(ArrowNavWriter::create(&dir.join(arrow_nav::file_name(0)))?),
+        };
+        Ok(RecordSink {
+            selection: record.nav,
+            nav,
             cycles: CsvFile::create(dir.join(CYCLES_CSV), &cycles_header())?,
             modes: CsvFile::create(dir.join(MODES_CSV), &modes_header())?,
-            nav_line: String::with_capacity(512),
+            nav_rows: 0,
         })
     }
-}
 
-impl CsvSink {
-    /// Opens the three files in `dir` to append to them (after a restart of the recorder in the same run): torn
-    /// last lines are cut off; a missing file is created with its header.
-    pub fn append(dir: &Path) -> Result<CsvSink, RecorderError> {
+    /// Continues the records in `dir` after a restart of the recorder in the same run: the CSV files are
+    /// appended to (torn last lines cut off, a missing file created with its header); an Arrow record gets a
+    /// new file `nav-NNN.arrow` after the existing ones (repair those first: [`arrow_nav::repair`]).
+    pub fn append(dir: &Path, record: Record) -> Result<RecordSink, RecorderError> {
         std::fs::create_dir_all(dir).map_err(RecorderError::io(dir))?;
-        Ok(CsvSink {
-            nav: CsvFile::append(dir.join(NAV_CSV), &nav_header())?,
+        let nav = match (record.nav, record.format) {
+            (NavSelection::None, _) => NavOut::None,
+            (_, RecordFormat::Csv) => NavOut::Csv { file: CsvFile::append(dir.join(NAV_CSV), &nav_header())?, line: String::with_capacity(512) },
+            (_, RecordFormat::Arrow) => {
+                let next = arrow_nav::files(dir)?.len();
+                NavOut::Arrow(ArrowNavWriter::create(&dir.join(arrow_nav::file_name(next)))?)
+            }
+        };
+        Ok(RecordSink {
+            selection: record.nav,
+            nav,
             cycles: CsvFile::append(dir.join(CYCLES_CSV), &cycles_header())?,
             modes: CsvFile::append(dir.join(MODES_CSV), &modes_header())?,
-            nav_line: String::with_capacity(512),
+            nav_rows: 0,
         })
+    }
+
+    /// The nav record file this start writes, `None` with `nav = "none"`.
+    pub fn nav_path(&self) -> Option<&Path> {
+        match &self.nav {
+            NavOut::Csv { file, .. } => Some(&file.path),
+            NavOut::Arrow(w) => Some(w.path()),
+            NavOut::None => None,
+        }
+    }
+
+    /// Nav rows written by this start.
+    pub fn nav_rows(&self) -> u64 {
+        self.nav_rows
+    }
+
+    /// See [`ArrowNavWriter::set_flush_interval`] (no effect on a CSV record).
+    pub fn set_arrow_flush_interval(&mut self, interval: std::time::Duration) {
+        if let NavOut::Arrow(w) = &mut self.nav {
+            w.set_flush_interval(interval);
+        }
     }
 }
 
-impl Sink for CsvSink {
+impl Sink for RecordSink {
     fn nav(&mut self, row: &NavRow) -> Result<(), RecorderError> {
-        self.nav_line.clear();
-        write_nav_line(&mut self.nav_line, row);
-        self.nav.line(&self.nav_line)
+        if !self.selection.keeps(row.nav.seq) {
+            return Ok(());
+        }
+        self.nav_rows += 1;
+        match &mut self.nav {
+            NavOut::Csv { file, line } => {
+                line.clear();
+                write_nav_line(line, row);
+                file.line(line)
+            }
+            NavOut::Arrow(w) => w.push(row),
+            NavOut::None => Ok(()),
+        }
     }
 
     fn cycle(&mut self, estimate: &Estimate) -> Result<(), RecorderError> {
@@ -337,9 +413,27 @@ impl Sink for CsvSink {
     }
 
     fn flush(&mut self) -> Result<(), RecorderError> {
-        self.nav.flush()?;
+        match &mut self.nav {
+            NavOut::Csv { file, .. } => file.flush()?,
+            NavOut::Arrow(w) => w.flush()?,
+            NavOut::None => {}
+        }
         self.cycles.flush()?;
         self.modes.flush()
+    }
+
+    fn end_cycle(&mut self) -> Result<(), RecorderError> {
+        if let NavOut::Arrow(w) = &mut self.nav {
+            w.write_waiting()?;
+        }
+        self.flush()
+    }
+
+    fn finish(&mut self) -> Result<(), RecorderError> {
+        if let NavOut::Arrow(w) = &mut self.nav {
+            w.finish()?;
+        }
+        self.flush()
     }
 }
 

@@ -4,23 +4,30 @@
 //! At its start the recorder writes `DIR/checkpoints/recorder.json` ([`RecorderCheckpoint`]) with the prefix,
 //! the scenario and `finished: false`, and sets `finished: true` once the summary is written. A start finds an
 //! unfinished checkpoint of the same prefix and scenario only when an earlier recorder of the same pipeline
-//! died: it then reads its records back ([`restore`]) — `nav.csv`, `cycles.csv`, `modes.csv` and the latency
-//! histograms saved at the last cycle end — and appends to the CSV files. Anything else (no checkpoint, a
+//! died: it then reads its records back ([`restore`]) — the nav record (streamed: `nav-*.arrow`, repaired first if
+//! its recorder was killed before the footer, or `nav.csv`), `cycles.csv`, `modes.csv` and the latency histograms
+//! saved at the last cycle end — appends to the CSV files and writes a new Arrow file `nav-NNN.arrow`. Anything else (no checkpoint, a
 //! finished one, another prefix — launch.sh uses a new prefix per launch) starts the records anew.
 //!
 //! What a restart cannot restore exactly: raw and truth samples are not recorded, so those of the restored nav
-//! rows count as received; latency measured after the last cycle end before the crash is lost. Samples that
+//! rows count as received; latency measured after the last cycle end before the crash is lost; an Arrow record
+//! loses the rows not yet written as a batch (≤ `arrow_nav::FLUSH_INTERVAL` of wall time); with `[record] nav =
+//! "every:N"` or `"none"` only the recorded rows are restored, so the summary under-counts the samples before the
+//! restart. Samples that
 //! arrived while no recorder ran show up as `lost` / `nav_missing`, so such a run is not complete.
 
+use std::path::{Path, PathBuf};
+
 use model::Param;
-use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, NavSample, PARAM_COUNT, TruthSample};
+use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, PARAM_COUNT};
 use runtime::{LatencyHistogram, RunDir};
 use serde::{Deserialize, Serialize};
 
 use crate::error::RecorderError;
-use crate::join::NavRow;
+use crate::arrow_nav;
+use crate::nav_reader;
 use crate::recorder::{Expected, Recorder};
-use crate::records::{CYCLES_CSV, MODES_CSV, NAV_CSV, Sink};
+use crate::records::{CYCLES_CSV, MODES_CSV, Sink};
 use crate::table::Table;
 
 /// Name of the recorder's checkpoint (`DIR/checkpoints/recorder.json`).
@@ -86,20 +93,33 @@ pub struct Restored {
     pub modes: usize,
 }
 
-/// Feeds the records of an earlier start in `run_dir` into `recorder` (see the module docs). Missing files
-/// count as empty; a torn last line is skipped.
-pub fn restore<S: Sink>(recorder: &mut Recorder<S>, run_dir: &RunDir) -> Result<Restored, RecorderError> {
+/// Prepares the nav record of an earlier start in `records` for reading back: Arrow files without a footer
+/// (their recorder was killed) are rewritten as valid files ([`arrow_nav::repair`]). Returns the record's files
+/// and, per repaired file, its name and the rows it kept. Call it before the new start creates its own file.
+pub fn repair_nav(records: &Path) -> Result<(Vec<PathBuf>, Vec<(PathBuf, u64)>), RecorderError> {
+    let mut repaired = Vec::new();
+    for path in arrow_nav::files(records)? {
+        if let Some(rows) = arrow_nav::repair(&path)? {
+            repaired.push((path, rows));
+        }
+    }
+    Ok((nav_reader::record_files(records)?, repaired))
+}
+
+/// Feeds the records of an earlier start in `run_dir` into `recorder` (see the module docs): the nav rows of
+/// `nav_files` (from [`repair_nav`]), streamed, and `cycles.csv`, `modes.csv`. Missing files count as empty; a
+/// torn last line is skipped.
+pub fn restore<S: Sink>(
+    recorder: &mut Recorder<S>,
+    run_dir: &RunDir,
+    nav_files: &[PathBuf],
+) -> Result<Restored, RecorderError> {
     let mut restored = Restored::default();
     let read = |name: &str| -> Result<Option<Table>, RecorderError> {
         let path = run_dir.record(name);
         if path.exists() { Table::read(&path).map(Some) } else { Ok(None) }
     };
-    if let Some(t) = read(NAV_CSV)? {
-        for row in nav_rows(&t)? {
-            recorder.restore_nav(&row);
-            restored.nav += 1;
-        }
-    }
+    restored.nav = nav_reader::read_files(nav_files, |row| recorder.restore_nav(&row))?.rows as usize;
     if let Some(t) = read(CYCLES_CSV)? {
         for e in estimates(&t)? {
             recorder.restore_estimate(&e);
@@ -138,46 +158,6 @@ fn mode_value(name: &str) -> u8 {
 /// A numeric column as integers (empty or non-finite → 0).
 fn integers(t: &Table, name: &str) -> Result<Vec<u64>, RecorderError> {
     Ok(t.numbers(name)?.into_iter().map(|v| if v.is_finite() && v >= 0.0 { v as u64 } else { 0 }).collect())
-}
-
-/// The rows of `nav.csv` as [`NavRow`]s (the truth fields the records keep; none where they are empty).
-pub fn nav_rows(t: &Table) -> Result<Vec<NavRow>, RecorderError> {
-    let n = |name| t.numbers(name);
-    let (seq, compensation_id, degraded) =
-        (integers(t, "seq")?, integers(t, "compensation_id")?, integers(t, "degraded")?);
-    let (t_s, v, a, p) = (n("t_s")?, n("velocity_mps")?, n("angle_rad")?, n("position_m")?);
-    let (sv, sa, sp) = (n("sigma_velocity_mps")?, n("sigma_angle_rad")?, n("sigma_position_m")?);
-    let (tv, ta, tp) = (n("true_velocity_mps")?, n("true_angle_rad")?, n("true_position_m")?);
-    let (ev, ep) = (n("uncompensated_error_velocity_mps")?, n("uncompensated_error_position_m")?);
-    let latency = n("latency_us")?;
-    Ok((0..t.len())
-        .map(|i| NavRow {
-            nav: NavSample {
-                seq: seq[i],
-                t_s: t_s[i],
-                velocity_mps: v[i],
-                angle_rad: a[i],
-                position_m: p[i],
-                sigma_velocity_mps: sv[i],
-                sigma_angle_rad: sa[i],
-                sigma_position_m: sp[i],
-                compensation_id: compensation_id[i],
-                degraded: u8::from(degraded[i] != 0),
-                ..NavSample::zeroed()
-            },
-            truth: tp[i].is_finite().then(|| TruthSample {
-                seq: seq[i],
-                t_s: t_s[i],
-                error_velocity_mps: ev[i],
-                error_position_m: ep[i],
-                vehicle_velocity_mps: tv[i],
-                vehicle_angle_rad: ta[i],
-                vehicle_position_m: tp[i],
-                ..TruthSample::zeroed()
-            }),
-            latency_us: latency[i],
-        })
-        .collect())
 }
 
 /// The rows of `cycles.csv` as [`Estimate`]s (the fields the records keep; the rest zero).
@@ -256,19 +236,22 @@ pub fn commands(t: &Table) -> Result<Vec<ModeCommand>, RecorderError> {
 mod tests {
     use super::*;
     use crate::recorder::tests::{estimate, nav, raw, truth};
-    use crate::records::CsvSink;
+    use crate::records::{NAV_CSV, RecordSink};
+    use scenario::{NavSelection, Record, RecordFormat};
 
     /// A recorder that dies after half a run and one that continues it from the records: the second one's
-    /// counts, errors, cycles and commands are those of an uninterrupted recorder (raw latency aside).
-    #[test]
-    fn a_restarted_recorder_continues_from_the_records() {
-        let dir = std::env::temp_dir().join(format!("recorder-resume-{}", std::process::id()));
+    /// counts, errors, cycles and commands are those of an uninterrupted recorder (raw latency aside), and its
+    /// nav record holds the same rows. With Arrow the dead recorder's file has no footer (repaired at the
+    /// restart); with CSV its last line is torn (cut off).
+    fn a_restarted_recorder_continues(format: RecordFormat) {
+        let dir = std::env::temp_dir().join(format!("recorder-resume-{format}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let run_dir = RunDir::new(&dir);
         run_dir.create().unwrap();
-        let expected = Expected { samples: 20, cycles: 2 };
+        let record = Record { nav: NavSelection::All, format };
+        let expected = Expected { samples: 20, cycles: 2, duration_s: 20.0 };
         let command = ModeCommand { seq: 1, mode: MODE_REDUCED, monitored_param: 1, ..ModeCommand::default() };
-        let feed = |r: &mut Recorder<CsvSink>, seqs: std::ops::Range<u64>| {
+        let feed = |r: &mut Recorder<RecordSink>, seqs: std::ops::Range<u64>| {
             for seq in seqs {
                 r.on_raw(&raw(seq), 1_000_000 * seq + 1000);
                 if seq != 7 {
@@ -278,27 +261,34 @@ mod tests {
             }
         };
 
-        let mut reference = Recorder::new(expected, CsvSink::create(&dir.join("reference")).unwrap());
+        let mut reference = Recorder::new(expected, RecordSink::create(&dir.join("reference"), record).unwrap());
         feed(&mut reference, 0..20);
         reference.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
         reference.on_mode(&command).unwrap();
         reference.on_estimate(&estimate(1, MODE_REDUCED, 1)).unwrap();
         reference.finish().unwrap();
 
-        let mut first = Recorder::new(expected, CsvSink::create(&dir.join("records")).unwrap());
+        let records = dir.join("records");
+        let mut sink = RecordSink::create(&records, record).unwrap();
+        sink.set_arrow_flush_interval(std::time::Duration::ZERO); // every flush writes its rows as a batch
+        let mut first = Recorder::new(expected, sink);
         feed(&mut first, 0..10);
         first.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
         first.on_mode(&command).unwrap();
         first.flush().unwrap();
-        drop(first);
-        // The crash tore the last line.
-        let nav_path = run_dir.record(NAV_CSV);
-        let mut text = std::fs::read_to_string(&nav_path).unwrap();
-        text.push_str("10,10,0,");
-        std::fs::write(&nav_path, text).unwrap();
+        drop(first); // killed: no footer
+        if format == RecordFormat::Csv {
+            // The crash tore the last line.
+            let nav_path = run_dir.record(NAV_CSV);
+            let mut text = std::fs::read_to_string(&nav_path).unwrap();
+            text.push_str("10,10,0,");
+            std::fs::write(&nav_path, text).unwrap();
+        }
 
-        let mut second = Recorder::new(expected, CsvSink::append(&dir.join("records")).unwrap());
-        let restored = restore(&mut second, &run_dir).unwrap();
+        let (nav_files, repaired) = repair_nav(&records).unwrap();
+        assert_eq!(repaired.len(), usize::from(format == RecordFormat::Arrow), "{repaired:?}");
+        let mut second = Recorder::new(expected, RecordSink::append(&records, record).unwrap());
+        let restored = restore(&mut second, &run_dir, &nav_files).unwrap();
         assert_eq!(restored, Restored { nav: 10, cycles: 1, modes: 1 });
         feed(&mut second, 10..20);
         second.on_mode(&command).unwrap(); // history delivers the latest command again
@@ -314,17 +304,36 @@ mod tests {
         assert!((ra.position_rms_m - rb.position_rms_m).abs() < 1e-12);
         assert_eq!(second.commands()[&1].monitored_param, 1);
         assert_eq!(second.estimates()[&0].mode, MODE_FULL);
+        assert_eq!(second.decimation(), reference.decimation(), "the pictures' data is restored too");
 
-        let reference_nav = std::fs::read_to_string(dir.join("reference").join(NAV_CSV)).unwrap();
-        let resumed_nav = std::fs::read_to_string(&nav_path).unwrap();
-        assert_eq!(resumed_nav, reference_nav, "the appended nav.csv equals an uninterrupted one");
+        let key = |r: &crate::join::NavRow| (r.nav.seq, r.truth.is_some(), r.compensated_error_position_m().to_bits());
+        let reference_rows: Vec<_> = nav_reader::nav_rows(&dir.join("reference")).unwrap().iter().map(key).collect();
+        let resumed_rows: Vec<_> = nav_reader::nav_rows(&records).unwrap().iter().map(key).collect();
+        assert_eq!(resumed_rows, reference_rows, "the continued nav record equals an uninterrupted one");
+        if format == RecordFormat::Csv {
+            let reference_nav = std::fs::read_to_string(dir.join("reference").join(NAV_CSV)).unwrap();
+            let resumed_nav = std::fs::read_to_string(run_dir.record(NAV_CSV)).unwrap();
+            assert_eq!(resumed_nav, reference_nav, "the appended nav.csv equals an uninterrupted one");
+        } else {
+            assert_eq!(arrow_nav::files(&records).unwrap().len(), 2, "one file per recorder start");
+        }
         assert_eq!(std::fs::read_to_string(run_dir.record(MODES_CSV)).unwrap().lines().count(), 2);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
+    fn a_restarted_recorder_continues_its_csv_record() {
+        a_restarted_recorder_continues(RecordFormat::Csv);
+    }
+
+    #[test]
+    fn a_restarted_recorder_continues_its_arrow_record() {
+        a_restarted_recorder_continues(RecordFormat::Arrow);
+    }
+
+    #[test]
     fn only_an_unfinished_checkpoint_of_the_same_pipeline_continues() {
-        let expected = Expected { samples: 5, cycles: 1 };
+        let expected = Expected { samples: 5, cycles: 1, duration_s: 5.0 };
         let cp = RecorderCheckpoint {
             prefix: "p".into(),
             scenario: "s.toml".into(),
@@ -336,7 +345,7 @@ mod tests {
         assert!(cp.continues("p", "s.toml", expected));
         assert!(!cp.continues("q", "s.toml", expected));
         assert!(!cp.continues("p", "t.toml", expected));
-        assert!(!cp.continues("p", "s.toml", Expected { samples: 6, cycles: 1 }));
+        assert!(!cp.continues("p", "s.toml", Expected { samples: 6, cycles: 1, duration_s: 6.0 }));
         assert!(!RecorderCheckpoint { finished: true, ..cp }.continues("p", "s.toml", expected));
     }
 }

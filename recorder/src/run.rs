@@ -15,9 +15,13 @@
 //! A recorder that finds an unfinished checkpoint of the same pipeline continues its records (see
 //! [`resume`]).
 //!
-//! Each way it drains what is pending once more, writes the nav samples still waiting for truth, flushes the
-//! records, saves its latency histograms, writes `summary.json`, draws the plots, and returns `Ok`. Records are
-//! flushed and histograms saved at every estimate (cycle end) and records also every `flush_every` of wall time.
+//! Each way it drains what is pending once more (at most one round of [`DRAIN_MAX`] per receiver after a stop,
+//! so a stop under full load ends within a moment), writes the nav samples still waiting for truth, finishes the
+//! records (an Arrow file gets its footer), saves its latency histograms, writes `summary.json`,
+//! `records/decimation.json`, the pictures (from the decimation, without reading the records back) and
+//! `stats/recorder.json`, and returns `Ok`. Records are flushed and histograms saved at every estimate (cycle
+//! end) and records also every `flush_every` of wall time; `progress.json` is rewritten every 250 ms while data
+//! flows ([`progress`](crate::progress)).
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -26,18 +30,25 @@ use protocol::{Bus, BusConfig, Receiver, WaitOutcome, monotonic_ns, services};
 use runtime::{ProcessArgs, RunDir};
 use scenario::Scenario;
 
+use crate::decimate::DECIMATION_JSON;
 use crate::error::RecorderError;
 use crate::plot::{self, FaultMark};
+use crate::progress::{PROGRESS_EVERY, PROGRESS_JSON, Progress, ProgressWriter};
 use crate::recorder::{Expected, Recorder};
-use crate::records::{CsvSink, Sink};
+use crate::records::{RecordSink, Sink, mode_name};
 use crate::resume::{self, RecorderCheckpoint};
 use crate::summary::{self, EndReason, Summary, SummaryContext};
+use crate::usage::{RecorderStats, Usage};
 
 /// Process name on the bus and in log lines.
 pub const PROCESS: &str = "recorder";
 
 /// How long a complete run waits for the truth of its last nav samples (see [`run`]).
 pub const TRUTH_GRACE: Duration = Duration::from_millis(500);
+
+/// Most samples taken from one receiver in one drain: a drain under full load ends, so a stop request is seen
+/// within ≈ 5 × 4096 samples (a few ms); what is left is drained next without waiting.
+pub const DRAIN_MAX: usize = 4096;
 
 /// How `recorder run` behaves beyond the common [`ProcessArgs`].
 #[derive(Debug, Clone)]
@@ -51,6 +62,10 @@ pub struct RunOptions {
     pub flush_every: Duration,
     /// Draw the SVG pictures at the end.
     pub plots: bool,
+    /// Overrides the scenario's `[record] nav` (which nav samples get a row).
+    pub record_nav: Option<scenario::NavSelection>,
+    /// Overrides the scenario's `[record] format`.
+    pub record_format: Option<scenario::RecordFormat>,
 }
 
 impl Default for RunOptions {
@@ -60,6 +75,8 @@ impl Default for RunOptions {
             idle_timeout: Some(Duration::from_secs(120)),
             flush_every: Duration::from_secs(1),
             plots: true,
+            record_nav: None,
+            record_format: None,
         }
     }
 }
@@ -88,11 +105,26 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     });
     let resuming = previous.as_ref().filter(|c| c.continues(&args.prefix, &scenario_name, expected));
     let records = run_dir.root().join("records");
-    let sink = if resuming.is_some() { CsvSink::append(&records)? } else { CsvSink::create(&records)? };
+    let mut record = *scenario.record();
+    record.nav = options.record_nav.unwrap_or(record.nav);
+    record.format = options.record_format.unwrap_or(record.format);
+    // A restart reads the earlier starts' nav record back: repair it before this start adds its own file.
+    let nav_files = match resuming {
+        Some(_) => {
+            let (files, repaired) = resume::repair_nav(&records)?;
+            for (path, rows) in repaired {
+                runtime::log!(PROCESS, "{}: no footer (its recorder was killed): rewritten with its {rows} complete rows", path.display());
+            }
+            files
+        }
+        None => Vec::new(),
+    };
+    let sink = if resuming.is_some() { RecordSink::append(&records, record)? } else { RecordSink::create(&records, record)? };
+    let nav_record = sink.nav_path().map(|p| p.display().to_string());
     let mut recorder = Recorder::new(expected, sink);
     let starts = match resuming {
         Some(previous) => {
-            let restored = resume::restore(&mut recorder, &run_dir)?;
+            let restored = resume::restore(&mut recorder, &run_dir, &nav_files)?;
             runtime::log!(
                 PROCESS,
                 "restarted (start {}): continuing the records of this run: {} nav rows, {} cycles, {} mode commands",
@@ -118,28 +150,51 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     let bus = Bus::open(BusConfig::new(&args.prefix).with_busy_poll(args.busy_poll), PROCESS)?;
     // `raw` last: sensor-sim starts publishing once it counts its raw subscribers, and `nav`, `truth` have no
     // history, so a nav subscriber created after that would miss the first samples for good.
-    let nav = bus.subscriber(services::NAV)?;
-    let truth = bus.subscriber(services::TRUTH)?;
+    // Off the latency path: the streams wake it once per batch (`protocol::Wake`), estimates and commands
+    // on every one.
+    let nav = bus.subscriber_with(services::NAV, protocol::Wake::Batch)?;
+    let truth = bus.subscriber_with(services::TRUTH, protocol::Wake::Batch)?;
     let estimate = bus.subscriber(services::ESTIMATE)?;
     let mode = bus.subscriber(services::MODE)?;
-    let raw = bus.subscriber(services::RAW)?;
+    let raw = bus.subscriber_with(services::RAW, protocol::Wake::Batch)?;
     let ports = Ports { raw, truth, estimate, mode, nav, saver: runtime::latency::HistogramSaver::start(PROCESS) };
     let mut waiter = bus
         .waiter(&[&ports.raw, &ports.truth, &ports.estimate, &ports.mode, &ports.nav])?
         .with_interval(options.flush_every)?;
     runtime::log!(
         PROCESS,
-        "recording {} samples and {} cycles of {} under prefix '{}' into {}{}",
+        "recording {} samples and {} cycles of {} under prefix '{}' into {} (nav record: {}, {}){}",
         recorder.expected().samples,
         recorder.expected().cycles,
         args.scenario.display(),
         args.prefix,
         run_dir.root().display(),
+        record.nav,
+        nav_record.as_deref().unwrap_or("none"),
         if args.busy_poll { " (busy-poll)" } else { "" }
     );
+    let progress = ProgressWriter::start(run_dir.file(PROGRESS_JSON));
+    let mut meter = ProgressMeter::new(started, recorder.nav_distinct());
 
     let mut last_data = Instant::now();
+    // Whether the last drain left samples behind (it took DRAIN_MAX from a receiver): drain again before waiting.
+    let mut pending = false;
     let end = loop {
+        if pending {
+            if protocol::stop_requested() {
+                break EndReason::Stopped;
+            }
+            let drained = ports.drain(&mut recorder, &run_dir)?;
+            pending = drained.more;
+            if drained.any() {
+                last_data = Instant::now();
+                meter.offer(&recorder, &progress);
+            }
+            if recorder.is_complete() {
+                break EndReason::Complete;
+            }
+            continue;
+        }
         // The one deadline in force: the grace period once the last sample is in, else the idle timeout.
         let deadline = if recorder.input_ended() {
             Some((last_data + options.grace, EndReason::GraceTimeout))
@@ -157,14 +212,17 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
             break EndReason::Stopped;
         }
         let drained = ports.drain(&mut recorder, &run_dir)?;
+        pending = drained.more;
         if drained.any() {
             last_data = Instant::now();
+            meter.offer(&recorder, &progress);
         }
         if recorder.is_complete() {
             break EndReason::Complete;
         }
         if outcome == WaitOutcome::Tick {
             recorder.flush()?;
+            meter.offer(&recorder, &progress);
         }
     };
     // Whatever is still pending (a stop may land between a wake-up and the drain).
@@ -188,6 +246,10 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     let Ports { saver, .. } = ports;
     saver.finish();
     save_latencies(&recorder, &run_dir);
+    let decimation_path = run_dir.record(DECIMATION_JSON);
+    if let Err(e) = recorder.decimation().save(&decimation_path) {
+        runtime::log!(PROCESS, "warning: {e}");
+    }
     let cx = SummaryContext {
         scenario_path: &args.scenario,
         scenario_faults: scenario.faults(),
@@ -200,7 +262,7 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     summary::write(&summary, &run_dir.summary())?;
     checkpoint.finished = true;
     resume::save(&run_dir, &checkpoint)?;
-    let mut files = vec![run_dir.summary()];
+    let mut files = vec![run_dir.summary(), decimation_path];
     let s = &summary.samples;
     runtime::log!(
         PROCESS,
@@ -221,12 +283,32 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
         s.nav_without_truth
     );
     if options.plots {
-        match plot::plot_run(&run_dir, &FaultMark::of(scenario.faults()), Some(scenario.run().duration_s)) {
+        let faults = FaultMark::of(scenario.faults());
+        match plot::plot_run(&run_dir, Some(recorder.decimation()), &faults, Some(scenario.run().duration_s)) {
             Ok(pictures) => files.extend(pictures),
             // The summary is written; a picture that cannot be drawn is reported, not fatal.
             Err(e) => runtime::log!(PROCESS, "warning: {e}"),
         }
     }
+    progress.finish(&Progress { finished: true, ..meter.progress(&recorder) });
+    let usage = Usage::now();
+    let nav_received = recorder.counts().nav;
+    let (seq_ranges_raw, seq_ranges_nav) = recorder.seq_ranges();
+    let stats = RecorderStats {
+        max_rss_kib: usage.max_rss_kib,
+        cpu_s: usage.cpu_s(),
+        cpu_ns_per_sample: (meter.received(&recorder) > 0).then(|| usage.cpu_s() * 1e9 / meter.received(&recorder) as f64),
+        nav_received,
+        nav_rows_written: recorder.sink().nav_rows(),
+        nav_record,
+        tick_found_data: bus.tick_found_data(),
+        seq_ranges_raw,
+        seq_ranges_nav,
+    };
+    if let Err(e) = runtime::save_checkpoint(&run_dir.stats(PROCESS), &stats) {
+        runtime::log!(PROCESS, "warning: {}: {e}", run_dir.stats(PROCESS).display());
+    }
+    files.push(run_dir.stats(PROCESS));
     Ok(RunReport { summary, files })
 }
 
@@ -241,7 +323,7 @@ struct Ports {
     saver: runtime::latency::HistogramSaver,
 }
 
-/// How many samples one drain took from each receiver.
+/// How many samples one drain took from each receiver, and whether one still had more.
 #[derive(Debug, Default, Clone, Copy)]
 struct Drained {
     raw: usize,
@@ -249,6 +331,8 @@ struct Drained {
     estimate: usize,
     mode: usize,
     nav: usize,
+    /// A receiver gave [`DRAIN_MAX`] samples: it may hold more.
+    more: bool,
 }
 
 impl Drained {
@@ -257,9 +341,63 @@ impl Drained {
     }
 }
 
+/// Builds the [`Progress`] snapshots and hands one to the writer at most every [`PROGRESS_EVERY`].
+struct ProgressMeter {
+    started: Instant,
+    last: Instant,
+    last_samples: u64,
+    rate: f64,
+    restored: u64,
+}
+
+impl ProgressMeter {
+    fn new(started: Instant, restored: u64) -> ProgressMeter {
+        ProgressMeter { started, last: Instant::now(), last_samples: restored, rate: 0.0, restored }
+    }
+
+    /// Offers a snapshot if the last one is older than [`PROGRESS_EVERY`] (one clock read otherwise).
+    fn offer<S: Sink>(&mut self, recorder: &Recorder<S>, writer: &ProgressWriter) {
+        let now = Instant::now();
+        let dt = now.duration_since(self.last);
+        if dt < PROGRESS_EVERY {
+            return;
+        }
+        let samples = recorder.nav_distinct();
+        self.rate = (samples - self.last_samples.min(samples)) as f64 / dt.as_secs_f64();
+        (self.last, self.last_samples) = (now, samples);
+        writer.offer(self.progress(recorder));
+    }
+
+    fn progress<S: Sink>(&self, recorder: &Recorder<S>) -> Progress {
+        let expected = recorder.expected();
+        let samples = recorder.nav_distinct();
+        let (sim_t_s, newest) = recorder.newest();
+        Progress {
+            wall_s: self.started.elapsed().as_secs_f64(),
+            samples,
+            samples_expected: expected.samples,
+            samples_per_s: self.rate,
+            sim_t_s,
+            duration_s: expected.duration_s,
+            cycles: newest.map_or(0, |e| e.cycle + 1),
+            cycles_expected: expected.cycles,
+            mode: newest.map(|e| mode_name(e.mode)),
+            lost: recorder.lost_so_far(),
+            eta_s: (self.rate > 0.0).then(|| expected.samples.saturating_sub(samples) as f64 / self.rate),
+            finished: false,
+        }
+    }
+
+    /// Nav samples received by this start (not restored).
+    fn received<S: Sink>(&self, recorder: &Recorder<S>) -> u64 {
+        recorder.nav_distinct() - self.restored.min(recorder.nav_distinct())
+    }
+}
+
 impl Ports {
-    /// Empties every receiver into `recorder`; queues the latency histograms for saving when an estimate (a
-    /// cycle end) arrived (written by the saver thread, off the nav path: ≈ 0.5 ms per histogram).
+    /// Empties every receiver into `recorder`, at most [`DRAIN_MAX`] samples from each (`more` says one had
+    /// that many); queues the latency histograms for saving when an estimate (a cycle end) arrived (written by
+    /// the saver thread, off the nav path: ≈ 0.5 ms per histogram).
     fn drain<S: Sink>(&self, recorder: &mut Recorder<S>, run_dir: &RunDir) -> Result<Drained, RecorderError> {
         let mut n = Drained::default();
         while let Some(command) = self.mode.try_recv()? {
@@ -270,18 +408,25 @@ impl Ports {
             recorder.on_estimate(&estimate)?;
             n.estimate += 1;
         }
-        while let Some(truth) = self.truth.try_recv()? {
+        while n.truth < DRAIN_MAX
+            && let Some(truth) = self.truth.try_recv()?
+        {
             recorder.on_truth(&truth)?;
             n.truth += 1;
         }
-        while let Some(raw) = self.raw.try_recv()? {
+        while n.raw < DRAIN_MAX
+            && let Some(raw) = self.raw.try_recv()?
+        {
             recorder.on_raw(&raw, monotonic_ns());
             n.raw += 1;
         }
-        while let Some(nav) = self.nav.try_recv()? {
+        while n.nav < DRAIN_MAX
+            && let Some(nav) = self.nav.try_recv()?
+        {
             recorder.on_nav(&nav, monotonic_ns())?;
             n.nav += 1;
         }
+        n.more = n.truth == DRAIN_MAX || n.raw == DRAIN_MAX || n.nav == DRAIN_MAX;
         if n.estimate > 0 {
             for (stem, histogram) in recorder.latencies().named() {
                 self.saver.save(&run_dir.latency(stem), histogram);

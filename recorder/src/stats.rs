@@ -1,13 +1,17 @@
 //! Counting building blocks without IPC: which sequence numbers were seen ([`SeqSet`]) and the RMS / max of an
-//! error series ([`ErrorStat`], [`NavErrorStats`]).
+//! error series ([`ErrorStat`], [`NavErrorStats`]), both kept streaming: their memory does not grow with the run.
+
+use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-/// The set of sample sequence numbers seen on one stream, as a growable bit set (one bit per `seq`, so a day
-/// at 1 Hz costs 11 kB), with the counts the summary needs.
+/// The set of sample sequence numbers seen on one stream, as disjoint ranges `[start, end)` (a stream in order
+/// is one range whatever its length; memory grows only with the number of gaps), with the counts the summary
+/// needs.
 #[derive(Debug, Clone, Default)]
 pub struct SeqSet {
-    bits: Vec<u64>,
+    /// start → end (exclusive); disjoint, never adjacent (adjacent ranges are merged).
+    ranges: BTreeMap<u64, u64>,
     distinct: u64,
     duplicates: u64,
     max: Option<u64>,
@@ -19,18 +23,30 @@ impl SeqSet {
         SeqSet::default()
     }
 
-    /// Adds `seq`; returns `false` (and counts a duplicate) when it was already there.
+    /// Adds `seq`; returns `false` (and counts a duplicate) when it was already there. O(log ranges); the usual
+    /// case, `seq` = end of the last range, extends that range in place.
     pub fn insert(&mut self, seq: u64) -> bool {
-        let (word, bit) = ((seq / 64) as usize, seq % 64);
-        if word >= self.bits.len() {
-            self.bits.resize(word + 1, 0);
-        }
-        let mask = 1u64 << bit;
-        if self.bits[word] & mask != 0 {
+        if self.contains(seq) {
             self.duplicates += 1;
             return false;
         }
-        self.bits[word] |= mask;
+        // The range ending right before `seq` (if any) and the one starting right after it (if any).
+        let before = self.ranges.range(..=seq).next_back().filter(|(_, end)| **end == seq).map(|(s, _)| *s);
+        let after = seq.checked_add(1).and_then(|next| self.ranges.remove(&next));
+        match (before, after) {
+            (Some(start), Some(end)) => {
+                self.ranges.insert(start, end);
+            }
+            (Some(start), None) => {
+                self.ranges.insert(start, seq + 1);
+            }
+            (None, Some(end)) => {
+                self.ranges.insert(seq, end);
+            }
+            (None, None) => {
+                self.ranges.insert(seq, seq + 1);
+            }
+        }
         self.distinct += 1;
         self.max = Some(self.max.map_or(seq, |m| m.max(seq)));
         true
@@ -38,7 +54,7 @@ impl SeqSet {
 
     /// Whether `seq` was seen.
     pub fn contains(&self, seq: u64) -> bool {
-        self.bits.get((seq / 64) as usize).is_some_and(|w| w & (1u64 << (seq % 64)) != 0)
+        self.ranges.range(..=seq).next_back().is_some_and(|(_, end)| seq < *end)
     }
 
     /// Number of distinct sequence numbers seen.
@@ -56,6 +72,11 @@ impl SeqSet {
         self.max
     }
 
+    /// Number of disjoint ranges held (1 for a stream without gaps): what the set's memory grows with.
+    pub fn ranges(&self) -> usize {
+        self.ranges.len()
+    }
+
     /// Sequence numbers in `0..=max` never seen: the gaps of the stream.
     pub fn gaps(&self) -> u64 {
         self.max.map_or(0, |m| m + 1 - self.distinct)
@@ -63,29 +84,29 @@ impl SeqSet {
 
     /// Whether every `seq` in `0..n` was seen (true for `n` = 0).
     pub fn covers(&self, n: u64) -> bool {
-        n == 0 || (self.max.is_some_and(|m| m + 1 >= n) && self.count_below(n) == n)
+        n == 0 || self.ranges.first_key_value().is_some_and(|(start, end)| *start == 0 && *end >= n)
     }
 
     /// Number of seen sequence numbers `< n`.
     pub fn count_below(&self, n: u64) -> u64 {
-        let full = (n / 64) as usize;
-        let mut count: u64 = self.bits.iter().take(full).map(|w| u64::from(w.count_ones())).sum();
-        if let Some(w) = self.bits.get(full) {
-            let rest = n % 64;
-            if rest > 0 {
-                count += u64::from((w & ((1u64 << rest) - 1)).count_ones());
-            }
-        }
-        count
+        self.ranges.range(..n).map(|(start, end)| (*end).min(n) - start).sum()
     }
 
-    /// Number of sequence numbers in `self` that are not in `other`.
+    /// Number of sequence numbers in `self` that are not in `other`: |self| − |self ∩ other|.
     pub fn count_not_in(&self, other: &SeqSet) -> u64 {
-        self.bits
-            .iter()
-            .enumerate()
-            .map(|(i, w)| u64::from((w & !other.bits.get(i).copied().unwrap_or(0)).count_ones()))
-            .sum()
+        let mut common = 0;
+        for (&start, &end) in &self.ranges {
+            // Ranges of `other` overlapping [start, end): the one starting at or before `start`, and those
+            // starting inside.
+            let first = other.ranges.range(..=start).next_back();
+            for (&s, &e) in first.into_iter().chain(other.ranges.range(start + 1..end)) {
+                let (lo, hi) = (s.max(start), e.min(end));
+                if hi > lo {
+                    common += hi - lo;
+                }
+            }
+        }
+        self.distinct - common
     }
 }
 
@@ -197,6 +218,39 @@ mod tests {
         }
         assert_eq!(s.count_not_in(&t), 5);
         assert_eq!(t.count_not_in(&s), 0);
+    }
+
+    /// The ranges answer as a plain set of every seq would, on a random mix of runs, gaps and duplicates.
+    #[test]
+    fn seq_set_equals_a_plain_set() {
+        let mut state = 0x2545_f491_4f6c_dd1du64; // xorshift, seeded
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let (mut a, mut b) = (SeqSet::new(), SeqSet::new());
+        let (mut plain_a, mut plain_b) = (std::collections::BTreeSet::new(), std::collections::BTreeSet::new());
+        for _ in 0..5000 {
+            let seq = next() % 3000;
+            assert_eq!(a.insert(seq), plain_a.insert(seq));
+            if next() % 3 != 0 {
+                assert_eq!(b.insert(seq), plain_b.insert(seq));
+            }
+        }
+        assert_eq!(a.distinct(), plain_a.len() as u64);
+        for n in [0, 1, 17, 1500, 2999, 3000, 5000] {
+            assert_eq!(a.count_below(n), plain_a.range(..n).count() as u64, "count_below({n})");
+        }
+        assert_eq!(a.count_not_in(&b), plain_a.difference(&plain_b).count() as u64);
+        assert_eq!(b.count_not_in(&a), plain_b.difference(&plain_a).count() as u64);
+        assert!((0..3000).all(|s| a.contains(s) == plain_a.contains(&s)));
+        let mut in_order = SeqSet::new();
+        for seq in 0..1_000_000 {
+            in_order.insert(seq);
+        }
+        assert_eq!((in_order.ranges(), in_order.covers(1_000_000), in_order.covers(1_000_001)), (1, true, false));
     }
 
     #[test]

@@ -284,7 +284,8 @@ pub struct Summary {
     pub nav_error: NavErrorSection,
     /// Counts.
     pub samples: SampleCounts,
-    /// Latency per hop \[µs\] by file stem: `p50`, `p90`, `p99`, `p999`, `max`, `count`.
+    /// Latency per hop \[µs\] by file stem: `p50`, `p90`, `p99`, `p999`, `max`, `count`, and `expected_count`
+    /// (see [`expected_count`]).
     pub latency_us: Map<String, Value>,
     /// `DIR/restarts.json` as written by the launcher, else `[]`.
     pub restarts: Value,
@@ -415,7 +416,34 @@ fn latency_section<S: Sink>(
         }
     }
     debug_assert!(out.contains_key(RAW_TO_NAV));
+    for (stem, value) in out.iter_mut() {
+        if let Value::Object(hop) = value {
+            let expected = expected_count(stem, recorder);
+            hop.insert("expected_count".into(), expected.map_or(Value::Null, Value::from));
+            if let Some((_, h)) = own.iter().find(|(s, _)| s == stem) {
+                hop.insert("negative".into(), Value::from(h.negative));
+            }
+        }
+    }
     out
+}
+
+/// How many samples, estimates or commands cross hop `stem` in a complete run, for `latency_us.STEM.
+/// expected_count` beside its `count` (the recorder's own hops also give `negative`: stamps after the reception
+/// time, counted, not recorded, so `count + negative` is what crossed): every sample for the `raw_*` and `nav_*`
+/// hops, every cycle for `estimate_*`, every mode command the recorder received for `mode_*`; `None` for a hop
+/// it does not know.
+pub fn expected_count<S: Sink>(stem: &str, recorder: &Recorder<S>) -> Option<u64> {
+    let expected = recorder.expected();
+    if stem.starts_with("raw_to_") || stem.starts_with("nav_to_") {
+        Some(expected.samples)
+    } else if stem.starts_with("estimate_to_") {
+        Some(expected.cycles)
+    } else if stem.starts_with("mode_to_") {
+        Some(recorder.commands().len() as u64)
+    } else {
+        None
+    }
 }
 
 /// The JSON in `path`, or `default` when the file is absent (or unreadable: then with a warning).
@@ -586,7 +614,7 @@ mod tests {
         std::fs::write(run_dir.file("restarts.json"), r#"[{"process":"estimator","at_wall_s":3.5}]"#).unwrap();
         std::fs::write(run_dir.file("faults.jsonl"), "{\"kind\": \"kill\", \"process\": \"estimator\"}\n").unwrap();
 
-        let mut r = Recorder::new(Expected { samples: 4, cycles: 2 }, NullSink);
+        let mut r = Recorder::new(Expected { samples: 4, cycles: 2, duration_s: 4.0 }, NullSink);
         for seq in 0..4 {
             r.on_raw(&raw(seq), 1_000_000 * seq + 10_000);
             r.on_truth(&truth(seq)).unwrap();
@@ -699,6 +727,9 @@ mod tests {
             }
         }
         assert_eq!(latency["raw_to_nav"]["count"], 4);
+        assert_eq!(latency["raw_to_nav"]["expected_count"], 4);
+        assert_eq!(latency["raw_to_nav"]["negative"], 0);
+        assert_eq!(latency["estimate_to_compensator"]["expected_count"], 2);
         assert!((latency["raw_to_nav"]["p50"].as_f64().unwrap() - 400.0).abs() < 1.0);
         assert_eq!(latency["raw_to_estimator"]["count"], 1);
         assert!((latency["raw_to_estimator"]["max"].as_f64().unwrap() - 250.0).abs() < 0.5);
@@ -717,7 +748,7 @@ mod tests {
         let dir = temp_dir("latency-absent");
         let run_dir = RunDir::new(&dir);
         std::fs::write(run_dir.file("faults.json"), "{not json").unwrap();
-        let r = Recorder::new(Expected { samples: 1, cycles: 1 }, NullSink);
+        let r = Recorder::new(Expected { samples: 1, cycles: 1, duration_s: 1.0 }, NullSink);
         let cx = SummaryContext {
             scenario_path: Path::new("s.toml"),
             scenario_faults: &[],

@@ -80,6 +80,15 @@ impl Fixture {
         serde_json::from_slice(&bytes).unwrap()
     }
 
+    /// Rows of the nav record (any format), through the crate's typed reader.
+    fn nav_rows(&self) -> usize {
+        recorder::nav_rows(&self.dir.join("records")).unwrap().len()
+    }
+
+    fn json(&self, file: &str) -> Value {
+        serde_json::from_slice(&std::fs::read(self.dir.join(file)).unwrap()).unwrap()
+    }
+
     fn lines(&self, file: &str) -> Vec<String> {
         let text = std::fs::read_to_string(self.dir.join("records").join(file)).unwrap();
         text.lines().map(str::to_string).collect()
@@ -282,11 +291,23 @@ fn complete_run_ends_by_itself_with_a_full_summary() {
     let comp = &s["nav_error"]["compensated"];
     assert!((comp["position_rms_m"].as_f64().unwrap() - 2.0).abs() < 1e-9, "{comp}");
     assert_eq!(s["nav_error"]["uncompensated"]["position_max_m"], 199.0);
-    assert_eq!(s["latency_us"]["raw_to_nav"]["count"], 100);
+    for hop in ["raw_to_nav", "raw_to_recorder", "nav_to_recorder"] {
+        assert_eq!(s["latency_us"][hop]["count"], 100, "{hop}");
+        assert_eq!(s["latency_us"][hop]["expected_count"], 100, "{hop}");
+    }
     assert_eq!(s["latency_us"]["raw_to_estimator"]["count"], 0);
     assert_eq!(s["scenario_faults"][0]["at_s"], 60.0);
 
-    assert_eq!(fx.lines("nav.csv").len(), 101);
+    // The default record: one Arrow file with a footer, every sample.
+    assert!(exists(&fx.dir, "records/nav-000.arrow") && !exists(&fx.dir, "records/nav.csv"));
+    assert_eq!(fx.nav_rows(), 100);
+    assert!(exists(&fx.dir, "records/decimation.json"));
+    let progress = fx.json("progress.json");
+    assert_eq!((progress["finished"].as_bool(), progress["samples"].as_u64()), (Some(true), Some(100)));
+    assert_eq!((progress["cycles"].as_u64(), progress["mode"].as_str()), (Some(2), Some("reduced")));
+    let stats = fx.json("stats/recorder.json");
+    assert!(stats["max_rss_kib"].as_u64().unwrap() > 1000, "{stats}");
+    assert_eq!(stats["nav_rows_written"], 100);
     assert_eq!(fx.lines("cycles.csv").len(), 3);
     assert_eq!(fx.lines("modes.csv").len(), 2);
     assert!(exists(&fx.dir, "latency/raw_to_nav.hdr"));
@@ -317,7 +338,7 @@ fn missing_final_estimate_ends_after_the_grace_period() {
     assert_eq!(s["samples"]["lost"], 2);
     assert_eq!(s["samples"]["nav_missing"], 1);
     assert_eq!(s["samples"]["truth_without_nav"], 1);
-    assert_eq!(fx.lines("nav.csv").len(), 100);
+    assert_eq!(fx.nav_rows(), 99);
     assert!(!exists(&fx.dir, "position_error.svg"), "--no-plots");
 }
 
@@ -332,9 +353,15 @@ fn sigterm_writes_the_summary_and_exits_zero() {
     for seq in 0..30 {
         up.sample(seq, true, true);
     }
-    // Wait until the recorder has the samples (the records are flushed at least every second).
+    // Wait until the recorder has the samples (its progress file is rewritten at least every second).
     let start = Instant::now();
-    while std::fs::read_to_string(fx.dir.join("records/nav.csv")).map_or(0, |t| t.lines().count()) < 31 {
+    let recorded = || {
+        std::fs::read(fx.dir.join("progress.json"))
+            .ok()
+            .and_then(|b| serde_json::from_slice::<Value>(&b).ok())
+            .and_then(|p| p["samples"].as_u64())
+    };
+    while recorded() != Some(30) {
         assert!(start.elapsed() < HARD_CAP, "the recorder did not record the samples");
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -347,14 +374,17 @@ fn sigterm_writes_the_summary_and_exits_zero() {
     assert_eq!(s["complete"], false);
     assert_eq!(s["samples"]["nav"], 30);
     assert_eq!(s["samples"]["lost"], 0);
+    assert_eq!(fx.nav_rows(), 30, "the Arrow record is closed validly (read with its footer)");
+    assert_eq!(fx.json("progress.json")["finished"], true);
 }
 
 /// The recorder is SIGKILLed half-way and started again in the same run (as launch.sh respawns it): the new one
-/// reads the records back, appends to them, and ends complete with the counts of an uninterrupted run.
-#[test]
-fn a_killed_recorder_continues_its_run_when_restarted() {
-    let fx = Fixture::new("restart");
-    let mut recorder = fx.start(&["--no-plots"]);
+/// reads the records back, appends to them, and ends complete with the counts of an uninterrupted run. `format`:
+/// the record format given on the command line.
+fn a_killed_recorder_continues_its_run_when_restarted(format: &str) {
+    let fx = Fixture::new(&format!("restart-{format}"));
+    let options = ["--no-plots", "--record-format", format];
+    let mut recorder = fx.start(&options);
     let up = Upstream::open(&fx.prefix);
     up.wait_for_recorder(&mut recorder);
     for seq in 0..50 {
@@ -365,7 +395,9 @@ fn a_killed_recorder_continues_its_run_when_restarted() {
     let start = Instant::now();
     let lines =
         |file: &str| std::fs::read_to_string(fx.dir.join("records").join(file)).map_or(0, |t| t.lines().count());
-    while lines("nav.csv") < 51 || lines("cycles.csv") < 2 || lines("modes.csv") < 2 {
+    // The estimate (a cycle end) writes the nav rows out; the command reaches modes.csv at the next 1 s flush.
+    let nav_rows = || recorder::read_nav(&fx.dir.join("records"), |_| {}).map_or(0, |r| r.rows);
+    while nav_rows() < 50 || lines("cycles.csv") < 2 || lines("modes.csv") < 2 {
         assert!(start.elapsed() < HARD_CAP, "the recorder did not record the first half");
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -378,7 +410,7 @@ fn a_killed_recorder_continues_its_run_when_restarted() {
         std::thread::sleep(Duration::from_millis(20));
     }
 
-    let mut recorder = fx.start(&["--no-plots"]);
+    let mut recorder = fx.start(&options);
     up.wait_for_recorder(&mut recorder);
     for seq in 50..100 {
         up.sample(seq, true, true);
@@ -394,9 +426,25 @@ fn a_killed_recorder_continues_its_run_when_restarted() {
     assert_eq!(s["samples"]["lost"], 0);
     assert!(s["samples"]["mode_commands"].as_u64().unwrap() >= 1);
     assert_eq!(s["switches"][0]["cycle"], 1);
-    assert_eq!(fx.lines("nav.csv").len(), 101);
+    assert_eq!(fx.nav_rows(), 100);
+    if format == "csv" {
+        assert_eq!(fx.lines("nav.csv").len(), 101);
+    } else {
+        assert!(stderr.contains("no footer (its recorder was killed): rewritten with its 50 complete rows"), "{stderr}");
+        assert!(exists(&fx.dir, "records/nav-001.arrow"), "one file per recorder start");
+    }
     assert_eq!(fx.lines("cycles.csv").len(), 3);
     assert_eq!(fx.lines("modes.csv").len(), 2, "the command delivered again by the history is not written twice");
+}
+
+#[test]
+fn a_killed_recorder_continues_its_arrow_record() {
+    a_killed_recorder_continues_its_run_when_restarted("arrow");
+}
+
+#[test]
+fn a_killed_recorder_continues_its_csv_record() {
+    a_killed_recorder_continues_its_run_when_restarted("csv");
 }
 
 /// Nothing ever arrives: after the idle timeout the recorder summarizes an empty, incomplete run and exits 0.
