@@ -4,6 +4,10 @@
 //! The predicted error at t is the closed form propagated from the compensation's origin t_c. Its σ comes
 //! from the compensation covariance P (at t_c): σ² = a P aᵀ with a the row of A at t − t_c for the INS part
 //! of the indication (the meter-bias columns f6, f7, f8 set to zero, since a meter bias is not an INS error).
+//! What the meters in use no longer determine keeps its (growing) uncertainty in P — the estimator leaves
+//! those parameters' covariance as it was — so the σ stays honest when a meter is excluded. Each nav sample
+//! carries the meters its compensation rests on (`meters_mask`, the estimate's `meters_in_use`) and is
+//! flagged degraded when the estimator could not re-form around the meters left (`meters_degraded`).
 
 use model::{Compensation, MeasurementKind, PARAM_COUNT, measurement_row};
 use protocol::payloads::{Estimate, NavSample, RawSample};
@@ -18,6 +22,10 @@ pub struct ActiveCompensation {
     /// End of the cycle that produced it [s] and that cycle's length [s].
     pub cycle_end_s: f64,
     pub cycle_s: f64,
+    /// Meters the compensation rests on (`Estimate::meters_in_use`).
+    pub meters_mask: u8,
+    /// The estimator had nothing observable with the meters in use: the compensation is an old one.
+    pub meters_degraded: bool,
 }
 
 impl ActiveCompensation {
@@ -28,6 +36,8 @@ impl ActiveCompensation {
             id: e.compensation_id,
             cycle_end_s: e.t1_s,
             cycle_s: e.t1_s - e.t0_s,
+            meters_mask: e.meters_in_use,
+            meters_degraded: e.meters_degraded != 0,
         }
     }
 
@@ -119,7 +129,8 @@ pub fn compensate(raw: &RawSample, active: Option<&ActiveCompensation>) -> NavSa
     nav.sigma_angle_rad = ins_sigma(MeasurementKind::Angle, dt, &active.covariance);
     nav.sigma_position_m = ins_sigma(MeasurementKind::Position, dt, &active.covariance);
     nav.compensation_id = active.id;
-    nav.degraded = u8::from(active.is_stale_at(raw.t_s));
+    nav.meters_mask = active.meters_mask;
+    nav.degraded = u8::from(active.is_stale_at(raw.t_s) || active.meters_degraded);
     nav
 }
 

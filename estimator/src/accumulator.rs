@@ -83,6 +83,29 @@ impl Accumulator {
         Ok(())
     }
 
+    /// Adds `other`'s sums scaled by `scale` (a re-weighting of all its rows by σ²/σ'² = `scale`), with its
+    /// counts: the per-meter sums of `crate::meters` combine into the cycle's this way, so excluding a meter is
+    /// leaving its sums out and re-weighting it is a scaling, with no measurement read again. Both must have
+    /// the same origin and parameter set.
+    pub fn add_scaled(&mut self, other: &Accumulator, scale: f64) {
+        debug_assert!(self.origin_s == other.origin_s && self.params == other.params);
+        for i in 0..PARAM_COUNT {
+            self.rhs[i] += scale * other.rhs[i];
+            for j in i..PARAM_COUNT {
+                self.upper[i][j] += scale * other.upper[i][j];
+            }
+        }
+        self.weighted_square_sum += scale * other.weighted_square_sum;
+        self.count += other.count;
+        for k in 0..3 {
+            self.count_by_kind[k] += other.count_by_kind[k];
+        }
+        self.last_t_s = match (self.last_t_s, other.last_t_s) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        };
+    }
+
     /// The cycle origin t0 [s].
     pub fn origin_s(&self) -> f64 {
         self.origin_s

@@ -4,6 +4,10 @@
 //! # Layout
 //! - [`measurement`]: one INS − meter difference and its validation.
 //! - [`accumulator`]: per-measurement information-form sums Aᵀ Ψ⁻¹ A, Aᵀ Ψ⁻¹ L (O(n²) memory).
+//! - [`gate`]: one meter's per-sample gate (a local predictor that follows slow change) and its noise
+//!   statistic (second differences).
+//! - [`variance`]: Wald's variance test of a meter (noise and collapse), its OC/ASN, `estimator variance-oc`.
+//! - [`meters`]: per-meter sums, the per-cycle decisions (exclude, re-weight, readmit) and re-forming.
 //! - [`prior`]: a priori σ or covariance (MAP).
 //! - [`observability`]: numerical rank and the unobservable combinations named in parameter terms.
 //! - [`solve`]: the once-per-cycle solve: F̃, Ψ_F̃, χ², consider covariance.
@@ -12,13 +16,16 @@
 //! - [`process`]: `estimator run`, the pipeline process (IPC glue around the runner).
 
 pub mod accumulator;
+pub mod gate;
 pub mod measurement;
+pub mod meters;
 pub mod observability;
 pub mod offline;
 pub mod process;
 pub mod prior;
 pub mod runner;
 pub mod solve;
+pub mod variance;
 
 pub use accumulator::Accumulator;
 pub use measurement::{Measurement, MeasurementError};

@@ -19,6 +19,7 @@
 //!   would make the active set unobservable (judged on the last closed cycle's information) is refused with
 //!   a reason, reported with the next estimate.
 
+use crate::meters::{MeterCycleReport, MeterState, MeterStatus, Meters, meter_bit, reform};
 use crate::{Accumulator, Consider, Matrix8, Measurement, MeasurementError, Prior, Solution, SolveError, solve_with_consider};
 use model::{Compensation, ErrorState, MeasurementKind, PARAM_COUNT, ParamSet, closed_form_state};
 use serde::{Deserialize, Serialize};
@@ -39,6 +40,8 @@ pub struct RunnerConfig {
     /// End of the run [s], if known: with the sample period, a last cycle cut short by the end of the run
     /// closes on the run's last sample, so a duration that is not a whole number of cycles loses no estimate.
     pub run_end_s: Option<f64>,
+    /// The meters' gate and variance tests (`crate::meters`).
+    pub meters: scenario::MeterSettings,
 }
 
 /// One epoch of INS indications and meter readings, as the process receives it.
@@ -90,6 +93,9 @@ pub struct RunnerState {
     /// scenario's prior.
     pub carried_prior: Option<Matrix8>,
     pub last_t_s: Option<f64>,
+    /// The meters' states (velocity, angle, position); `None` in a checkpoint from before meters were tested.
+    #[serde(default)]
+    pub meters: Option<[MeterState; 3]>,
 }
 
 /// The outcome of one closed cycle.
@@ -112,12 +118,32 @@ pub struct CycleReport {
     pub last_seq: u64,
     /// A mode command refused at this boundary, with the reason.
     pub refused: Option<(ModeRequest, String)>,
+    /// The parameter set the mode asked for; `active` is what the meters in use could determine of it.
+    pub requested: ParamSet,
+    /// Meters whose rows entered the cycle (bit k = meter k).
+    pub meters_in_use: u8,
+    /// Velocity, angle, position.
+    pub meters: [MeterCycleReport; 3],
+}
+
+impl CycleReport {
+    /// Parameters left out because the meters in use cannot determine them.
+    pub fn reformed_dropped(&self) -> ParamSet {
+        self.requested.minus(self.active)
+    }
+
+    /// Whether the cycle has no estimate because nothing is observable with the meters in use.
+    pub fn meters_degraded(&self) -> bool {
+        self.active.is_empty()
+    }
 }
 
 /// The estimator's logic.
 pub struct Runner {
     config: RunnerConfig,
     state: RunnerState,
+    meters: Meters,
+    /// The closing cycle's sums as used (combined from the meters' at close).
     accumulator: Accumulator,
     /// The last closed cycle's sums, to judge whether a commanded set is observable.
     last_closed: Option<Accumulator>,
@@ -139,6 +165,7 @@ impl Runner {
             compensation_id: 0,
             carried_prior: None,
             last_t_s: None,
+            meters: None,
         };
         Runner::restore(config, state)
     }
@@ -146,7 +173,16 @@ impl Runner {
     /// Continues from a checkpoint; the open cycle starts empty.
     pub fn restore(config: RunnerConfig, state: RunnerState) -> Runner {
         let origin = state.cycle as f64 * config.cycle_s;
-        Runner { accumulator: Accumulator::new(origin, ParamSet::FULL), config, state, last_closed: None, refused: None, last_seq: 0 }
+        let meters = Meters::new(config.meters, config.cycle_s, config.sample_period_s, origin, state.meters);
+        Runner {
+            accumulator: Accumulator::new(origin, ParamSet::FULL),
+            meters,
+            config,
+            state,
+            last_closed: None,
+            refused: None,
+            last_seq: 0,
+        }
     }
 
     pub fn state(&self) -> &RunnerState {
@@ -201,16 +237,17 @@ impl Runner {
         while epoch.t_s >= self.cycle_end_s() {
             reports.push(self.close_cycle());
         }
-        if self.accumulator.count() == 0 {
+        if self.meters.count() == 0 {
             self.apply_pending_mode();
         }
         let compensation = if reports.is_empty() { compensation } else { self.compensation() };
         for m in measurements {
             let residual = Measurement { value: m.value - compensation.predicted_measurement(m.kind, m.t_s), ..m };
-            if let Err(error) = self.accumulator.add(&residual) {
+            if let Err(error) = self.meters.add(&m, &residual) {
                 rejections.push(EpochRejection::BadMeasurement { seq: epoch.seq, error });
             }
         }
+        self.meters.saw_epoch(epoch.t_s);
         self.state.last_t_s = Some(epoch.t_s);
         self.last_seq = epoch.seq;
         let end_s = self.config.run_end_s.map_or(self.cycle_end_s(), |run_end| run_end.min(self.cycle_end_s()));
@@ -229,11 +266,26 @@ impl Runner {
     /// Solves the open cycle in the current mode, applies ΔF, applies a pending mode command, and opens the
     /// next cycle.
     fn close_cycle(&mut self) -> CycleReport {
-        let t0_s = self.accumulator.origin_s();
         let t1_s = self.cycle_end_s();
-        let active = self.active();
-        let full = active == ParamSet::FULL;
-        let solution = self.solve(active, full);
+        let (sums, meter_reports) = self.meters.close(t1_s);
+        self.accumulator = sums;
+        self.state.meters = Some(*self.meters.states());
+        let t0_s = self.accumulator.origin_s();
+        let requested = self.active();
+        let full = requested == ParamSet::FULL;
+        let meters_in_use = meter_reports
+            .iter()
+            .filter(|m| m.status != MeterStatus::Excluded && m.rows_used > 0)
+            .fold(0, |mask, m| mask | meter_bit(m.kind));
+        // With every meter in use the set is the commanded one (a command is judged before it is applied);
+        // without one, what the remaining meters cannot determine is dropped.
+        let all_in_use = meter_reports.iter().all(|m| m.status != MeterStatus::Excluded);
+        let active = reform(requested, &self.accumulator, full || all_in_use);
+        let solution = if active.is_empty() && self.accumulator.count() > 0 {
+            Err(SolveError::NothingObservable { requested: requested.names(), meters: meter_names(meters_in_use) })
+        } else {
+            self.solve(if active.is_empty() { requested } else { active }, full)
+        };
         let mut test_covariance = [[0.0; PARAM_COUNT]; PARAM_COUNT];
         if let Ok(s) = &solution {
             test_covariance = self.test_covariance(s, full);
@@ -254,6 +306,9 @@ impl Runner {
             mode_command_seq: self.state.last_mode_seq,
             last_seq: self.last_seq,
             refused,
+            requested,
+            meters_in_use,
+            meters: meter_reports,
         };
         self.state.cycle += 1;
         self.last_closed = Some(std::mem::replace(&mut self.accumulator, Accumulator::new(t1_s, ParamSet::FULL)));
@@ -274,7 +329,10 @@ impl Runner {
 
     fn solve(&self, active: ParamSet, full: bool) -> Result<Solution, SolveError> {
         if full {
-            solve_with_consider(&self.accumulator, active, &self.full_prior(), None)
+            // Re-formed around fewer meters: what is left out is considered, as in the reduced form.
+            let consider = (active != ParamSet::FULL)
+                .then(|| Consider { params: ParamSet::FULL.minus(active), covariance: self.state.compensation_covariance });
+            solve_with_consider(&self.accumulator, active, &self.full_prior(), consider.as_ref())
         } else {
             let consider = Consider { params: ParamSet::FULL.minus(active), covariance: self.state.compensation_covariance };
             solve_with_consider(&self.accumulator, active, &Prior::none(), Some(&consider))
@@ -305,7 +363,7 @@ impl Runner {
     /// only to their prior, and only the correlations make those directions cancel in what the meters see.
     fn apply(&mut self, solution: &Solution, full: bool, t1_s: f64) {
         let next = self.compensation().applied(&solution.estimate, solution.origin_s);
-        let covariance = if full { solution.covariance } else { self.reduced_posterior(solution) };
+        let covariance = if full && solution.params == ParamSet::FULL { solution.covariance } else { self.reduced_posterior(solution) };
         let transition = transition_matrix(t1_s - solution.origin_s);
         let propagated = congruence(&transition, &covariance);
         let rebased = next.rebased(t1_s);
@@ -364,7 +422,15 @@ impl Runner {
         }
         let full = requested == ParamSet::FULL;
         let prior = if full { self.scenario_prior() } else { Prior::none() };
-        if let Err(SolveError::Unobservable { rank, need, combinations }) = solve_with_consider(last, requested, &prior, None) {
+        // Judged on what the meters in use can determine of it (the cycle re-forms it the same way).
+        let effective = reform(requested, last, true);
+        if effective.is_empty() {
+            self.refused = Some((request, format!(
+                "refused: {:?} would be unobservable: the meters in use determine none of it", requested.names()
+            )));
+            return;
+        }
+        if let Err(SolveError::Unobservable { rank, need, combinations }) = solve_with_consider(last, effective, &prior, None) {
             let names: Vec<String> = combinations.iter().map(|c| format!("({})", c.describe())).collect();
             self.refused = Some((request, format!(
                 "refused: {:?} would be unobservable (rank {rank} of {need}; {})", requested.names(), names.join("; ")
@@ -376,6 +442,11 @@ impl Runner {
             self.state.carried_prior = None;
         }
     }
+}
+
+/// The names of the meters in `mask`.
+pub fn meter_names(mask: u8) -> Vec<&'static str> {
+    MeasurementKind::ALL.into_iter().filter(|k| mask & meter_bit(*k) != 0).map(MeasurementKind::name).collect()
 }
 
 fn add(a: &Matrix8, b: &Matrix8) -> Matrix8 {

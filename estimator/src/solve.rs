@@ -50,6 +50,8 @@ pub enum SolveError {
     Unobservable { rank: usize, need: usize, combinations: Vec<Combination> },
     #[error("consider parameters {0:?} were not all accumulated")]
     BadConsiderSet(Vec<&'static str>),
+    #[error("the meters in use ({meters:?}) determine none of {requested:?}: no estimate, the compensation is kept")]
+    NothingObservable { requested: Vec<&'static str>, meters: Vec<&'static str> },
 }
 
 fn describe_unobservable(rank: usize, need: usize, combinations: &[Combination]) -> String {

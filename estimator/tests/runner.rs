@@ -25,7 +25,7 @@ fn true_error(t_s: f64) -> ErrorState {
 /// the compensated position error at the end is under 100 m while the uncompensated one is kilometres.
 #[test]
 fn full_then_reduced_compensates_the_truth() {
-    let config = RunnerConfig { cycle_s: 1800.0, prior_sigmas: example_prior_sigmas(), reduced: ParamSet::REDUCED_DEFAULT, initial_active: ParamSet::FULL, sample_period_s: None, run_end_s: None };
+    let config = RunnerConfig { cycle_s: 1800.0, prior_sigmas: example_prior_sigmas(), reduced: ParamSet::REDUCED_DEFAULT, initial_active: ParamSet::FULL, sample_period_s: None, run_end_s: None, meters: Default::default() };
     let mut runner = Runner::new(RunnerConfig { sample_period_s: Some(1.0), ..config });
     let mut rng = StdRng::seed_from_u64(5);
     let mut reports = Vec::new();
@@ -59,7 +59,7 @@ fn full_then_reduced_compensates_the_truth() {
 
 #[test]
 fn duplicates_out_of_order_and_bad_values_are_rejected_without_effect() {
-    let config = RunnerConfig { cycle_s: 600.0, prior_sigmas: example_prior_sigmas(), reduced: ParamSet::REDUCED_DEFAULT, initial_active: ParamSet::FULL, sample_period_s: None, run_end_s: None };
+    let config = RunnerConfig { cycle_s: 600.0, prior_sigmas: example_prior_sigmas(), reduced: ParamSet::REDUCED_DEFAULT, initial_active: ParamSet::FULL, sample_period_s: None, run_end_s: None, meters: Default::default() };
     let mut runner = Runner::new(config);
     for k in 0..100 {
         runner.on_epoch(&epoch(k, k as f64, [0.0; 3]));
@@ -82,14 +82,17 @@ fn duplicates_out_of_order_and_bad_values_are_rejected_without_effect() {
 /// A reduced set that the meters cannot determine is refused at the boundary, and the mode stays.
 #[test]
 fn unobservable_mode_command_is_refused() {
-    let config = RunnerConfig { cycle_s: 600.0, prior_sigmas: example_prior_sigmas(), reduced: ParamSet::REDUCED_DEFAULT, initial_active: ParamSet::FULL, sample_period_s: None, run_end_s: None };
+    let config = RunnerConfig { cycle_s: 600.0, prior_sigmas: example_prior_sigmas(), reduced: ParamSet::REDUCED_DEFAULT, initial_active: ParamSet::FULL, sample_period_s: None, run_end_s: None, meters: Default::default() };
     let mut runner = Runner::new(config);
     // f5 and f8 together are not separable: position meter sees f5 − f8, the angle meter f5/R − f7 only.
     let bad = ParamSet::parse("f3,f5,f7,f8").unwrap();
     runner.request_mode(ModeRequest { seq: 1, active_mask: bad.mask(), forget_prior: false });
     let mut refused = None;
+    // Noisy readings: noise-free ones would be stuck meters (their second differences vanish) and be excluded.
+    let mut rng = StdRng::seed_from_u64(3);
     for k in 0..=1200 {
-        let (reports, _) = runner.on_epoch(&epoch(k, k as f64, [0.0; 3]));
+        let noise = [0; 3].map(|_| StandardNormal.sample(&mut rng));
+        let (reports, _) = runner.on_epoch(&epoch(k, k as f64, noise));
         for r in reports {
             refused = refused.or(r.refused);
         }

@@ -202,6 +202,13 @@ impl Policy {
 
     /// Takes one cycle's result and decides (see the module doc). On error nothing changes.
     pub fn step(&mut self, result: &CycleResult) -> Result<DecisionRecord, PolicyError> {
+        self.step_reformed(result, ParamSet::EMPTY)
+    }
+
+    /// As [`Policy::step`] for an estimator re-formed around fewer meters: the parameters in `not_estimable`
+    /// (left out because the meters in use cannot determine them) are neither required nor tested — the
+    /// monitored set follows the active set; their tests keep their state for when they return.
+    pub fn step_reformed(&mut self, result: &CycleResult, not_estimable: ParamSet) -> Result<DecisionRecord, PolicyError> {
         if let Some(last) = self.last_cycle.filter(|&last| result.cycle <= last) {
             return Err(PolicyError::Stale { cycle: result.cycle, last });
         }
@@ -223,6 +230,7 @@ impl Policy {
             Mode::Reduced => self.tests.iter().map(|t| t.param).collect(),
             Mode::Full => self.dropped.clone(),
         };
+        let needed: Vec<Param> = needed.into_iter().filter(|p| !not_estimable.contains(*p)).collect();
         let estimates = Self::lookup(result, &needed)?;
         // Checked: from here on the state changes.
         let note = if self.pending.is_none() && result.mode != self.mode {
@@ -289,8 +297,15 @@ impl Policy {
             self.restart_tests();
         }
         self.last_full_cycle = None;
-        for (test, e) in self.tests.iter_mut().zip(estimates) {
-            test.sprt.update(e.estimate, e.sigma).expect("estimate checked by lookup");
+        let tested = |param: Param| estimates.iter().any(|e| e.param == param);
+        for test in self.tests.iter_mut() {
+            if let Some(e) = estimates.iter().find(|e| e.param == test.param) {
+                test.sprt.update(e.estimate, e.sigma).expect("estimate checked by lookup");
+            }
+        }
+        if !self.tests.iter().any(|t| tested(t.param)) {
+            let reason = format!("{note}no monitored parameter is estimable with the meters in use: nothing tested");
+            return self.record(result, Decision::Stay, reason);
         }
         // Report the test that accepted a1 most clearly, else the one closest to accepting it.
         let closeness = |t: &MonitoredTest| {
@@ -300,12 +315,13 @@ impl Policy {
         let lead = self
             .tests
             .iter()
+            .filter(|t| tested(t.param))
             .max_by(|a, b| closeness(a).partial_cmp(&closeness(b)).expect("finite Λ"))
             .expect("monitored is not empty")
             .clone();
         let side = lead.sprt.leading_side();
         let th = lead.sprt.thresholds();
-        let summary = self.tests.iter().map(describe_test).collect::<Vec<_>>().join("; ");
+        let summary = self.tests.iter().filter(|t| tested(t.param)).map(describe_test).collect::<Vec<_>>().join("; ");
         let decision = if let Verdict::AcceptH1(sign) = lead.sprt.verdict() {
             let reason = format!(
                 "{note}{}: {sign} systematic error declared (Λ = {:.3} ≥ ln A = {:.3} after {} cycles); switch to \

@@ -137,7 +137,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         for (estimate, received_ns) in pending.drain(..) {
             // The tests as this cycle's estimates leave them, before a decision restarts them (for sprt.csv).
             let statistics = updated_statistics(&state.policy, &cycle_result(&estimate));
-            let record = match state.policy.step(&cycle_result(&estimate)) {
+            let record = match state.policy.step_reformed(&cycle_result(&estimate), not_estimable(&estimate)) {
                 Ok(record) => {
                     latency.record_since(estimate.published_ns, received_ns);
                     record
@@ -206,6 +206,12 @@ fn append(path: &std::path::Path) -> anyhow::Result<std::fs::File> {
         .append(true)
         .open(path)
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+/// The parameters the estimator could not estimate with the meters in use (re-formed around fewer meters, or
+/// nothing observable at all): the supervisor does not monitor them in that cycle.
+fn not_estimable(e: &Estimate) -> ParamSet {
+    if e.meters_degraded != 0 { ParamSet::FULL } else { ParamSet::from_mask(e.reformed_dropped_mask) }
 }
 
 /// The policy's input from one estimate: the active parameters with the σ the supervisor must use.

@@ -18,7 +18,7 @@ fn main() -> anyhow::Result<()> {
     let mut policy = Policy::new(supervisor::process::sprt_config(&scenario)?, ParamSet::REDUCED_DEFAULT, Mode::Full)?;
     let mut seq = 0;
     for sample in Simulator::new(&scenario) {
-        let epoch = Epoch { seq: sample.seq, t_s: sample.t_s, ins: sample.ins, meter: sample.meter, sigma: sample.sigma, present: 0b111 };
+        let epoch = Epoch { seq: sample.seq, t_s: sample.t_s, ins: sample.ins, meter: sample.meter, sigma: sample.sigma, present: sample.present };
         let (reports, _) = runner.on_epoch(&epoch);
         for r in reports {
             let Ok(s) = &r.solution else { println!("cycle {}: no solution", r.cycle); continue };
