@@ -61,6 +61,10 @@ pub const BLOCK_SLEEP: Duration = Duration::from_micros(50);
 /// Retries of a [`Backpressure::Block`] sender that only yield the CPU before it starts sleeping.
 pub const BLOCK_YIELDS: u64 = 8;
 
+/// A blocked sender wakes every listener of its thread at its first retry and every this many
+/// retries after it (≈ 13 ms of [`BLOCK_SLEEP`]s).
+const WAKE_EVERY_RETRIES: u64 = 256;
+
 /// Counters of a [`Sender`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SendStats {
@@ -270,8 +274,10 @@ pub(crate) fn blocking_handler(
         }
         // The full subscriber must be woken even if it waits for a batch, and the subscribers
         // that already hold this sample's predecessors too (their notification comes only after
-        // the send returns). Coalesced: free while nobody consumed the last notification.
-        wakeups::wake_all_on_this_thread();
+        // the send returns): at the first retry, then now and then in case a wake-up got lost.
+        if info.retries.is_multiple_of(WAKE_EVERY_RETRIES) {
+            wakeups::wake_all_on_this_thread();
+        }
         if info.retries < BLOCK_YIELDS {
             std::thread::yield_now();
         } else {

@@ -52,6 +52,10 @@ pub const TICK_FOUND_DATA_AGE: Duration = Duration::from_millis(250);
 /// Log the first few ticks that found data, then every this many.
 const LOG_TICK_FOUND_DATA_EVERY: u64 = 100;
 
+/// Most `try_wait` calls on one listener in one reset (step 2): each further call is needed only
+/// when a notifier raced the previous one.
+const MAX_RESETS: u32 = 16;
+
 /// Why [`Waiter::wait`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WaitOutcome {
@@ -81,20 +85,28 @@ pub enum WaitOutcome {
 /// PENDING, sends a datagram and sets NOTIFIED; the listener's `empty_buffer()` then reads that
 /// datagram. The state is left NOTIFIED with an empty socket: every later notify returns early
 /// (no datagram) and the listener's file descriptor never becomes readable again, so a WaitSet
-/// on it sleeps until its next timeout. Every `try_wait` can race like this. So, before every
-/// block, this waiter
+/// on it sleeps until its next timeout. Every `try_wait` can race like this
+/// (`protocol/tests/bus/iceoryx2_race.rs` shows it without this crate). Checking the receivers
+/// for samples after the `try_wait` is not enough: the racing notification may be for a sample
+/// the process has already taken (or a wake-up without a sample: a backpressure retry, a batch
+/// flush), so nothing is pending and the listener stays dead. But the racing notifier set its
+/// event bit before it swapped IDLE → PENDING, so the `try_wait` that lost the race also
+/// drained that bit and reports at least one notification. So, before every block, this waiter
 ///
 /// 1. notifies this thread's batches that are due ([`BATCH_MAX_AGE`](crate::services::BATCH_MAX_AGE));
-/// 2. calls `try_wait` on every listener that fired (or on all, before the first block): a
-///    NOTIFIED state with an empty socket goes back to IDLE;
+/// 2. calls `try_wait` on every listener that fired (on all before the first block and after a
+///    wake-up on which none fired) **until it reports no notification**: a call that lost the
+///    race reported one, and the next call swaps the stale NOTIFIED back to IDLE;
 /// 3. checks every receiver for pending samples and returns [`WaitOutcome::Ready`] instead of
-///    blocking if one has any. A notifier that raced step 2 delivered its sample before it
-///    notified, so step 3 sees the sample; the next pass repeats step 2 on that listener.
+///    blocking if one has any (a notification consumed in step 2 may belong to a sample that
+///    arrived after the caller's last drain).
 ///
 /// It blocks only when every receiver is empty, at most until the interval's next tick, the
 /// caller's deadline, the next due batch or [`STOP_POLL`]. A tick on which no listener fired
 /// but a receiver holds a sample older than [`TICK_FOUND_DATA_AGE`] is counted
-/// ([`Bus::tick_found_data`]).
+/// ([`Bus::tick_found_data`]); the listeners are reset after such a wake-up, so even a race
+/// step 2 cannot see (a notifier preempted between setting its bit and swapping the state,
+/// across a whole `try_wait`) costs one tick, not the rest of the run.
 pub struct Waiter<'a> {
     bus: &'a Bus,
     receivers: Vec<&'a dyn Wakeable>,
@@ -280,31 +292,52 @@ impl<'a> Waiter<'a> {
                 });
             }
         }
+        if fired.is_empty() {
+            // A timeout: reset every listener before the next block (see the type's docs).
+            self.needs_reset.iter_mut().for_each(|r| *r = true);
+        }
         for &i in &fired {
             self.needs_reset[i] = true;
         }
         Ok(Some(!fired.is_empty()))
     }
 
-    /// Consumes the notifications of every listener that fired since its last reset (step 2).
+    /// Consumes the notifications of every listener that needs it until none is left (step 2).
     fn reset_listeners(&mut self) -> Result<(), BusError> {
         for (receiver, needs_reset) in self.receivers.iter().zip(self.needs_reset.iter_mut()) {
-            if std::mem::take(needs_reset) {
-                receiver
-                    .wake_listener()
-                    .try_wait(|_| {})
-                    .map_err(|e| BusError::Receive {
-                        service: receiver.wake_service().to_string(),
-                        cause: format!("cannot consume notifications: {e:?}"),
-                    })?;
+            if !std::mem::take(needs_reset) {
+                continue;
+            }
+            let mut calls = 0;
+            loop {
+                let notifications =
+                    receiver
+                        .wake_listener()
+                        .try_wait(|_| {})
+                        .map_err(|e| BusError::Receive {
+                            service: receiver.wake_service().to_string(),
+                            cause: format!("cannot consume notifications: {e:?}"),
+                        })?;
+                calls += 1;
+                if notifications == 0 {
+                    break;
+                }
+                if calls == MAX_RESETS {
+                    // Notifications keep coming: the listener is alive; look again next time.
+                    *needs_reset = true;
+                    break;
+                }
             }
         }
         Ok(())
     }
 
-    fn any_pending(&self) -> Result<bool, BusError> {
-        for receiver in &self.receivers {
+    /// Whether a receiver has a sample pending. That receiver's notification may still be
+    /// unconsumed: it is reset before the next block, so the sample does not wake the waiter twice.
+    fn any_pending(&mut self) -> Result<bool, BusError> {
+        for (receiver, needs_reset) in self.receivers.iter().zip(self.needs_reset.iter_mut()) {
             if receiver.wake_pending()? {
+                *needs_reset = true;
                 return Ok(true);
             }
         }

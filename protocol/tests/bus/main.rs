@@ -9,3 +9,4 @@ mod cross_process;
 mod errors;
 mod iceoryx2_race;
 mod roundtrip;
+mod stress;
