@@ -1,0 +1,244 @@
+//! The whole configuration of a run, checked before anything starts: the scenario (every table, `[sprt]`
+//! included, which only the supervisor reads), the scenario with the command line's overrides, and the
+//! pipeline file. Every error is a [`ConfigError`]: one line naming the file, line, column and key (or the
+//! option), exit code 2, and nothing written or started.
+//!
+//! The overrides (`--speed`, `--fault`, `--meter-fault`) are written into the scenario's TOML document
+//! (`[run] speed`, `[[fault]]`, `[[meter_fault]]` tables) and the result is validated by the scenario crate, so
+//! this crate does not repeat the scenario's rules; the run's processes read that document as
+//! `DIR/scenario.toml` (the user's file copied unchanged when there is no override).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use scenario::{Location, Scenario, ScenarioError};
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::pipeline::PipelineError;
+use crate::spec::{DriftSpec, MeterFaultSpec};
+
+/// A configuration error: exit code 2, never a restart.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// `[sprt]`: an unknown key, a bad type or a value the supervisor would refuse.
+    #[error("{origin}:{location}: {message}")]
+    Sprt { origin: String, location: Location, message: String },
+    /// The scenario with the overrides applied is refused (e.g. `--fault` names a parameter that has no drift).
+    #[error("the scenario with the {options} options: {source}")]
+    Overridden {
+        options: String,
+        #[source]
+        source: Box<ConfigError>,
+    },
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// A fault option names a process the pipeline does not have.
+    #[error("{option} '{spec}': '{name}' is not a process of {pipeline} ({known})")]
+    UnknownProcess { option: &'static str, spec: String, name: String, pipeline: String, known: String },
+    /// Any other option that cannot be used; the message names it.
+    #[error("{0}")]
+    Option(String),
+}
+
+/// The command line's changes to the scenario.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    pub speed: Option<f64>,
+    pub drifts: Vec<DriftSpec>,
+    pub meter_faults: Vec<MeterFaultSpec>,
+}
+
+impl Overrides {
+    pub fn is_empty(&self) -> bool {
+        self.speed.is_none() && self.drifts.is_empty() && self.meter_faults.is_empty()
+    }
+
+    /// "--speed, --fault" — the options present, for messages.
+    fn options(&self) -> String {
+        let mut v = Vec::new();
+        if !self.drifts.is_empty() {
+            v.push("--fault");
+        }
+        if !self.meter_faults.is_empty() {
+            v.push("--meter-fault");
+        }
+        if self.speed.is_some() {
+            v.push("--speed");
+        }
+        v.join(", ")
+    }
+}
+
+/// A scenario file checked as a whole: its text and the parsed scenario.
+#[derive(Debug, Clone)]
+pub struct CheckedScenario {
+    pub text: String,
+    pub scenario: Scenario,
+}
+
+/// Reads and checks a scenario file: the scenario crate's rules, then `[sprt]` as the supervisor reads it.
+pub fn check_scenario_file(path: &Path) -> Result<CheckedScenario, ConfigError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read { origin: origin.clone(), source })?;
+    check_scenario_text(text, &origin)
+}
+
+/// As [`check_scenario_file`], for a text named `origin` in messages.
+pub fn check_scenario_text(text: String, origin: &str) -> Result<CheckedScenario, ConfigError> {
+    let scenario = Scenario::from_str(&text, origin)?;
+    check_sprt(&text, origin)?;
+    Ok(CheckedScenario { text, scenario })
+}
+
+/// The `[sprt]` table through the supervisor's own parser and rules (`supervisor::config`), with the line and
+/// column of the key at fault.
+fn check_sprt(text: &str, origin: &str) -> Result<(), ConfigError> {
+    #[derive(Deserialize)]
+    struct Typed {
+        sprt: Option<supervisor::SprtConfig>,
+    }
+    #[derive(Deserialize)]
+    struct Spans {
+        sprt: Option<Spanned<BTreeMap<String, Spanned<toml::Value>>>>,
+    }
+    let err = |offset: usize, message: String| ConfigError::Sprt {
+        origin: origin.to_string(),
+        location: Location::of_offset(text, offset),
+        message,
+    };
+    let typed: Typed = toml::from_str(text).map_err(|e| err(e.span().map_or(0, |s| s.start), format!("[sprt]: {}", e.message())))?;
+    let Some(config) = typed.sprt else { return Ok(()) };
+    let initial = supervisor::Mode::Full;
+    if let Err(e) = supervisor::Policy::new(config, model::ParamSet::REDUCED_DEFAULT, initial) {
+        let message = e.to_string();
+        // "[sprt] alpha = 2: …", "[sprt] d.f3: …", "[sprt] monitored: …": the key is the first word.
+        let key: String = message.trim_start_matches("[sprt] ").chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+        let spans: Spans = toml::from_str(text).map_err(|e| err(0, e.message().to_string()))?;
+        let table = spans.sprt.expect("[sprt] parsed above");
+        let offset = table.get_ref().get(&key).map_or(table.span().start, |v| v.span().start);
+        return Err(err(offset, message));
+    }
+    Ok(())
+}
+
+/// The run's scenario: the user's checked text with `overrides` written into its TOML document, checked
+/// again (named `run_origin` in messages). Without overrides the text is the user's, unchanged.
+pub fn apply_overrides(user: &CheckedScenario, overrides: &Overrides, run_origin: &str) -> Result<CheckedScenario, ConfigError> {
+    if overrides.is_empty() {
+        return Ok(user.clone());
+    }
+    let mut doc: toml::Table = user.text.parse().map_err(|e: toml::de::Error| ConfigError::Option(e.to_string()))?;
+    let overridden = |source: ConfigError| ConfigError::Overridden { options: overrides.options(), source: Box::new(source) };
+    if let Some(speed) = overrides.speed {
+        match doc.entry("run").or_insert_with(|| toml::Value::Table(toml::Table::new())) {
+            toml::Value::Table(run) => {
+                run.insert("speed".into(), toml::Value::Float(speed));
+            }
+            _ => return Err(overridden(ConfigError::Option("[run] is not a table".into()))),
+        }
+    }
+    for d in &overrides.drifts {
+        let mut t = toml::Table::new();
+        t.insert("at_s".into(), toml::Value::Float(d.at_s));
+        t.insert("param".into(), toml::Value::String(d.param.clone()));
+        t.insert("step".into(), toml::Value::Float(d.step));
+        if let Some(r) = d.ramp_per_s {
+            t.insert("ramp_per_s".into(), toml::Value::Float(r));
+        }
+        if let Some(u) = d.until_s {
+            t.insert("until_s".into(), toml::Value::Float(u));
+        }
+        push_table(&mut doc, "fault", t).map_err(overridden)?;
+    }
+    for m in &overrides.meter_faults {
+        let mut t = toml::Table::new();
+        t.insert("meter".into(), toml::Value::String(m.meter.clone()));
+        t.insert("kind".into(), toml::Value::String(m.kind.clone()));
+        t.insert("at_s".into(), toml::Value::Float(m.at_s));
+        if let Some(f) = m.factor {
+            t.insert("factor".into(), toml::Value::Float(f));
+        }
+        if let Some(u) = m.until_s {
+            t.insert("until_s".into(), toml::Value::Float(u));
+        }
+        push_table(&mut doc, "meter_fault", t).map_err(overridden)?;
+    }
+    let body = toml::to_string(&doc).map_err(|e| overridden(ConfigError::Option(e.to_string())))?;
+    let text = format!(
+        "# {} with the options {} of selforg launch (written by the launcher; the processes read this copy)\n{body}",
+        user.scenario.origin(),
+        overrides.options()
+    );
+    check_scenario_text(text, run_origin).map_err(overridden)
+}
+
+fn push_table(doc: &mut toml::Table, key: &str, table: toml::Table) -> Result<(), ConfigError> {
+    match doc.entry(key).or_insert_with(|| toml::Value::Array(Vec::new())) {
+        toml::Value::Array(a) => {
+            a.push(toml::Value::Table(table));
+            Ok(())
+        }
+        _ => Err(ConfigError::Option(format!("'{key}' is not an array of tables"))),
+    }
+}
+
+/// The path of the run's scenario in a run directory.
+pub fn run_scenario_path(run_dir: &Path) -> PathBuf {
+    run_dir.join("scenario.toml")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn short() -> String {
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/short.toml")).unwrap()
+    }
+
+    fn sprt_error(text: &str) -> String {
+        check_scenario_text(text.to_string(), "s.toml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn sprt_is_checked_with_line_and_key() {
+        let text = short();
+        assert!(check_scenario_text(text.clone(), "s.toml").is_ok());
+        let line = text.lines().position(|l| l.starts_with("alpha")).expect("short.toml has [sprt] alpha") + 1;
+        let e = sprt_error(&text.replacen("alpha", "alpah", 1));
+        assert!(e.starts_with(&format!("s.toml:{line}:1: ")) && e.contains("alpah"), "{e}");
+        let e = sprt_error(&text.replacen("alpha = ", "alpha = 2.0 #", 1));
+        assert!(e.starts_with(&format!("s.toml:{line}:")) && e.contains("alpha = 2"), "{e}");
+        let e = sprt_error(&text.replacen("alpha = ", "alpha = \"x\" #", 1));
+        assert!(e.starts_with(&format!("s.toml:{line}:")), "{e}");
+    }
+
+    #[test]
+    fn overrides_are_written_into_the_document_and_checked() {
+        let user = check_scenario_text(short(), "short.toml").unwrap();
+        let none = apply_overrides(&user, &Overrides::default(), "run.toml").unwrap();
+        assert_eq!(none.text, user.text, "copied unchanged");
+        let o = Overrides {
+            speed: Some(1200.0),
+            drifts: vec!["gyro_drift_radps@5000:1e-8:1e-12:6000".parse().unwrap()],
+            meter_faults: vec![],
+        };
+        let run = apply_overrides(&user, &o, "run.toml").unwrap();
+        assert_eq!(run.scenario.run().speed, 1200.0);
+        let faults = run.scenario.faults();
+        assert_eq!(faults.len(), user.scenario.faults().len() + 1);
+        let added = faults.iter().find(|f| f.at_s == 5000.0).expect("the --fault");
+        assert_eq!((added.step, added.ramp_per_s, added.until_s), (1e-8, 1e-12, Some(6000.0)));
+        // Reading the written text again gives the same scenario (numbers round-trip).
+        assert_eq!(check_scenario_text(run.text.clone(), "again.toml").unwrap().scenario.faults(), faults);
+
+        let bad = Overrides { drifts: vec!["initial_tilt_rad@100:1e-5".parse().unwrap()], ..Overrides::default() };
+        let e = apply_overrides(&user, &bad, "run.toml").unwrap_err().to_string();
+        assert!(e.starts_with("the scenario with the --fault options: run.toml:"), "{e}");
+        let bad = Overrides { speed: Some(-1.0), ..Overrides::default() };
+        let e = apply_overrides(&user, &bad, "run.toml").unwrap_err().to_string();
+        assert!(e.contains("speed"), "{e}");
+    }
+}

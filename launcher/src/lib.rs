@@ -1,0 +1,37 @@
+//! The launcher: `selforg launch` runs a pipeline of processes (the five of selforg, or any set a pipeline
+//! file names) under one iceoryx2 prefix and run directory, keeps them running, injects faults, shows
+//! progress, and stops everything cleanly; `./launch.sh` builds if needed and hands over to it.
+//!
+//! # Layout
+//! - [`plan`]: the command line ([`LaunchArgs`]) and the checked [`Plan`] it makes.
+//! - [`config`]: the whole configuration checked before anything starts (scenario with `[sprt]`, overrides,
+//!   pipeline), [`ConfigError`] (exit code 2).
+//! - [`pipeline`]: the pipeline file (processes, commands, CPUs, restart policies; `pipelines/default.toml`).
+//! - [`spec`]: the fault options (`--kill`, `--stall`, `--fault`, `--meter-fault`), parsed with `FromStr`.
+//! - [`policy`]: the restart policy (first restart at once, back-off on repeated failure).
+//! - [`run`]: one run ([`run()`], its stop signal passed in), [`Outcome`].
+//! - [`records`]: restarts, injected faults and recoveries as serde types (`restarts.json`, `faults.json`).
+//! - [`child`]: starting one process (default signal dispositions, `sched_setaffinity`).
+//! - [`watch`]: inotify on the checkpoints and status files.
+//! - [`progress`]: the progress line.
+//!
+//! # Exit codes of `selforg launch`
+//! 0 the run ended and its summary was written; 1 a failure (no summary, or the launcher could not run);
+//! 2 a usage or configuration error (nothing was started); 128 + N stopped by signal N (SIGINT 130,
+//! SIGTERM 143) — the processes were stopped and the summary of the incomplete run written.
+
+pub mod child;
+pub mod config;
+pub mod pipeline;
+pub mod plan;
+pub mod policy;
+pub mod progress;
+pub mod records;
+pub mod run;
+pub mod spec;
+pub mod watch;
+
+pub use config::ConfigError;
+pub use pipeline::Pipeline;
+pub use plan::{LaunchArgs, Locations, Plan};
+pub use run::{Outcome, RunError, StopRequest, run};

@@ -1,0 +1,84 @@
+//! `selforg`: `selforg launch …` runs a pipeline (see the crate docs and `./launch.sh --help`).
+
+use clap::{Parser, Subcommand};
+use launcher::{LaunchArgs, Locations, Plan, StopRequest};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "selforg", about = "Runs the selforg pipeline: the processes, their restarts, faults and progress")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one pipeline: start its processes, wait for the scenario to end, stop them, print the summary.
+    Launch(LaunchArgs),
+}
+
+/// SIGINT and SIGTERM become a [`StopRequest`]: both get a handler (which overrides an ignored disposition
+/// inherited from a script that started us in the background), are blocked in every thread, and are taken by
+/// one thread with `sigwait`.
+fn stop_on_signals() -> crossbeam_channel::Receiver<StopRequest> {
+    extern "C" fn nothing(_: libc::c_int) {}
+    let (tx, rx) = crossbeam_channel::bounded(4);
+    // SAFETY: installing a handler that does nothing and blocking two signals, before any thread exists.
+    let mut set: libc::sigset_t = unsafe { std::mem::zeroed() };
+    unsafe {
+        libc::sigemptyset(&mut set);
+        for sig in [libc::SIGINT, libc::SIGTERM] {
+            libc::signal(sig, nothing as *const () as libc::sighandler_t);
+            libc::sigaddset(&mut set, sig);
+        }
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+    }
+    std::thread::spawn(move || {
+        loop {
+            let mut sig: libc::c_int = 0;
+            // SAFETY: waits for one of the blocked signals of `set`.
+            if unsafe { libc::sigwait(&set, &mut sig) } == 0 && tx.send(StopRequest { signal: Some(sig) }).is_err() {
+                return;
+            }
+        }
+    });
+    rx
+}
+
+fn main() -> ExitCode {
+    let stop = stop_on_signals();
+    let Command::Launch(args) = Cli::parse().command;
+    let plan = match Plan::new(&args, &Locations::from_env()) {
+        Ok(plan) => plan,
+        Err(e) => {
+            eprintln!("selforg: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    match launcher::run(&plan, stop) {
+        Ok(outcome) => {
+            if outcome.summary_written {
+                let printed = plan.report.as_ref().is_some_and(|recorder| {
+                    std::process::Command::new(recorder)
+                        .args(["report", "--run-dir"])
+                        .arg(&outcome.run_dir)
+                        .status()
+                        .is_ok_and(|s| s.success())
+                });
+                if !printed && let Ok(text) = std::fs::read_to_string(outcome.run_dir.join("summary.json")) {
+                    println!("{text}");
+                }
+            }
+            eprintln!("{}", outcome.final_line());
+            match outcome.stopped {
+                Some(StopRequest { signal: Some(s) }) => ExitCode::from((128 + s) as u8),
+                _ if outcome.summary_written => ExitCode::SUCCESS,
+                _ => ExitCode::from(1),
+            }
+        }
+        Err(e) => {
+            eprintln!("selforg: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

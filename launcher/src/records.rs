@@ -1,0 +1,241 @@
+//! What the launcher records in the run directory, as serde types: restarts, injected faults, recoveries.
+//!
+//! ```text
+//! DIR/restarts.json   [Restart, …]                                  rewritten at each restart
+//! DIR/faults.jsonl    one Injected per line, in the order they happened
+//! DIR/faults.json     {"injected": [Injected, …], "recoveries": [Recovery, …]}   rewritten at each change
+//! ```
+//!
+//! The recorder copies `restarts.json` and `faults.json` into `summary.json` and lists `faults.jsonl` as
+//! `injected_faults` (it reads them as JSON values, so these types are the format's definition). Times are
+//! UTC stamps for people; durations are measured on CLOCK_MONOTONIC.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+/// One restart of a process.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Restart {
+    /// When the process was started again (UTC).
+    pub time: String,
+    pub process: String,
+    /// How the previous instance ended: its exit code, or 128 + the signal that killed it.
+    pub exit_code: i32,
+    /// 1 for the first restart of this process in the run.
+    pub restart: u32,
+    /// The delay the restart policy chose [s] (0 for the first failure after a stable run).
+    pub delay_s: f64,
+    /// The new instance's pid.
+    pub pid: u32,
+}
+
+/// Where in the run a kill or stall was injected.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Moment {
+    /// The option's WHEN, as given (`2.5`, `sim=2700`, `cycle-end=4`).
+    pub at: String,
+    /// sensor-sim's progress when the signal was sent [s] (its checkpoint, up to 100 ms behind), if known.
+    pub sim_t_s: Option<f64>,
+}
+
+/// An injected fault (`faults.jsonl`, `faults.json` → `injected`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Injected {
+    /// `--fault`: a `[[fault]]` of the run's scenario.
+    Drift {
+        fault: usize,
+        time: String,
+        param: String,
+        at_s: f64,
+        step: f64,
+        ramp_per_s: f64,
+        until_s: Option<f64>,
+        spec: String,
+    },
+    /// `--meter-fault`: a `[[meter_fault]]` of the run's scenario.
+    Meter {
+        fault: usize,
+        time: String,
+        meter: String,
+        meter_fault: String,
+        at_s: f64,
+        factor: Option<f64>,
+        until_s: Option<f64>,
+        spec: String,
+    },
+    /// `--kill`: SIGKILL.
+    Kill {
+        fault: usize,
+        time: String,
+        process: String,
+        pid: u32,
+        #[serde(flatten)]
+        moment: Moment,
+    },
+    /// `--stall`: SIGSTOP, then SIGCONT after `duration_s`.
+    Stall {
+        fault: usize,
+        time: String,
+        process: String,
+        pid: u32,
+        #[serde(flatten)]
+        moment: Moment,
+        duration_s: f64,
+    },
+}
+
+/// What followed a kill or a stall (`faults.json` → `recoveries`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Recovery {
+    pub fault: usize,
+    pub process: String,
+    /// The new instance (kill) or the stalled one (stall).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pid: Option<u32>,
+    pub recovered: bool,
+    /// SIGKILL → the new instance started [s].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub respawned_after_s: Option<f64>,
+    /// The new instance's first publication (UTC).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub publishing_again_at: Option<String>,
+    /// SIGKILL → the new instance's first publication [s] (its status file's stamp).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub publishing_again_after_s: Option<f64>,
+    /// SIGSTOP → SIGCONT [s].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resumed_after_s: Option<f64>,
+    /// Why it did not recover.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub why: Option<String>,
+}
+
+impl Recovery {
+    pub fn failed(fault: usize, process: &str, pid: Option<u32>, why: String) -> Recovery {
+        Recovery {
+            fault,
+            process: process.to_string(),
+            pid,
+            recovered: false,
+            respawned_after_s: None,
+            publishing_again_at: None,
+            publishing_again_after_s: None,
+            resumed_after_s: None,
+            why: Some(why),
+        }
+    }
+}
+
+/// `faults.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Faults {
+    pub injected: Vec<Injected>,
+    pub recoveries: Vec<Recovery>,
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {source}")]
+pub struct RecordError {
+    pub path: PathBuf,
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// The launcher's files of one run, kept in memory and rewritten as they change.
+#[derive(Debug)]
+pub struct Records {
+    dir: PathBuf,
+    pub restarts: Vec<Restart>,
+    pub faults: Faults,
+}
+
+impl Records {
+    /// Starts the files of a run: `restarts.json` = `[]`, `faults.json` empty; `faults.jsonl` is appended to
+    /// (a resumed run keeps the earlier lines).
+    pub fn create(dir: &Path) -> Result<Records, RecordError> {
+        let records = Records { dir: dir.to_path_buf(), restarts: Vec::new(), faults: Faults::default() };
+        records.write_restarts()?;
+        records.write_faults()?;
+        let jsonl = dir.join("faults.jsonl");
+        std::fs::OpenOptions::new().create(true).append(true).open(&jsonl).map_err(|source| RecordError { path: jsonl, source })?;
+        Ok(records)
+    }
+
+    pub fn add_restart(&mut self, restart: Restart) -> Result<(), RecordError> {
+        self.restarts.push(restart);
+        self.write_restarts()
+    }
+
+    pub fn add_injected(&mut self, injected: Injected) -> Result<(), RecordError> {
+        let path = self.dir.join("faults.jsonl");
+        let mut line = serde_json::to_string(&injected).expect("records serialize");
+        line.push('\n');
+        let io = |source| RecordError { path: path.clone(), source };
+        let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&path).map_err(io)?;
+        std::io::Write::write_all(&mut file, line.as_bytes()).map_err(io)?;
+        self.faults.injected.push(injected);
+        self.write_faults()
+    }
+
+    pub fn add_recovery(&mut self, recovery: Recovery) -> Result<(), RecordError> {
+        self.faults.recoveries.push(recovery);
+        self.write_faults()
+    }
+
+    fn write_restarts(&self) -> Result<(), RecordError> {
+        self.write("restarts.json", &self.restarts)
+    }
+
+    fn write_faults(&self) -> Result<(), RecordError> {
+        self.write("faults.json", &self.faults)
+    }
+
+    fn write<T: Serialize>(&self, name: &str, value: &T) -> Result<(), RecordError> {
+        let path = self.dir.join(name);
+        runtime::save_checkpoint(&path, value).map_err(|e| match e {
+            runtime::CheckpointError::Io { path, source } => RecordError { path, source },
+            runtime::CheckpointError::Corrupt { path, .. } => RecordError { path, source: std::io::Error::other("serialize") },
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    /// The JSON the recorder and the tests read: the same keys as the shell launcher wrote.
+    #[test]
+    fn json_forms() {
+        let kill = Injected::Kill {
+            fault: 0,
+            time: "t".into(),
+            process: "estimator".into(),
+            pid: 7,
+            moment: Moment { at: "sim=2700".into(), sim_t_s: Some(2712.0) },
+        };
+        assert_eq!(
+            serde_json::to_value(&kill).unwrap(),
+            json!({"kind": "kill", "fault": 0, "time": "t", "process": "estimator", "pid": 7, "at": "sim=2700", "sim_t_s": 2712.0})
+        );
+        let drift = Injected::Drift {
+            fault: 1,
+            time: "t".into(),
+            param: "gyro_drift_radps".into(),
+            at_s: 3600.0,
+            step: 5e-8,
+            ramp_per_s: 0.0,
+            until_s: None,
+            spec: "gyro_drift_radps@3600:5e-8".into(),
+        };
+        let v = serde_json::to_value(&drift).unwrap();
+        assert_eq!((v["kind"].as_str(), v["param"].as_str(), v["step"].as_f64()), (Some("drift"), Some("gyro_drift_radps"), Some(5e-8)));
+        let r = Recovery { publishing_again_after_s: Some(0.05), recovered: true, ..Recovery::failed(0, "estimator", Some(9), String::new()) };
+        let v = serde_json::to_value(Recovery { why: None, ..r }).unwrap();
+        assert_eq!(v, json!({"fault": 0, "process": "estimator", "pid": 9, "recovered": true, "publishing_again_after_s": 0.05}));
+        let back: Injected = serde_json::from_value(serde_json::to_value(&kill).unwrap()).unwrap();
+        assert_eq!(back, kill);
+    }
+}
