@@ -308,8 +308,7 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
     let (published, published_s) = published(&dir.join("logs/sensor-sim.log")).unwrap_or((0, 0.0));
     let mut hops = load_hops(&dir.join("latency"))?;
     if spec.rate_hz.is_some() {
-        let nav_csv = dir.join("records/nav.csv");
-        hops.insert(STEADY_RAW_TO_NAV.to_string(), steady_raw_to_nav(&nav_csv, spec.warmup_samples)?);
+        hops.insert(STEADY_RAW_TO_NAV.to_string(), steady_raw_to_nav(&dir.join("records"), spec.warmup_samples)?);
     }
     Ok(RunResult {
         spec: spec.clone(),
@@ -390,31 +389,16 @@ fn stamp_s(line: &str) -> Option<f64> {
     Some(h * 3600.0 + m * 60.0 + s)
 }
 
-/// raw → nav of the samples with `seq ≥ warmup_samples`, from a recorder's `nav.csv` (columns `seq` and
-/// `latency_us`, found by name).
-pub fn steady_raw_to_nav(nav_csv: &Path, warmup_samples: u64) -> anyhow::Result<LatencyHistogram> {
-    let text = std::fs::read_to_string(nav_csv).with_context(|| format!("cannot read {}", nav_csv.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let column = |name: &str| {
-        header.iter().position(|h| *h == name).with_context(|| format!("{}: no column '{name}'", nav_csv.display()))
-    };
-    let (seq_col, latency_col) = (column("seq")?, column("latency_us")?);
+/// raw → nav of the samples with `seq ≥ warmup_samples`, from the `latency_us` column of a recorder's nav record
+/// in `records` (Arrow or CSV, read through `recorder::read_nav`).
+pub fn steady_raw_to_nav(records: &Path, warmup_samples: u64) -> anyhow::Result<LatencyHistogram> {
     let mut histogram = LatencyHistogram::new();
-    for (n, line) in lines.enumerate() {
-        let fields: Vec<&str> = line.split(',').collect();
-        let field = |col: usize| fields.get(col).copied().unwrap_or("");
-        let seq: u64 = field(seq_col)
-            .parse()
-            .with_context(|| format!("{}:{}: seq '{}' is not a number", nav_csv.display(), n + 2, field(seq_col)))?;
-        if seq < warmup_samples || field(latency_col).is_empty() {
-            continue;
+    recorder::read_nav(records, |row| {
+        if row.nav.seq >= warmup_samples && row.latency_us.is_finite() {
+            histogram.record_since(0, (row.latency_us * 1000.0).round() as u64);
         }
-        let latency_us: f64 = field(latency_col).parse().with_context(|| {
-            format!("{}:{}: latency_us '{}' is not a number", nav_csv.display(), n + 2, field(latency_col))
-        })?;
-        histogram.record_since(0, (latency_us * 1000.0).round() as u64);
-    }
+    })
+    .with_context(|| format!("the nav record in {}", records.display()))?;
     Ok(histogram)
 }
 
@@ -550,12 +534,19 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("selforg-bench-nav-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let csv = dir.join("nav.csv");
-        std::fs::write(&csv, "seq,t_s,latency_us\n0,0,5000\n1,0.001,40\n2,0.002,60\n3,0.003,\n").unwrap();
-        let h = steady_raw_to_nav(&csv, 1).unwrap();
+        let mut text = recorder::records::nav_header() + "\n";
+        for (seq, latency_us) in [(0, 5000.0), (1, 40.0), (2, 60.0), (3, f64::NAN)] {
+            let nav = protocol::payloads::NavSample { seq, t_s: seq as f64 * 1e-3, ..Default::default() };
+            recorder::records::write_nav_line(&mut text, &recorder::NavRow { nav, truth: None, latency_us });
+            text.push('\n');
+        }
+        std::fs::write(&csv, &text).unwrap();
+        let h = steady_raw_to_nav(&dir, 1).unwrap();
         assert_eq!(h.count(), 2, "seq 0 is warm-up, seq 3 has no latency");
         assert!(h.histogram().max() < 61_000, "the 5 ms warm-up sample is left out");
-        std::fs::write(&csv, "seq,t_s,latency_us\n0,0,abc\n").unwrap();
-        let err = steady_raw_to_nav(&csv, 0).err().expect("a bad latency is an error").to_string();
+        let bad: Vec<&str> = text.lines().take(2).collect();
+        std::fs::write(&csv, bad.join("\n").replace(",5000", ",abc") + "\n").unwrap();
+        let err = format!("{:#}", steady_raw_to_nav(&dir, 0).err().expect("a bad latency is an error"));
         assert!(err.contains("nav.csv:2") && err.contains("abc"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }

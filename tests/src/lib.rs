@@ -154,7 +154,8 @@ pub fn scenario(name: &str) -> PathBuf {
     root().join("scenarios").join(name)
 }
 
-/// One row of DIR/records/nav.csv: simulated time and the compensated / uncompensated position error [m].
+/// One row of the nav record (DIR/records/nav-*.arrow or nav.csv): simulated time and the compensated /
+/// uncompensated position error [m] (NaN without truth).
 #[derive(Debug, Clone, Copy)]
 pub struct NavError {
     pub t_s: f64,
@@ -162,19 +163,15 @@ pub struct NavError {
     pub uncompensated_position_m: f64,
 }
 
-/// The position errors of a run from DIR/records/nav.csv (columns found by their header names).
+/// The position errors of a run, read through the recorder's typed reader (`recorder::nav_rows`), by `seq`.
 pub fn nav_errors(dir: &Path) -> Vec<NavError> {
-    let path = dir.join("records").join("nav.csv");
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name} in {}", path.display()));
-    let (t, c, u) = (col("t_s"), col("compensated_error_position_m"), col("uncompensated_error_position_m"));
-    lines
-        .map(|line| {
-            let f: Vec<&str> = line.split(',').collect();
-            let num = |i: usize| f[i].parse::<f64>().unwrap_or(f64::NAN);
-            NavError { t_s: num(t), compensated_position_m: num(c), uncompensated_position_m: num(u) }
+    let records = dir.join("records");
+    let rows = recorder::nav_rows(&records).unwrap_or_else(|e| panic!("{}: {e}", records.display()));
+    rows.iter()
+        .map(|r| NavError {
+            t_s: r.nav.t_s,
+            compensated_position_m: r.compensated_error_position_m(),
+            uncompensated_position_m: r.uncompensated_error_position_m(),
         })
         .collect()
 }

@@ -94,7 +94,7 @@ fn num(v: &Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
 }
 
-/// One row of DIR/records/nav.csv.
+/// One row of the nav record.
 #[derive(Debug, Clone, Copy)]
 struct NavRow {
     seq: u64,
@@ -104,28 +104,19 @@ struct NavRow {
     compensated_position_m: f64,
 }
 
+/// The nav rows of a run by `seq`, through the recorder's typed reader (`recorder::nav_rows`).
 fn nav_rows(run: &Run) -> Vec<NavRow> {
-    let path = run.dir.join("records").join("nav.csv");
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
-    let (seq, t, degraded, id, comp) =
-        (col("seq"), col("t_s"), col("degraded"), col("compensation_id"), col("compensated_error_position_m"));
-    let mut rows: Vec<NavRow> = lines
-        .map(|line| {
-            let f: Vec<&str> = line.split(',').collect();
-            NavRow {
-                seq: f[seq].parse().expect("seq"),
-                t_s: f[t].parse().expect("t_s"),
-                degraded: f[degraded] != "0" && f[degraded] != "false",
-                compensation_id: f[id].parse().expect("compensation_id"),
-                compensated_position_m: f[comp].parse().unwrap_or(f64::NAN),
-            }
+    let records = run.dir.join("records");
+    let rows = recorder::nav_rows(&records).unwrap_or_else(|e| panic!("{}: {e}", records.display()));
+    rows.iter()
+        .map(|r| NavRow {
+            seq: r.nav.seq,
+            t_s: r.nav.t_s,
+            degraded: r.nav.degraded != 0,
+            compensation_id: r.nav.compensation_id,
+            compensated_position_m: r.compensated_error_position_m(),
         })
-        .collect();
-    rows.sort_by_key(|r| r.seq);
-    rows
+        .collect()
 }
 
 /// RMS of the compensated position error over the last cycle of the run.
@@ -307,8 +298,8 @@ fn sigkill_supervisor_keeps_its_tests() {
 /// estimate service's history before its first nav sample (so its first samples are compensated with the
 /// compensation in force, not degraded). The recorder got every raw sample; the nav samples missing are one
 /// contiguous block at the kill, no longer than what the sensor produced between the SIGKILL and the respawned
-/// compensator publishing again (+60 samples of slack for the samples it held when killed), and at least the
-/// launcher's first respawn delay (0.2 s) worth. The estimates are bit for bit those of the undisturbed run;
+/// compensator publishing again (+60 samples of slack for the samples it held when killed), and not empty
+/// (the launcher respawns at once, but a start takes time). The estimates are bit for bit those of the undisturbed run;
 /// the final compensated error is within 10%.
 #[test]
 fn sigkill_compensator_loses_only_its_downtime() {
@@ -328,7 +319,7 @@ fn sigkill_compensator_loses_only_its_downtime() {
     let down_s = num(&r["publishing_again_after_s"]);
     let n = missing.len() as f64;
     assert!(n <= down_s * SPEED + 60.0, "{n} nav samples missing for {down_s} s down");
-    assert!(n >= 0.2 * SPEED * 0.9, "{n} nav samples missing: less than the respawn delay");
+    assert!(n >= 1.0, "{n} nav samples missing: none, though the compensator was down");
     let before = rows.iter().rev().find(|r| r.seq < first).unwrap();
     let after = rows.iter().find(|r| r.seq > last).unwrap();
     assert!(after.compensation_id >= before.compensation_id && !after.degraded, "after the restart: {after:?}, before: {before:?}");
@@ -336,8 +327,9 @@ fn sigkill_compensator_loses_only_its_downtime() {
     assert_final_error_close(&base, &run);
 }
 
-/// SIGKILL the estimator twice in one run (t = 2100 s and 4500 s): two respawns, the second after a doubled
-/// delay (0.2 s, then 0.4 s: the first instance ran less than --stable-s), two recoveries; the compensation
+/// SIGKILL the estimator twice in one run (t = 2100 s and 4500 s): two respawns, the first at once, the
+/// second after the first backoff step (0 s, then 0.2 s: the first instance ran less than --stable-s), two
+/// recoveries; the compensation
 /// chain stays consistent, nav complete. The final compensated error within 25%, not 10%: each kill costs
 /// the part of its cycle before the restart, and the second falls in cycle 7, the full cycle that
 /// re-estimates the drift step of 1 h from what is left of it (measured: 24.2 m against 20.0 m; with the
@@ -348,7 +340,7 @@ fn sigkill_estimator_twice_in_one_run() {
         with_baseline("kill_estimator_twice", &short(), &["--kill", "estimator@sim=2100", "--kill", "estimator@sim=4500"]);
     assert_only_restarted(&run, &summary, "estimator", 2);
     let delays: Vec<f64> = summary["restarts"].as_array().unwrap().iter().map(|r| num(&r["delay_s"])).collect();
-    assert_eq!(delays, vec![0.2, 0.4]);
+    assert_eq!(delays, vec![0.0, 0.2]);
     recovery(&summary, 0);
     recovery(&summary, 1);
     assert_complete_nav(&summary, &run);
