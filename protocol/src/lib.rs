@@ -59,10 +59,10 @@
 //!
 //! Every data service is a publish-subscribe service (`ipc::Service`) plus an event service
 //! named `<name>/event` (and, for `raw`, `truth`, `nav`, the `<name>/attached` service of the
-//! attach handshake below). Each has exactly one publisher; a second one is refused. All processes
-//! open both with the settings below (`open_or_create`; the settings are requirements when the
-//! service exists, so they must match). The event service has `max_notifiers` 1 and
-//! `max_listeners` 8.
+//! attach handshake below and a second event service `<name>/batch`, see "Sending and waking").
+//! Each has exactly one publisher; a second one is refused. All processes open them with the
+//! settings below (`open_or_create`; the settings are requirements when the service exists, so
+//! they must match). Each event service has `max_notifiers` 1 and `max_listeners` 8.
 //!
 //! | service | payload (type name) | publisher | subscribers | history | subscriber buffer | safe overflow | max subscribers |
 //! |---|---|---|---|---|---|---|---|
@@ -104,17 +104,32 @@
 //!   gone), for at most [`ATTACH_TIMEOUT`] (10 s; then it warns and goes on).
 //! - Subscribers created after the publisher are connected at creation and need nothing.
 //!
-//! ## Sending and waking: the event pairing and the drain-after-wake rule
+//! ## Sending and waking: per sample or per batch, and the rules that lose no wake-up
 //!
-//! - Sender: loan a sample, write the payload, send it, then `notify()` the event service
-//!   (skipped when the sample reached no subscriber). iceoryx2 coalesces notifications: a
-//!   notify costs a system call only when the listener has consumed the previous one.
-//! - Receiver: attach the listener to a `WaitSet` (or use `Listener::timed_wait`). After each
-//!   wake-up, **first** consume the listener's notifications (`try_wait`), **then** receive
-//!   from the subscriber **until it is empty**. Samples left in the buffer do not trigger a
-//!   new wake-up; in this order no wake-up is lost. Also drain once right after creating the
-//!   ports (samples may have arrived before the listener existed). [`Waiter`] does the
-//!   listener part; the caller drains the receivers.
+//! A receiver chooses at subscription how it is woken ([`Wake`]): its listener is on
+//! `<name>/event` (every sample: the compensator's `raw`, and every receiver of `estimate` and
+//! `mode`) or on `<name>/batch` (once per batch: the estimator's `raw`, the recorder's `raw`,
+//! `truth`, `nav`). Only the per-sample wake-up is on the latency path (raw → compensator → nav).
+//!
+//! - Sender: loan a sample, write the payload, send it, then `notify()` `<name>/event`
+//!   (skipped when the sample reached no subscriber; iceoryx2 coalesces notifications: a
+//!   notify costs a system call only when the listener has consumed the previous one). Count
+//!   the sample towards the open batch; at [`services::BATCH_EVERY`] (128) samples notify
+//!   `<name>/batch` and start a new batch. Never leave a delivered sample un-notified on
+//!   `<name>/batch` for more than [`services::BATCH_MAX_AGE`] (5 ms): before sleeping (pacing) or
+//!   blocking in a wait, notify every batch that would be older by then (a waiting process wakes
+//!   up when its oldest open batch becomes due); while a send is blocked on a full subscriber,
+//!   notify both event services at the first retry and every 256th retry after it (the full
+//!   subscriber may be a batch receiver); notify the open batch when the sender stops.
+//! - Receiver: attach the listener to a `WaitSet`. After each wake-up receive from the
+//!   subscriber **until it is empty** (also once right after creating the ports: samples may
+//!   have arrived before the listener existed). **Before every block**, call `try_wait` on the
+//!   listener **until it reports no notification**, then look at the subscriber once more and
+//!   do not block if a sample is pending. iceoryx2 0.10's `ipc` event can lose a wake-up when a
+//!   notify races a `try_wait` (the listener is left NOTIFIED with an empty socket and never
+//!   becomes readable again; `iceoryx2-cal-0.10.0/src/event/common.rs`); the repeated
+//!   `try_wait` repairs that state, because the call that lost the race reports the racing
+//!   notification. [`Waiter`] does all of this; the caller drains the receivers.
 //!
 //! ## Payloads
 //!
