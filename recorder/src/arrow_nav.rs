@@ -5,9 +5,11 @@
 //! - `seq`, `compensation_id`: UInt64; `degraded`: Boolean; every other column Float64 in the SI unit of its
 //!   name. The truth columns (`true_*`, `uncompensated_error_*`, `compensated_error_*`) are null where the nav
 //!   sample has no truth sample (CSV: an empty field).
-//! - Record batches of at most [`BATCH_ROWS`] rows, so the writer's memory is bounded (≈ 10 MB); a partial batch
-//!   is written when [`ArrowNavWriter::flush`] finds the last batch older than [`FLUSH_INTERVAL`], so a recorder
-//!   killed with SIGKILL loses at most that much of its record.
+//! - Record batches of at most [`BATCH_ROWS`] rows, so the writer's memory is bounded (≈ 5 MB); the rows of a
+//!   partial batch are written at every cycle end ([`ArrowNavWriter::write_waiting`]) and when
+//!   [`ArrowNavWriter::flush`] (every second) finds the last batch older than [`FLUSH_INTERVAL`], so a recorder
+//!   killed with SIGKILL loses at most the rows since the last cycle end or the last 10 s, whichever is shorter
+//!   (and a slow paced run still writes batches of ≥ 10 s of rows, not one per second).
 //! - The file's footer is written when the recorder ends (complete, timed out or stopped by a signal). A file
 //!   without a footer (its recorder was killed) is still read, batch by batch up to the torn end, and the next
 //!   start of the recorder in that run rewrites it as a valid file ([`repair`]).
@@ -31,8 +33,9 @@ use crate::error::RecorderError;
 use crate::join::NavRow;
 use crate::records::NAV_COLUMNS;
 
-/// Rows per record batch (64 Ki: ≈ 10 MB of columns).
-pub const BATCH_ROWS: usize = 1 << 16;
+/// Rows per record batch (16 Ki: ≈ 2.4 MB of columns; the writer encodes a batch into one more buffer of that
+/// size, so the record costs the recorder ≈ 5 MB whatever the run's length).
+pub const BATCH_ROWS: usize = 1 << 14;
 
 /// Longest wall time a row waits in memory before [`ArrowNavWriter::flush`] writes a partial batch.
 pub const FLUSH_INTERVAL: Duration = Duration::from_secs(10);
