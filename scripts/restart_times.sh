@@ -6,18 +6,19 @@
 #
 # One paced pipeline run (a long no-fault scenario at 1200 simulated s per wall s) with kills in rotation
 # (sensor-sim, estimator, compensator, supervisor, sensor-sim, …) every --spacing-s wall seconds (default 1.2),
-# so each process is killed every 4 × spacing seconds and has run longer than launch.sh's --stable-s (1 s here)
-# by then: every respawn uses the first backoff delay, 0.2 s, which the measured times include.
+# so each process is killed every 4 × spacing seconds and has run longer than the launcher's --stable-s (1 s
+# here) by then: every respawn is a first failure, which the restart policy restarts at once (delay 0).
 #
-# "Publishing again" is the respawned process's first publication, timed by the UTC stamp of the line it logs
-# then ("first sample published since start (pid N)"); the kill is timed by launch.sh just before the signal:
+# "Publishing again" is the respawned process's first publication, the CLOCK_MONOTONIC stamp in the status
+# file it writes then (DIR/status/NAME.json, runtime::status); the kill is stamped by the launcher just before
+# the signal (faults.json → recoveries → publishing_again_after_s):
 #   sensor-sim   its first raw sample (it resumes from its checkpoint)
 #   estimator    its last estimate, published again right after the restore (the next new one comes at the
 #                next cycle end, a matter of the scenario)
 #   supervisor   its last mode command, published again right after the restore
 #   compensator  its first nav sample (after it has taken the latest estimate from the history)
-# The output also has when launch.sh saw the new pid ("respawned_s"), the respawn delays it used, the machine
-# and its load before the run. The run directory stays in target/restart-times/run for inspection.
+# The output also has when the launcher had started the new instance ("respawned_s"), the respawn delays it
+# used, the machine and its load before the run. The run directory stays in target/restart-times/run. Needs jq.
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -51,43 +52,25 @@ for ((k = 0; k < TOTAL; k++)); do
 done
 
 LOAD_BEFORE=$(cut -d' ' -f1 /proc/loadavg)
-(cd "$ROOT" && cargo build --release --quiet --bins -p sensor-sim -p estimator -p compensator -p supervisor -p recorder -p protocol)
+(cd "$ROOT" && cargo build --release --quiet --bins)
 echo "restart_times.sh: $TOTAL kills over about ${WALL}s of a paced run (run directory $WORK/run)" >&2
 "$ROOT/launch.sh" --no-build --scenario "$WORK/scenario.toml" --out "$WORK/run" --prefix "restart-times-$$" \
-  --speed "$SPEED" --max-restarts "$TOTAL" --stable-s 1 "${ARGS[@]}" > "$WORK/launch.out" 2> "$WORK/launch.err" || {
+  --speed "$SPEED" --max-restarts "$TOTAL" --stable-s 1 --progress never "${ARGS[@]}" > "$WORK/launch.out" 2> "$WORK/launch.err" || {
   echo "restart_times.sh: launch.sh failed:" >&2; tail -20 "$WORK/launch.err" >&2; exit 1; }
 
-MACHINE=$(printf '{"cpus": %s, "cpu": "%s", "kernel": "%s"}' "$(nproc)" \
-  "$(grep -m1 'model name' /proc/cpuinfo | sed 's/.*: //; s/"/\\"/g')" "$(uname -r)")
-awk -v machine="$MACHINE" -v kills="$KILLS" -v spacing="$SPACING" -v load="$LOAD_BEFORE" '
-  function field(line, key,   m) {
-    if (match(line, "\"" key "\": [^,}]*")) { m = substr(line, RSTART, RLENGTH); sub(/^[^:]*: /, "", m); gsub(/"/, "", m); return m }
-    return ""
-  }
-  function sort(a, n,   i, j, t) { for (i = 2; i <= n; i++) { t = a[i]; for (j = i - 1; j >= 1 && a[j] > t; j--) a[j + 1] = a[j]; a[j + 1] = t } }
-  function median(a, n) { return n % 2 ? a[(n + 1) / 2] : (a[n / 2] + a[n / 2 + 1]) / 2 }
-  {
-    p = field($0, "process")
-    if (field($0, "recovered") != "true" || field($0, "publishing_again_after_s") == "") { failed[p]++; next }
-    n[p]++; t[p, n[p]] = field($0, "publishing_again_after_s"); r[p, n[p]] = field($0, "respawned_after_s")
-  }
-  END {
-    printf "{\n  \"machine\": %s,\n  \"kills_per_process\": %d,\n  \"spacing_s\": %s,\n  \"respawn_delay_s\": 0.2,\n  \"load_average_1min_before\": %s,\n  \"processes\": {", machine, kills, spacing, load
-    split("sensor-sim estimator compensator supervisor", names, " ")
-    for (k = 1; k <= 4; k++) {
-      p = names[k]; m = n[p] + 0
-      for (i = 1; i <= m; i++) { a[i] = t[p, i] + 0; b[i] = r[p, i] + 0 }
-      sort(a, m); sort(b, m)
-      printf "%s\n    \"%s\": {\"kills\": %d, \"not_recovered\": %d", (k > 1 ? "," : ""), p, m + failed[p], failed[p] + 0
-      if (m > 0) printf ", \"publishing_again_s\": {\"median\": %.3f, \"max\": %.3f, \"min\": %.3f}, \"respawned_s\": {\"median\": %.3f, \"max\": %.3f}", median(a, m), a[m], a[1], median(b, m), b[m]
-      printf ", \"samples_s\": ["
-      for (i = 1; i <= m; i++) printf "%s%.3f", (i > 1 ? ", " : ""), t[p, i]
-      printf "]}"
-    }
-    printf "\n  }\n}\n"
-  }' "$WORK/run/recoveries.jsonl" > "$OUT_FILE.tmp"
-# The respawn delays launch.sh used (all 0.2 s when every process ran --stable-s between its kills).
-DELAYS=$(awk '{ print $5 }' "$WORK/run/restarts.log" | sort | uniq -c | awk '{ printf "%s\"%s\": %s", (NR > 1 ? ", " : ""), $2, $1 }')
-sed "s|^  \"respawn_delay_s\": 0.2,|  \"respawn_delays_s\": {$DELAYS},|" "$OUT_FILE.tmp" > "$OUT_FILE" && rm -f "$OUT_FILE.tmp"
+jq -n --slurpfile f "$WORK/run/faults.json" --slurpfile r "$WORK/run/restarts.json" \
+  --arg cpu "$(grep -m1 'model name' /proc/cpuinfo | sed 's/.*: //')" --arg kernel "$(uname -r)" \
+  --argjson cpus "$(nproc)" --argjson kills "$KILLS" --argjson spacing "$SPACING" --argjson load "$LOAD_BEFORE" '
+  def median: sort | if length == 0 then null elif length % 2 == 1 then .[length / 2 | floor] else (.[length / 2 - 1] + .[length / 2]) / 2 end;
+  ($f[0].recoveries) as $rec |
+  {machine: {cpus: $cpus, cpu: $cpu, kernel: $kernel}, kills_per_process: $kills, spacing_s: $spacing,
+   respawn_delays_s: ($r[0] | group_by(.delay_s) | map({key: (.[0].delay_s | tostring), value: length}) | from_entries),
+   load_average_1min_before: $load,
+   processes: (["sensor-sim", "estimator", "compensator", "supervisor"] | map(. as $p |
+     ($rec | map(select(.process == $p))) as $all | ($all | map(select(.recovered))) as $ok |
+     {key: $p, value: {kills: ($all | length), not_recovered: (($all | length) - ($ok | length)),
+       publishing_again_s: {median: ($ok | map(.publishing_again_after_s) | median), max: ($ok | map(.publishing_again_after_s) | max), min: ($ok | map(.publishing_again_after_s) | min)},
+       respawned_s: {median: ($ok | map(.respawned_after_s) | median), max: ($ok | map(.respawned_after_s) | max)},
+       samples_s: ($ok | map(.publishing_again_after_s))}}) | from_entries)}' > "$OUT_FILE"
 cat "$OUT_FILE"
 echo "restart_times.sh: written to $OUT_FILE" >&2

@@ -1,9 +1,9 @@
 //! Progress while a run goes on: simulated time, samples per second, cycle, mode and the time left.
 //!
 //! Read from what the processes write anyway: sensor-sim's checkpoint (`next_seq`, `next_t_s`, every 100 ms of
-//! wall time) and the estimator's (`cycle`, `active_mask`, at every cycle end); a `DIR/progress.json` from the
-//! recorder, if there is one, is preferred for the simulated time and the sample count (its keys `t_s` and
-//! `samples`, optional). Samples per second is the rate since the previous line; the time left is
+//! wall time) and the estimator's (`cycle`, `active_mask`, at every cycle end); the recorder's
+//! `DIR/progress.json`, if there is one, is preferred (its keys `samples`, `sim_t_s`, `cycles`, `mode`: what
+//! has been recorded). Samples per second is the rate since the previous line; the time left is
 //! (samples left) / (that rate). On a terminal the line is rewritten in place a few times a second; otherwise
 //! a line is printed every few seconds.
 
@@ -47,13 +47,15 @@ impl Snapshot {
             s.samples = Some(seq);
             s.t_s = Some(t);
         }
-        if let Some(p) = read_json(&run_dir.join("progress.json")) {
-            s.samples = p["samples"].as_u64().or(s.samples);
-            s.t_s = p["t_s"].as_f64().or(s.t_s);
-        }
         if let Some((cycle, full)) = estimator_cycle(run_dir) {
             s.cycle = Some(cycle);
             s.full = Some(full);
+        }
+        if let Some(p) = read_json(&run_dir.join("progress.json")) {
+            s.samples = p["samples"].as_u64().or(s.samples);
+            s.t_s = p["sim_t_s"].as_f64().or(s.t_s);
+            s.cycle = p["cycles"].as_u64().or(s.cycle);
+            s.full = p["mode"].as_str().map(|m| m == "full").or(s.full);
         }
         s
     }

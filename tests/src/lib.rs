@@ -17,10 +17,15 @@ pub fn root() -> PathBuf {
 
 /// The directory of the binaries of the profile these tests were built with; built once per test process
 /// (`cargo build --bins`, a no-op when they are up to date), so the tests never run stale binaries.
+/// `SELFORG_TESTS_PREBUILT=1` skips the build (for sessions whose tree others keep changing meanwhile).
 pub fn bin_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let release = !cfg!(debug_assertions);
+        let target = std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| root().join("target"));
+        if std::env::var_os("SELFORG_TESTS_PREBUILT").is_some_and(|v| v == "1") {
+            return target.join(if release { "release" } else { "debug" });
+        }
         let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
         cargo.current_dir(root()).args(["build", "--quiet", "--bins"]);
         if release {
