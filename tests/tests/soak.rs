@@ -58,10 +58,7 @@ fn millions_of_samples_without_a_lost_wake_up_in_bounded_memory() {
         let path = run.dir.join("stats").join(format!("{name}.json"));
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let stats: serde_json::Value = serde_json::from_str(&text).unwrap();
-        // The recorder's stats file is its helper's; every other process must report the count.
-        if name != "recorder" || stats.get("tick_found_data").is_some() {
-            assert_eq!(stats["tick_found_data"].as_u64(), Some(0), "{name}: a tick found data waiting: {text}");
-        }
+        assert_eq!(stats["tick_found_data"].as_u64(), Some(0), "{name}: a tick found data waiting: {text}");
         let rss = stats["max_rss_kib"].as_u64().unwrap_or_else(|| panic!("{name}: no max_rss_kib: {text}"));
         assert!(rss > 0 && rss <= MAX_RSS_KIB, "{name}: max RSS {rss} KiB");
     }
