@@ -234,7 +234,8 @@ fn sigkill_sensor_sim_resumes_where_it_was() {
 /// cycle, mode and cumulative compensation from its checkpoint and publishes its last estimate again (the
 /// recorder sees the same estimate, the supervisor an estimate already seen); the open cycle restarts with
 /// the samples that still come. The compensator never stops: nav is complete, flagged degraded while the
-/// estimator is down (no more of those samples than its downtime holds, plus 50 ms for the liveness check).
+/// estimator is down (no more of those samples than its downtime holds, plus 50 ms for the liveness check;
+/// possibly none, as the launcher respawns at once).
 /// Cycles before the kill are identical to the undisturbed run; the compensation id never repeats with other
 /// values; the final compensated error is within 10%.
 #[test]
@@ -250,7 +251,9 @@ fn sigkill_estimator_keeps_compensation_and_mode() {
     assert_compensation_chain(&summary);
     let degraded = count(&stats(&run, "compensator")["nav_degraded_upstream_down"]);
     let down_s = num(&r["publishing_again_after_s"]);
-    assert!(degraded > 0 && degraded as f64 <= (down_s + 0.05) * SPEED, "{degraded} nav samples flagged for {down_s} s down");
+    // At most its downtime's worth (+ 50 ms, the liveness check's period); none when the respawned instance's
+    // node is up before the check noticed the old one gone (the launcher respawns at once).
+    assert!(degraded as f64 <= (down_s + 0.05) * SPEED, "{degraded} nav samples flagged for {down_s} s down");
     assert_final_error_close(&base, &run);
 }
 
