@@ -1,5 +1,5 @@
 //! The per-sample record as Arrow IPC files (Feather v2): `DIR/records/nav-000.arrow`, `nav-001.arrow`, … — one
-//! file per start of the recorder, the columns of [`NAV_COLUMNS`](crate::records::NAV_COLUMNS) with native types.
+//! file per start of the recorder, the columns of [`NAV_COLUMNS`] with native types.
 //!
 //! # Format
 //! - `seq`, `compensation_id`: UInt64; `degraded`: Boolean; every other column Float64 in the SI unit of its

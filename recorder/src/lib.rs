@@ -1,37 +1,60 @@
 //! The recorder process of selforg: it listens to the whole pipeline (`raw`, `truth`, `estimate`, `mode`,
-//! `nav`), writes CSV records, measures latency, joins the navigation solution with the truth, and at the end of
-//! a run writes `summary.json` and two SVG pictures into the run directory.
+//! `nav`), joins the navigation solution with the truth, writes the records (the nav record as Arrow IPC or CSV),
+//! measures latency, keeps the run's statistics and the pictures' data streaming, and at the end of a run writes
+//! `summary.json` and the SVG pictures into the run directory. Its memory does not grow with the run.
 //!
 //! # Layout
 //! - [`recorder`]: [`Recorder`], the state without IPC: `on_raw`, `on_truth`, `on_nav`, `on_estimate`, `on_mode`,
-//!   `finish`; counts ([`SampleCounts`]), completeness, latency histograms, error statistics.
+//!   `finish`; counts ([`SampleCounts`]), completeness, latency histograms, error statistics, the decimation.
 //! - [`join`]: the bounded nav/truth join by `seq` and [`NavRow`] (one joined sample, its error definitions).
-//! - [`stats`]: [`SeqSet`] (sequence numbers seen: gaps, duplicates, coverage) and RMS / max of error series.
-//! - [`records`]: the CSV files `nav.csv`, `cycles.csv`, `modes.csv` (columns, line formatting), the [`Sink`]
-//!   trait and [`CsvSink`].
+//! - [`stats`]: [`SeqSet`] (sequence numbers seen, as ranges: gaps, duplicates, coverage) and RMS / max of error
+//!   series, both streaming.
+//! - [`decimate`]: [`Decimation`], per column of the time axis the extremes of each series the position picture
+//!   draws; saved as `records/decimation.json`.
+//! - [`records`]: the [`Sink`] trait, [`RecordSink`] (the nav record by `[record]`: all / every N-th / none,
+//!   Arrow or CSV; `cycles.csv`, `modes.csv`), the CSV columns and line formats.
+//! - [`arrow_nav`]: the nav record as Arrow IPC files (`nav-NNN.arrow`, one per recorder start): schema, batched
+//!   writer, reader of complete and torn files, repair.
+//! - [`nav_reader`]: the one typed reader of the nav record, whichever its format ([`read_nav`], [`nav_rows`]).
 //! - [`summary`]: `summary.json` ([`Summary`]): cycles, mode switches and their reasons (from the supervisor's
-//!   `decisions.jsonl` or the commands), error, counts, latency of every hop, restarts and faults.
-//! - [`plot`]: `position_error.svg` and `sprt.svg` from the CSV records (plotters, SVG backend only).
-//! - [`table`]: a small CSV reader for `recorder plot`.
+//!   `decisions.jsonl` or the commands), error, counts, latency of every hop with its expected count, restarts
+//!   and faults.
+//! - [`plot`]: `position_error.svg` (from the decimation) and `sprt.svg` (plotters, SVG backend only).
+//! - [`table`]: a small CSV reader for the per-cycle files (`cycles.csv`, `modes.csv`, `sprt.csv`).
 //! - [`report`]: `recorder report`, `summary.json` as a short text (launch.sh prints it).
-//! - [`resume`]: the recorder's checkpoint; a restarted recorder reads its records back and appends to them.
-//! - [`run`](mod@run): the IPC loop of `recorder run` (waiting, draining, when a run ends).
+//! - [`resume`]: the recorder's checkpoint; a restarted recorder streams its records back and continues them.
+//! - [`progress`]: `DIR/progress.json`, rewritten ≤ 4 times a second off the data path.
+//! - [`usage`]: peak RSS and CPU time (`getrusage`) for `DIR/stats/recorder.json`.
+//! - [`run`](mod@run): the IPC loop of `recorder run` (waiting, bounded draining, when a run ends).
 //! - [`error`]: the one error type, [`RecorderError`], each variant naming its file or value.
 //! - `main.rs`: the command line: `recorder run`, `recorder plot`, `recorder report`.
 //!
 //! # Files of the run directory
 //! ```text
-//! DIR/records/nav.csv        one row per nav sample, joined with truth       (written)
-//! DIR/records/cycles.csv     one row per distinct estimate                   (written)
-//! DIR/records/modes.csv      one row per mode command                        (written)
-//! DIR/records/decisions.jsonl, sprt.csv                                      (read; the supervisor's)
+//! DIR/records/nav-NNN.arrow  one row per nav sample (by [record] nav), joined with truth, per start (written)
+//!   or DIR/records/nav.csv   the same as CSV ([record] format = "csv")                            (written)
+//! DIR/records/cycles.csv     one row per distinct estimate                                       (written)
+//! DIR/records/modes.csv      one row per mode command                                            (written)
+//! DIR/records/decimation.json  the position picture's data (≈ 0.57 MB)                           (written)
+//! DIR/records/decisions.jsonl, sprt.csv                                                          (read; the supervisor's)
 //! DIR/latency/raw_to_nav.hdr, raw_to_nav_intended.hdr, raw_to_recorder.hdr,
-//!   nav_to_recorder.hdr                                                      (written)
-//! DIR/latency/*.hdr          the other processes' hops                       (read)
-//! DIR/restarts.json, faults.json, faults.jsonl                               (read; the launcher's)
-//! DIR/checkpoints/recorder.json  prefix, scenario, starts, finished          (written)
-//! DIR/summary.json, position_error.svg, sprt.svg                             (written at the end)
+//!   nav_to_recorder.hdr                                                                          (written)
+//! DIR/latency/*.hdr          the other processes' hops                                           (read)
+//! DIR/restarts.json, faults.json, faults.jsonl                                                   (read; the launcher's)
+//! DIR/checkpoints/recorder.json  prefix, scenario, starts, finished                              (written)
+//! DIR/progress.json          progress while running (below)                                      (written)
+//! DIR/stats/recorder.json    max_rss_kib, cpu_s, cpu_ns_per_sample, rows written, … at exit      (written)
+//! DIR/summary.json, position_error.svg, sprt.svg                                                 (written at the end)
 //! ```
+//!
+//! # `DIR/progress.json`
+//! One JSON object, replaced atomically at most every 250 ms while data flows and once more at the end
+//! ([`progress::Progress`]): `wall_s` (since this recorder start), `samples` (distinct nav samples recorded,
+//! restored ones included), `samples_expected`, `samples_per_s` (since the previous write), `sim_t_s` (newest
+//! nav sample, null before the first), `duration_s`, `cycles` (newest estimate's cycle + 1), `cycles_expected`,
+//! `mode` (`full`/`reduced` of the newest estimate, null before the first), `lost` (raw samples never received
+//! so far), `eta_s` (wall seconds left at the current rate, null while unknown), `finished` (true once the
+//! summary is written).
 //!
 //! # Units
 //! SI throughout, as in the column and key names: `_s` simulated seconds, `_m` metres, `_mps` m/s, `_rad`
@@ -41,6 +64,7 @@ pub mod arrow_nav;
 pub mod decimate;
 pub mod error;
 pub mod join;
+pub mod meters;
 pub mod nav_reader;
 pub mod plot;
 pub mod progress;

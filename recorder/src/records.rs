@@ -1,5 +1,5 @@
 //! The records of a run under `DIR/records/`: the per-sample nav record (Arrow IPC files `nav-NNN.arrow`, see
-//! [`arrow_nav`](crate::arrow_nav), or `nav.csv`; all samples, every N-th or none, by the scenario's `[record]`
+//! [`arrow_nav`], or `nav.csv`; all samples, every N-th or none, by the scenario's `[record]`
 //! table), `cycles.csv` (one row per distinct estimate) and `modes.csv` (one row per mode command), each CSV
 //! with a header line.
 //!
@@ -302,7 +302,7 @@ impl CsvFile {
 /// Where the nav rows go.
 enum NavOut {
     Csv { file: CsvFile, line: String },
-    Arrow(ArrowNavWriter<BufWriter<File>>),
+    Arrow(Box<ArrowNavWriter<BufWriter<File>>>),
     None,
 }
 
@@ -332,7 +332,7 @@ impl RecordSink {
         let nav = match (record.nav, record.format) {
             (NavSelection::None, _) => NavOut::None,
             (_, RecordFormat::Csv) => NavOut::Csv { file: CsvFile::create(dir.join(NAV_CSV), &nav_header())?, line: String::with_capacity(512) },
-            (_, RecordFormat::Arrow) => NavOut::Arrow(ArrowNavWriter::create(&dir.join(arrow_nav::file_name(0)))?),
+            (_, RecordFormat::Arrow) => NavOut::Arrow(Box::new(ArrowNavWriter::create(&dir.join(arrow_nav::file_name(0)))?)),
         };
         Ok(RecordSink {
             selection: record.nav,
@@ -353,7 +353,7 @@ impl RecordSink {
             (_, RecordFormat::Csv) => NavOut::Csv { file: CsvFile::append(dir.join(NAV_CSV), &nav_header())?, line: String::with_capacity(512) },
             (_, RecordFormat::Arrow) => {
                 let next = arrow_nav::files(dir)?.len();
-                NavOut::Arrow(ArrowNavWriter::create(&dir.join(arrow_nav::file_name(next)))?)
+                NavOut::Arrow(Box::new(ArrowNavWriter::create(&dir.join(arrow_nav::file_name(next)))?))
             }
         };
         Ok(RecordSink {

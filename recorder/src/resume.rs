@@ -93,17 +93,26 @@ pub struct Restored {
     pub modes: usize,
 }
 
+/// What [`repair_nav`] found: the nav record's files, and the files it rewrote with the rows each kept.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct EarlierNav {
+    /// The nav record files of the earlier starts, in order.
+    pub files: Vec<PathBuf>,
+    /// Arrow files that had no footer and were rewritten, with their rows.
+    pub repaired: Vec<(PathBuf, u64)>,
+}
+
 /// Prepares the nav record of an earlier start in `records` for reading back: Arrow files without a footer
-/// (their recorder was killed) are rewritten as valid files ([`arrow_nav::repair`]). Returns the record's files
-/// and, per repaired file, its name and the rows it kept. Call it before the new start creates its own file.
-pub fn repair_nav(records: &Path) -> Result<(Vec<PathBuf>, Vec<(PathBuf, u64)>), RecorderError> {
+/// (their recorder was killed) are rewritten as valid files ([`arrow_nav::repair`]). Call it before the new
+/// start creates its own file.
+pub fn repair_nav(records: &Path) -> Result<EarlierNav, RecorderError> {
     let mut repaired = Vec::new();
     for path in arrow_nav::files(records)? {
         if let Some(rows) = arrow_nav::repair(&path)? {
             repaired.push((path, rows));
         }
     }
-    Ok((nav_reader::record_files(records)?, repaired))
+    Ok(EarlierNav { files: nav_reader::record_files(records)?, repaired })
 }
 
 /// Feeds the records of an earlier start in `run_dir` into `recorder` (see the module docs): the nav rows of
@@ -285,7 +294,7 @@ mod tests {
             std::fs::write(&nav_path, text).unwrap();
         }
 
-        let (nav_files, repaired) = repair_nav(&records).unwrap();
+        let EarlierNav { files: nav_files, repaired } = repair_nav(&records).unwrap();
         assert_eq!(repaired.len(), usize::from(format == RecordFormat::Arrow), "{repaired:?}");
         let mut second = Recorder::new(expected, RecordSink::append(&records, record).unwrap());
         let restored = restore(&mut second, &run_dir, &nav_files).unwrap();

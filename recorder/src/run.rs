@@ -111,7 +111,7 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     // A restart reads the earlier starts' nav record back: repair it before this start adds its own file.
     let nav_files = match resuming {
         Some(_) => {
-            let (files, repaired) = resume::repair_nav(&records)?;
+            let resume::EarlierNav { files, repaired } = resume::repair_nav(&records)?;
             for (path, rows) in repaired {
                 runtime::log!(PROCESS, "{}: no footer (its recorder was killed): rewritten with its {rows} complete rows", path.display());
             }
