@@ -2,7 +2,7 @@
 # Measures, for each of sensor-sim, estimator, compensator and supervisor, the time from SIGKILL to the
 # process respawned by launch.sh publishing again, over KILLS kills each (default 20), and writes JSON.
 #
-#   scripts/restart_times.sh [--kills N] [--out FILE] [--spacing-s S]
+#   scripts/restart_times.sh [--kills N] [--out FILE] [--spacing-s S] [--no-build]
 #
 # One paced pipeline run (a long no-fault scenario at 1200 simulated s per wall s) with kills in rotation
 # (sensor-sim, estimator, compensator, supervisor, sensor-sim, …) every --spacing-s wall seconds (default 1.2),
@@ -25,11 +25,13 @@ ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 KILLS=20
 OUT_FILE="$ROOT/target/restart_times.json"
 SPACING=1.2
+BUILD=1
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --kills) KILLS=$2; shift 2 ;;
     --out) OUT_FILE=$2; shift 2 ;;
     --spacing-s) SPACING=$2; shift 2 ;;
+    --no-build) BUILD=0; shift ;;
     -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "restart_times.sh: unknown option '$1'" >&2; exit 2 ;;
   esac
@@ -52,7 +54,7 @@ for ((k = 0; k < TOTAL; k++)); do
 done
 
 LOAD_BEFORE=$(cut -d' ' -f1 /proc/loadavg)
-(cd "$ROOT" && cargo build --release --quiet --bins)
+[[ $BUILD -eq 0 ]] || (cd "$ROOT" && cargo build --release --quiet --bins)
 echo "restart_times.sh: $TOTAL kills over about ${WALL}s of a paced run (run directory $WORK/run)" >&2
 "$ROOT/launch.sh" --no-build --scenario "$WORK/scenario.toml" --out "$WORK/run" --prefix "restart-times-$$" \
   --speed "$SPEED" --max-restarts "$TOTAL" --stable-s 1 --progress never "${ARGS[@]}" > "$WORK/launch.out" 2> "$WORK/launch.err" || {
