@@ -114,6 +114,9 @@ pub struct MeterState {
     pub collapse: VarianceSprt,
     pub passing_cycles: u32,
     pub last_reading_t_s: Option<f64>,
+    /// The σ its last reading claimed.
+    #[serde(default)]
+    pub sigma_nominal: Option<f64>,
 }
 
 impl MeterState {
@@ -125,6 +128,7 @@ impl MeterState {
             collapse: VarianceSprt::new(settings.lambda_collapse, settings.alpha, settings.beta),
             passing_cycles: 0,
             last_reading_t_s: None,
+            sigma_nominal: None,
         }
     }
 }
@@ -268,7 +272,10 @@ impl Meters {
         let open = &self.open[k];
         let state = &mut self.states[k];
         let before = state.status;
-        let sigma_nominal = if open.sigma_nominal.is_finite() { open.sigma_nominal } else { f64::NAN };
+        if open.sigma_nominal.is_finite() {
+            state.sigma_nominal = Some(open.sigma_nominal);
+        }
+        let sigma_nominal = state.sigma_nominal.unwrap_or(f64::NAN);
         let split = change_point(&open.squares, &open.terms, state.noise.ln_upper);
         let part = |range: std::ops::Range<usize>| {
             let n: u64 = open.terms[range.clone()].iter().sum();

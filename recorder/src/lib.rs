@@ -64,6 +64,7 @@ pub mod arrow_nav;
 pub mod decimate;
 pub mod error;
 pub mod join;
+pub mod meters;
 pub mod nav_reader;
 pub mod plot;
 pub mod progress;

@@ -223,7 +223,9 @@ pub fn plot_run(
     draw_position_error(&position, &PositionLines::of(decimation), &modes, faults, end_s)?;
     let sprt_path = run_dir.file(SPRT_SVG);
     draw_sprt(&sprt_path, sprt.as_deref(), &modes, faults, end_s)?;
-    Ok(vec![position, sprt_path])
+    let mut files = vec![position, sprt_path];
+    files.extend(crate::meters::plot(&run_dir.file(crate::meters::METERS_SVG), &run_dir.summary())?);
+    Ok(files)
 }
 
 fn plot_error(path: &Path) -> impl Fn(String) -> RecorderError + '_ {

@@ -200,6 +200,9 @@ pub struct CycleSummary {
     pub compensation_id: u64,
     /// Last mode command applied (0 = none).
     pub mode_command_seq: u64,
+    /// The meters: in use, re-formed parameters, and per meter its state, σ used and tests
+    /// ([`crate::meters::cycle_meters`]).
+    pub meters: Value,
 }
 
 impl CycleSummary {
@@ -226,6 +229,7 @@ impl CycleSummary {
             dof: e.dof,
             compensation_id: e.compensation_id,
             mode_command_seq: e.mode_command_seq,
+            meters: crate::meters::cycle_meters(e),
         }
     }
 }
@@ -280,10 +284,12 @@ pub struct Summary {
     pub cycles: Vec<CycleSummary>,
     /// Mode switches.
     pub switches: Vec<Switch>,
+    /// The meters' exclusions, re-weightings and re-admissions ([`crate::meters::meter_events`]).
+    pub meter_events: Vec<crate::meters::MeterEventRecord>,
     /// Navigation error against truth.
     pub nav_error: NavErrorSection,
-    /// Counts.
-    pub samples: SampleCounts,
+    /// Counts, with the readings the meters' gate rejected (`gated`).
+    pub samples: crate::meters::SamplesWithGated<SampleCounts>,
     /// Latency per hop \[µs\] by file stem: `p50`, `p90`, `p99`, `p999`, `max`, `count`, and `expected_count`
     /// (see [`expected_count`]).
     pub latency_us: Map<String, Value>,
@@ -342,12 +348,13 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
         recorder_starts: cx.recorder_starts,
         cycles: recorder.estimates().values().map(CycleSummary::of).collect(),
         switches: switches(recorder.estimates(), recorder.commands(), &decisions),
+        meter_events: crate::meters::meter_events(recorder.estimates()),
         nav_error: NavErrorSection {
             uncompensated: recorder.uncompensated().report(),
             compensated: recorder.compensated().report(),
             compensated_nominal: recorder.compensated_nominal().report(),
         },
-        samples: recorder.counts(),
+        samples: crate::meters::SamplesWithGated { counts: recorder.counts(), gated: crate::meters::gated(recorder.estimates()) },
         latency_us,
         restarts,
         faults,
@@ -652,6 +659,7 @@ mod tests {
                 "recorder_starts",
                 "cycles",
                 "switches",
+                "meter_events",
                 "nav_error",
                 "samples",
                 "latency_us",
