@@ -320,11 +320,9 @@ fn stress_consume(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         // One waiter per "cycle": rebuilt every `rebuild_every` samples, as the processes do at
         // their cycle boundaries.
         let mut waiter = bus.waiter(&[&raw])?.with_interval(interval)?;
-        let cycle_end = if args.rebuild_every > 0 {
-            (received / args.rebuild_every + 1) * args.rebuild_every
-        } else {
-            u64::MAX
-        };
+        let cycle_end = received
+            .checked_div(args.rebuild_every)
+            .map_or(u64::MAX, |cycles| (cycles + 1) * args.rebuild_every);
         while received < args.count.min(cycle_end) {
             if waiter.wait()? == WaitOutcome::Stop {
                 break 'run;

@@ -29,7 +29,7 @@ fn iceoryx2_event_loses_a_wake_up_under_racing_try_wait() {
     let event = listener_node.service_builder(&name).event().open_or_create().unwrap();
     let listener = event.listener_builder().create().unwrap();
     let notifier_thread = {
-        let (config, notified, done, name) = (config.clone(), notified.clone(), done.clone(), name.clone());
+        let (config, notified, done, name) = (config.clone(), notified.clone(), done.clone(), name);
         std::thread::spawn(move || {
             let node = NodeBuilder::new().config(&config).create::<ipc::Service>().unwrap();
             let event = node.service_builder(&name).event().open_or_create().unwrap();
