@@ -187,7 +187,21 @@ fn prepare_dir(plan: &Plan) -> Result<PathBuf, RunError> {
     }
     let path = run_scenario_path(&dir);
     std::fs::write(&path, &plan.scenario.text).map_err(io(&path))?;
+    write_iceoryx2_config(&dir, &plan.prefix).map_err(io(&dir.join("config")))?;
     Ok(dir)
+}
+
+/// `DIR/config/iceoryx2.toml`: the iceoryx2 configuration of the run's prefix (`global.prefix = "<prefix>_"`),
+/// where iceoryx2's tools look for a config first (`./config/iceoryx2.toml`), so `cd DIR && iox2 service list`
+/// (crate `iceoryx2-cli` 0.10) inspects the live run.
+fn write_iceoryx2_config(dir: &Path, prefix: &str) -> std::io::Result<()> {
+    let config = protocol::iceoryx2_config(prefix).map_err(std::io::Error::other)?;
+    let text = toml::to_string(&config).map_err(std::io::Error::other)?;
+    std::fs::create_dir_all(dir.join("config"))?;
+    std::fs::write(
+        dir.join("config/iceoryx2.toml"),
+        format!("# iceoryx2's configuration of this run (prefix {prefix}): `cd` here and run `iox2 …` to inspect it live.\n{text}"),
+    )
 }
 
 fn cleanup_prefix(prefix: &str) {

@@ -109,6 +109,9 @@ fn a_killed_process_is_respawned_at_once_and_its_recovery_timed_from_its_status(
     assert!(0.0 < respawned && respawned <= publishing && publishing < 60.0, "{recovery}");
     let status = read_json(&run.dir.join("status/estimator.json"));
     assert_eq!(status["pid"], recovery["pid"], "the status is the new instance's");
+    // The run's iceoryx2 config for `iox2` (README): the prefix's file-name prefix.
+    let iox2 = std::fs::read_to_string(run.dir.join("config/iceoryx2.toml")).unwrap();
+    assert!(iox2.contains(&format!("prefix = \"{}_\"", run.prefix)), "{iox2}");
     assert!(run.leftovers().is_empty());
 }
 
