@@ -21,6 +21,30 @@ enum Command {
         #[command(flatten)]
         common: runtime::ProcessArgs,
     },
+    /// The meters' variance test alone on simulated cycles: empirical P(accept H1) and ASN next to Wald's
+    /// (estimator::variance). Prints one JSON object.
+    VarianceOc {
+        /// H1 variance ratio λ (> 1: noise test, < 1: collapse test).
+        #[arg(long, default_value_t = 2.0)]
+        lambda: f64,
+        #[arg(long, default_value_t = 0.05)]
+        alpha: f64,
+        #[arg(long, default_value_t = 0.1)]
+        beta: f64,
+        /// True variance ratio s (1 = H0, λ = H1).
+        #[arg(long, default_value_t = 1.0)]
+        level: f64,
+        /// Samples (second differences) per cycle, or the χ² degrees of freedom with --chi2.
+        #[arg(long, default_value_t = 20)]
+        samples: u64,
+        #[arg(long, default_value_t = 100_000)]
+        runs: u64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Draw ν = s·χ²_k/k exactly instead of second differences of white noise.
+        #[arg(long)]
+        chi2: bool,
+    },
     /// Estimate one cycle from a CSV file (header t_s,kind,value,sigma) and print one JSON object.
     Offline {
         /// Measurements: t_s,kind,value,sigma (kind velocity|angle|position; value INS − meter, SI).
@@ -55,6 +79,19 @@ fn main() -> ExitCode {
                 Ok(()) => Exit::Ok.into(),
                 Err(e) => fail(exit_of(&e).code(), format!("estimator: {e:#}")),
             }
+        }
+        Command::VarianceOc { lambda, alpha, beta, level, samples, runs, seed, chi2 } => {
+            let valid = lambda > 0.0 && lambda != 1.0 && lambda.is_finite() && (0.0..0.5).contains(&alpha) && alpha > 0.0
+                && (0.0..0.5).contains(&beta) && beta > 0.0 && level > 0.0 && level.is_finite() && samples > 0 && runs > 0;
+            if !valid {
+                return fail(2, format!(
+                    "estimator: variance-oc: need λ > 0 and ≠ 1, 0 < α, β < 0.5, level > 0, samples ≥ 1, runs ≥ 1 (got λ {lambda}, α {alpha}, β {beta}, level {level}, samples {samples}, runs {runs})"
+                ));
+            }
+            let statistic = if chi2 { estimator::variance::Statistic::ChiSquared } else { estimator::variance::Statistic::SecondDifferences };
+            let report = estimator::variance::simulate(lambda, alpha, beta, statistic, samples, level, runs, seed);
+            println!("{}", serde_json::to_string_pretty(&report).expect("report serializes"));
+            ExitCode::SUCCESS
         }
         Command::Offline { input, params, prior, skip_invalid, origin_s } => {
             let params = match ParamSet::parse(&params) {
