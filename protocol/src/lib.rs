@@ -107,9 +107,10 @@
 //! ## Sending and waking: per sample or per batch, and the rules that lose no wake-up
 //!
 //! A receiver chooses at subscription how it is woken ([`Wake`]): its listener is on
-//! `<name>/event` (every sample: the compensator's `raw`, and every receiver of `estimate` and
-//! `mode`) or on `<name>/batch` (once per batch: the estimator's `raw`, the recorder's `raw`,
-//! `truth`, `nav`). Only the per-sample wake-up is on the latency path (raw → compensator → nav).
+//! `<name>/event` (every sample: the compensator's `raw`, the recorder's `nav` — its receipt ends
+//! the raw → nav path the recorder measures — and every receiver of `estimate` and `mode`) or on
+//! `<name>/batch` (once per batch: the estimator's `raw`, the recorder's `raw` and `truth`). So
+//! each hop of the latency path (raw → compensator → nav) wakes exactly one process.
 //!
 //! - Sender: loan a sample, write the payload, send it, then `notify()` `<name>/event`
 //!   (skipped when the sample reached no subscriber; iceoryx2 coalesces notifications: a

@@ -50,7 +50,7 @@ pub enum Wake {
     /// Once per batch of [`ServiceSpec::batch_every`](crate::ServiceSpec::batch_every) samples,
     /// and whenever the sender would otherwise leave a sample waiting longer than
     /// [`BATCH_MAX_AGE`](crate::services::BATCH_MAX_AGE) (`<name>/batch`): for consumers off
-    /// the latency path (the estimator's `raw`, the recorder's streams). On a service without a
+    /// the latency path (the estimator's `raw`, the recorder's `raw` and `truth`). On a service without a
     /// batch event (`estimate`, `mode`) it is the same as [`Wake::EverySample`].
     Batch,
 }

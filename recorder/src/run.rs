@@ -150,9 +150,9 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     let bus = Bus::open(BusConfig::new(&args.prefix).with_busy_poll(args.busy_poll), PROCESS)?;
     // `raw` last: sensor-sim starts publishing once it counts its raw subscribers, and `nav`, `truth` have no
     // history, so a nav subscriber created after that would miss the first samples for good.
-    // Off the latency path: the streams wake it once per batch (`protocol::Wake`), estimates and commands
-    // on every one.
-    let nav = bus.subscriber_with(services::NAV, protocol::Wake::Batch)?;
+    // `raw` and `truth` wake it once per batch (`protocol::Wake`): it is off their latency path. `nav` wakes
+    // it on every sample: its receipt is the end of the raw → nav path it measures (`raw_to_nav`).
+    let nav = bus.subscriber(services::NAV)?;
     let truth = bus.subscriber_with(services::TRUTH, protocol::Wake::Batch)?;
     let estimate = bus.subscriber(services::ESTIMATE)?;
     let mode = bus.subscriber(services::MODE)?;
