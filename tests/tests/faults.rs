@@ -280,19 +280,23 @@ fn assert_compensation_chain(summary: &Value) {
 /// SIGKILL the supervisor just before a cycle end (t = 2950 s; cycle 4 ends at 3000 s while it is down): the
 /// estimator waits at the boundary (it queues raw samples meanwhile), the respawned supervisor restores its
 /// test sums, gets the estimate from the service's history and answers it, so the lockstep holds: the switches
-/// and every estimate are bit for bit those of the undisturbed run. Nav never stops (flagged degraded while
+/// and every estimate are bit for bit those of the undisturbed run. Nav never stops (flagged degraded, if the liveness check sees it, while
 /// the supervisor is down), the others never stopped, the final compensated error is within 10%.
 #[test]
 fn sigkill_supervisor_keeps_its_tests() {
     let (base, base_summary, run, summary) = with_baseline("kill_supervisor", &short(), &["--kill", "supervisor@sim=2950"]);
     assert_only_restarted(&run, &summary, "supervisor", 1);
-    recovery(&summary, 0);
+    let r = recovery(&summary, 0);
     assert_complete_nav(&summary, &run);
     assert!(log(&run, "supervisor").contains("restored from"), "{}", log(&run, "supervisor"));
     assert!(!log(&run, "estimator").contains("no decision on cycle"), "{}", log(&run, "estimator"));
     assert_eq!(switches(&summary), switches(&base_summary));
     assert_same_estimates(&base_summary, &summary, 0..12, "the supervisor's decisions were the same");
-    assert!(count(&stats(&run, "compensator")["nav_degraded_upstream_down"]) > 0);
+    // Flagged degraded for at most its downtime's worth (+ 50 ms, the liveness check's period); none when the
+    // respawned instance's node is up before the check noticed the old one gone (the launcher respawns at once).
+    let degraded = count(&stats(&run, "compensator")["nav_degraded_upstream_down"]);
+    let down_s = num(&r["publishing_again_after_s"]);
+    assert!(degraded as f64 <= (down_s + 0.05) * SPEED, "{degraded} nav samples flagged for {down_s} s down");
     assert_eq!(count(&stats(&run, "estimator")["raw_gaps"]), 0);
     assert_final_error_close(&base, &run);
 }
