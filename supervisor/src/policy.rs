@@ -423,3 +423,29 @@ fn describe_test(test: &MonitoredTest) -> String {
         ),
     }
 }
+
+#[cfg(test)]
+mod reformed_tests {
+    use super::*;
+
+    /// A parameter the estimator could not estimate (re-formed around fewer meters) is neither required nor
+    /// tested; the others still decide. Without `not_estimable` its absence is an error, as before.
+    #[test]
+    fn monitored_set_follows_the_estimated_set() {
+        let mut policy = Policy::new(SprtConfig::default(), ParamSet::REDUCED_DEFAULT, Mode::Reduced).unwrap();
+        let est = |param, estimate| ParamEstimate { param, estimate, sigma: 1.0 };
+        let without_f5 = CycleResult {
+            cycle: 0,
+            mode: Mode::Reduced,
+            estimates: vec![est(Param::InitialVelocity, 0.0), est(Param::InitialTilt, 0.0)],
+        };
+        assert!(matches!(policy.clone().step(&without_f5), Err(PolicyError::MissingEstimate { .. })));
+        let f5 = ParamSet::EMPTY.with(Param::InitialPosition);
+        let record = policy.step_reformed(&without_f5, f5).unwrap();
+        assert_eq!(record.decision, Decision::Stay);
+        let shifted = CycleResult { cycle: 1, estimates: vec![est(Param::InitialVelocity, 50.0), est(Param::InitialTilt, 0.0)], ..without_f5.clone() };
+        assert_eq!(policy.step_reformed(&shifted, f5).unwrap().decision, Decision::SwitchToFull);
+        let nothing = CycleResult { cycle: 2, estimates: vec![], ..without_f5 };
+        assert_eq!(policy.step_reformed(&nothing, ParamSet::FULL).unwrap().decision, Decision::Stay);
+    }
+}
