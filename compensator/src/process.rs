@@ -78,6 +78,7 @@ struct EstimateHop {
     path: std::path::PathBuf,
     last_cycle: u64,
     started_ns: u64,
+    saves: runtime::latency::ImmediateSaves,
 }
 
 /// The last accepted raw sample: sensor instance, seq, time.
@@ -118,7 +119,7 @@ fn take_estimate(e: protocol::payloads::Estimate, counters: &mut Counters, compe
             hop.latency.record_since(e.published_ns, monotonic_ns());
         }
         if e.cycle == hop.last_cycle
-            && let Err(error) = hop.latency.save(&hop.path)
+            && let Err(error) = hop.saves.save(&hop.path, &hop.latency)
         {
             log!(PROCESS, "warning: {}: {error}", hop.path.display());
         }
@@ -151,6 +152,7 @@ struct Handler {
     /// synchronously, so a recorder that completes on that nav sample finds it complete.
     run_last_seq: u64,
     raw_latency_path: std::path::PathBuf,
+    saves: runtime::latency::ImmediateSaves,
 }
 
 impl Handler {
@@ -191,7 +193,7 @@ impl Handler {
         }
         counters.nav_degraded += u64::from(out.degraded);
         if sample.seq == self.run_last_seq
-            && let Err(error) = raw_latency.save(&self.raw_latency_path)
+            && let Err(error) = self.saves.save(&self.raw_latency_path, raw_latency)
         {
             log!(PROCESS, "warning: {}: {error}", self.raw_latency_path.display());
         }
@@ -223,14 +225,15 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     // A restarted compensator continues its histograms.
     let (raw_latency_path, estimate_latency_path) = (run_dir.latency("raw_to_compensator"), run_dir.latency("estimate_to_compensator"));
     let mut raw_latency = LatencyHistogram::load(&raw_latency_path)?.unwrap_or_default();
+    // Saves every second off this thread (≈ 0.5 ms each); the last ones below are written synchronously.
+    let saver = runtime::latency::HistogramSaver::start(PROCESS);
     let mut estimate_hop = EstimateHop {
         latency: LatencyHistogram::load(&estimate_latency_path)?.unwrap_or_default(),
         path: estimate_latency_path.clone(),
         last_cycle: scenario.cycle_count() - 1,
         started_ns,
+        saves: saver.immediate(),
     };
-    // Saves every second off this thread (≈ 0.5 ms each); the last ones below are written synchronously.
-    let saver = runtime::latency::HistogramSaver::start(PROCESS);
 
     if run_dir.checkpoint("estimator").exists() && upstream.liveness().estimator {
         let deadline = Instant::now() + HISTORY_WAIT;
@@ -255,6 +258,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         error: None,
         run_last_seq: scenario.sample_count() - 1,
         raw_latency_path: raw_latency_path.clone(),
+        saves: saver.immediate(),
     };
     let mut reported = Liveness { estimator: true, supervisor: true };
     let mut held: Option<RawSample> = None;

@@ -242,7 +242,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                     mode_seq_seen = c.seq;
                     mode_latency.record_since(c.decided_ns, monotonic_ns());
                     if c.decided_at_cycle == last_cycle {
-                        save_or_warn(&mode_latency, &mode_latency_path);
+                        save_or_warn(&saver, &mode_latency, &mode_latency_path);
                     }
                 }
                 commands.push(c)
@@ -296,7 +296,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                     save_checkpoint(&checkpoint_path, &EstimatorCheckpoint { runner: runner.state().clone(), last_estimate: last })?;
                     if sample.seq == run_last_seq {
                         // The run's last estimate: its hop's file is complete before a recorder can complete on it.
-                        save_or_warn(&latency, &latency_path);
+                        save_or_warn(&saver, &latency, &latency_path);
                     }
                     for estimate in published {
                         estimates.send(estimate)?;
@@ -350,7 +350,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                     mode_seq_seen = c.seq;
                     mode_latency.record_since(c.decided_ns, monotonic_ns());
                     if c.decided_at_cycle == last_cycle {
-                        save_or_warn(&mode_latency, &mode_latency_path);
+                        save_or_warn(&saver, &mode_latency, &mode_latency_path);
                     }
                 }
                 commands.push(c)
@@ -370,8 +370,8 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
 }
 
 /// Saves a histogram now (end of the run's part of a hop); a failure is logged (a measurement, not state).
-fn save_or_warn(histogram: &LatencyHistogram, path: &std::path::Path) {
-    if let Err(error) = histogram.save(path) {
+fn save_or_warn(saver: &runtime::latency::HistogramSaver, histogram: &LatencyHistogram, path: &std::path::Path) {
+    if let Err(error) = saver.save_now(path, histogram) {
         log!(PROCESS, "warning: {}: {error}", path.display());
     }
 }

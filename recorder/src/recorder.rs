@@ -300,6 +300,13 @@ impl<S: Sink> Recorder<S> {
         self.nav.covers(self.expected.samples) && self.has_all_cycles()
     }
 
+    /// Whether the supervisor's decision on the last cycle (`decided_at_cycle` = cycles − 1) has arrived: it
+    /// crosses the `mode_*` hops after the last estimate, so a complete run waits a moment for it too.
+    pub fn has_last_decision(&self) -> bool {
+        let c = self.expected.cycles;
+        c == 0 || self.commands.values().any(|m| m.decided_at_cycle + 1 >= c)
+    }
+
     /// Nav samples waiting in the join for their truth sample.
     pub fn navs_waiting_for_truth(&self) -> usize {
         self.join.waiting().1

@@ -43,7 +43,8 @@ use crate::usage::{RecorderStats, Usage};
 /// Process name on the bus and in log lines.
 pub const PROCESS: &str = "recorder";
 
-/// How long a complete run waits for the truth of its last nav samples (see [`run`]).
+/// How long a complete run waits for the truth of its last nav samples and the decision on its last cycle
+/// (see [`run`]).
 pub const TRUTH_GRACE: Duration = Duration::from_millis(500);
 
 /// Most samples taken from one receiver in one drain: a drain under full load ends, so a stop request is seen
@@ -228,10 +229,11 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     // Whatever is still pending (a stop may land between a wake-up and the drain).
     ports.drain(&mut recorder, &run_dir)?;
     // sensor-sim publishes a sample's truth just after its raw sample, so the last nav samples can be complete
-    // before their truth is in: give it a moment rather than write them without truth.
+    // before their truth is in, and the supervisor decides on the last cycle after its estimate: give both a
+    // moment rather than write nav without truth or a summary one mode command short.
     if end == EndReason::Complete {
         let deadline = Instant::now() + TRUTH_GRACE;
-        while recorder.navs_waiting_for_truth() > 0 {
+        while recorder.navs_waiting_for_truth() > 0 || !recorder.has_last_decision() {
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() || waiter.wait_timeout(left)? == WaitOutcome::Stop {
                 break;

@@ -405,11 +405,14 @@ fn latency_section<S: Sink>(
     if !files.iter().any(|(stem, _)| stem == RAW_TO_ESTIMATOR) {
         out.insert(RAW_TO_ESTIMATOR.to_string(), LatencyHistogram::new().summary_us());
     }
+    // Only a complete run waits for the others' last saves (one deadline for all files); a stopped run's hops are
+    // short by nature and its summary must not delay the stop.
+    let wait_until = std::time::Instant::now() + if recorder.is_complete() { PEER_HISTOGRAM_WAIT } else { std::time::Duration::ZERO };
     for (stem, path) in files {
         if own.iter().any(|(s, _)| *s == stem) {
             continue;
         }
-        match LatencyHistogram::load(&path) {
+        match load_peer_histogram(&path, expected_count(&stem, recorder), wait_until) {
             Ok(Some(h)) => {
                 out.insert(stem, h.summary_us());
             }
@@ -433,6 +436,31 @@ fn latency_section<S: Sink>(
         }
     }
     out
+}
+
+/// How long the summary waits for another process's histogram file to count what crossed its hop: each process
+/// saves its file just before (or as) the last sample, estimate or command of the run reaches it, a moment
+/// after the recorder may have everything.
+pub const PEER_HISTOGRAM_WAIT: std::time::Duration = std::time::Duration::from_millis(500);
+
+/// `path` loaded, again every 10 ms while it counts fewer than `expected`, until `deadline`; the last load is
+/// returned whatever it counts (the summary shows `count` beside `expected_count`).
+fn load_peer_histogram(
+    path: &Path,
+    expected: Option<u64>,
+    deadline: std::time::Instant,
+) -> std::io::Result<Option<LatencyHistogram>> {
+    loop {
+        let loaded = LatencyHistogram::load(path)?;
+        let short = match (&loaded, expected) {
+            (Some(h), Some(expected)) => h.count() < expected,
+            _ => false,
+        };
+        if !short || std::time::Instant::now() >= deadline {
+            return Ok(loaded);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
 }
 
 /// How many samples, estimates or commands cross hop `stem` in a complete run, for `latency_us.STEM.

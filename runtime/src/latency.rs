@@ -6,6 +6,7 @@ use hdrhistogram::serialization::{Deserializer, Serializer, V2DeflateSerializer}
 use std::path::Path;
 
 /// Latency of one hop, in nanoseconds.
+#[derive(Clone)]
 pub struct LatencyHistogram {
     histogram: Histogram<u64>,
     /// Samples whose stamp lay in the future (clock mix-up): counted, not recorded.
@@ -114,15 +115,45 @@ mod tests {
 /// written (in an as-fast run the recorder queues four every 17 ms).
 /// A failed save is logged naming the file and counted ([`finish`](Self::finish) returns the count); it never
 /// stops the process (a histogram is a measurement, not state).
+///
+/// [`save_now`](Self::save_now) writes at once, on the caller's thread, for the saves that must be on disk
+/// before the process publishes something (the run's last sample, estimate or command). Both paths write a
+/// file only with more entries than the newest this saver wrote to it: histograms only grow, so a queued copy
+/// older than a synchronous save can never overwrite it afterwards.
 pub struct HistogramSaver {
     queue: Option<crossbeam_channel::Sender<(std::path::PathBuf, LatencyHistogram)>>,
     thread: Option<std::thread::JoinHandle<u64>>,
+    written: Written,
+}
+
+/// Entries (`count + negative`) of the newest copy written per file, shared by the caller and the saver thread;
+/// the lock is held across the write, so the check and the write are one step.
+type Written = std::sync::Arc<std::sync::Mutex<std::collections::HashMap<std::path::PathBuf, u64>>>;
+
+impl LatencyHistogram {
+    /// Entries recorded, the negative ones included: what only grows.
+    fn entries(&self) -> u64 {
+        self.histogram.len() + self.negative
+    }
+}
+
+/// Writes `histogram` to `path` unless a copy with at least as many entries was written already.
+fn save_if_newer(written: &Written, path: &Path, histogram: &LatencyHistogram) -> std::io::Result<()> {
+    let mut written = written.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    if written.get(path).is_some_and(|&n| n >= histogram.entries() && n > 0) {
+        return Ok(());
+    }
+    histogram.save(path)?;
+    written.insert(path.to_path_buf(), histogram.entries());
+    Ok(())
 }
 
 impl HistogramSaver {
     /// Starts the saver thread; `process` names the process in its log lines.
     pub fn start(process: &'static str) -> HistogramSaver {
         let (queue, saves) = crossbeam_channel::unbounded::<(std::path::PathBuf, LatencyHistogram)>();
+        let written = Written::default();
+        let shared = written.clone();
         let thread = std::thread::Builder::new()
             .name("histogram-saver".into())
             .spawn(move || {
@@ -135,7 +166,7 @@ impl HistogramSaver {
                     let mut newest = std::collections::BTreeMap::from([first]);
                     newest.extend(saves.try_iter());
                     for (path, histogram) in newest {
-                        if let Err(e) = histogram.save(&path) {
+                        if let Err(e) = save_if_newer(&shared, &path, &histogram) {
                             failed += 1;
                             crate::log!(process, "warning: {}: {e}", path.display());
                         }
@@ -144,12 +175,22 @@ impl HistogramSaver {
                 failed
             })
             .expect("spawning the histogram-saver thread");
-        HistogramSaver { queue: Some(queue), thread: Some(thread) }
+        HistogramSaver { queue: Some(queue), thread: Some(thread), written }
+    }
+
+    /// Writes `histogram` to `path` now, on this thread; a copy of it queued earlier is not written after it.
+    pub fn save_now(&self, path: &Path, histogram: &LatencyHistogram) -> std::io::Result<()> {
+        save_if_newer(&self.written, path, histogram)
+    }
+
+    /// A handle for [`save_now`](Self::save_now) to keep where the saver itself is not at hand.
+    pub fn immediate(&self) -> ImmediateSaves {
+        ImmediateSaves { written: self.written.clone() }
     }
 
     /// Queues a copy of `histogram` to be saved to `path`.
     pub fn save(&self, path: &Path, histogram: &LatencyHistogram) {
-        let copy = LatencyHistogram { histogram: histogram.histogram.clone(), negative: histogram.negative };
+        let copy = histogram.clone();
         if let Some(queue) = &self.queue {
             // The receiver lives as long as the thread, which ends only after `finish` dropped the sender.
             let _ = queue.send((path.to_path_buf(), copy));
@@ -164,6 +205,19 @@ impl HistogramSaver {
     fn stop(&mut self) -> u64 {
         drop(self.queue.take());
         self.thread.take().map_or(0, |t| t.join().unwrap_or(1))
+    }
+}
+
+/// [`HistogramSaver::save_now`] from anywhere: the same guard against older queued copies.
+#[derive(Clone)]
+pub struct ImmediateSaves {
+    written: Written,
+}
+
+impl ImmediateSaves {
+    /// See [`HistogramSaver::save_now`].
+    pub fn save(&self, path: &Path, histogram: &LatencyHistogram) -> std::io::Result<()> {
+        save_if_newer(&self.written, path, histogram)
     }
 }
 
@@ -190,6 +244,15 @@ mod saver_tests {
         }
         assert_eq!(saver.finish(), 0);
         assert_eq!(LatencyHistogram::load(&path).unwrap().unwrap().count(), 50, "the last save queued is the file");
+        // A copy queued before a synchronous save of a newer one never overwrites it.
+        let saver = HistogramSaver::start("test");
+        let older = h.clone();
+        h.record_since(0, 1);
+        saver.save(&path, &older);
+        saver.save_now(&path, &h).unwrap();
+        saver.save(&path, &older);
+        assert_eq!(saver.finish(), 0);
+        assert_eq!(LatencyHistogram::load(&path).unwrap().unwrap().count(), 51, "the synchronous save stays the file");
         let bad = HistogramSaver::start("test");
         bad.save(&dir.join("missing-dir").join("x.hdr"), &h);
         assert_eq!(bad.finish(), 1, "a failed save is counted");

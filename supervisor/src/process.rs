@@ -176,7 +176,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             state.last_command = Some(protocol::payloads::to_hex(&command));
             save_checkpoint(&checkpoint_path, &state)?;
             if estimate.cycle == last_cycle
-                && let Err(error) = latency.save(&latency_path)
+                && let Err(error) = saver.save_now(&latency_path, &latency)
             {
                 // The run's last answer: the hop's file is complete before the command goes out.
                 log!(PROCESS, "warning: {}: {error}", latency_path.display());
