@@ -12,7 +12,7 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
@@ -390,10 +390,10 @@ fn stamp_s(line: &str) -> Option<f64> {
 }
 
 /// raw → nav of the samples with `seq ≥ warmup_samples`, from the `latency_us` column of a recorder's nav record
-/// in `records` (Arrow or CSV, read through `recorder::read_nav`).
+/// in `records` (Arrow or CSV, read through `records::read_nav`).
 pub fn steady_raw_to_nav(records: &Path, warmup_samples: u64) -> anyhow::Result<LatencyHistogram> {
     let mut histogram = LatencyHistogram::new();
-    recorder::read_nav(records, |row| {
+    records::read_nav(records, |row| {
         if row.nav.seq >= warmup_samples && row.latency_us.is_finite() {
             histogram.record_since(0, (row.latency_us * 1000.0).round() as u64);
         }
@@ -455,53 +455,15 @@ fn write(path: &Path, text: &str) -> anyhow::Result<()> {
 }
 
 /// Runs `cmd` in its own process group with its output captured; after `cap` the group gets SIGINT (so
-/// `launch.sh` stops its processes), then SIGKILL 15 s later, and the run fails.
+/// `launch.sh` stops its processes), then SIGKILL 15 s later, and the run fails ([`runtime::capped`]).
 pub fn run_capped(mut cmd: Command, cap: Duration) -> anyhow::Result<std::process::Output> {
-    use std::os::unix::process::CommandExt;
-    cmd.process_group(0).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
-    let mut child = cmd.spawn().context("cannot start")?;
-    let pid = child.id() as i32;
-    // Drain the pipes in threads so a chatty child never blocks on a full pipe.
-    let mut stdout = child.stdout.take().expect("piped");
-    let mut stderr = child.stderr.take().expect("piped");
-    let out = std::thread::spawn(move || {
-        let mut v = Vec::new();
-        let _ = std::io::Read::read_to_end(&mut stdout, &mut v);
-        v
-    });
-    let err = std::thread::spawn(move || {
-        let mut v = Vec::new();
-        let _ = std::io::Read::read_to_end(&mut stderr, &mut v);
-        v
-    });
-    let started = Instant::now();
-    let mut signalled = None;
-    let status = loop {
-        if let Some(status) = child.try_wait()? {
-            break status;
-        }
-        let elapsed = started.elapsed();
-        match signalled {
-            None if elapsed > cap => {
-                // SAFETY: signalling our own child's process group.
-                unsafe { libc::kill(-pid, libc::SIGINT) };
-                signalled = Some(elapsed);
-            }
-            Some(at) if elapsed > at + Duration::from_secs(15) => {
-                // SAFETY: as above.
-                unsafe { libc::kill(-pid, libc::SIGKILL) };
-            }
-            _ => {}
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    let output =
-        std::process::Output { status, stdout: out.join().unwrap_or_default(), stderr: err.join().unwrap_or_default() };
-    if signalled.is_some() {
+    let run = runtime::capped::run_capped(&mut cmd, cap, Duration::from_secs(15)).context("cannot start")?;
+    let output = run.output;
+    if run.exceeded {
         bail!("stopped after the time cap of {cap:?}:\n{}", String::from_utf8_lossy(&output.stderr));
     }
-    if !status.success() {
-        bail!("failed ({status}):\n{}", String::from_utf8_lossy(&output.stderr));
+    if !output.status.success() {
+        bail!("failed ({}):\n{}", output.status, String::from_utf8_lossy(&output.stderr));
     }
     Ok(output)
 }
@@ -534,10 +496,10 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("selforg-bench-nav-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let csv = dir.join("nav.csv");
-        let mut text = recorder::records::nav_header() + "\n";
+        let mut text = records::nav_csv::nav_header() + "\n";
         for (seq, latency_us) in [(0, 5000.0), (1, 40.0), (2, 60.0), (3, f64::NAN)] {
             let nav = protocol::payloads::NavSample { seq, t_s: seq as f64 * 1e-3, ..Default::default() };
-            recorder::records::write_nav_line(&mut text, &recorder::NavRow { nav, truth: None, latency_us });
+            records::nav_csv::write_nav_line(&mut text, &records::NavRow { nav, truth: None, latency_us });
             text.push('\n');
         }
         std::fs::write(&csv, &text).unwrap();

@@ -15,18 +15,12 @@ pub struct Percentiles {
 }
 
 impl Percentiles {
-    /// The percentiles of `h` (ns inside) in µs; all zero when it is empty.
+    /// The percentiles of `h` in µs as every process reports them ([`LatencyHistogram::summary_us`]), rounded
+    /// to ns; all zero when it is empty.
     pub fn of(h: &LatencyHistogram) -> Percentiles {
-        let h = h.histogram();
-        let us = |ns: u64| round3(ns as f64 / 1000.0);
-        Percentiles {
-            p50: us(h.value_at_quantile(0.5)),
-            p90: us(h.value_at_quantile(0.9)),
-            p99: us(h.value_at_quantile(0.99)),
-            p999: us(h.value_at_quantile(0.999)),
-            max: us(h.max()),
-            count: h.len(),
-        }
+        let p: Percentiles =
+            serde_json::from_value(h.summary_us()).expect("a latency summary has the percentiles and the count");
+        p.scaled(1.0)
     }
 
     /// Every percentile multiplied by `k` (the limit of a path of `k` hops); the count stays.

@@ -401,9 +401,19 @@ fn build_report(
                                 ));
                             }
                             if let Some(p999_steady) = p999_steady {
-                                targets.push(target("blocking: raw_to_nav p99.9 [µs] < 1000 (after the warm-up)", &setting, p999_steady, 1000.0));
+                                targets.push(target(
+                                    "blocking: raw_to_nav p99.9 [µs] < 1000 (after the warm-up)",
+                                    &setting,
+                                    p999_steady,
+                                    1000.0,
+                                ));
                             }
-                            targets.push(target("blocking: raw_to_nav p99.9 [µs] < 1000 (whole run, start-up included)", &setting, p999, 1000.0));
+                            targets.push(target(
+                                "blocking: raw_to_nav p99.9 [µs] < 1000 (whole run, start-up included)",
+                                &setting,
+                                p999,
+                                1000.0,
+                            ));
                         }
                         WaitSetting::BusyPollPath | WaitSetting::BusyPollAll => targets.push(target(
                             "busy-poll: raw_to_nav p50 / sum of the bare busy-poll per-hop limits ≤ 2",
@@ -604,7 +614,8 @@ fn run_json(r: &RunResult, set: &LimitSet<'_>) -> (Value, Option<RawToNav>) {
         .then(|| set.same_core.get(&Transport::Bus))
         .flatten()
         .map(|l| 2.0 * Percentiles::of(&l.one_way).p50);
-    let p999_steady = r.hops.get(pipeline::STEADY_RAW_TO_NAV).map(Percentiles::of).filter(|p| p.count > 0).map(|p| p.p999);
+    let p999_steady =
+        r.hops.get(pipeline::STEADY_RAW_TO_NAV).map(Percentiles::of).filter(|p| p.count > 0).map(|p| p.p999);
     let vs_limit = match (raw_to_nav, limit) {
         (Some(p), Some(limit)) if limit > 0.0 => json!({
             "hops": 2,

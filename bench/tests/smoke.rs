@@ -5,8 +5,8 @@
 //! they are up to date) and runs under a hard cap so a hung pipeline fails the test instead of hanging it.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
 use serde_json::Value;
 
@@ -23,7 +23,11 @@ fn bin_dir() -> PathBuf {
         cargo.arg("--release");
     }
     assert!(cargo.status().expect("run cargo build").success(), "cargo build --bins failed");
-    std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| root().join("target")).join(if release { "release" } else { "debug" })
+    std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| root().join("target")).join(if release {
+        "release"
+    } else {
+        "debug"
+    })
 }
 
 #[test]
@@ -43,7 +47,6 @@ fn tiny_benchmark_writes_well_formed_json_and_svg() {
     let waits = if pinned { "blocking,blocking-pinned,busy-poll-path" } else { "blocking,busy-poll-path" };
     cmd.args(["--waits", waits, "--pingpong-samples", "200", "--pingpong-warmup", "20", "--warmup-s", "0.05"]);
     cmd.args(["--paced-limit-seconds", "0.1", "--throughput-rates-hz", "2000", "--throughput-seconds", "0.2"]);
-    cmd.stdout(Stdio::null()).stderr(Stdio::piped());
     let (ok, stderr) = run_capped(cmd, Duration::from_secs(240));
     assert!(ok, "selforg-bench failed:\n{stderr}");
 
@@ -87,10 +90,18 @@ fn tiny_benchmark_writes_well_formed_json_and_svg() {
             assert_percentiles(&paths[path], 1, &format!("pipeline.{wait}.{load}.{path}"));
         }
         assert!(run["raw_to_nav_vs_limit"]["ratio_p50"].is_number(), "{run:#}");
-        assert_percentiles(&run["machine_timer_lateness_us"], 1, &format!("pipeline.{wait}.{load}.machine_timer_lateness_us"));
+        assert_percentiles(
+            &run["machine_timer_lateness_us"],
+            1,
+            &format!("pipeline.{wait}.{load}.machine_timer_lateness_us"),
+        );
         if load != "afap" {
             // 0.05 s at 1 kHz: the first 50 samples are the warm-up.
-            assert_percentiles(&paths["raw_to_nav_steady"], samples - 50, &format!("pipeline.{wait}.{load}.raw_to_nav_steady"));
+            assert_percentiles(
+                &paths["raw_to_nav_steady"],
+                samples - 50,
+                &format!("pipeline.{wait}.{load}.raw_to_nav_steady"),
+            );
             assert!(paths["raw_to_nav_steady"]["count"].as_u64() <= Some(samples - 50), "{paths:#}");
         }
     }
@@ -115,33 +126,12 @@ fn assert_percentiles(value: &Value, min_count: u64, what: &str) {
     assert!(count >= min_count, "{what}.count = {count}, expected at least {min_count}");
 }
 
-/// Runs `cmd` in its own process group; kills the group after `cap`. Returns (success, stderr).
+/// Runs `cmd` under the hard cap `cap` ([`runtime::capped`]); returns (success, stderr).
 fn run_capped(mut cmd: Command, cap: Duration) -> (bool, String) {
-    use std::os::unix::process::CommandExt;
-    cmd.process_group(0);
-    let mut child = cmd.spawn().expect("start selforg-bench");
-    let mut stderr = child.stderr.take().unwrap();
-    let reader = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = std::io::Read::read_to_string(&mut stderr, &mut s);
-        s
-    });
-    let started = Instant::now();
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break Some(status);
-        }
-        if started.elapsed() > cap {
-            // SAFETY: killing our own child's process group.
-            unsafe { libc::kill(-(child.id() as i32), libc::SIGKILL) };
-            let _ = child.wait();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    let text = reader.join().unwrap_or_default();
-    match status {
-        Some(s) => (s.success(), text),
-        None => (false, format!("killed after the hard cap of {cap:?}\n{text}")),
+    let run = runtime::capped::run_capped(&mut cmd, cap, Duration::from_secs(15)).expect("start selforg-bench");
+    let text = String::from_utf8_lossy(&run.output.stderr).to_string();
+    if run.exceeded {
+        return (false, format!("stopped after the hard cap of {cap:?}\n{text}"));
     }
+    (run.output.status.success(), text)
 }

@@ -65,6 +65,7 @@ pub struct Compensations {
 
 /// What was in force before the newest compensation.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[expect(clippy::large_enum_variant, reason = "one value per process, copied with the compensation it precedes")]
 enum Before {
     /// Not known: the newest came from the service's history (a restarted compensator).
     #[default]
@@ -167,7 +168,12 @@ mod tests {
         }
         let active = ActiveCompensation::from_estimate(&e);
         let t = 5000.0;
-        let err = closed_form_state(t, truth[0], truth[1], &ErrorState { velocity_mps: 0.2, tilt_rad: 5e-5, position_m: 50.0 });
+        let err = closed_form_state(
+            t,
+            truth[0],
+            truth[1],
+            &ErrorState { velocity_mps: 0.2, tilt_rad: 5e-5, position_m: 50.0 },
+        );
         let mut raw = RawSample::zeroed();
         raw.t_s = t;
         raw.seq = 9;
@@ -202,7 +208,11 @@ mod tests {
         assert_eq!(c.for_sample(3600.0).map(|a| a.id), Some(1));
         c.replace(of(2, 7200.0), false);
         c.replace(of(2, 7200.0), false);
-        assert_eq!(c.for_sample(7199.0).map(|a| a.id), Some(1), "a sample of cycle 2 itself; the same estimate again changes nothing");
+        assert_eq!(
+            c.for_sample(7199.0).map(|a| a.id),
+            Some(1),
+            "a sample of cycle 2 itself; the same estimate again changes nothing"
+        );
         assert_eq!(c.for_sample(7200.0).map(|a| a.id), Some(2));
         assert_eq!(c.for_sample(9000.0).map(|a| a.id), Some(2));
         let mut restarted = Compensations::default();

@@ -4,8 +4,15 @@
 //! While either is down the compensator keeps applying the last compensation it has, but flags every nav
 //! sample degraded. "Down" is iceoryx2's view of the process's node: a node whose process died (SIGKILL) is
 //! `Dead` until someone removes its resources, one that exited is gone; both count as down as soon as it
-//! happened. A stopped (SIGSTOP) process still has a live node: a stall shows up instead as a compensation
-//! that gets too old ([`ActiveCompensation::is_stale_at`](crate::compensate::ActiveCompensation::is_stale_at)).
+//! happened. A stopped (SIGSTOP) or hung process still has a live node: it counts as down (**stalled**) when
+//! its heartbeat (`DIR/status/NAME.beat`, [`runtime::heartbeat`]) is older than the timeout written in that
+//! same file (the launcher's `heartbeat.timeout_s` for that process, given to it in
+//! `SELFORG_HEARTBEAT_TIMEOUT_S`), so the compensator needs no setting of its own; a process that writes no
+//! heartbeat, or has not beaten yet since it started, is judged by its node alone. Nav is then flagged
+//! degraded within the timeout + [`CHECK_EVERY`] of the stall's start, and counted
+//! (`nav_degraded_upstream_stalled` in `DIR/stats/compensator.json`). Independently, a compensation that gets
+//! too old flags nav degraded too
+//! ([`ActiveCompensation::is_stale_at`](crate::compensate::ActiveCompensation::is_stale_at)).
 //!
 //! Listing the nodes costs a few file operations per node (0.6–0.9 ms on the 2-vCPU VM), far more than
 //! compensating a sample (≈ 1 µs). So it is not done on the data path: a watcher thread lists them every
@@ -22,6 +29,7 @@
 
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::{CallbackProgression, Node, NodeState, ipc};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::thread::JoinHandle;
@@ -36,36 +44,81 @@ pub const STARTUP_GRACE: Duration = Duration::from_secs(2);
 /// The node names watched (the process names on the bus).
 pub const WATCHED: [&str; 2] = ["estimator", "supervisor"];
 
-/// Which of [`WATCHED`] have a live node.
+/// Which of [`WATCHED`] are up: a live node and, if it beats, a heartbeat within its timeout. A stalled one
+/// (live node, heartbeat too old) is down and also flagged `*_stalled`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Liveness {
     pub estimator: bool,
     pub supervisor: bool,
+    pub estimator_stalled: bool,
+    pub supervisor_stalled: bool,
 }
 
 impl Liveness {
+    /// Both up.
+    pub const ALL_UP: Liveness =
+        Liveness { estimator: true, supervisor: true, estimator_stalled: false, supervisor_stalled: false };
+
     pub fn all_up(&self) -> bool {
         self.estimator && self.supervisor
     }
 
-    /// The names of those down, for log lines.
+    /// One of them is down because it is stalled.
+    pub fn any_stalled(&self) -> bool {
+        self.estimator_stalled || self.supervisor_stalled
+    }
+
+    /// The names of those down, for log lines (`estimator (stalled)` for a stalled one).
     pub fn down(&self) -> Vec<&'static str> {
-        [(self.estimator, WATCHED[0]), (self.supervisor, WATCHED[1])].into_iter().filter(|(up, _)| !up).map(|(_, n)| n).collect()
+        let name = |up: bool, stalled: bool, plain: &'static str, flagged: &'static str| {
+            (!up).then_some(if stalled { flagged } else { plain })
+        };
+        [
+            name(self.estimator, self.estimator_stalled, WATCHED[0], "estimator (stalled: no heartbeat)"),
+            name(self.supervisor, self.supervisor_stalled, WATCHED[1], "supervisor (stalled: no heartbeat)"),
+        ]
+        .into_iter()
+        .flatten()
+        .collect()
     }
 
     fn to_bits(self) -> u8 {
-        u8::from(self.estimator) | u8::from(self.supervisor) << 1
+        u8::from(self.estimator)
+            | u8::from(self.supervisor) << 1
+            | u8::from(self.estimator_stalled) << 2
+            | u8::from(self.supervisor_stalled) << 3
     }
 
     fn from_bits(bits: u8) -> Liveness {
-        Liveness { estimator: bits & 1 != 0, supervisor: bits & 2 != 0 }
+        Liveness {
+            estimator: bits & 1 != 0,
+            supervisor: bits & 2 != 0,
+            estimator_stalled: bits & 4 != 0,
+            supervisor_stalled: bits & 8 != 0,
+        }
+    }
+}
+
+/// Whether `process` is stalled by its heartbeat file at `now_mono_ns` (`false` without a file, before its
+/// first beat, or when the file cannot be read: then its node alone decides). A file that cannot be read is
+/// logged once per `warned` flag.
+fn stalled(path: &Path, now_mono_ns: u64, warned: &mut bool) -> bool {
+    match runtime::heartbeat::read_beat_file(path) {
+        Ok(beat) => beat.is_some_and(|b| b.is_stalled_at(now_mono_ns)),
+        Err(e) => {
+            if !std::mem::replace(warned, true) {
+                runtime::log!("compensator", "warning: {e}; judging that process by its node alone");
+            }
+            false
+        }
     }
 }
 
 /// Lists the nodes under `config`'s prefix once. `None` when listing failed (that says nothing about the
 /// processes).
 fn list(config: &iceoryx2::config::Config) -> Option<Liveness> {
-    let mut seen = Liveness { estimator: false, supervisor: false };
+    let mut seen =
+        Liveness { estimator: false, supervisor: false, estimator_stalled: false, supervisor_stalled: false };
     Node::<ipc::Service>::list(config, |state| {
         if let NodeState::Alive(view) = state
             && let Some(details) = view.details()
@@ -96,28 +149,42 @@ pub struct Upstream {
 }
 
 impl Upstream {
-    /// Starts the watcher thread, which lists the nodes at once and then every [`CHECK_EVERY`].
-    pub fn start(prefix: &str) -> Result<Upstream, protocol::BusError> {
+    /// Starts the watcher thread, which lists the nodes (and reads the heartbeats in `run_dir/status/`) at once
+    /// and then every [`CHECK_EVERY`].
+    pub fn start(prefix: &str, run_dir: &Path) -> Result<Upstream, protocol::BusError> {
         let config = protocol::iceoryx2_config(prefix)?;
-        let all_up = Liveness { estimator: true, supervisor: true };
-        let shared = Arc::new(Shared { liveness_bits: AtomicU8::new(all_up.to_bits()), stop: AtomicBool::new(false) });
+        let shared =
+            Arc::new(Shared { liveness_bits: AtomicU8::new(Liveness::ALL_UP.to_bits()), stop: AtomicBool::new(false) });
         let started = std::time::Instant::now();
         let watched = Arc::clone(&shared);
+        let beats: [PathBuf; 2] = WATCHED.map(|name| runtime::heartbeat::beat_path(run_dir, name));
         let watcher = std::thread::Builder::new()
             .name("upstream-liveness".into())
             .spawn(move || {
                 if let Err(e) = runtime::sched::make_current_thread_low_priority() {
                     runtime::log!("compensator", "warning: the upstream-liveness thread stays at normal priority: {e}");
                 }
-                let mut seen = Liveness { estimator: false, supervisor: false };
+                let mut seen = Liveness {
+                    estimator: false,
+                    supervisor: false,
+                    estimator_stalled: false,
+                    supervisor_stalled: false,
+                };
+                let mut warned = [false; 2];
                 while !watched.stop.load(Ordering::Acquire) {
                     if let Some(listed) = list(&config) {
                         seen.estimator |= listed.estimator;
                         seen.supervisor |= listed.supervisor;
                         let grace = started.elapsed() < STARTUP_GRACE;
+                        let now_ns = runtime::status::monotonic_ns();
+                        let [estimator_warned, supervisor_warned] = &mut warned;
+                        let estimator_stalled = listed.estimator && stalled(&beats[0], now_ns, estimator_warned);
+                        let supervisor_stalled = listed.supervisor && stalled(&beats[1], now_ns, supervisor_warned);
                         let now = Liveness {
-                            estimator: listed.estimator || (grace && !seen.estimator),
-                            supervisor: listed.supervisor || (grace && !seen.supervisor),
+                            estimator: (listed.estimator || (grace && !seen.estimator)) && !estimator_stalled,
+                            supervisor: (listed.supervisor || (grace && !seen.supervisor)) && !supervisor_stalled,
+                            estimator_stalled,
+                            supervisor_stalled,
                         };
                         watched.liveness_bits.store(now.to_bits(), Ordering::Release);
                     }
@@ -150,11 +217,37 @@ mod tests {
 
     #[test]
     fn liveness_bits_round_trip() {
-        for estimator in [false, true] {
-            for supervisor in [false, true] {
-                let l = Liveness { estimator, supervisor };
-                assert_eq!(Liveness::from_bits(l.to_bits()), l);
-            }
+        for bits in 0..16u8 {
+            assert_eq!(Liveness::from_bits(bits).to_bits(), bits);
         }
+        assert!(Liveness::ALL_UP.all_up() && !Liveness::ALL_UP.any_stalled());
+        let l = Liveness { estimator: false, estimator_stalled: true, ..Liveness::ALL_UP };
+        assert_eq!(l.down(), vec!["estimator (stalled: no heartbeat)"]);
+        assert!(l.any_stalled() && !l.all_up());
+    }
+
+    /// A heartbeat older than the timeout in its own file is a stall; none, or not beaten yet, is not.
+    #[test]
+    fn stalled_by_the_heartbeat_file() {
+        let dir = std::env::temp_dir().join(format!("selforg-upstream-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let path = runtime::heartbeat::beat_path(&dir, "estimator");
+        let mut warned = false;
+        assert!(!stalled(&path, runtime::status::monotonic_ns(), &mut warned), "no file");
+        let hb =
+            runtime::heartbeat::Heartbeat::start(&path, "estimator", std::time::Duration::from_millis(500)).unwrap();
+        let far = runtime::status::monotonic_ns() + 10_000_000_000;
+        assert!(!stalled(&path, far, &mut warned), "not beaten yet");
+        // Beat until the writer has written one (a look delayed by a loaded machine credits nothing: beat again).
+        while hb.beats_written() == 0 {
+            hb.beat();
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        let now = runtime::status::monotonic_ns();
+        assert!(!stalled(&path, now, &mut warned));
+        assert!(stalled(&path, now + 600_000_000, &mut warned));
+        std::fs::write(&path, b"garbage").unwrap();
+        assert!(!stalled(&path, far, &mut warned) && warned, "unreadable: judged by the node alone, logged once");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -53,14 +53,19 @@ fn cycle_solve(c: &mut Criterion) {
     let reduced = fill(ParamSet::REDUCED_DEFAULT);
     let prior = prior();
     let mut group = c.benchmark_group("solve");
-    group.bench_function("full_with_prior_and_rank", |b| b.iter(|| solve(black_box(&full), ParamSet::FULL, &prior).unwrap()));
+    group.bench_function("full_with_prior_and_rank", |b| {
+        b.iter(|| solve(black_box(&full), ParamSet::FULL, &prior).unwrap())
+    });
     group.bench_function("reduced_with_rank", |b| {
         b.iter(|| solve(black_box(&reduced), ParamSet::REDUCED_DEFAULT, &Prior::none()).unwrap())
     });
     let posterior = solve(&full, ParamSet::FULL, &prior).unwrap();
-    let consider = Consider { params: ParamSet::FULL.minus(ParamSet::REDUCED_DEFAULT), covariance: posterior.covariance };
+    let consider =
+        Consider { params: ParamSet::FULL.minus(ParamSet::REDUCED_DEFAULT), covariance: posterior.covariance };
     group.bench_function("reduced_with_consider", |b| {
-        b.iter(|| solve_with_consider(black_box(&full), ParamSet::REDUCED_DEFAULT, &Prior::none(), Some(&consider)).unwrap())
+        b.iter(|| {
+            solve_with_consider(black_box(&full), ParamSet::REDUCED_DEFAULT, &Prior::none(), Some(&consider)).unwrap()
+        })
     });
     group.finish();
 }

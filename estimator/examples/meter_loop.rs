@@ -17,14 +17,40 @@ fn main() -> anyhow::Result<()> {
     let mut runner = Runner::new(runner_config(&scenario));
     let mut seq = 0;
     for sample in Simulator::new(&scenario) {
-        let epoch = Epoch { seq: sample.seq, t_s: sample.t_s, ins: sample.ins, meter: sample.meter, sigma: sample.sigma, present: sample.present };
+        let epoch = Epoch {
+            seq: sample.seq,
+            t_s: sample.t_s,
+            ins: sample.ins,
+            meter: sample.meter,
+            sigma: sample.sigma,
+            present: sample.present,
+        };
         let (reports, _) = runner.on_epoch(&epoch);
         for r in reports {
-            let mut line = format!("{:>3} {:7} rank {:?} active {:?}", r.cycle, if r.full { "full" } else { "reduced" },
-                r.solution.as_ref().map(|s| s.observability.rank).ok(), r.active.names());
+            let mut line = format!(
+                "{:>3} {:7} rank {:?} active {:?}",
+                r.cycle,
+                r.mode,
+                r.solution.as_ref().map(|s| s.observability.rank).ok(),
+                r.active.names()
+            );
             for m in &r.meters {
-                let state = match m.status { MeterStatus::Nominal => "N", MeterStatus::Reweighted => "R", MeterStatus::Excluded => "X" };
-                line.push_str(&format!(" | {} {state} ν {:.3} k {:.0} Λn {:.1} Λc {:.1} g {} cb {} σu/σ {:.2}", &m.kind.name()[..3], m.nu, m.dof, m.llr_noise, m.llr_collapse, m.samples_gated, m.change_block, m.sigma_used / m.sigma_nominal));
+                let state = match m.status {
+                    MeterStatus::Nominal => "N",
+                    MeterStatus::Reweighted => "R",
+                    MeterStatus::Excluded => "X",
+                };
+                line.push_str(&format!(
+                    " | {} {state} ν {:.3} k {:.0} Λn {:.1} Λc {:.1} g {} cb {} σu/σ {:.2}",
+                    &m.kind.name()[..3],
+                    m.nu,
+                    m.dof,
+                    m.llr_noise,
+                    m.llr_collapse,
+                    m.samples_gated,
+                    m.change_block,
+                    m.sigma_used / m.sigma_nominal
+                ));
                 if let Some((e, why)) = m.event {
                     line.push_str(&format!(" **{e:?}/{why:?} σ̂/σ {:.3}**", m.sigma_estimated / m.sigma_nominal));
                 }
@@ -32,7 +58,11 @@ fn main() -> anyhow::Result<()> {
             println!("{line}");
             if r.cycle == 1 {
                 seq += 1;
-                runner.request_mode(ModeRequest { seq, active_mask: ParamSet::REDUCED_DEFAULT.mask(), forget_prior: false });
+                runner.request_mode(ModeRequest {
+                    seq,
+                    active_mask: ParamSet::REDUCED_DEFAULT.mask(),
+                    forget_prior: false,
+                });
             }
         }
     }

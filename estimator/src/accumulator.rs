@@ -13,11 +13,14 @@
 
 use crate::measurement::{Measurement, MeasurementError};
 use model::{PARAM_COUNT, ParamSet, measurement_row};
+use serde::{Deserialize, Serialize};
 
-/// Running sums of one cycle over a set of accumulated parameters.
-#[derive(Debug, Clone, PartialEq)]
+/// Running sums of one cycle over a set of accumulated parameters. Serializable exactly (every field is
+/// finite: only validated measurements are added), so an open cycle can be checkpointed mid-cycle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Accumulator {
     origin_s: f64,
+    #[serde(with = "param_mask")]
     params: ParamSet,
     indices: [usize; PARAM_COUNT],
     len: usize,
@@ -29,6 +32,20 @@ pub struct Accumulator {
     count: u64,
     count_by_kind: [u64; 3],
     last_t_s: Option<f64>,
+}
+
+/// A [`ParamSet`] as its bit mask.
+mod param_mask {
+    use model::ParamSet;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(set: &ParamSet, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u8(set.mask())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<ParamSet, D::Error> {
+        u8::deserialize(d).map(ParamSet::from_mask)
+    }
 }
 
 impl Accumulator {
@@ -134,9 +151,9 @@ impl Accumulator {
     /// N = Aᵀ Ψ⁻¹ A as a symmetric 8×8 matrix by parameter index (zero outside the accumulated set).
     pub fn information(&self) -> [[f64; PARAM_COUNT]; PARAM_COUNT] {
         let mut full = self.upper;
-        for i in 0..PARAM_COUNT {
-            for j in 0..i {
-                full[i][j] = self.upper[j][i];
+        for (i, row) in full.iter_mut().enumerate() {
+            for (j, cell) in row.iter_mut().enumerate().take(i) {
+                *cell = self.upper[j][i];
             }
         }
         full

@@ -69,8 +69,8 @@ pub enum GateOutcome {
     Rejected,
 }
 
-/// One meter's gate and second-difference chain.
-#[derive(Debug, Clone, PartialEq)]
+/// One meter's gate and second-difference chain (serializable exactly: all its numbers are finite).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Gate {
     gate_sigma: f64,
     kappa: f64,

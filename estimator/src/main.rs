@@ -1,21 +1,15 @@
 //! The `estimator` command: `run` is the pipeline process; `offline` estimates one cycle from a CSV file.
 
-use clap::{Parser, Subcommand};
+use clap::Parser;
 use estimator::offline::{OfflineRequest, run};
 use model::ParamSet;
+use runtime::status::ConfigError;
 use std::path::PathBuf;
-use runtime::status::Exit;
 use std::process::ExitCode;
 
 #[derive(Parser)]
 #[command(name = "estimator", about = "Maximum-likelihood estimator of the eight systematic disturbances")]
-struct Cli {
-    #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Subcommand)]
-enum Command {
+enum Cli {
     /// The pipeline process: subscribe raw and mode, publish one estimate per cycle.
     Run {
         #[command(flatten)]
@@ -65,35 +59,42 @@ enum Command {
     },
 }
 
+/// Exit codes (`runtime::status::Exit::for_error`): 2 for a bad scenario or option or a second estimator on the
+/// prefix, 1 for any other failure; `offline` has its own (`OfflineError::exit_code`: 2 bad input, 3 unsolvable).
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match cli.command {
-        Command::Run { common } => {
-            runtime::status::init(&common.run_dir, "estimator");
-            let scenario = match scenario::Scenario::from_file(&common.scenario) {
-                Ok(s) => s,
-                Err(e) => return fail(Exit::Config.code(), format!("estimator: {e}")),
-            };
-            let bus = protocol::BusConfig::new(common.prefix.clone()).with_busy_poll(common.busy_poll);
-            match estimator::process::run(&scenario, bus, &runtime::RunDir::new(&common.run_dir)) {
-                Ok(()) => Exit::Ok.into(),
-                Err(e) => fail(exit_of(&e).code(), format!("estimator: {e:#}")),
-            }
-        }
-        Command::VarianceOc { lambda, alpha, beta, level, samples, runs, seed, chi2 } => {
-            let valid = lambda > 0.0 && lambda != 1.0 && lambda.is_finite() && (0.0..0.5).contains(&alpha) && alpha > 0.0
-                && (0.0..0.5).contains(&beta) && beta > 0.0 && level > 0.0 && level.is_finite() && samples > 0 && runs > 0;
+    match Cli::parse() {
+        Cli::Run { common } => runtime::entry::run("estimator", &common, || {
+            let scenario = common.load_scenario()?;
+            estimator::process::run(&scenario, common.bus(), &common.run_directory())
+        }),
+        Cli::VarianceOc { lambda, alpha, beta, level, samples, runs, seed, chi2 } => {
+            let valid = lambda > 0.0
+                && lambda != 1.0
+                && lambda.is_finite()
+                && (0.0..0.5).contains(&alpha)
+                && alpha > 0.0
+                && (0.0..0.5).contains(&beta)
+                && beta > 0.0
+                && level > 0.0
+                && level.is_finite()
+                && samples > 0
+                && runs > 0;
             if !valid {
-                return fail(2, format!(
-                    "estimator: variance-oc: need λ > 0 and ≠ 1, 0 < α, β < 0.5, level > 0, samples ≥ 1, runs ≥ 1 (got λ {lambda}, α {alpha}, β {beta}, level {level}, samples {samples}, runs {runs})"
-                ));
+                let message = format!(
+                    "variance-oc: need λ > 0 and ≠ 1, 0 < α, β < 0.5, level > 0, samples ≥ 1, runs ≥ 1 (got λ {lambda}, α {alpha}, β {beta}, level {level}, samples {samples}, runs {runs})"
+                );
+                return runtime::entry::finish("estimator", Err(ConfigError::Option(message).into()));
             }
-            let statistic = if chi2 { estimator::variance::Statistic::ChiSquared } else { estimator::variance::Statistic::SecondDifferences };
+            let statistic = if chi2 {
+                estimator::variance::Statistic::ChiSquared
+            } else {
+                estimator::variance::Statistic::SecondDifferences
+            };
             let report = estimator::variance::simulate(lambda, alpha, beta, statistic, samples, level, runs, seed);
             println!("{}", serde_json::to_string_pretty(&report).expect("report serializes"));
             ExitCode::SUCCESS
         }
-        Command::Offline { input, params, prior, skip_invalid, origin_s } => {
+        Cli::Offline { input, params, prior, skip_invalid, origin_s } => {
             let params = match ParamSet::parse(&params) {
                 Ok(p) if !p.is_empty() => p,
                 Ok(_) => return fail(2, "estimator: --params: empty parameter list".to_string()),
@@ -110,15 +111,7 @@ fn main() -> ExitCode {
     }
 }
 
-/// `run`: a second estimator on the prefix is a configuration error (`Exit::Config`, not respawned), anything
-/// else a failure (`Exit::Failure`).
-fn exit_of(err: &anyhow::Error) -> Exit {
-    let config = err
-        .chain()
-        .any(|e| matches!(e.downcast_ref::<protocol::BusError>(), Some(protocol::BusError::PublisherExists { .. })));
-    if config { Exit::Config } else { Exit::Failure }
-}
-
+/// `offline`'s end: its message and its own exit code.
 fn fail(code: u8, message: String) -> ExitCode {
     eprintln!("{message}");
     ExitCode::from(code)

@@ -21,7 +21,9 @@ pub struct Measurement {
 pub enum MeasurementError {
     #[error("time {t_s} s is not finite")]
     NonFiniteTime { t_s: f64 },
-    #[error("time {t_s} s is earlier than the previous measurement's {previous_t_s} s (time must not decrease within a cycle)")]
+    #[error(
+        "time {t_s} s is earlier than the previous measurement's {previous_t_s} s (time must not decrease within a cycle)"
+    )]
     TimeWentBackwards { t_s: f64, previous_t_s: f64 },
     #[error("{kind} value {value} is not finite")]
     NonFiniteValue { kind: MeasurementKind, value: f64 },

@@ -164,14 +164,41 @@ pub struct MeterCycleReport {
 }
 
 /// One meter's open cycle.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct MeterCycle {
     blocks: Vec<Accumulator>,
     squares: [f64; BLOCKS],
     terms: [u64; BLOCKS],
     seen: u64,
     gated: u64,
+    /// NaN until the first reading of the cycle (JSON: null).
+    #[serde(with = "nan_as_null")]
     sigma_nominal: f64,
+}
+
+/// An f64 that may be NaN, as a JSON number or null (serde_json writes a NaN as null and cannot read it back).
+mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_nan() { s.serialize_none() } else { s.serialize_some(v) }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Option::<f64>::deserialize(d).map(|v| v.unwrap_or(f64::NAN))
+    }
+}
+
+/// Everything of [`Meters`] that changes sample by sample (the gates, the open cycle's per-meter sums, the
+/// live meter states): with the settings, what a restarted estimator needs to go on mid-cycle exactly as
+/// if it had not stopped. Opaque; serializable exactly (JSON with `float_roundtrip`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MetersSnapshot {
+    origin_s: f64,
+    gates: [Gate; 3],
+    open: [MeterCycle; 3],
+    states: [MeterState; 3],
+    last_epoch_t_s: Option<f64>,
 }
 
 impl MeterCycle {
@@ -203,7 +230,13 @@ pub struct Meters {
 impl Meters {
     /// Meters for cycles of `cycle_s`, sampled every `sample_period_s` (if known), starting a cycle at
     /// `origin_s`, in `states` (fresh ones when `None`).
-    pub fn new(settings: MeterSettings, cycle_s: f64, sample_period_s: Option<f64>, origin_s: f64, states: Option<[MeterState; 3]>) -> Meters {
+    pub fn new(
+        settings: MeterSettings,
+        cycle_s: f64,
+        sample_period_s: Option<f64>,
+        origin_s: f64,
+        states: Option<[MeterState; 3]>,
+    ) -> Meters {
         let dead_timeout_s = settings.dead_timeout_s.max(3.0 * sample_period_s.unwrap_or(0.0));
         Meters {
             gates: std::array::from_fn(|_| Gate::new(settings.gate_sigma, dead_timeout_s)),
@@ -219,6 +252,31 @@ impl Meters {
 
     pub fn states(&self) -> &[MeterState; 3] {
         &self.states
+    }
+
+    /// The sample-by-sample state ([`MetersSnapshot`]).
+    pub fn snapshot(&self) -> MetersSnapshot {
+        MetersSnapshot {
+            origin_s: self.origin_s,
+            gates: self.gates.clone(),
+            open: self.open.clone(),
+            states: self.states,
+            last_epoch_t_s: self.last_epoch_t_s,
+        }
+    }
+
+    /// Meters as [`Meters::new`] with the same settings would be after the samples that led to `snapshot`.
+    pub fn from_snapshot(
+        settings: MeterSettings,
+        cycle_s: f64,
+        sample_period_s: Option<f64>,
+        snapshot: MetersSnapshot,
+    ) -> Meters {
+        let mut meters = Meters::new(settings, cycle_s, sample_period_s, snapshot.origin_s, Some(snapshot.states));
+        meters.gates = snapshot.gates;
+        meters.open = snapshot.open;
+        meters.last_epoch_t_s = snapshot.last_epoch_t_s;
+        meters
     }
 
     /// Accepted rows in the open cycle, all meters (excluded ones included).
@@ -239,7 +297,8 @@ impl Meters {
         let state = &mut self.states[k];
         let open = &mut self.open[k];
         let sigma_gate = raw.sigma * if state.status == MeterStatus::Reweighted { state.sigma_ratio } else { 1.0 };
-        let block = (((raw.t_s - self.origin_s) / self.cycle_s * BLOCKS as f64).floor().max(0.0) as usize).min(BLOCKS - 1);
+        let block =
+            (((raw.t_s - self.origin_s) / self.cycle_s * BLOCKS as f64).floor().max(0.0) as usize).min(BLOCKS - 1);
         let (outcome, d2) = self.gates[k].judge(raw.t_s, raw.value, sigma_gate, raw.sigma);
         if outcome == GateOutcome::Accepted {
             open.blocks[block].add(residual)?;
@@ -288,8 +347,14 @@ impl Meters {
         let dead = open.seen == 0 || silent_s > self.dead_timeout_s;
         let fraction = if open.seen > 0 { open.gated as f64 / open.seen as f64 } else { 0.0 };
         let enough = open.seen >= 10;
-        let (vn, vc) = if dead { (Verdict::Continue, Verdict::Continue) } else { (state.noise.update(dof, nu), state.collapse.update(dof, nu)) };
-        let passes = !dead && !(enough && fraction > 0.5 * settings.rejected_fraction_limit) && vn == Verdict::AcceptH0 && vc == Verdict::AcceptH0;
+        let (vn, vc) = if dead {
+            (Verdict::Continue, Verdict::Continue)
+        } else {
+            (state.noise.update(dof, nu), state.collapse.update(dof, nu))
+        };
+        let passes = !(dead || (enough && fraction > 0.5 * settings.rejected_fraction_limit))
+            && vn == Verdict::AcceptH0
+            && vc == Verdict::AcceptH0;
         let estimated_ratio = nu.sqrt();
         let mut event = None;
         let mut statistic = f64::NAN;
@@ -365,7 +430,11 @@ impl Meters {
             event,
             statistic,
             sigma_nominal,
-            sigma_used: if state.status == MeterStatus::Excluded { f64::INFINITY } else { sigma_nominal * state.sigma_ratio },
+            sigma_used: if state.status == MeterStatus::Excluded {
+                f64::INFINITY
+            } else {
+                sigma_nominal * state.sigma_ratio
+            },
             sigma_estimated: sigma_nominal * estimated_ratio,
             rows_used,
             samples_gated: open.gated,
@@ -441,7 +510,12 @@ pub fn reform(requested: ParamSet, sums: &Accumulator, with_prior: bool) -> Para
         if r == set.len() {
             return set;
         }
-        match DROP_ORDER.iter().copied().filter(|p| set.contains(*p)).find(|p| rank(set.minus(ParamSet::EMPTY.with(*p))) == r) {
+        match DROP_ORDER
+            .iter()
+            .copied()
+            .filter(|p| set.contains(*p))
+            .find(|p| rank(set.minus(ParamSet::EMPTY.with(*p))) == r)
+        {
             Some(p) => set = set.minus(ParamSet::EMPTY.with(p)),
             None => return ParamSet::EMPTY,
         }

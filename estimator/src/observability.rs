@@ -60,9 +60,8 @@ pub fn analyse(matrix: &DMatrix<f64>, params: &[Param]) -> Observability {
     let null: Vec<usize> = order.iter().copied().filter(|&i| eigen.eigenvalues[i] <= threshold).collect();
     let mut basis = DMatrix::from_fn(null.len(), k, |r, c| eigen.eigenvectors[(c, null[r])]);
     reduce_to_echelon(&mut basis);
-    let unobservable = (0..basis.nrows())
-        .map(|r| canonical_combination(basis.row(r).iter().copied(), &scale, params))
-        .collect();
+    let unobservable =
+        (0..basis.nrows()).map(|r| canonical_combination(basis.row(r).iter().copied(), &scale, params)).collect();
     Observability {
         rank: k - null.len(),
         unobservable,

@@ -51,7 +51,8 @@ impl OfflineError {
 /// Reads, estimates, and returns the JSON report.
 pub fn run(request: &OfflineRequest) -> Result<Value, OfflineError> {
     let path = request.input.display().to_string();
-    let text = std::fs::read_to_string(&request.input).map_err(|source| OfflineError::Io { path: path.clone(), source })?;
+    let text =
+        std::fs::read_to_string(&request.input).map_err(|source| OfflineError::Io { path: path.clone(), source })?;
     let prior = match &request.prior {
         Some(p) => read_prior(p)?,
         None => Prior::none(),
@@ -76,8 +77,11 @@ pub fn run(request: &OfflineRequest) -> Result<Value, OfflineError> {
             }
         }
     }
-    let solution = solve(&accumulator, request.params, &prior)
-        .map_err(|source| OfflineError::Unsolvable { path: path.clone(), params: request.params.names(), source })?;
+    let solution = solve(&accumulator, request.params, &prior).map_err(|source| OfflineError::Unsolvable {
+        path: path.clone(),
+        params: request.params.names(),
+        source,
+    })?;
     Ok(report(&solution, &accumulator, skipped))
 }
 
@@ -99,7 +103,12 @@ fn parse_lines(path: &str, text: &str) -> Result<Vec<ParsedLine>, OfflineError> 
             });
         }
         None => {
-            return Err(OfflineError::Malformed { path: path.to_string(), line: 1, column: 1, message: format!("empty file: expected header '{HEADER}'") });
+            return Err(OfflineError::Malformed {
+                path: path.to_string(),
+                line: 1,
+                column: 1,
+                message: format!("empty file: expected header '{HEADER}'"),
+            });
         }
     }
     Ok(lines.filter(|(_, l)| !is_skippable(l)).map(|(line, l)| parse_line(path, line, l).map(|m| (line, m))).collect())
@@ -112,7 +121,8 @@ fn is_skippable(line: &str) -> bool {
 
 /// One data line: `t_s,kind,value,sigma`, with the 1-based character column of every field for errors.
 fn parse_line(path: &str, line: usize, text: &str) -> Result<Measurement, OfflineError> {
-    let malformed = |column: usize, message: String| OfflineError::Malformed { path: path.to_string(), line, column, message };
+    let malformed =
+        |column: usize, message: String| OfflineError::Malformed { path: path.to_string(), line, column, message };
     let mut fields = Vec::with_capacity(4);
     let mut column = 1;
     for field in text.split(',') {
@@ -150,7 +160,8 @@ pub fn read_prior(path: &Path) -> Result<Prior, OfflineError> {
     if let Some(key) = table.keys().find(|k| k.as_str() != "prior") {
         return Err(bad(format!("unknown table or key '{key}' (expected only [prior])")));
     }
-    let entries = table.get("prior").and_then(|v| v.as_table()).ok_or_else(|| bad("missing [prior] table".to_string()))?;
+    let entries =
+        table.get("prior").and_then(|v| v.as_table()).ok_or_else(|| bad("missing [prior] table".to_string()))?;
     let mut sigmas: [Option<f64>; PARAM_COUNT] = [None; PARAM_COUNT];
     for (key, value) in entries {
         let param: Param = key.parse().map_err(|e: model::ParamParseError| bad(format!("[prior]: {e}")))?;

@@ -19,9 +19,11 @@
 //!   would make the active set unobservable (judged on the last closed cycle's information) is refused with
 //!   a reason, reported with the next estimate.
 
-use crate::meters::{MeterCycleReport, MeterState, MeterStatus, Meters, meter_bit, reform};
-use crate::{Accumulator, Consider, Matrix8, Measurement, MeasurementError, Prior, Solution, SolveError, solve_with_consider};
-use model::{Compensation, ErrorState, MeasurementKind, PARAM_COUNT, ParamSet, closed_form_state};
+use crate::meters::{MeterCycleReport, MeterState, MeterStatus, Meters, MetersSnapshot, meter_bit, reform};
+use crate::{
+    Accumulator, Consider, Matrix8, Measurement, MeasurementError, Prior, Solution, SolveError, solve_with_consider,
+};
+use model::{Compensation, ErrorState, MeasurementKind, Mode, PARAM_COUNT, ParamSet, closed_form_state};
 use serde::{Deserialize, Serialize};
 
 /// What the runner needs from the scenario.
@@ -70,14 +72,17 @@ pub struct ModeRequest {
 /// Why an epoch or one of its measurements was not used.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum EpochRejection {
-    #[error("sample seq {seq} at t = {t_s} s is not after the last accepted sample (t = {last_t_s} s): out of order or duplicate")]
+    #[error(
+        "sample seq {seq} at t = {t_s} s is not after the last accepted sample (t = {last_t_s} s): out of order or duplicate"
+    )]
     NotAfterLast { seq: u64, t_s: f64, last_t_s: f64 },
     #[error("sample seq {seq}: {error}")]
     BadMeasurement { seq: u64, error: MeasurementError },
 }
 
-/// The persistent state (checkpointed at each cycle end). The open cycle's sums are not kept: after a
-/// restart the cycle restarts.
+/// The persistent state from cycle to cycle. With [`OpenCycle`] (the open cycle's working state) it is all a
+/// restarted runner needs to go on exactly where it stopped ([`Runner::resume`]); alone, the open cycle
+/// restarts empty ([`Runner::restore`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunnerState {
     /// Index of the open cycle.
@@ -98,12 +103,26 @@ pub struct RunnerState {
     pub meters: Option<[MeterState; 3]>,
 }
 
+/// The open cycle's working state, beyond [`RunnerState`]: the meters' gates and per-meter sums
+/// ([`MetersSnapshot`]), the last closed cycle's sums (a pending mode command is judged on them), a refusal
+/// not yet reported and the last sample's seq. Checkpointed mid-cycle with the state, it lets a restarted
+/// estimator continue the cycle with the samples after the checkpoint and close it exactly as an
+/// uninterrupted run would.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OpenCycle {
+    pub meters: MetersSnapshot,
+    pub last_closed: Option<Accumulator>,
+    pub refused: Option<(ModeRequest, String)>,
+    pub last_seq: u64,
+}
+
 /// The outcome of one closed cycle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CycleReport {
     pub cycle: u64,
     pub active: ParamSet,
-    pub full: bool,
+    /// Full when all eight were requested, else reduced.
+    pub mode: Mode,
     pub t0_s: f64,
     pub t1_s: f64,
     /// The solution, or why there is none (then the compensation is unchanged).
@@ -185,6 +204,38 @@ impl Runner {
         }
     }
 
+    /// Continues from a checkpoint mid-cycle: the state and the open cycle's working state as
+    /// [`Runner::open_cycle`] returned them; the next epochs give exactly what they would have given the
+    /// runner that was checkpointed.
+    pub fn resume(config: RunnerConfig, state: RunnerState, open: OpenCycle) -> Runner {
+        let origin = state.cycle as f64 * config.cycle_s;
+        let meters = Meters::from_snapshot(config.meters, config.cycle_s, config.sample_period_s, open.meters);
+        Runner {
+            accumulator: Accumulator::new(origin, ParamSet::FULL),
+            meters,
+            config,
+            state,
+            last_closed: open.last_closed,
+            refused: open.refused,
+            last_seq: open.last_seq,
+        }
+    }
+
+    /// Readings accepted into the open cycle so far (all meters).
+    pub fn open_readings(&self) -> u64 {
+        self.meters.count()
+    }
+
+    /// The open cycle's working state (with [`Runner::state`], a checkpoint [`Runner::resume`] continues from).
+    pub fn open_cycle(&self) -> OpenCycle {
+        OpenCycle {
+            meters: self.meters.snapshot(),
+            last_closed: self.last_closed.clone(),
+            refused: self.refused.clone(),
+            last_seq: self.last_seq,
+        }
+    }
+
     pub fn state(&self) -> &RunnerState {
         &self.state
     }
@@ -210,7 +261,10 @@ impl Runner {
     pub fn on_epoch(&mut self, epoch: &Epoch) -> (Vec<CycleReport>, Vec<EpochRejection>) {
         let mut rejections = Vec::new();
         if !epoch.t_s.is_finite() {
-            rejections.push(EpochRejection::BadMeasurement { seq: epoch.seq, error: MeasurementError::NonFiniteTime { t_s: epoch.t_s } });
+            rejections.push(EpochRejection::BadMeasurement {
+                seq: epoch.seq,
+                error: MeasurementError::NonFiniteTime { t_s: epoch.t_s },
+            });
             return (Vec::new(), rejections);
         }
         if let Some(last_t_s) = self.state.last_t_s
@@ -295,7 +349,7 @@ impl Runner {
         let report = CycleReport {
             cycle: self.state.cycle,
             active,
-            full,
+            mode: if full { Mode::Full } else { Mode::Reduced },
             t0_s,
             t1_s,
             solution,
@@ -317,8 +371,10 @@ impl Runner {
 
     fn full_prior(&self) -> Prior {
         match &self.state.carried_prior {
-            Some(covariance) => Prior::from_covariance(&(0..PARAM_COUNT).collect::<Vec<_>>(), covariance, [0.0; PARAM_COUNT])
-                .unwrap_or_else(|_| self.scenario_prior()),
+            Some(covariance) => {
+                Prior::from_covariance(&(0..PARAM_COUNT).collect::<Vec<_>>(), covariance, [0.0; PARAM_COUNT])
+                    .unwrap_or_else(|_| self.scenario_prior())
+            }
             None => self.scenario_prior(),
         }
     }
@@ -330,11 +386,14 @@ impl Runner {
     fn solve(&self, active: ParamSet, full: bool) -> Result<Solution, SolveError> {
         if full {
             // Re-formed around fewer meters: what is left out is considered, as in the reduced form.
-            let consider = (active != ParamSet::FULL)
-                .then(|| Consider { params: ParamSet::FULL.minus(active), covariance: self.state.compensation_covariance });
+            let consider = (active != ParamSet::FULL).then(|| Consider {
+                params: ParamSet::FULL.minus(active),
+                covariance: self.state.compensation_covariance,
+            });
             solve_with_consider(&self.accumulator, active, &self.full_prior(), consider.as_ref())
         } else {
-            let consider = Consider { params: ParamSet::FULL.minus(active), covariance: self.state.compensation_covariance };
+            let consider =
+                Consider { params: ParamSet::FULL.minus(active), covariance: self.state.compensation_covariance };
             solve_with_consider(&self.accumulator, active, &Prior::none(), Some(&consider))
         }
     }
@@ -363,7 +422,11 @@ impl Runner {
     /// only to their prior, and only the correlations make those directions cancel in what the meters see.
     fn apply(&mut self, solution: &Solution, full: bool, t1_s: f64) {
         let next = self.compensation().applied(&solution.estimate, solution.origin_s);
-        let covariance = if full && solution.params == ParamSet::FULL { solution.covariance } else { self.reduced_posterior(solution) };
+        let covariance = if full && solution.params == ParamSet::FULL {
+            solution.covariance
+        } else {
+            self.reduced_posterior(solution)
+        };
         let transition = transition_matrix(t1_s - solution.origin_s);
         let propagated = congruence(&transition, &covariance);
         let rebased = next.rebased(t1_s);
@@ -425,16 +488,27 @@ impl Runner {
         // Judged on what the meters in use can determine of it (the cycle re-forms it the same way).
         let effective = reform(requested, last, true);
         if effective.is_empty() {
-            self.refused = Some((request, format!(
-                "refused: {:?} would be unobservable: the meters in use determine none of it", requested.names()
-            )));
+            self.refused = Some((
+                request,
+                format!(
+                    "refused: {:?} would be unobservable: the meters in use determine none of it",
+                    requested.names()
+                ),
+            ));
             return;
         }
-        if let Err(SolveError::Unobservable { rank, need, combinations }) = solve_with_consider(last, effective, &prior, None) {
+        if let Err(SolveError::Unobservable { rank, need, combinations }) =
+            solve_with_consider(last, effective, &prior, None)
+        {
             let names: Vec<String> = combinations.iter().map(|c| format!("({})", c.describe())).collect();
-            self.refused = Some((request, format!(
-                "refused: {:?} would be unobservable (rank {rank} of {need}; {})", requested.names(), names.join("; ")
-            )));
+            self.refused = Some((
+                request,
+                format!(
+                    "refused: {:?} would be unobservable (rank {rank} of {need}; {})",
+                    requested.names(),
+                    names.join("; ")
+                ),
+            ));
             return;
         }
         self.state.active_mask = requested.mask();

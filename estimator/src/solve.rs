@@ -149,7 +149,11 @@ pub fn solve_with_consider(
     let normal = DMatrix::from_fn(k, k, |a, b| info[idx[a]][idx[b]]);
     let observability = analyse(&normal, &chosen);
     if !prior_used && observability.rank < k {
-        return Err(SolveError::Unobservable { rank: observability.rank, need: k, combinations: observability.unobservable });
+        return Err(SolveError::Unobservable {
+            rank: observability.rank,
+            need: k,
+            combinations: observability.unobservable,
+        });
     }
 
     // Posterior information M = N + P0⁻¹ and right-hand side b + P0⁻¹ m, over the chosen set.
@@ -161,7 +165,11 @@ pub fn solve_with_consider(
 
     let posterior_check = analyse(&posterior, &chosen);
     if posterior_check.rank < k {
-        return Err(SolveError::Unobservable { rank: posterior_check.rank, need: k, combinations: posterior_check.unobservable });
+        return Err(SolveError::Unobservable {
+            rank: posterior_check.rank,
+            need: k,
+            combinations: posterior_check.unobservable,
+        });
     }
     let scale = DVector::from_fn(k, |a, _| posterior[(a, a)].sqrt());
     let scaled = DMatrix::from_fn(k, k, |a, c| posterior[(a, c)] / (scale[a] * scale[c]));
@@ -225,7 +233,12 @@ fn consider_term(
     let r: Vec<usize> = params.iter().map(Param::index).collect();
     let c: Vec<usize> = c_set.iter().map(Param::index).collect();
     let info = accumulator.information();
-    let n_rc = DMatrix::from_fn(r.len(), c.len(), |a, b| if params.contains(Param::ALL[c[b]]) { 0.0 } else { info[r[a]][c[b]] });
+    let n_rc =
+        DMatrix::from_fn(
+            r.len(),
+            c.len(),
+            |a, b| if params.contains(Param::ALL[c[b]]) { 0.0 } else { info[r[a]][c[b]] },
+        );
     let mut gain = posterior_cov_rr * n_rc;
     for (b, &j) in c.iter().enumerate() {
         if let Some(a) = r.iter().position(|&i| i == j) {

@@ -30,8 +30,8 @@
 //! [`simulate`] runs the test on exactly that statistic from white noise, so the approximation is checked, not
 //! assumed.
 
-use rand::{Rng, SeedableRng};
 use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
 use rand_distr::{ChiSquared, Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
@@ -141,7 +141,11 @@ pub fn wald(lambda: f64, alpha: f64, beta: f64, k: f64, s: f64) -> (f64, f64) {
         (ah - 1.0) / (ah - bh)
     };
     let ez = 0.5 * k * (-lambda.ln() + (1.0 - 1.0 / lambda) * s);
-    let asn = if ez.abs() < 1e-12 { -ln_a * ln_b / (0.5 * k * (1.0 - 1.0 / lambda).powi(2) * s * s) } else { (l * ln_b + (1.0 - l) * ln_a) / ez };
+    let asn = if ez.abs() < 1e-12 {
+        -ln_a * ln_b / (0.5 * k * (1.0 - 1.0 / lambda).powi(2) * s * s)
+    } else {
+        (l * ln_b + (1.0 - l) * ln_a) / ez
+    };
     (1.0 - l, asn)
 }
 
@@ -180,7 +184,17 @@ pub struct OcReport {
 }
 
 /// Runs `runs` independent tests (seeded) at true ratio `level` until each decides.
-pub fn simulate(lambda: f64, alpha: f64, beta: f64, statistic: Statistic, samples_per_cycle: u64, level: f64, runs: u64, seed: u64) -> OcReport {
+#[expect(clippy::too_many_arguments, reason = "the command line's options, one by one (`estimator variance-oc`)")]
+pub fn simulate(
+    lambda: f64,
+    alpha: f64,
+    beta: f64,
+    statistic: Statistic,
+    samples_per_cycle: u64,
+    level: f64,
+    runs: u64,
+    seed: u64,
+) -> OcReport {
     let n = samples_per_cycle.max(1);
     let k = match statistic {
         Statistic::ChiSquared => n as f64,

@@ -39,7 +39,12 @@ fn compensated_data_re_estimates_to_zero() {
         let sigma = first.sigma();
         for p in params.iter() {
             let i = p.index();
-            assert!(second.estimate[i].abs() < 1e-6 * sigma[i], "{params:?} {p}: re-estimate {:e} vs σ {:e}", second.estimate[i], sigma[i]);
+            assert!(
+                second.estimate[i].abs() < 1e-6 * sigma[i],
+                "{params:?} {p}: re-estimate {:e} vs σ {:e}",
+                second.estimate[i],
+                sigma[i]
+            );
         }
         assert!((second.residual_chi2 - first.residual_chi2).abs() < 1e-6 * first.residual_chi2);
     }
@@ -81,7 +86,10 @@ fn too_few_measurements_and_empty_cycles_are_errors() {
     let mut two = Accumulator::new(0.0, ParamSet::REDUCED_DEFAULT);
     two.add(&Measurement { t_s: 1.0, kind: MeasurementKind::Velocity, value: 0.1, sigma: 0.05 }).unwrap();
     two.add(&Measurement { t_s: 2.0, kind: MeasurementKind::Position, value: 1.0, sigma: 30.0 }).unwrap();
-    assert_eq!(solve(&two, ParamSet::REDUCED_DEFAULT, &Prior::none()), Err(SolveError::TooFewMeasurements { need: 3, have: 2 }));
+    assert_eq!(
+        solve(&two, ParamSet::REDUCED_DEFAULT, &Prior::none()),
+        Err(SolveError::TooFewMeasurements { need: 3, have: 2 })
+    );
     // Solving a parameter that was not accumulated is refused, never answered with zeros.
     assert!(matches!(solve(&two, ParamSet::FULL, &Prior::none()), Err(SolveError::ParamsNotAccumulated { .. })));
 }
@@ -91,7 +99,8 @@ fn too_few_measurements_and_empty_cycles_are_errors() {
 fn a_single_unobservable_parameter_is_named() {
     let data: Vec<Measurement> =
         cycle(0.0, 600, 1.0, &[0.0; 8], |_| 0.0).into_iter().filter(|m| m.kind == MeasurementKind::Velocity).collect();
-    let err = solve(&accumulate(0.0, ParamSet::REDUCED_DEFAULT, &data), ParamSet::REDUCED_DEFAULT, &Prior::none()).unwrap_err();
+    let err = solve(&accumulate(0.0, ParamSet::REDUCED_DEFAULT, &data), ParamSet::REDUCED_DEFAULT, &Prior::none())
+        .unwrap_err();
     let SolveError::Unobservable { rank: 2, need: 3, combinations } = &err else { panic!("{err}") };
     assert_eq!(combinations[0].weights, vec![(model::Param::InitialPosition, 1.0)]);
 }
@@ -101,7 +110,8 @@ fn a_single_unobservable_parameter_is_named() {
 fn predicted_measurements_reproduce_noise_free_data() {
     let truth = [0.0, 0.0, 0.2, 5e-5, 50.0, 0.0, 0.0, 0.0];
     let data = cycle(100.0, 600, 1.0, &truth, |_| 0.0);
-    let solution = solve(&accumulate(100.0, ParamSet::REDUCED_DEFAULT, &data), ParamSet::REDUCED_DEFAULT, &Prior::none()).unwrap();
+    let solution =
+        solve(&accumulate(100.0, ParamSet::REDUCED_DEFAULT, &data), ParamSet::REDUCED_DEFAULT, &Prior::none()).unwrap();
     for m in data.iter().step_by(97) {
         let (value, sigma) = solution.predict(m.kind, m.t_s);
         assert!((value - m.value).abs() < 1e-6 * m.sigma, "{m:?}: L̃ = {value}");

@@ -51,13 +51,20 @@ fn check(stats: &Stats, params: ParamSet, what: &str) {
         let mean = z.iter().sum::<f64>() / n;
         let variance = z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
         assert!(mean.abs() < 0.2, "{what}, {p}: mean normalized error {mean:.3} (tolerance 0.2)");
-        assert!((variance - 1.0).abs() < 0.3, "{what}, {p}: variance of normalized error {variance:.3} (tolerance 1 ± 0.3)");
+        assert!(
+            (variance - 1.0).abs() < 0.3,
+            "{what}, {p}: variance of normalized error {variance:.3} (tolerance 1 ± 0.3)"
+        );
     }
     // With a prior the measurements' χ² has slightly fewer effective dof than n − rank; 5 standard errors of a
     // χ² with that many dof (√(2·dof)) still catch a σ misstated by 1%.
     let chi2_tolerance = 5.0 * (2.0 * stats.dof).sqrt();
-    assert!((stats.chi2 - stats.dof).abs() < chi2_tolerance + 2.0 * CYCLES as f64,
-        "{what}: total χ² {:.0} vs dof {:.0}", stats.chi2, stats.dof);
+    assert!(
+        (stats.chi2 - stats.dof).abs() < chi2_tolerance + 2.0 * CYCLES as f64,
+        "{what}: total χ² {:.0} vs dof {:.0}",
+        stats.chi2,
+        stats.dof
+    );
 }
 
 /// Reduced set (f3, f4, f5), no prior, a fixed truth with the other disturbances absent.

@@ -20,7 +20,9 @@ fn full_set_without_prior_is_refused_naming_both_combinations() {
     for cycle_s in [600usize, 3600] {
         let acc = accumulate(0.0, ParamSet::FULL, &cycle(0.0, cycle_s, 1.0, &[0.0; 8], |_| 0.0));
         let err = solve(&acc, ParamSet::FULL, &Prior::none()).unwrap_err();
-        let SolveError::Unobservable { rank, need, combinations } = &err else { panic!("expected Unobservable, got {err}") };
+        let SolveError::Unobservable { rank, need, combinations } = &err else {
+            panic!("expected Unobservable, got {err}")
+        };
         assert_eq!((*rank, *need), (6, 8), "cycle {cycle_s} s");
         assert_eq!(combinations.len(), 2);
         let tilt = &combinations[0];
@@ -58,8 +60,12 @@ fn full_set_with_priors_matches_model_md_ratios() {
             let ratio = sigma[i] / priors[i];
             // The table gives two significant digits (one for 0.003/0.004): allow half a unit of the last digit.
             let digits_tol: f64 = if ratios[i] < 0.1 { 0.0005 } else { 0.005 };
-            assert!((ratio - ratios[i]).abs() <= digits_tol.max(0.03 * ratios[i]),
-                "cycle {cycle_s} s, {}: ratio {ratio:.4} vs model.md {}", Param::ALL[i], ratios[i]);
+            assert!(
+                (ratio - ratios[i]).abs() <= digits_tol.max(0.03 * ratios[i]),
+                "cycle {cycle_s} s, {}: ratio {ratio:.4} vs model.md {}",
+                Param::ALL[i],
+                ratios[i]
+            );
         }
     }
 }

@@ -60,8 +60,12 @@ fn reduced_and_named_sets_are_accepted() {
     let input = examples().join("cycle_600s.csv");
     let out = json(&estimator(&["offline", "--input", input.to_str().unwrap(), "--params", "reduced"]));
     assert_eq!(out["rank"], 3);
-    let out = json(&estimator(&["offline", "--input", input.to_str().unwrap(), "--params", "f2,f3,velocity_meter_bias_mps"]));
-    assert_eq!(out["params"], serde_json::json!(["gyro_drift_radps", "initial_velocity_mps", "velocity_meter_bias_mps"]));
+    let out =
+        json(&estimator(&["offline", "--input", input.to_str().unwrap(), "--params", "f2,f3,velocity_meter_bias_mps"]));
+    assert_eq!(
+        out["params"],
+        serde_json::json!(["gyro_drift_radps", "initial_velocity_mps", "velocity_meter_bias_mps"])
+    );
 }
 
 /// Each malformed line gets a one-line error naming file, line and column, exit code 2.
@@ -101,7 +105,8 @@ fn skip_invalid_skips_and_counts() {
     }
     text.push_str("50,velocity,NaN,0.05\n51,angle,0,0\n10,velocity,0.1,0.05\n52,wind,1,1\n");
     let path = temp_file("skip", &text);
-    let out = json(&estimator(&["offline", "--input", path.to_str().unwrap(), "--params", "reduced", "--skip-invalid"]));
+    let out =
+        json(&estimator(&["offline", "--input", path.to_str().unwrap(), "--params", "reduced", "--skip-invalid"]));
     assert_eq!(out["skipped"], 4);
     assert_eq!(out["n"], 150);
 }

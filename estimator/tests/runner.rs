@@ -12,27 +12,45 @@ const TRUTH: [f64; 8] = [2e-4, 4.8e-8, 0.2, 5e-5, 50.0, 0.02, 1e-5, 10.0];
 
 fn epoch(seq: u64, t_s: f64, noise: [f64; 3]) -> Epoch {
     let l = MeasurementKind::ALL.map(|k| {
-        measurement_row(k, t_s).iter().zip(&TRUTH).map(|(a, f)| a * f).sum::<f64>() + SIGMAS[k.index()] * noise[k.index()]
+        measurement_row(k, t_s).iter().zip(&TRUTH).map(|(a, f)| a * f).sum::<f64>()
+            + SIGMAS[k.index()] * noise[k.index()]
     });
     Epoch { seq, t_s, ins: l, meter: [0.0; 3], sigma: SIGMAS, present: 0b111 }
 }
 
 fn true_error(t_s: f64) -> ErrorState {
-    closed_form_state(t_s, TRUTH[0], TRUTH[1], &ErrorState { velocity_mps: TRUTH[2], tilt_rad: TRUTH[3], position_m: TRUTH[4] })
+    closed_form_state(
+        t_s,
+        TRUTH[0],
+        TRUTH[1],
+        &ErrorState { velocity_mps: TRUTH[2], tilt_rad: TRUTH[3], position_m: TRUTH[4] },
+    )
 }
 
 /// One full cycle estimates the constants; after a reduced-mode command the following cycles run reduced;
 /// the compensated position error at the end is under 100 m while the uncompensated one is kilometres.
 #[test]
 fn full_then_reduced_compensates_the_truth() {
-    let config = RunnerConfig { cycle_s: 1800.0, prior_sigmas: example_prior_sigmas(), reduced: ParamSet::REDUCED_DEFAULT, initial_active: ParamSet::FULL, sample_period_s: None, run_end_s: None, meters: Default::default() };
+    let config = RunnerConfig {
+        cycle_s: 1800.0,
+        prior_sigmas: example_prior_sigmas(),
+        reduced: ParamSet::REDUCED_DEFAULT,
+        initial_active: ParamSet::FULL,
+        sample_period_s: None,
+        run_end_s: None,
+        meters: Default::default(),
+    };
     let mut runner = Runner::new(RunnerConfig { sample_period_s: Some(1.0), ..config });
     let mut rng = StdRng::seed_from_u64(5);
     let mut reports = Vec::new();
     for k in 0..(6 * 1800u64) {
         // The supervisor's answer to cycle 0 arrives before the first sample of cycle 1: cycle 1 runs reduced.
         if k == 1800 {
-            runner.request_mode(ModeRequest { seq: 1, active_mask: ParamSet::REDUCED_DEFAULT.mask(), forget_prior: false });
+            runner.request_mode(ModeRequest {
+                seq: 1,
+                active_mask: ParamSet::REDUCED_DEFAULT.mask(),
+                forget_prior: false,
+            });
         }
         let noise = [0; 3].map(|_: i32| StandardNormal.sample(&mut rng));
         let (closed, rejected) = runner.on_epoch(&epoch(k, k as f64, noise));
@@ -40,13 +58,19 @@ fn full_then_reduced_compensates_the_truth() {
         reports.extend(closed);
     }
     assert_eq!(reports.len(), 6);
-    assert!(reports[0].full && reports[0].solution.is_ok());
+    assert!(reports[0].mode == model::Mode::Full && reports[0].solution.is_ok());
     for r in &reports[1..] {
         assert_eq!(r.active, ParamSet::REDUCED_DEFAULT, "cycle {}", r.cycle);
         let s = r.solution.as_ref().unwrap();
         let total = s.total_sigma();
         for p in ParamSet::REDUCED_DEFAULT.iter() {
-            assert!(s.estimate_of(p).abs() < 5.0 * total[p.index()], "cycle {} {p}: {} vs σ {}", r.cycle, s.estimate_of(p), total[p.index()]);
+            assert!(
+                s.estimate_of(p).abs() < 5.0 * total[p.index()],
+                "cycle {} {p}: {} vs σ {}",
+                r.cycle,
+                s.estimate_of(p),
+                total[p.index()]
+            );
         }
     }
     assert_eq!(reports.last().unwrap().compensation_id, 6);
@@ -54,12 +78,24 @@ fn full_then_reduced_compensates_the_truth() {
     let predicted = runner.compensation().predicted_error(t);
     let truth = true_error(t);
     assert!(truth.position_m.abs() > 2000.0, "uncompensated {}", truth.position_m);
-    assert!((truth.position_m - predicted.position_m).abs() < 100.0, "compensated error {} m", truth.position_m - predicted.position_m);
+    assert!(
+        (truth.position_m - predicted.position_m).abs() < 100.0,
+        "compensated error {} m",
+        truth.position_m - predicted.position_m
+    );
 }
 
 #[test]
 fn duplicates_out_of_order_and_bad_values_are_rejected_without_effect() {
-    let config = RunnerConfig { cycle_s: 600.0, prior_sigmas: example_prior_sigmas(), reduced: ParamSet::REDUCED_DEFAULT, initial_active: ParamSet::FULL, sample_period_s: None, run_end_s: None, meters: Default::default() };
+    let config = RunnerConfig {
+        cycle_s: 600.0,
+        prior_sigmas: example_prior_sigmas(),
+        reduced: ParamSet::REDUCED_DEFAULT,
+        initial_active: ParamSet::FULL,
+        sample_period_s: None,
+        run_end_s: None,
+        meters: Default::default(),
+    };
     let mut runner = Runner::new(config);
     for k in 0..100 {
         runner.on_epoch(&epoch(k, k as f64, [0.0; 3]));
@@ -82,7 +118,15 @@ fn duplicates_out_of_order_and_bad_values_are_rejected_without_effect() {
 /// A reduced set that the meters cannot determine is refused at the boundary, and the mode stays.
 #[test]
 fn unobservable_mode_command_is_refused() {
-    let config = RunnerConfig { cycle_s: 600.0, prior_sigmas: example_prior_sigmas(), reduced: ParamSet::REDUCED_DEFAULT, initial_active: ParamSet::FULL, sample_period_s: None, run_end_s: None, meters: Default::default() };
+    let config = RunnerConfig {
+        cycle_s: 600.0,
+        prior_sigmas: example_prior_sigmas(),
+        reduced: ParamSet::REDUCED_DEFAULT,
+        initial_active: ParamSet::FULL,
+        sample_period_s: None,
+        run_end_s: None,
+        meters: Default::default(),
+    };
     let mut runner = Runner::new(config);
     // f5 and f8 together are not separable: position meter sees f5 − f8, the angle meter f5/R − f7 only.
     let bad = ParamSet::parse("f3,f5,f7,f8").unwrap();

@@ -82,7 +82,8 @@ pub struct CheckedScenario {
 /// Reads and checks a scenario file: the scenario crate's rules, then `[sprt]` as the supervisor reads it.
 pub fn check_scenario_file(path: &Path) -> Result<CheckedScenario, ConfigError> {
     let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read { origin: origin.clone(), source })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|source| ScenarioError::Read { origin: origin.clone(), source })?;
     check_scenario_text(text, &origin)
 }
 
@@ -109,13 +110,18 @@ fn check_sprt(text: &str, origin: &str) -> Result<(), ConfigError> {
         location: Location::of_offset(text, offset),
         message,
     };
-    let typed: Typed = toml::from_str(text).map_err(|e| err(e.span().map_or(0, |s| s.start), format!("[sprt]: {}", e.message())))?;
+    let typed: Typed =
+        toml::from_str(text).map_err(|e| err(e.span().map_or(0, |s| s.start), format!("[sprt]: {}", e.message())))?;
     let Some(config) = typed.sprt else { return Ok(()) };
     let initial = supervisor::Mode::Full;
     if let Err(e) = supervisor::Policy::new(config, model::ParamSet::REDUCED_DEFAULT, initial) {
         let message = e.to_string();
         // "[sprt] alpha = 2: …", "[sprt] d.f3: …", "[sprt] monitored: …": the key is the first word.
-        let key: String = message.trim_start_matches("[sprt] ").chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+        let key: String = message
+            .trim_start_matches("[sprt] ")
+            .chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+            .collect();
         let spans: Spans = toml::from_str(text).map_err(|e| err(0, e.message().to_string()))?;
         let table = spans.sprt.expect("[sprt] parsed above");
         let offset = table.get_ref().get(&key).map_or(table.span().start, |v| v.span().start);
@@ -126,12 +132,17 @@ fn check_sprt(text: &str, origin: &str) -> Result<(), ConfigError> {
 
 /// The run's scenario: the user's checked text with `overrides` written into its TOML document, checked
 /// again (named `run_origin` in messages). Without overrides the text is the user's, unchanged.
-pub fn apply_overrides(user: &CheckedScenario, overrides: &Overrides, run_origin: &str) -> Result<CheckedScenario, ConfigError> {
+pub fn apply_overrides(
+    user: &CheckedScenario,
+    overrides: &Overrides,
+    run_origin: &str,
+) -> Result<CheckedScenario, ConfigError> {
     if overrides.is_empty() {
         return Ok(user.clone());
     }
     let mut doc: toml::Table = user.text.parse().map_err(|e: toml::de::Error| ConfigError::Option(e.to_string()))?;
-    let overridden = |source: ConfigError| ConfigError::Overridden { options: overrides.options(), source: Box::new(source) };
+    let overridden =
+        |source: ConfigError| ConfigError::Overridden { options: overrides.options(), source: Box::new(source) };
     if let Some(speed) = overrides.speed {
         match doc.entry("run").or_insert_with(|| toml::Value::Table(toml::Table::new())) {
             toml::Value::Table(run) => {
@@ -163,6 +174,9 @@ pub fn apply_overrides(user: &CheckedScenario, overrides: &Overrides, run_origin
         }
         if let Some(u) = m.until_s {
             t.insert("until_s".into(), toml::Value::Float(u));
+        }
+        if let Some(r) = m.rate {
+            t.insert("rate".into(), toml::Value::Float(r));
         }
         push_table(&mut doc, "meter_fault", t).map_err(overridden)?;
     }
@@ -240,5 +254,24 @@ mod tests {
         let bad = Overrides { speed: Some(-1.0), ..Overrides::default() };
         let e = apply_overrides(&user, &bad, "run.toml").unwrap_err().to_string();
         assert!(e.contains("speed"), "{e}");
+    }
+
+    /// `--meter-fault …:outliers:FACTOR:rate=RATE` reaches the scenario's `[[meter_fault]] rate`; without it
+    /// (or out of (0, 1]) the scenario crate refuses it and says so.
+    #[test]
+    fn meter_fault_rate_reaches_the_scenario() {
+        let user = check_scenario_text(short(), "short.toml").unwrap();
+        let with = |spec: &str| Overrides { meter_faults: vec![spec.parse().unwrap()], ..Overrides::default() };
+        let run = apply_overrides(&user, &with("velocity@3600:outliers:20:5400:rate=0.02"), "run.toml").unwrap();
+        let m = *run.scenario.meter_faults().last().expect("the --meter-fault");
+        assert_eq!((m.rate, m.factor, m.until_s), (0.02, 20.0, Some(5400.0)));
+        for bad in ["velocity@3600:outliers:20", "velocity@3600:outliers:20:rate=1.5", "velocity@3600:noise:2:rate=0.1"]
+        {
+            let e = apply_overrides(&user, &with(bad), "run.toml").unwrap_err().to_string();
+            assert!(
+                e.starts_with("the scenario with the --meter-fault options: run.toml:") && e.contains("rate"),
+                "{bad}: {e}"
+            );
+        }
     }
 }

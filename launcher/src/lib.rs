@@ -8,7 +8,9 @@
 //!   pipeline), [`ConfigError`] (exit code 2).
 //! - [`pipeline`]: the pipeline file (processes, commands, CPUs, restart policies; `pipelines/default.toml`).
 //! - [`spec`]: the fault options (`--kill`, `--stall`, `--fault`, `--meter-fault`), parsed with `FromStr`.
-//! - [`policy`]: the restart policy (first restart at once, back-off on repeated failure).
+//! - [`policy`]: the restart policy (first restart at once, back-off on repeated failure) and the heartbeat
+//!   policy (timeout, start-up grace, `on_stall`).
+//! - [`liveness`]: stall detection from each instance's heartbeat (`DIR/status/NAME.beat`).
 //! - [`run`]: one run ([`run()`], its stop signal passed in), [`Outcome`].
 //! - [`records`]: restarts, injected faults and recoveries as serde types (`restarts.json`, `faults.json`).
 //! - [`child`]: starting one process (default signal dispositions, `sched_setaffinity`).
@@ -17,11 +19,14 @@
 //!
 //! # Exit codes of `selforg launch`
 //! 0 the run ended and its summary was written; 1 a failure (no summary, or the launcher could not run);
-//! 2 a usage or configuration error (nothing was started); 128 + N stopped by signal N (SIGINT 130,
+//! 2 a usage or configuration error (nothing was started, or a process exited with code 2 — a configuration
+//! error the launcher never respawns — and the run was stopped; the recorder writes the summary of the
+//! incomplete run if it had begun recording); 128 + N stopped by signal N (SIGINT 130,
 //! SIGTERM 143) — the processes were stopped and the summary of the incomplete run written.
 
 pub mod child;
 pub mod config;
+pub mod liveness;
 pub mod pipeline;
 pub mod plan;
 pub mod policy;

@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use launcher::{LaunchArgs, Locations, Plan, StopRequest};
+use runtime::status::Exit;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -52,7 +53,7 @@ fn main() -> ExitCode {
         Ok(plan) => plan,
         Err(e) => {
             eprintln!("selforg: {e}");
-            return ExitCode::from(2);
+            return Exit::Config.into();
         }
     };
     match launcher::run(&plan, stop) {
@@ -71,14 +72,15 @@ fn main() -> ExitCode {
             }
             eprintln!("{}", outcome.final_line());
             match outcome.stopped {
+                _ if outcome.config_error.is_some() => Exit::Config.into(),
                 Some(StopRequest { signal: Some(s) }) => ExitCode::from((128 + s) as u8),
-                _ if outcome.summary_written => ExitCode::SUCCESS,
-                _ => ExitCode::from(1),
+                _ if outcome.summary_written => Exit::Ok.into(),
+                _ => Exit::Failure.into(),
             }
         }
         Err(e) => {
             eprintln!("selforg: {e}");
-            ExitCode::from(1)
+            Exit::Failure.into()
         }
     }
 }

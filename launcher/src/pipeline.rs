@@ -7,6 +7,11 @@
 //! [stop]
 //! escalation_s = 5.0          # at the end: SIGINT, then SIGTERM, then SIGKILL, this far apart
 //!
+//! [heartbeat]                 # all optional: every process's defaults; --heartbeat-timeout-s, --on-stall override
+//! timeout_s = 2.0             # no heartbeat for this long: stalled (>= 0.5: a waiting loop beats up to 0.2 s apart)
+//! startup_s = 10.0            # a (re)started process may take this long to beat for the first time
+//! on_stall = "restart"        # "restart": SIGKILL, respawned by the restart policy; "report": only report it
+//!
 //! [[process]]                 # started in file order
 //! name = "compensator"        # DIR/logs/NAME.log, DIR/pids/NAME.pid, DIR/status/NAME.json; --kill NAME@…
 //! command = ["compensator", "run"]   # a bare program name is looked up in the binary directory, then PATH
@@ -19,10 +24,14 @@
 //! stable_s = 10.0             # a run this long starts the backoff over
 //! backoff_initial_s = 0.2     # delay of the second consecutive restart (the first is immediate)
 //! backoff_max_s = 5.0
+//! [process.heartbeat]         # optional: this process's own timeout_s, startup_s, on_stall
+//! timeout_s = 5.0
 //! ```
 //!
-//! Every process gets `SELFORG_PREFIX`, `SELFORG_RUN_DIR`, `SELFORG_SCENARIO` (the run's copy of the scenario)
-//! and, with `--busy-poll`, `SELFORG_BUSY_POLL=true` in its environment. A mistake is one line naming the file,
+//! Every process gets `SELFORG_PREFIX`, `SELFORG_RUN_DIR`, `SELFORG_SCENARIO` (the run's copy of the scenario),
+//! `SELFORG_HEARTBEAT_TIMEOUT_S` (its heartbeat timeout; `runtime::heartbeat`) and, with `--busy-poll`,
+//! `SELFORG_BUSY_POLL=true` in its environment. A process that writes no heartbeat (`DIR/status/NAME.beat`)
+//! within `startup_s` of its start is not watched for stalls (logged). A mistake is one line naming the file,
 //! line, column and key.
 
 use std::path::Path;
@@ -31,7 +40,7 @@ use std::time::Duration;
 use serde::Deserialize;
 use toml::Spanned;
 
-use crate::policy::RestartPolicy;
+use crate::policy::{HeartbeatPolicy, OnStall, RestartPolicy};
 
 /// The built-in pipeline (the same text as `pipelines/default.toml`).
 pub const DEFAULT_TEXT: &str = include_str!("../../pipelines/default.toml");
@@ -60,6 +69,7 @@ pub struct ProcessSpec {
     pub cpus: Option<Vec<usize>>,
     pub ends_run: bool,
     pub restart: RestartPolicy,
+    pub heartbeat: HeartbeatPolicy,
 }
 
 /// A validated pipeline file.
@@ -89,6 +99,8 @@ pub enum PipelineError {
 struct FileForm {
     #[serde(default)]
     stop: StopForm,
+    #[serde(default)]
+    heartbeat: HeartbeatForm,
     process: Vec<ProcessForm>,
 }
 
@@ -126,6 +138,50 @@ struct ProcessForm {
     ends_run: bool,
     #[serde(default)]
     restart: RestartForm,
+    #[serde(default)]
+    heartbeat: HeartbeatForm,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct HeartbeatForm {
+    timeout_s: Option<Spanned<f64>>,
+    startup_s: Option<Spanned<f64>>,
+    on_stall: Option<OnStall>,
+}
+
+/// `base` with the keys of `form` applied; `table` names the table in messages (`[heartbeat]`,
+/// `[[process]] 'x' heartbeat.`). Err: (offset, message).
+fn heartbeat_policy(
+    base: &HeartbeatPolicy,
+    form: &HeartbeatForm,
+    table: &str,
+) -> Result<HeartbeatPolicy, (usize, String)> {
+    let mut policy = base.clone();
+    if let Some(v) = &form.timeout_s {
+        let s = *v.get_ref();
+        let min = runtime::heartbeat::MIN_TIMEOUT.as_secs_f64();
+        if !(s.is_finite() && s >= min) {
+            return Err((
+                v.span().start,
+                format!(
+                    "{table}timeout_s = {s}: must be finite and >= {min} (a waiting loop beats up to 0.2 s apart and its heartbeat writer looks every timeout/16)"
+                ),
+            ));
+        }
+        policy.timeout = Duration::from_secs_f64(s);
+    }
+    if let Some(v) = &form.startup_s {
+        let s = *v.get_ref();
+        if !(s.is_finite() && s > 0.0) {
+            return Err((v.span().start, format!("{table}startup_s = {s}: must be finite and > 0")));
+        }
+        policy.startup = Duration::from_secs_f64(s);
+    }
+    if let Some(on_stall) = form.on_stall {
+        policy.on_stall = on_stall;
+    }
+    Ok(policy)
 }
 
 #[derive(Deserialize, Default)]
@@ -146,7 +202,8 @@ impl Pipeline {
 
     pub fn from_file(path: &Path) -> Result<Pipeline, PipelineError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| PipelineError::Read { origin: origin.clone(), source })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| PipelineError::Read { origin: origin.clone(), source })?;
         Pipeline::from_str(&text, &origin)
     }
 
@@ -156,11 +213,17 @@ impl Pipeline {
             location: scenario::Location::of_offset(text, offset),
             message,
         };
-        let form: FileForm = toml::from_str(text).map_err(|e| at(e.span().map_or(0, |s| s.start), e.message().to_string()))?;
+        let form: FileForm =
+            toml::from_str(text).map_err(|e| at(e.span().map_or(0, |s| s.start), e.message().to_string()))?;
         let escalation_s = *form.stop.escalation_s.get_ref();
         if !(escalation_s.is_finite() && escalation_s > 0.0) {
-            return Err(at(form.stop.escalation_s.span().start, format!("[stop] escalation_s = {escalation_s}: must be finite and > 0")));
+            return Err(at(
+                form.stop.escalation_s.span().start,
+                format!("[stop] escalation_s = {escalation_s}: must be finite and > 0"),
+            ));
         }
+        let heartbeat = heartbeat_policy(&HeartbeatPolicy::default(), &form.heartbeat, "[heartbeat] ")
+            .map_err(|(o, m)| at(o, m))?;
         if form.process.is_empty() {
             return Err(at(0, "no [[process]]".into()));
         }
@@ -199,16 +262,35 @@ impl Pipeline {
                 if let Some(v) = value {
                     let s = *v.get_ref();
                     if !(s.is_finite() && s >= 0.0) {
-                        return Err(at(v.span().start, format!("{table} restart.{key} = {s}: must be finite and >= 0")));
+                        return Err(at(
+                            v.span().start,
+                            format!("{table} restart.{key} = {s}: must be finite and >= 0"),
+                        ));
                     }
                     *slot = Duration::from_secs_f64(s);
                 }
             }
-            processes.push(ProcessSpec { name, program, args: command, pin: p.pin, cpus: p.cpus, ends_run: p.ends_run, restart });
+            let heartbeat = heartbeat_policy(&heartbeat, &p.heartbeat, &format!("{table} heartbeat."))
+                .map_err(|(o, m)| at(o, m))?;
+            processes.push(ProcessSpec {
+                name,
+                program,
+                args: command,
+                pin: p.pin,
+                cpus: p.cpus,
+                ends_run: p.ends_run,
+                restart,
+                heartbeat,
+            });
         }
         match processes.iter().filter(|p| p.ends_run).count() {
             1 => {}
-            n => return Err(at(0, format!("exactly one [[process]] must have ends_run = true (the recorder), {n} have"))),
+            n => {
+                return Err(at(
+                    0,
+                    format!("exactly one [[process]] must have ends_run = true (the recorder), {n} have"),
+                ));
+            }
         }
         Ok(Pipeline { origin: origin.to_string(), escalation: Duration::from_secs_f64(escalation_s), processes })
     }
@@ -237,6 +319,38 @@ mod tests {
         assert_eq!((rec.program.as_str(), rec.args.as_slice()), ("recorder", &["run".to_string()][..]));
         assert_eq!(p.process("estimator").unwrap().pin, PinGroup::Other);
         assert_eq!(p.process("sensor-sim").unwrap().restart, RestartPolicy::default());
+        assert!(p.processes.iter().all(|q| q.heartbeat == HeartbeatPolicy::default()));
+        assert_eq!(
+            (HeartbeatPolicy::default().timeout, HeartbeatPolicy::default().on_stall),
+            (Duration::from_secs(2), OnStall::Restart)
+        );
+    }
+
+    #[test]
+    fn heartbeat_defaults_and_per_process_keys() {
+        let text = "[heartbeat]\ntimeout_s = 3.0\non_stall = \"report\"\n[[process]]\nname = \"a\"\ncommand = [\"a\"]\nends_run = true\n\
+                    [process.heartbeat]\ntimeout_s = 1.5\n[[process]]\nname = \"b\"\ncommand = [\"b\"]\n";
+        let p = Pipeline::from_str(text, "p.toml").unwrap();
+        let (a, b) = (&p.process("a").unwrap().heartbeat, &p.process("b").unwrap().heartbeat);
+        assert_eq!(
+            (a.timeout, a.on_stall, a.startup),
+            (Duration::from_secs_f64(1.5), OnStall::Report, Duration::from_secs(10))
+        );
+        assert_eq!((b.timeout, b.on_stall), (Duration::from_secs(3), OnStall::Report));
+        let e = error(&text.replace("timeout_s = 1.5", "timeout_s = 0.1"));
+        assert!(
+            e.starts_with("p.toml:9:13: ")
+                && e.contains("[[process]] 'a' heartbeat.timeout_s = 0.1: must be finite and >= 0.5"),
+            "{e}"
+        );
+        let e = error(&text.replace("timeout_s = 3.0", "timeout_s = -1"));
+        assert!(e.starts_with("p.toml:2:13: ") && e.contains("[heartbeat] timeout_s = -1"), "{e}");
+        let e = error(&text.replace("\"report\"", "\"kill\""));
+        assert!(e.starts_with("p.toml:3:") && e.contains("kill"), "{e}");
+        let e = error(&text.replace("timeout_s = 1.5", "timeout = 1.5"));
+        assert!(e.starts_with("p.toml:9:1: ") && e.contains("timeout"), "{e}");
+        let e = error(&format!("{text}[process.heartbeat]\nstartup_s = 0\n"));
+        assert!(e.contains("[[process]] 'b' heartbeat.startup_s = 0: must be finite and > 0"), "{e}");
     }
 
     fn error(text: &str) -> String {

@@ -4,9 +4,12 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use protocol::ProcessName;
+
 use crate::child::{cpu_count, resolve_program};
 use crate::config::{self, CheckedScenario, ConfigError, Overrides};
 use crate::pipeline::{PinGroup, Pipeline};
+use crate::policy::OnStall;
 use crate::spec::{DriftSpec, KillSpec, MeterFaultSpec, StallSpec};
 
 /// The options of `selforg launch` (`./launch.sh` passes its arguments on unchanged).
@@ -43,6 +46,13 @@ pub struct LaunchArgs {
     /// A process that ran this long [s] starts its backoff over (overrides the pipeline file).
     #[arg(long)]
     pub stable_s: Option<f64>,
+    /// Every process's heartbeat timeout [s]: no beat for this long is a stall (overrides the pipeline file).
+    #[arg(long, value_name = "SECONDS")]
+    pub heartbeat_timeout_s: Option<f64>,
+    /// What a stalled process gets: restart (SIGKILL, respawned by the restart policy) or report (overrides
+    /// the pipeline file; default restart).
+    #[arg(long, value_parser = ["restart", "report"])]
+    pub on_stall: Option<String>,
     /// Handled by launch.sh (do not build first); accepted and ignored here.
     #[arg(long, hide = true)]
     pub no_build: bool,
@@ -59,7 +69,7 @@ pub struct LaunchArgs {
     #[arg(long, value_name = "PARAM@AT_S:STEP[:RAMP_PER_S[:UNTIL_S]]")]
     pub fault: Vec<DriftSpec>,
     /// A meter going bad (a [[meter_fault]] of the run's scenario).
-    #[arg(long, value_name = "METER@AT_S:KIND[:FACTOR[:UNTIL_S]]")]
+    #[arg(long, value_name = "METER@AT_S:KIND[:FACTOR[:UNTIL_S]][:rate=RATE]")]
     pub meter_fault: Vec<MeterFaultSpec>,
     /// Progress display: auto (a line rewritten on a terminal, a line every 5 s otherwise), never.
     #[arg(long, default_value = "auto", value_parser = ["auto", "never"])]
@@ -79,7 +89,10 @@ impl Locations {
     pub fn from_env() -> Locations {
         let root = std::env::var_os("SELFORG_ROOT").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("."));
         let bin_dir = std::env::var_os("SELFORG_BIN_DIR").map(PathBuf::from).unwrap_or_else(|| {
-            std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| PathBuf::from("."))
+            std::env::current_exe()
+                .ok()
+                .and_then(|p| p.parent().map(Path::to_path_buf))
+                .unwrap_or_else(|| PathBuf::from("."))
         });
         Locations { root, bin_dir }
     }
@@ -136,7 +149,22 @@ impl Plan {
         {
             return Err(ConfigError::Option(format!("--stable-s {s}: must be finite and >= 0")));
         }
-        let overrides = Overrides { speed: args.speed, drifts: args.fault.clone(), meter_faults: args.meter_fault.clone() };
+        let min = runtime::heartbeat::MIN_TIMEOUT.as_secs_f64();
+        if let Some(s) = args.heartbeat_timeout_s
+            && !(s.is_finite() && s >= min)
+        {
+            return Err(ConfigError::Option(format!(
+                "--heartbeat-timeout-s {s}: must be finite and >= {min} (a waiting loop beats up to 0.2 s apart and its heartbeat writer looks every timeout/16)"
+            )));
+        }
+        let on_stall = args
+            .on_stall
+            .as_deref()
+            .map(str::parse::<OnStall>)
+            .transpose()
+            .map_err(|e| ConfigError::Option(format!("--on-stall: {e}")))?;
+        let overrides =
+            Overrides { speed: args.speed, drifts: args.fault.clone(), meter_faults: args.meter_fault.clone() };
         let run_scenario_path = config::run_scenario_path(&run_dir);
         let scenario = config::apply_overrides(&user, &overrides, &run_scenario_path.display().to_string())?;
 
@@ -174,6 +202,12 @@ impl Plan {
             if let Some(s) = args.stable_s {
                 spec.restart.stable = Duration::from_secs_f64(s);
             }
+            if let Some(s) = args.heartbeat_timeout_s {
+                spec.heartbeat.timeout = Duration::from_secs_f64(s);
+            }
+            if let Some(o) = on_stall {
+                spec.heartbeat.on_stall = o;
+            }
             let program = resolve_program(&spec.program, &at.bin_dir);
             if !is_executable(&program) {
                 return Err(ConfigError::Option(format!(
@@ -209,7 +243,7 @@ impl Plan {
                 run_dir.join("pids").display()
             )));
         }
-        let report = Some(at.bin_dir.join("recorder")).filter(|p| is_executable(p));
+        let report = Some(at.bin_dir.join(ProcessName::Recorder.as_str())).filter(|p| is_executable(p));
         Ok(Plan {
             run_dir,
             prefix,

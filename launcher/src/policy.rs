@@ -9,8 +9,76 @@
 //!   (k ≥ 2), at most `max`: 0, 0.2, 0.4, 0.8, … 5 s with the defaults. A run of `stable` or longer starts
 //!   the count over.
 //! - At most `max_restarts` restarts per process in a run; `respawn = false` leaves every failure down.
+//!
+//! # Stalls ([`HeartbeatPolicy`])
+//! A process whose heartbeat (`runtime::heartbeat`) is older than its `timeout` is **stalled** (one that has
+//! not beaten at all since its start gets `startup` instead). `on_stall = "restart"` (the default) SIGKILLs it
+//! when it is reported, and the restart policy above respawns it like any other failure (a first failure at
+//! once); `"report"` only reports it (and its recovery when it beats again). Why restart by default: a main
+//! loop that has not turned for a timeout several times its beat period is deadlocked, hung or stopped, not
+//! slow (every loop beats at least every 100 ms while it waits); it rarely comes back by itself, and the
+//! restart contract (checkpoints, the services' history) makes a respawn safe and fast (≈ 0.1 s), where
+//! every second of a stall loses data (a paced run's subscriber buffer holds 1024 samples) or blocks the
+//! sensor (as fast as possible). `"report"` is for a process under a debugger, or an operator's own SIGSTOP.
+//! A stall is restarted only if the restart policy would respawn the process (`respawn`, `max_restarts`);
+//! otherwise it is reported, with the reason.
 
 use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+/// What the launcher does with a stalled process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnStall {
+    /// SIGKILL; the restart policy respawns it.
+    #[default]
+    Restart,
+    /// Report it (log, `faults.json` → `stalled`) and its recovery; leave it be.
+    Report,
+}
+
+impl std::fmt::Display for OnStall {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            OnStall::Restart => "restart",
+            OnStall::Report => "report",
+        })
+    }
+}
+
+impl std::str::FromStr for OnStall {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<OnStall, String> {
+        match text {
+            "restart" => Ok(OnStall::Restart),
+            "report" => Ok(OnStall::Report),
+            other => Err(format!("'{other}' is not restart or report")),
+        }
+    }
+}
+
+/// How one process's heartbeat is watched (the pipeline file's `heartbeat` keys, overridden by the command
+/// line).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeartbeatPolicy {
+    /// No beat for this long: stalled (≥ `runtime::heartbeat::MIN_TIMEOUT`).
+    pub timeout: Duration,
+    /// How long after its (re)start a process may take to beat for the first time.
+    pub startup: Duration,
+    pub on_stall: OnStall,
+}
+
+impl Default for HeartbeatPolicy {
+    fn default() -> Self {
+        HeartbeatPolicy {
+            timeout: runtime::heartbeat::DEFAULT_TIMEOUT,
+            startup: Duration::from_secs(10),
+            on_stall: OnStall::Restart,
+        }
+    }
+}
 
 /// How one process is restarted (the pipeline file's `restart` keys, overridden by the command line).
 #[derive(Debug, Clone, PartialEq)]
@@ -90,7 +158,10 @@ impl std::fmt::Display for NoRestart {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Decision {
     /// Start it again after `delay`; this is restart number `restart` (1-based) of the run.
-    Respawn { delay: Duration, restart: u32 },
+    Respawn {
+        delay: Duration,
+        restart: u32,
+    },
     Stay(NoRestart),
 }
 
@@ -104,6 +175,18 @@ pub struct Restarts {
 }
 
 impl Restarts {
+    /// Whether a failure now would be respawned (for a stall: restart it, or only report it). `None`: yes;
+    /// else why not.
+    pub fn would_respawn(&self, policy: &RestartPolicy) -> Option<NoRestart> {
+        if !policy.respawn {
+            Some(NoRestart::Disabled)
+        } else if self.count >= policy.max_restarts {
+            Some(NoRestart::MaxRestarts(policy.max_restarts))
+        } else {
+            None
+        }
+    }
+
     /// Decides what follows the end `ending` of an instance that ran `ran_for`.
     pub fn on_end(&mut self, policy: &RestartPolicy, ending: Ending, ran_for: Duration) -> Decision {
         match ending {
@@ -158,14 +241,26 @@ mod tests {
         let p = RestartPolicy { max_restarts: 10, ..RestartPolicy::default() };
         assert_eq!(
             delays(&p, &[SHORT; 8]),
-            vec![respawn(0, 1), respawn(200, 2), respawn(400, 3), respawn(800, 4), respawn(1600, 5), respawn(3200, 6), respawn(5000, 7), respawn(5000, 8)]
+            vec![
+                respawn(0, 1),
+                respawn(200, 2),
+                respawn(400, 3),
+                respawn(800, 4),
+                respawn(1600, 5),
+                respawn(3200, 6),
+                respawn(5000, 7),
+                respawn(5000, 8)
+            ]
         );
     }
 
     #[test]
     fn a_stable_run_starts_the_backoff_over() {
         let p = RestartPolicy::default();
-        assert_eq!(delays(&p, &[SHORT, SHORT, LONG, SHORT]), vec![respawn(0, 1), respawn(200, 2), respawn(0, 3), respawn(200, 4)]);
+        assert_eq!(
+            delays(&p, &[SHORT, SHORT, LONG, SHORT]),
+            vec![respawn(0, 1), respawn(200, 2), respawn(0, 3), respawn(200, 4)]
+        );
         // Every kill after a stable run: always at once (scripts/restart_times.sh measures this case).
         assert_eq!(delays(&p, &[LONG, LONG, LONG]), vec![respawn(0, 1), respawn(0, 2), respawn(0, 3)]);
     }
@@ -186,6 +281,20 @@ mod tests {
         assert_eq!(r.on_end(&p, Ending::Exited(2), SHORT), Decision::Stay(NoRestart::ConfigError));
         assert_eq!(r.on_end(&p, Ending::Exited(1), SHORT), respawn(0, 1));
         assert_eq!(r.count, 1);
+    }
+
+    #[test]
+    fn a_stall_is_restarted_only_if_a_failure_would_be() {
+        let p = RestartPolicy { max_restarts: 1, ..RestartPolicy::default() };
+        let mut r = Restarts::default();
+        assert_eq!(r.would_respawn(&p), None);
+        r.on_end(&p, Ending::Signaled(9), LONG);
+        assert_eq!(r.would_respawn(&p), Some(NoRestart::MaxRestarts(1)));
+        let off = RestartPolicy { respawn: false, ..RestartPolicy::default() };
+        assert_eq!(Restarts::default().would_respawn(&off), Some(NoRestart::Disabled));
+        assert_eq!("report".parse::<OnStall>(), Ok(OnStall::Report));
+        assert!("kill".parse::<OnStall>().is_err());
+        assert_eq!(OnStall::default().to_string(), "restart");
     }
 
     #[test]

@@ -101,7 +101,8 @@ impl Progress {
         self.next_at = now + self.every;
         let snap = Snapshot::read(&self.run_dir);
         let Some(samples) = snap.samples else { return };
-        let rate = self.last.map(|(at, n)| samples.saturating_sub(n) as f64 / now.duration_since(at).as_secs_f64().max(1e-3));
+        let rate =
+            self.last.map(|(at, n)| samples.saturating_sub(n) as f64 / now.duration_since(at).as_secs_f64().max(1e-3));
         self.last = Some((now, samples));
         let line = format_line(&snap, rate, self.total_samples, self.duration_s);
         if self.terminal {

@@ -3,8 +3,11 @@
 //! ```text
 //! DIR/restarts.json   [Restart, …]                                  rewritten at each restart
 //! DIR/faults.jsonl    one Injected per line, in the order they happened
-//! DIR/faults.json     {"injected": [Injected, …], "recoveries": [Recovery, …]}   rewritten at each change
+//! DIR/faults.json     {"injected": [Injected, …], "recoveries": [Recovery, …], "stalled": [Stalled, …]}
+//!                     rewritten at each change
 //! ```
+//!
+//! `stalled` lists every stall the heartbeats showed ([`crate::liveness`]), injected (`--stall`) or not.
 //!
 //! The recorder copies `restarts.json` and `faults.json` into `summary.json` and lists `faults.jsonl` as
 //! `injected_faults` (it reads them as JSON values, so these types are the format's definition). Times are
@@ -28,6 +31,9 @@ pub struct Restart {
     pub delay_s: f64,
     /// The new instance's pid.
     pub pid: u32,
+    /// Why the previous instance ended, when the launcher ended it (`stalled: no heartbeat for 2.00 s`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cause: Option<String>,
 }
 
 /// Where in the run a kill or stall was injected.
@@ -63,6 +69,9 @@ pub enum Injected {
         at_s: f64,
         factor: Option<f64>,
         until_s: Option<f64>,
+        /// `rate=`: the fraction of readings an `outliers` fault hits.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rate: Option<f64>,
         spec: String,
     },
     /// `--kill`: SIGKILL.
@@ -128,11 +137,55 @@ impl Recovery {
     }
 }
 
+/// A stall the heartbeat showed (`faults.json` → `stalled`): reported, acted on, and how it ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Stalled {
+    pub process: String,
+    /// The stalled instance.
+    pub pid: u32,
+    /// When it was reported (UTC).
+    pub time: String,
+    /// Its heartbeat timeout [s].
+    pub timeout_s: f64,
+    /// Its last beat → the report [s] (≥ `timeout_s`; from its start when it never beat, `beats` = 0, after the
+    /// start-up grace).
+    pub no_heartbeat_s: f64,
+    /// Beats of the instance before it stalled.
+    pub beats: u64,
+    /// The `--stall` in force when it was reported, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fault: Option<usize>,
+    /// That fault's SIGSTOP → the report [s]: at most `timeout_s` + the launcher's wake-up.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped_to_reported_s: Option<f64>,
+    /// What the launcher did: `restart` (SIGKILL at the report; the restart policy respawns it) or `report`.
+    pub action: crate::policy::OnStall,
+    /// Why only reported although `on_stall = "restart"` (the restart policy would not respawn it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub not_restarted: Option<String>,
+    /// It beats again: the same instance (after `report`) or the respawned one (after `restart`).
+    pub recovered: bool,
+    /// The report → the next beat [s].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beating_again_after_s: Option<f64>,
+    /// The last beat before the stall → the next beat [s] (how long the loop did not turn; `report` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stalled_s: Option<f64>,
+    /// The instance that beats again.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beating_pid: Option<u32>,
+    /// Why it did not recover.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub why: Option<String>,
+}
+
 /// `faults.json`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Faults {
     pub injected: Vec<Injected>,
     pub recoveries: Vec<Recovery>,
+    #[serde(default)]
+    pub stalled: Vec<Stalled>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -159,7 +212,11 @@ impl Records {
         records.write_restarts()?;
         records.write_faults()?;
         let jsonl = dir.join("faults.jsonl");
-        std::fs::OpenOptions::new().create(true).append(true).open(&jsonl).map_err(|source| RecordError { path: jsonl, source })?;
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&jsonl)
+            .map_err(|source| RecordError { path: jsonl, source })?;
         Ok(records)
     }
 
@@ -184,6 +241,21 @@ impl Records {
         self.write_faults()
     }
 
+    /// Records a stall; returns its index for [`Records::update_stalled`].
+    pub fn add_stalled(&mut self, stalled: Stalled) -> Result<usize, RecordError> {
+        self.faults.stalled.push(stalled);
+        self.write_faults()?;
+        Ok(self.faults.stalled.len() - 1)
+    }
+
+    /// Changes stall `index` (its recovery) and rewrites `faults.json`.
+    pub fn update_stalled(&mut self, index: usize, change: impl FnOnce(&mut Stalled)) -> Result<(), RecordError> {
+        if let Some(s) = self.faults.stalled.get_mut(index) {
+            change(s);
+        }
+        self.write_faults()
+    }
+
     fn write_restarts(&self) -> Result<(), RecordError> {
         self.write("restarts.json", &self.restarts)
     }
@@ -196,7 +268,9 @@ impl Records {
         let path = self.dir.join(name);
         runtime::save_checkpoint(&path, value).map_err(|e| match e {
             runtime::CheckpointError::Io { path, source } => RecordError { path, source },
-            runtime::CheckpointError::Corrupt { path, .. } => RecordError { path, source: std::io::Error::other("serialize") },
+            runtime::CheckpointError::Corrupt { path, .. } => {
+                RecordError { path, source: std::io::Error::other("serialize") }
+            }
         })
     }
 }
@@ -231,11 +305,48 @@ mod tests {
             spec: "gyro_drift_radps@3600:5e-8".into(),
         };
         let v = serde_json::to_value(&drift).unwrap();
-        assert_eq!((v["kind"].as_str(), v["param"].as_str(), v["step"].as_f64()), (Some("drift"), Some("gyro_drift_radps"), Some(5e-8)));
-        let r = Recovery { publishing_again_after_s: Some(0.05), recovered: true, ..Recovery::failed(0, "estimator", Some(9), String::new()) };
+        assert_eq!(
+            (v["kind"].as_str(), v["param"].as_str(), v["step"].as_f64()),
+            (Some("drift"), Some("gyro_drift_radps"), Some(5e-8))
+        );
+        let r = Recovery {
+            publishing_again_after_s: Some(0.05),
+            recovered: true,
+            ..Recovery::failed(0, "estimator", Some(9), String::new())
+        };
         let v = serde_json::to_value(Recovery { why: None, ..r }).unwrap();
-        assert_eq!(v, json!({"fault": 0, "process": "estimator", "pid": 9, "recovered": true, "publishing_again_after_s": 0.05}));
+        assert_eq!(
+            v,
+            json!({"fault": 0, "process": "estimator", "pid": 9, "recovered": true, "publishing_again_after_s": 0.05})
+        );
         let back: Injected = serde_json::from_value(serde_json::to_value(&kill).unwrap()).unwrap();
         assert_eq!(back, kill);
+        let stalled = Stalled {
+            process: "estimator".into(),
+            pid: 7,
+            time: "t".into(),
+            timeout_s: 1.0,
+            no_heartbeat_s: 1.0,
+            beats: 12,
+            fault: Some(0),
+            stopped_to_reported_s: Some(0.8),
+            action: crate::policy::OnStall::Report,
+            not_restarted: None,
+            recovered: true,
+            beating_again_after_s: Some(1.7),
+            stalled_s: Some(2.7),
+            beating_pid: Some(7),
+            why: None,
+        };
+        let v = serde_json::to_value(&stalled).unwrap();
+        assert_eq!(
+            v,
+            json!({"process": "estimator", "pid": 7, "time": "t", "timeout_s": 1.0, "no_heartbeat_s": 1.0, "beats": 12, "fault": 0,
+                "stopped_to_reported_s": 0.8, "action": "report", "recovered": true, "beating_again_after_s": 1.7, "stalled_s": 2.7,
+                "beating_pid": 7})
+        );
+        // A faults.json written before `stalled` existed still reads.
+        let old: Faults = serde_json::from_value(json!({"injected": [], "recoveries": []})).unwrap();
+        assert!(old.stalled.is_empty());
     }
 }

@@ -10,8 +10,15 @@
 //! (`runtime::status`): a SIGKILLed process has recovered when its new instance's status appears, and the
 //! time to recover is that status's CLOCK_MONOTONIC stamp minus the kill's.
 //!
+//! Stalls: every process beats (`DIR/status/NAME.beat`, `runtime::heartbeat`) with the timeout the launcher
+//! gives it (`SELFORG_HEARTBEAT_TIMEOUT_S`); the launcher reads each instance's file at the moments
+//! [`crate::liveness::BeatWatch`] names (last beat + timeout; every period while starting or stalled), which
+//! are among the wait's timers. A stall is logged (`selforg: estimator stalled: no heartbeat for 2.00 s …`),
+//! recorded (`faults.json` → `stalled`) and, with `on_stall = "restart"`, ended with SIGKILL, so the restart
+//! policy respawns the process; its recovery is the next beat (of the same instance, or of the new one).
+//!
 //! The end: when the process with `ends_run` (the recorder) has finished, or is down for good, every process
-//! gets SIGCONT (a stalled one could not act on a signal), then SIGINT; those still running after the
+//! gets SIGINT (one the launcher stopped gets SIGCONT first, 100 ms before); those still running after the
 //! pipeline's `escalation_s` get SIGTERM, then SIGKILL. A stop request does the same at once: the recorder
 //! then writes the summary of the incomplete run.
 
@@ -20,14 +27,16 @@ use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender};
+use protocol::ProcessName;
 use runtime::status::{monotonic_ns, read_status};
 
 use crate::child::{self, StartSpec, signal, signal_name};
 use crate::config::run_scenario_path;
+use crate::liveness::{BeatWatch, Change};
 use crate::plan::Plan;
-use crate::policy::{Decision, Ending, NoRestart, Restarts};
+use crate::policy::{Decision, Ending, NoRestart, OnStall, Restarts};
 use crate::progress::{self, Progress};
-use crate::records::{Injected, Moment, RecordError, Records, Recovery, Restart};
+use crate::records::{Injected, Moment, RecordError, Records, Recovery, Restart, Stalled};
 use crate::spec::When;
 
 /// Why a run stopped early: the signal (SIGINT, SIGTERM) or `None` for a request from a caller.
@@ -48,6 +57,8 @@ pub struct Outcome {
     /// iceoryx2 entries left for the prefix (its global management file excepted, which is kept by design).
     pub shm_left: usize,
     pub restarts: usize,
+    /// The process that exited with a configuration error (exit code 2), which ended the run early.
+    pub config_error: Option<String>,
 }
 
 impl Outcome {
@@ -58,10 +69,20 @@ impl Outcome {
         } else {
             format!("no summary.json was written (see {})", self.run_dir.join("logs/recorder.log").display())
         };
-        let how = match self.stopped {
-            None => format!("done in {:.3} s", self.wall_s),
-            Some(StopRequest { signal: Some(s) }) => format!("stopped by {} after {:.3} s (an incomplete run)", signal_name(s), self.wall_s),
-            Some(StopRequest { signal: None }) => format!("stopped on request after {:.3} s (an incomplete run)", self.wall_s),
+        let how = match (&self.config_error, self.stopped) {
+            (Some(name), _) => {
+                format!(
+                    "stopped after {:.3} s: {name} exited with a configuration error (an incomplete run)",
+                    self.wall_s
+                )
+            }
+            (None, None) => format!("done in {:.3} s", self.wall_s),
+            (None, Some(StopRequest { signal: Some(s) })) => {
+                format!("stopped by {} after {:.3} s (an incomplete run)", signal_name(s), self.wall_s)
+            }
+            (None, Some(StopRequest { signal: None })) => {
+                format!("stopped on request after {:.3} s (an incomplete run)", self.wall_s)
+            }
         };
         format!(
             "selforg: {how}; {summary}; run directory {}; shared-memory entries left for prefix {}: {}",
@@ -114,6 +135,13 @@ struct Slot {
     done: bool,
     /// Why it stays down (for recoveries waiting on it).
     down_why: Option<String>,
+    /// The running instance's heartbeat as followed.
+    beat: Option<BeatWatch>,
+    /// A stall waiting for its recovery: (index in `faults.json` → `stalled`, restarted by the launcher, when it
+    /// was reported [mono ns]).
+    open_stall: Option<(usize, bool, u64)>,
+    /// Why the launcher ended the instance (for the restart's record).
+    kill_cause: Option<String>,
 }
 
 enum Action {
@@ -200,7 +228,9 @@ fn write_iceoryx2_config(dir: &Path, prefix: &str) -> std::io::Result<()> {
     std::fs::create_dir_all(dir.join("config"))?;
     std::fs::write(
         dir.join("config/iceoryx2.toml"),
-        format!("# iceoryx2's configuration of this run (prefix {prefix}): `cd` here and run `iox2 …` to inspect it live.\n{text}"),
+        format!(
+            "# iceoryx2's configuration of this run (prefix {prefix}): `cd` here and run `iox2 …` to inspect it live.\n{text}"
+        ),
     )
 }
 
@@ -224,8 +254,11 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
         plan.scenario_file.display(),
         plan.pipeline_origin
     ));
-    let pinned: Vec<String> =
-        plan.processes.iter().filter_map(|p| p.cpus.as_ref().map(|c| format!("{} on CPU {c:?}", p.spec.name))).collect();
+    let pinned: Vec<String> = plan
+        .processes
+        .iter()
+        .filter_map(|p| p.cpus.as_ref().map(|c| format!("{} on CPU {c:?}", p.spec.name)))
+        .collect();
     if !pinned.is_empty() {
         say(&format!("pinned: {}", pinned.join(", ")));
     }
@@ -270,6 +303,7 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
             at_s: m.at_s,
             factor: m.factor,
             until_s: m.until_s,
+            rate: m.rate,
             spec: m.text.clone(),
         })?;
         fault += 1;
@@ -281,7 +315,13 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
         fault += 1;
     }
     for s in &plan.stalls {
-        triggers.push(Trigger { fault, slot: slot_of(&s.process), when: s.when, action: Action::Stall(s.duration_s), fired: false });
+        triggers.push(Trigger {
+            fault,
+            slot: slot_of(&s.process),
+            when: s.when,
+            action: Action::Stall(s.duration_s),
+            fired: false,
+        });
         fault += 1;
     }
 
@@ -296,21 +336,25 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
             respawn: None,
             done: false,
             down_why: None,
+            beat: None,
+            open_stall: None,
+            kill_cause: None,
         })
         .collect();
-    let mut sup = Supervisor { dir: dir.clone(), env, tx: tx.clone(), records };
+    let mut sup = Supervisor { dir: dir.clone(), env, tx: tx.clone(), records, config_error: None };
     for k in 0..slots.len() {
         sup.start(&mut slots, k, None)?;
     }
 
     let ends_run = slots.iter().position(|s| s.plan.spec.ends_run).expect("one process ends the run");
-    let sensor = slots.iter().position(|s| s.plan.spec.name == "sensor-sim");
+    let sensor = slots.iter().position(|s| s.plan.spec.name == ProcessName::SensorSim);
     // Wall-clock fault times count from sensor-sim's first sample (from now, without a sensor-sim).
     let mut first_sample: Option<Instant> = if sensor.is_none() { Some(Instant::now()) } else { None };
     let mut watches: Vec<Watch> = Vec::new();
     let mut resumes: Vec<Resume> = Vec::new();
     let terminal = unsafe { libc::isatty(2) } == 1;
-    let mut progress = plan.progress.then(|| Progress::new(&dir, scenario.sample_count(), scenario.run().duration_s, terminal));
+    let mut progress =
+        plan.progress.then(|| Progress::new(&dir, scenario.sample_count(), scenario.run().duration_s, terminal));
     let mut stopped: Option<StopRequest> = None;
     // Shutdown: the signal sent last and when to escalate.
     let mut shutdown: Option<(i32, Instant)> = None;
@@ -318,21 +362,28 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
     loop {
         let now = Instant::now();
         // --- the end of the run, or of the shutdown
-        if shutdown.is_none() && (stopped.is_some() || slots[ends_run].done) {
+        if shutdown.is_none() && (stopped.is_some() || slots[ends_run].done || sup.config_error.is_some()) {
             if let Some(p) = progress.as_mut() {
                 p.finish();
             }
             progress = None;
             if let Some(StopRequest { signal: s }) = stopped {
                 say(&format!("{}: stopping all processes", s.map_or("stop requested", signal_name)));
+            } else if let Some(name) = &sup.config_error
+                && !slots[ends_run].done
+            {
+                say(&format!("{name} cannot run (a configuration error): stopping all processes"));
             }
             for s in slots.iter_mut() {
                 s.respawn = None;
             }
+            // A process the launcher stopped is continued first, and its SIGINT comes a moment later (see below:
+            // a SIGCONT delivered after the SIGINT would overwrite it).
+            let continued = !resumes.is_empty();
             for r in resumes.drain(..) {
                 let _ = signal(r.3, libc::SIGCONT);
             }
-            shutdown = Some((0, now));
+            shutdown = Some((0, if continued { now + Duration::from_millis(100) } else { now }));
         }
         if let Some((sent, at)) = shutdown {
             let alive: Vec<usize> = (0..slots.len()).filter(|&k| slots[k].pid.is_some()).collect();
@@ -347,16 +398,25 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
                 };
                 let names: Vec<&str> = alive.iter().map(|&k| slots[k].plan.spec.name.as_str()).collect();
                 if sent != 0 {
-                    say(&format!("still running after {}: {}; sending {}", signal_name(sent), names.join(" "), signal_name(next)));
+                    say(&format!(
+                        "still running after {}: {}; sending {}",
+                        signal_name(sent),
+                        names.join(" "),
+                        signal_name(next)
+                    ));
                 }
+                // No SIGCONT beside the SIGINT (the processes the launcher stopped got theirs above): iceoryx2
+                // keeps only the last signal a process caught, and two pending signals are delivered lowest
+                // number first, so a SIGCONT that lands with the SIGINT overwrites it and the stop is lost (seen
+                // under load: the compensator ran on until the SIGTERM). A process stopped by someone else is
+                // still ended by the SIGKILL.
                 for &k in &alive {
-                    let pid = slots[k].pid.expect("alive");
-                    if sent == 0 {
-                        signal(pid, libc::SIGCONT);
-                    }
-                    signal(pid, next);
+                    signal(slots[k].pid.expect("alive"), next);
                 }
-                shutdown = Some((next, if next == libc::SIGKILL { now + Duration::from_secs(3600) } else { now + plan.escalation }));
+                shutdown = Some((
+                    next,
+                    if next == libc::SIGKILL { now + Duration::from_secs(3600) } else { now + plan.escalation },
+                ));
             }
         }
 
@@ -393,6 +453,7 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
                 }
             }
             sup.check_recoveries(&slots, &mut watches)?;
+            sup.check_beats(&mut slots, &mut resumes, &mut watches)?;
             if let Some(p) = progress.as_mut() {
                 p.tick(now);
             }
@@ -406,6 +467,9 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
             due.extend(slots.iter().filter_map(|s| s.respawn.map(|r| r.0)));
             due.extend(resumes.iter().map(|r| r.0));
             due.extend(watches.iter().map(|w| w.deadline));
+            let now_ns = monotonic_ns();
+            let beats_due = slots.iter().filter(|s| s.pid.is_some()).filter_map(|s| s.beat.as_ref()?.next_ns());
+            due.extend(beats_due.map(|t| Instant::now() + Duration::from_nanos(t.saturating_sub(now_ns))));
             if let Some(start) = first_sample {
                 due.extend(triggers.iter().filter(|t| !t.fired).filter_map(|t| match t.when {
                     When::WallS(s) => Some(start + Duration::from_secs_f64(s)),
@@ -414,7 +478,8 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
             }
             due.extend(progress.as_ref().map(Progress::due));
         }
-        let timeout = due.into_iter().min().map_or(Duration::from_secs(3600), |d| d.saturating_duration_since(Instant::now()));
+        let timeout =
+            due.into_iter().min().map_or(Duration::from_secs(3600), |d| d.saturating_duration_since(Instant::now()));
         let mut files_changed = false;
         crossbeam_channel::select! {
             recv(events) -> e => match e.expect("the launcher holds a sender") {
@@ -431,8 +496,29 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
         // Drain whatever else is queued, so one wake-up handles a burst.
         while let Ok(e) = events.try_recv() {
             match e {
-                Event::Ended { slot, pid, status } => sup.ended(&mut slots, slot, pid, status, shutdown.is_some(), &mut watches)?,
+                Event::Ended { slot, pid, status } => {
+                    sup.ended(&mut slots, slot, pid, status, shutdown.is_some(), &mut watches)?
+                }
                 Event::Files => files_changed = true,
+            }
+        }
+        // A stall whose process ended before its SIGCONT (a kill, a failure): nothing to continue.
+        if shutdown.is_none() {
+            let mut i = 0;
+            while i < resumes.len() {
+                let Resume(_, fault, slot, pid, _) = resumes[i];
+                if slots[slot].pid == Some(pid) {
+                    i += 1;
+                    continue;
+                }
+                resumes.remove(i);
+                let name = slots[slot].plan.spec.name.clone();
+                sup.records.add_recovery(Recovery::failed(
+                    fault,
+                    &name,
+                    Some(pid),
+                    "ended while stopped, before its SIGCONT".into(),
+                ))?;
             }
         }
         if files_changed && shutdown.is_none() {
@@ -445,14 +531,26 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
     }
 
     // Recoveries still open when the run ended.
+    for slot in slots.iter_mut() {
+        if let Some((index, _, _)) = slot.open_stall.take() {
+            sup.records.update_stalled(index, |s| s.why = Some("the run ended before it beat again".into()))?;
+        }
+    }
     for w in watches.drain(..) {
-        let why = if w.respawned.is_some() { "respawned, but published nothing before the run ended" } else { "not respawned before the run ended" };
+        let why = if w.respawned.is_some() {
+            "respawned, but published nothing before the run ended"
+        } else {
+            "not respawned before the run ended"
+        };
         let name = slots[w.slot].plan.spec.name.clone();
         sup.records.add_recovery(Recovery::failed(w.fault, &name, w.respawned.map(|r| r.0), why.into()))?;
     }
     drop(_watcher);
     cleanup_prefix(&plan.prefix);
-    let shm_left = protocol::shm_entries_for_prefix(&plan.prefix).iter().filter(|p| !p.to_string_lossy().contains("global_mgmt")).count();
+    let shm_left = protocol::shm_entries_for_prefix(&plan.prefix)
+        .iter()
+        .filter(|p| !p.to_string_lossy().contains("global_mgmt"))
+        .count();
     Ok(Outcome {
         run_dir: dir.clone(),
         prefix: plan.prefix.clone(),
@@ -461,6 +559,7 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
         summary_written: dir.join("summary.json").exists(),
         shm_left,
         restarts: sup.records.restarts.len(),
+        config_error: sup.config_error.clone(),
     })
 }
 
@@ -470,6 +569,8 @@ struct Supervisor {
     env: Vec<(String, String)>,
     tx: Sender<Event>,
     records: Records,
+    /// The first process that exited with a configuration error: the run cannot go on without it.
+    config_error: Option<String>,
 }
 
 impl Supervisor {
@@ -477,17 +578,27 @@ impl Supervisor {
     fn start(&mut self, slots: &mut [Slot], k: usize, restart: Option<(i32, u32, Duration)>) -> Result<u32, RunError> {
         let slot = &mut slots[k];
         let name = slot.plan.spec.name.clone();
+        let mut env = self.env.clone();
+        env.push((
+            runtime::heartbeat::TIMEOUT_ENV.to_string(),
+            slot.plan.spec.heartbeat.timeout.as_secs_f64().to_string(),
+        ));
         let spec = StartSpec {
             program: slot.plan.program.clone(),
             args: slot.plan.spec.args.clone(),
-            env: self.env.clone(),
+            env,
             log: self.dir.join("logs").join(format!("{name}.log")),
             cpus: slot.plan.cpus.clone(),
         };
-        let mut child = child::start(&spec).map_err(|source| RunError::Start { process: name.clone(), program: spec.program.clone(), source })?;
+        let mut child = child::start(&spec).map_err(|source| RunError::Start {
+            process: name.clone(),
+            program: spec.program.clone(),
+            source,
+        })?;
         let pid = child.id();
         slot.pid = Some(pid);
         slot.started = Instant::now();
+        slot.beat = Some(BeatWatch::new(pid, monotonic_ns(), &slot.plan.spec.heartbeat));
         let pid_file = self.dir.join("pids").join(format!("{name}.pid"));
         std::fs::write(&pid_file, format!("{pid}\n")).map_err(|source| RunError::RunDir { path: pid_file, source })?;
         let tx = self.tx.clone();
@@ -506,6 +617,7 @@ impl Supervisor {
                 restart,
                 delay_s: delay.as_secs_f64(),
                 pid,
+                cause: slot.kill_cause.take(),
             })?;
         }
         Ok(pid)
@@ -526,6 +638,7 @@ impl Supervisor {
             return Ok(());
         }
         slot.pid = None;
+        slot.beat = None;
         let name = slot.plan.spec.name.clone();
         let _ = std::fs::remove_file(self.dir.join("pids").join(format!("{name}.pid")));
         let ending = Ending::of(status);
@@ -534,17 +647,30 @@ impl Supervisor {
             slot.done = true;
             return Ok(());
         }
+        // A stall only reported ends with its instance; one the launcher restarts waits for the next instance.
+        if let Some((index, false, _)) = slot.open_stall {
+            slot.open_stall = None;
+            self.records.update_stalled(index, |s| s.why = Some(format!("exited with code {code} while stalled")))?;
+        }
         match slot.restarts.on_end(&slot.plan.spec.restart, ending, slot.started.elapsed()) {
             Decision::Respawn { delay, restart } => {
-                say(&format!("{name} exited with code {code}; respawning in {}s (restart {restart})", delay.as_secs_f64()));
+                say(&format!(
+                    "{name} exited with code {code}; respawning in {}s (restart {restart})",
+                    delay.as_secs_f64()
+                ));
                 slot.respawn = Some((Instant::now() + delay, code, restart, delay));
             }
             Decision::Stay(why) => {
                 slot.done = true;
                 let text = match &why {
                     NoRestart::Finished => None,
-                    NoRestart::ConfigError => Some(format!("{name} exited with code {code} (a configuration error); not respawned")),
-                    NoRestart::Disabled => Some(format!("{name} exited with code {code}; not respawned (--no-respawn)")),
+                    NoRestart::ConfigError => {
+                        self.config_error.get_or_insert_with(|| name.clone());
+                        Some(format!("{name} exited with code {code} (a configuration error); not respawned"))
+                    }
+                    NoRestart::Disabled => {
+                        Some(format!("{name} exited with code {code}; not respawned (--no-respawn)"))
+                    }
                     NoRestart::MaxRestarts(max) => Some(format!(
                         "{name} exited with code {code}; not respawned: {} restarts already (--max-restarts {max})",
                         slot.restarts.count
@@ -558,6 +684,9 @@ impl Supervisor {
                     other => format!("not respawned ({other})"),
                 };
                 slot.down_why = Some(reason.clone());
+                if let Some((index, _, _)) = slot.open_stall.take() {
+                    self.records.update_stalled(index, |s| s.why = Some(reason.clone()))?;
+                }
                 let mut i = 0;
                 while i < watches.len() {
                     if watches[i].slot == k && watches[i].respawned.is_none() {
@@ -591,8 +720,14 @@ impl Supervisor {
         for t in triggers.iter_mut().filter(|t| !t.fired) {
             let due = match t.when {
                 When::WallS(s) => first_sample.is_some_and(|f| now >= f + Duration::from_secs_f64(s)),
-                When::SimS(x) => files && sim.get_or_insert_with(|| progress::sensor_progress(&self.dir)).is_some_and(|(_, t)| t >= x),
-                When::CycleEnd(n) => files && cycle.get_or_insert_with(|| progress::estimator_cycle(&self.dir)).is_some_and(|(c, _)| c > n),
+                When::SimS(x) => {
+                    files
+                        && sim.get_or_insert_with(|| progress::sensor_progress(&self.dir)).is_some_and(|(_, t)| t >= x)
+                }
+                When::CycleEnd(n) => {
+                    files
+                        && cycle.get_or_insert_with(|| progress::estimator_cycle(&self.dir)).is_some_and(|(c, _)| c > n)
+                }
             };
             if !due {
                 continue;
@@ -610,12 +745,19 @@ impl Supervisor {
                 say(&format!("fault {}: {name} (pid {pid}) was gone already", t.fault));
                 continue;
             }
-            let moment = Moment { at: t.when.to_string(), sim_t_s: progress::sensor_progress(&self.dir).map(|(_, t)| t) };
+            let moment =
+                Moment { at: t.when.to_string(), sim_t_s: progress::sensor_progress(&self.dir).map(|(_, t)| t) };
             let time = runtime::log::utc_now();
             match t.action {
                 Action::Kill => {
                     say(&format!("fault {}: SIGKILL {name} (pid {pid}) at {}", t.fault, t.when));
-                    self.records.add_injected(Injected::Kill { fault: t.fault, time, process: name.clone(), pid, moment })?;
+                    self.records.add_injected(Injected::Kill {
+                        fault: t.fault,
+                        time,
+                        process: name.clone(),
+                        pid,
+                        moment,
+                    })?;
                     watches.push(Watch {
                         fault: t.fault,
                         slot: t.slot,
@@ -627,8 +769,130 @@ impl Supervisor {
                 }
                 Action::Stall(duration_s) => {
                     say(&format!("fault {}: SIGSTOP {name} (pid {pid}) at {} for {duration_s}s", t.fault, t.when));
-                    self.records.add_injected(Injected::Stall { fault: t.fault, time, process: name.clone(), pid, moment, duration_s })?;
+                    self.records.add_injected(Injected::Stall {
+                        fault: t.fault,
+                        time,
+                        process: name.clone(),
+                        pid,
+                        moment,
+                        duration_s,
+                    })?;
                     resumes.push(Resume(now + Duration::from_secs_f64(duration_s), t.fault, t.slot, pid, at_ns));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads the heartbeats that are due ([`BeatWatch::next_ns`]) and acts on what changed: a stall is logged,
+    /// recorded and, by policy, ended with SIGKILL (the restart policy respawns it); a beat after a stall is
+    /// its recovery.
+    fn check_beats(
+        &mut self,
+        slots: &mut [Slot],
+        resumes: &mut Vec<Resume>,
+        watches: &mut Vec<Watch>,
+    ) -> Result<(), RunError> {
+        let now_ns = monotonic_ns();
+        for (k, slot) in slots.iter_mut().enumerate() {
+            let (Some(pid), Some(watch)) = (slot.pid, slot.beat.as_mut()) else { continue };
+            if watch.next_ns().is_none_or(|t| t > now_ns) {
+                continue;
+            }
+            let name = slot.plan.spec.name.clone();
+            let beat = runtime::heartbeat::read_beat(&self.dir, &name).unwrap_or_else(|e| {
+                say(&format!("warning: {e}"));
+                None
+            });
+            let Some(change) = watch.observe(beat, now_ns) else { continue };
+            let policy = slot.plan.spec.heartbeat.clone();
+            match change {
+                Change::FirstBeat { at_ns } => {
+                    if let Some((index, true, reported_ns)) = slot.open_stall {
+                        slot.open_stall = None;
+                        let after = seconds_since(reported_ns, at_ns);
+                        say(&format!(
+                            "{name} beating again (pid {pid}, respawned) {after:.3} s after its stall was reported"
+                        ));
+                        self.records.update_stalled(index, |s| {
+                            (s.recovered, s.beating_again_after_s, s.beating_pid) = (true, Some(after), Some(pid));
+                        })?;
+                    }
+                }
+                Change::BeatingAgain { beat_ns, reported_ns, last_beat_ns } => {
+                    let (after, stalled_s) =
+                        (seconds_since(reported_ns, beat_ns), seconds_since(last_beat_ns, beat_ns));
+                    say(&format!("{name} beating again (pid {pid}) after {stalled_s:.3} s without a heartbeat"));
+                    if let Some((index, false, _)) = slot.open_stall {
+                        slot.open_stall = None;
+                        self.records.update_stalled(index, |s| {
+                            (s.recovered, s.beating_again_after_s, s.stalled_s, s.beating_pid) =
+                                (true, Some(after), Some(stalled_s), Some(pid));
+                        })?;
+                    }
+                }
+                Change::Unwatched => say(&format!(
+                    "{name} (pid {pid}) wrote no heartbeat ({}) within {} s of its start: not watched for stalls",
+                    runtime::heartbeat::beat_path(&self.dir, &name).display(),
+                    policy.startup.as_secs_f64()
+                )),
+                Change::Stalled { beats, last_beat_ns: _, no_beat_for_ns } => {
+                    let no_beat_s = no_beat_for_ns as f64 / 1e9;
+                    let injected = resumes.iter().position(|r| r.2 == k && r.3 == pid);
+                    let (fault, stopped_to_reported_s) =
+                        injected.map(|i| (resumes[i].1, seconds_since(resumes[i].4, now_ns))).unzip();
+                    let not_restarted = match policy.on_stall {
+                        OnStall::Restart => slot
+                            .restarts
+                            .would_respawn(&slot.plan.spec.restart)
+                            .map(|why| format!("not respawned ({why})")),
+                        OnStall::Report => None,
+                    };
+                    let restart = policy.on_stall == OnStall::Restart && not_restarted.is_none();
+                    let action = match (&not_restarted, restart) {
+                        (_, true) => "SIGKILL, to be respawned (on_stall = restart)".to_string(),
+                        (Some(why), _) => format!("reported only: {why}"),
+                        (None, false) => "reported only (on_stall = report)".to_string(),
+                    };
+                    let since = if beats == 0 { " since its start" } else { "" };
+                    say(&format!(
+                        "{name} stalled: no heartbeat for {no_beat_s:.2} s{since} (pid {pid}, timeout {:.2} s); {action}",
+                        policy.timeout.as_secs_f64()
+                    ));
+                    let index = self.records.add_stalled(Stalled {
+                        process: name.clone(),
+                        pid,
+                        time: runtime::log::utc_now(),
+                        timeout_s: policy.timeout.as_secs_f64(),
+                        no_heartbeat_s: (no_beat_s * 1e6).round() / 1e6,
+                        beats,
+                        fault,
+                        stopped_to_reported_s,
+                        action: if restart { OnStall::Restart } else { OnStall::Report },
+                        not_restarted,
+                        recovered: false,
+                        beating_again_after_s: None,
+                        stalled_s: None,
+                        beating_pid: None,
+                        why: None,
+                    })?;
+                    slot.open_stall = Some((index, restart, now_ns));
+                    if restart {
+                        // An injected stall ends here: its recovery is the new instance publishing, as after a kill.
+                        if let Some(i) = injected {
+                            let Resume(_, fault, _, _, _) = resumes.remove(i);
+                            watches.push(Watch {
+                                fault,
+                                slot: k,
+                                old_pid: pid,
+                                kill_mono_ns: now_ns,
+                                respawned: None,
+                                deadline: Instant::now() + RECOVERY_DEADLINE,
+                            });
+                        }
+                        slot.kill_cause = Some(format!("stalled: no heartbeat for {no_beat_s:.2} s"));
+                        signal(pid, libc::SIGKILL);
+                    }
                 }
             }
         }
@@ -642,7 +906,9 @@ impl Supervisor {
         while i < watches.len() {
             let w = &watches[i];
             let name = slots[w.slot].plan.spec.name.clone();
-            let published = w.respawned.and_then(|(pid, _)| read_status(&self.dir, &name).filter(|s| s.pid == pid && pid != w.old_pid));
+            let published = w
+                .respawned
+                .and_then(|(pid, _)| read_status(&self.dir, &name).filter(|s| s.pid == pid && pid != w.old_pid));
             if let Some(status) = published {
                 let (pid, respawned_after_s) = w.respawned.expect("published implies respawned");
                 let after = seconds_since(w.kill_mono_ns, status.first_published_mono_ns);

@@ -4,8 +4,13 @@
 //! --kill NAME@WHEN                                   SIGKILL
 //! --stall NAME@WHEN:DURATION_S                       SIGSTOP, SIGCONT DURATION_S wall seconds later
 //! --fault PARAM@AT_S:STEP[:RAMP_PER_S[:UNTIL_S]]     a [[fault]] of the scenario (a drift of one parameter)
-//! --meter-fault METER@AT_S:KIND[:FACTOR[:UNTIL_S]]   a [[meter_fault]] of the scenario (a meter going bad)
+//! --meter-fault METER@AT_S:KIND[:FACTOR[:UNTIL_S]][:rate=RATE]
+//!                                                    a [[meter_fault]] of the scenario (a meter going bad)
 //! ```
+//!
+//! `rate=RATE` (outliers only: the fraction of readings hit, in (0, 1]; required for them by the scenario
+//! crate) is a keyed last field, so its meaning does not depend on the kind and the positional fields keep
+//! theirs: `velocity@21600:outliers:20:rate=0.02`, `velocity@21600:outliers:20:43200:rate=0.02`.
 //!
 //! WHEN is `SECONDS` (wall seconds after sensor-sim's first sample), `sim=SECONDS` (once the simulated time
 //! reaches it) or `cycle-end=N` (right after the estimator closed cycle N). Whether NAME is a process of the
@@ -157,8 +162,12 @@ impl FromStr for DriftSpec {
     type Err = SpecError;
 
     fn from_str(text: &str) -> Result<DriftSpec, SpecError> {
-        let err =
-            |why: String| SpecError { option: "--fault", text: text.to_string(), why, form: "PARAM@AT_S:STEP[:RAMP_PER_S[:UNTIL_S]]" };
+        let err = |why: String| SpecError {
+            option: "--fault",
+            text: text.to_string(),
+            why,
+            form: "PARAM@AT_S:STEP[:RAMP_PER_S[:UNTIL_S]]",
+        };
         let (param, rest) = name_at(text).map_err(err)?;
         let fields: Vec<&str> = rest.split(':').collect();
         if !(2..=4).contains(&fields.len()) {
@@ -176,7 +185,7 @@ impl FromStr for DriftSpec {
     }
 }
 
-/// `--meter-fault METER@AT_S:KIND[:FACTOR[:UNTIL_S]]`: a `[[meter_fault]]` table of the scenario.
+/// `--meter-fault METER@AT_S:KIND[:FACTOR[:UNTIL_S]][:rate=RATE]`: a `[[meter_fault]]` table of the scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeterFaultSpec {
     pub meter: String,
@@ -184,6 +193,8 @@ pub struct MeterFaultSpec {
     pub kind: String,
     pub factor: Option<f64>,
     pub until_s: Option<f64>,
+    /// `rate=RATE`: the fraction of readings an `outliers` fault hits.
+    pub rate: Option<f64>,
     /// The option's text, as given.
     pub text: String,
 }
@@ -196,12 +207,28 @@ impl FromStr for MeterFaultSpec {
             option: "--meter-fault",
             text: text.to_string(),
             why,
-            form: "METER@AT_S:KIND[:FACTOR[:UNTIL_S]]",
+            form: "METER@AT_S:KIND[:FACTOR[:UNTIL_S]][:rate=RATE]",
         };
         let (meter, rest) = name_at(text).map_err(err)?;
-        let fields: Vec<&str> = rest.split(':').collect();
+        let mut fields: Vec<&str> = rest.split(':').collect();
+        // The keyed field: only `rate=`, only last.
+        let mut rate = None;
+        if let Some(k) = fields.iter().position(|f| f.contains('=')) {
+            let (key, value) = fields[k].split_once('=').expect("contains '='");
+            if key.trim() != "rate" {
+                return Err(err(format!("unknown key '{}' (the only keyed field is rate=RATE)", key.trim())));
+            }
+            if k + 1 != fields.len() {
+                return Err(err("rate=RATE must be the last field".into()));
+            }
+            if k < 2 {
+                return Err(err("rate=RATE comes after AT_S:KIND".into()));
+            }
+            rate = Some(number(value, "RATE").map_err(err)?);
+            fields.pop();
+        }
         if !(2..=4).contains(&fields.len()) {
-            return Err(err(format!("{} fields after '@', not 2 to 4", fields.len())));
+            return Err(err(format!("{} positional fields after '@', not 2 to 4", fields.len())));
         }
         let kind = fields[1].trim();
         if kind.is_empty() || !kind.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
@@ -214,6 +241,7 @@ impl FromStr for MeterFaultSpec {
             kind: kind.to_string(),
             factor: optional(2, "FACTOR").map_err(err)?,
             until_s: optional(3, "UNTIL_S").map_err(err)?,
+            rate,
             text: text.to_string(),
         })
     }
@@ -243,7 +271,10 @@ mod tests {
         let s: StallSpec = "supervisor@2.5:1".parse().unwrap();
         assert_eq!((s.when, s.duration_s), (When::WallS(2.5), 1.0));
         let e = "estimator".parse::<KillSpec>().unwrap_err();
-        assert_eq!(e.to_string(), "--kill 'estimator': no '@' (expected NAME@SECONDS, NAME@sim=SECONDS or NAME@cycle-end=N)");
+        assert_eq!(
+            e.to_string(),
+            "--kill 'estimator': no '@' (expected NAME@SECONDS, NAME@sim=SECONDS or NAME@cycle-end=N)"
+        );
         assert!("x@sim=1".parse::<StallSpec>().is_err(), "no duration");
         assert!("x@1:-2".parse::<StallSpec>().is_err(), "negative duration");
         assert!("@1".parse::<KillSpec>().is_err(), "no name");
@@ -252,7 +283,10 @@ mod tests {
     #[test]
     fn drift() {
         let d: DriftSpec = "gyro_drift_radps@3600:5e-8".parse().unwrap();
-        assert_eq!((d.param.as_str(), d.at_s, d.step, d.ramp_per_s, d.until_s), ("gyro_drift_radps", 3600.0, 5e-8, None, None));
+        assert_eq!(
+            (d.param.as_str(), d.at_s, d.step, d.ramp_per_s, d.until_s),
+            ("gyro_drift_radps", 3600.0, 5e-8, None, None)
+        );
         let d: DriftSpec = "f2@3600:0:1e-12:7200".parse().unwrap();
         assert_eq!((d.ramp_per_s, d.until_s), (Some(1e-12), Some(7200.0)));
         assert!("f2@3600".parse::<DriftSpec>().is_err());
@@ -264,12 +298,34 @@ mod tests {
     #[test]
     fn meter_fault() {
         let m: MeterFaultSpec = "velocity@3600:noise:4".parse().unwrap();
-        assert_eq!((m.meter.as_str(), m.at_s, m.kind.as_str(), m.factor, m.until_s), ("velocity", 3600.0, "noise", Some(4.0), None));
+        assert_eq!(
+            (m.meter.as_str(), m.at_s, m.kind.as_str(), m.factor, m.until_s),
+            ("velocity", 3600.0, "noise", Some(4.0), None)
+        );
         let m: MeterFaultSpec = "position@100:dropout".parse().unwrap();
         assert_eq!((m.kind.as_str(), m.factor), ("dropout", None));
         let m: MeterFaultSpec = "angle@100:noise:3:200".parse().unwrap();
         assert_eq!(m.until_s, Some(200.0));
         assert!("angle@100".parse::<MeterFaultSpec>().is_err());
         assert!("angle@100::3".parse::<MeterFaultSpec>().is_err());
+        assert_eq!(m.rate, None);
+    }
+
+    #[test]
+    fn meter_fault_rate() {
+        let m: MeterFaultSpec = "velocity@21600:outliers:20:rate=0.02".parse().unwrap();
+        assert_eq!((m.kind.as_str(), m.factor, m.until_s, m.rate), ("outliers", Some(20.0), None, Some(0.02)));
+        let m: MeterFaultSpec = "velocity@21600:outliers:20:43200:rate=1".parse().unwrap();
+        assert_eq!((m.factor, m.until_s, m.rate), (Some(20.0), Some(43200.0), Some(1.0)));
+        let e = |t: &str| t.parse::<MeterFaultSpec>().unwrap_err().to_string();
+        assert_eq!(
+            e("velocity@1:outliers:20:rate=x"),
+            "--meter-fault 'velocity@1:outliers:20:rate=x': RATE 'x' is not a number (expected METER@AT_S:KIND[:FACTOR[:UNTIL_S]][:rate=RATE])"
+        );
+        assert!(e("velocity@1:outliers:rate=0.1:20").contains("must be the last field"));
+        assert!(e("velocity@1:outliers:20:ratio=0.1").contains("unknown key 'ratio'"));
+        assert!(e("velocity@rate=0.1").contains("after AT_S:KIND"));
+        assert!(e("velocity@1:outliers:20:3:4:rate=0.1").contains("5 positional fields"));
+        assert!(e("velocity@1:outliers:20:rate=inf").contains("not finite"));
     }
 }

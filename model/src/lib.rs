@@ -3,7 +3,8 @@
 //! # Layout
 //! - [`constants`]: g, R and the Schuler frequency ω = √(g/R).
 //! - [`params`]: the eight systematic disturbances ([`Param`]), their SI names and the seed's aliases f1..f8,
-//!   and subsets of them ([`ParamSet`]).
+//!   and subsets of them ([`ParamSet`]); serde writes a parameter as its SI name.
+//! - [`mode`]: the estimator's form [`Mode`] (full / reduced), its names and its payload byte.
 //! - [`measurement`]: the three measurement kinds and the rows of A at a time t ([`measurement_row`]).
 //! - [`state`]: the closed-form error state (δv, φ, δs) at t and the dynamics' right-hand side (for numerical
 //!   integration by the simulator and by the tests).
@@ -19,11 +20,13 @@
 pub mod compensation;
 pub mod constants;
 pub mod measurement;
+pub mod mode;
 pub mod params;
 pub mod state;
 
 pub use compensation::Compensation;
 pub use constants::{EARTH_RADIUS_M, GRAVITY_MPS2, SCHULER_RADPS};
 pub use measurement::{MeasurementKind, measurement_row, measurement_rows};
+pub use mode::{Mode, ModeParseError, UnknownWireMode};
 pub use params::{PARAM_COUNT, Param, ParamParseError, ParamSet};
 pub use state::{ErrorState, closed_form_state, derivative};

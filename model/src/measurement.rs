@@ -29,7 +29,8 @@ pub enum MeasurementKind {
 }
 
 impl MeasurementKind {
-    pub const ALL: [MeasurementKind; 3] = [MeasurementKind::Velocity, MeasurementKind::Angle, MeasurementKind::Position];
+    pub const ALL: [MeasurementKind; 3] =
+        [MeasurementKind::Velocity, MeasurementKind::Angle, MeasurementKind::Position];
 
     pub fn name(self) -> &'static str {
         match self {

@@ -83,7 +83,9 @@ impl fmt::Display for Param {
 
 /// A name that is neither an SI parameter name nor an alias f1..f8.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown parameter '{name}' (expected one of accel_bias_mps2, gyro_drift_radps, initial_velocity_mps, initial_tilt_rad, initial_position_m, velocity_meter_bias_mps, angle_meter_bias_rad, position_meter_bias_m, or f1..f8)")]
+#[error(
+    "unknown parameter '{name}' (expected one of accel_bias_mps2, gyro_drift_radps, initial_velocity_mps, initial_tilt_rad, initial_position_m, velocity_meter_bias_mps, angle_meter_bias_rad, position_meter_bias_m, or f1..f8)"
+)]
 pub struct ParamParseError {
     pub name: String,
 }
@@ -98,6 +100,21 @@ impl FromStr for Param {
             .into_iter()
             .find(|p| p.name() == trimmed || p.seed_name().eq_ignore_ascii_case(trimmed))
             .ok_or_else(|| ParamParseError { name: trimmed.to_string() })
+    }
+}
+
+/// Serialized as its SI name (`initial_velocity_mps`), as in every file, JSON and log.
+impl serde::Serialize for Param {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+/// Read from the SI name or the seed's alias (`f3`), as [`Param::from_str`] accepts.
+impl<'de> serde::Deserialize<'de> for Param {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Param, D::Error> {
+        let name = <String as serde::Deserialize>::deserialize(deserializer)?;
+        name.parse().map_err(serde::de::Error::custom)
     }
 }
 

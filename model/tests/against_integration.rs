@@ -5,9 +5,7 @@
 //! (ωh)⁴ ≈ 2e-12 relative over 12 h, three orders below the tolerance; a wrong sign or a missing factor in any
 //! entry of A is off by O(1).
 
-use model::{
-    EARTH_RADIUS_M, ErrorState, MeasurementKind, PARAM_COUNT, closed_form_state, derivative, measurement_row,
-};
+use model::{EARTH_RADIUS_M, ErrorState, MeasurementKind, PARAM_COUNT, closed_form_state, derivative, measurement_row};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 
 fn rk4_step(x: &ErrorState, f1: f64, eps: f64, h: f64) -> ErrorState {
@@ -34,11 +32,7 @@ fn random_params(rng: &mut StdRng) -> [f64; PARAM_COUNT] {
 }
 
 fn measurements(state: &ErrorState, f: &[f64; PARAM_COUNT]) -> [f64; 3] {
-    [
-        state.velocity_mps - f[5],
-        state.position_m / EARTH_RADIUS_M - state.tilt_rad - f[6],
-        state.position_m - f[7],
-    ]
+    [state.velocity_mps - f[5], state.position_m / EARTH_RADIUS_M - state.tilt_rad - f[6], state.position_m - f[7]]
 }
 
 #[test]
@@ -60,9 +54,8 @@ fn closed_form_and_rows_match_rk4_up_to_12_hours() {
                 rk4.push(x.to_array());
                 closed.push(closed_form_state(t, f[0], f[1], &initial).to_array());
                 from_state.push(measurements(&x, &f));
-                let rows = MeasurementKind::ALL.map(|kind| {
-                    measurement_row(kind, t).iter().zip(&f).map(|(a, p)| a * p).sum::<f64>()
-                });
+                let rows = MeasurementKind::ALL
+                    .map(|kind| measurement_row(kind, t).iter().zip(&f).map(|(a, p)| a * p).sum::<f64>());
                 from_rows.push(rows);
             }
         }
@@ -74,11 +67,8 @@ fn closed_form_and_rows_match_rk4_up_to_12_hours() {
 fn assert_close(reference: &[[f64; 3]], candidate: &[[f64; 3]], what: &str) {
     for component in 0..3 {
         let scale = reference.iter().map(|r| r[component].abs()).fold(0.0, f64::max);
-        let worst = reference
-            .iter()
-            .zip(candidate)
-            .map(|(r, c)| (r[component] - c[component]).abs())
-            .fold(0.0, f64::max);
+        let worst =
+            reference.iter().zip(candidate).map(|(r, c)| (r[component] - c[component]).abs()).fold(0.0, f64::max);
         assert!(worst <= 1e-9 * scale, "{what}, component {component}: worst error {worst:e}, scale {scale:e}");
     }
 }

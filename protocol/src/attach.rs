@@ -77,9 +77,7 @@ impl AckSender {
         // Cheap check first (this runs at the end of every drain): no allocation.
         let mut fingerprint = 0u128;
         data.dynamic_config().list_publishers(|details| {
-            fingerprint = fingerprint
-                .wrapping_mul(31)
-                .wrapping_add(details.publisher_id.value());
+            fingerprint = fingerprint.wrapping_mul(31).wrapping_add(details.publisher_id.value());
             CallbackProgression::Continue
         });
         if fingerprint == self.publishers_seen.get() {
@@ -90,18 +88,11 @@ impl AckSender {
             publishers.push(details.publisher_id.value());
             CallbackProgression::Continue
         });
-        subscriber
-            .update_connections()
-            .map_err(|e| format!("cannot connect to the new publisher: {e:?}"))?;
+        subscriber.update_connections().map_err(|e| format!("cannot connect to the new publisher: {e:?}"))?;
         let subscriber_id = split(subscriber.id().value());
         for publisher_id in publishers {
-            let ack = AttachAck {
-                subscriber_id,
-                publisher_id: split(publisher_id),
-            };
-            self.publisher
-                .send_copy(ack)
-                .map_err(|e| format!("cannot acknowledge publisher: {e:?}"))?;
+            let ack = AttachAck { subscriber_id, publisher_id: split(publisher_id) };
+            self.publisher.send_copy(ack).map_err(|e| format!("cannot acknowledge publisher: {e:?}"))?;
         }
         self.publishers_seen.set(fingerprint);
         Ok(())
@@ -141,13 +132,7 @@ mod tests {
 
     #[test]
     fn ids_split_and_join() {
-        for id in [
-            0u128,
-            1,
-            u128::from(u64::MAX),
-            u128::MAX,
-            0x0123_4567_89ab_cdef_0011_2233_4455_6677,
-        ] {
+        for id in [0u128, 1, u128::from(u64::MAX), u128::MAX, 0x0123_4567_89ab_cdef_0011_2233_4455_6677] {
             assert_eq!(join(split(id)), id);
         }
     }

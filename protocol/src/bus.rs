@@ -12,22 +12,20 @@ use iceoryx2::port::notifier::NotifierCreateError;
 use iceoryx2::port::publisher::PublisherCreateError;
 use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::prelude::{
-    BackpressureStrategy, MessagingPattern, Node, NodeBuilder, NodeName, ServiceName, WaitSet,
-    WaitSetBuilder, ZeroCopySend, ipc,
+    BackpressureStrategy, MessagingPattern, Node, NodeBuilder, NodeName, ServiceName, WaitSet, WaitSetBuilder,
+    ZeroCopySend, ipc,
 };
 use iceoryx2::service::Service as _;
 use iceoryx2::service::builder::event::EventOpenOrCreateError;
-use iceoryx2::service::builder::publish_subscribe::{
-    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
-};
+use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::attach::{ACK_BUFFER, AckSender, AttachAck, AttachWait};
-use crate::error::BusError;
+use crate::error::{BusError, Iceoryx2Error};
 use crate::port::{Backpressure, Payload, Receiver, Sender, Wake, Wakeable, blocking_handler};
 use crate::prefix::{self, CleanupReport};
 use crate::services::ServiceSpec;
-use crate::stop;
+use crate::stop::{self, Stop};
 use crate::waiter::Waiter;
 use crate::wakeups::Wakeups;
 
@@ -39,15 +37,16 @@ pub struct BusConfig {
     pub prefix: String,
     /// Spin on the receivers instead of sleeping in a WaitSet: lowest latency, one core busy.
     pub busy_poll: bool,
+    /// Ends this bus's waits and its process loops (see [`Bus::stop_requested`]); a fresh
+    /// handle by default, which only SIGINT/SIGTERM or [`request_stop`](crate::request_stop)
+    /// set.
+    pub stop: Stop,
 }
 
 impl BusConfig {
-    /// A blocking (not busy-polling) configuration for `prefix`.
+    /// A blocking (not busy-polling) configuration for `prefix`, with a fresh [`Stop`].
     pub fn new(prefix: impl Into<String>) -> Self {
-        Self {
-            prefix: prefix.into(),
-            busy_poll: false,
-        }
+        Self { prefix: prefix.into(), busy_poll: false, stop: Stop::new() }
     }
 
     /// The prefix from `SELFORG_PREFIX`, else `default_prefix`; blocking.
@@ -58,6 +57,13 @@ impl BusConfig {
     /// Sets [`BusConfig::busy_poll`].
     pub fn with_busy_poll(mut self, busy_poll: bool) -> Self {
         self.busy_poll = busy_poll;
+        self
+    }
+
+    /// Sets [`BusConfig::stop`]: the bus opened with this configuration ends its loops when
+    /// `stop` is requested.
+    pub fn with_stop(mut self, stop: Stop) -> Self {
+        self.stop = stop;
         self
     }
 }
@@ -78,6 +84,7 @@ pub struct Bus {
     prefix: String,
     process: String,
     busy_poll: bool,
+    stop: Stop,
     cleanup: CleanupReport,
     /// Interval ticks of this process's waiters that found a sample waiting (see
     /// [`Bus::tick_found_data`]).
@@ -89,16 +96,14 @@ impl Bus {
     ///
     /// First removes what dead processes of the prefix left behind (a SIGKILLed publisher
     /// would otherwise keep its single-publisher slot) and logs how many it cleaned; then
-    /// creates the node and installs the SIGINT/SIGTERM handling behind
-    /// [`stop_requested`](crate::stop_requested). iceoryx2's own log level is set to `Error`
+    /// installs the SIGINT/SIGTERM handling behind [`stop_requested`](crate::stop_requested)
+    /// and creates the node. iceoryx2's own log level is set to `Error`
     /// unless `IOX2_LOG_LEVEL` says otherwise.
     pub fn open(cfg: impl Borrow<BusConfig>, process_name: &str) -> Result<Bus, BusError> {
         let cfg = cfg.borrow();
         let config = prefix::iceoryx2_config(&cfg.prefix)?;
-        let name = NodeName::new(process_name).map_err(|e| BusError::InvalidProcessName {
-            value: process_name.to_string(),
-            cause: format!("{e:?}"),
-        })?;
+        let name = NodeName::new(process_name)
+            .map_err(|e| BusError::InvalidProcessName { value: process_name.to_string(), source: e.into() })?;
 
         let cleanup = prefix::cleanup_dead_nodes_with(&config, &cfg.prefix)?;
         if cleanup.removed > 0 || cleanup.failed > 0 {
@@ -107,29 +112,18 @@ impl Bus {
                  prefix '{}'{}",
                 cleanup.removed,
                 cfg.prefix,
-                if cleanup.failed > 0 {
-                    format!(" ({} could not be cleaned)", cleanup.failed)
-                } else {
-                    String::new()
-                }
+                if cleanup.failed > 0 { format!(" ({} could not be cleaned)", cleanup.failed) } else { String::new() }
             );
         }
 
-        let node = NodeBuilder::new()
-            .name(&name)
-            .config(&config)
-            .create::<ipc::Service>()
-            .map_err(|e| BusError::NodeCreation {
-                process: process_name.to_string(),
-                prefix: cfg.prefix.clone(),
-                cause: format!("{e:?}"),
-            })?;
+        // Before the node: a SIGINT during its creation must not leave a half-made node behind.
         stop::install_signal_handler();
+        let node = NodeBuilder::new().name(&name).config(&config).create::<ipc::Service>().map_err(|e| {
+            BusError::NodeCreation { process: process_name.to_string(), prefix: cfg.prefix.clone(), source: e.into() }
+        })?;
         let waitset = WaitSetBuilder::new()
             .create::<ipc::Service>()
-            .map_err(|e| BusError::Wait {
-                cause: format!("cannot create the WaitSet: {e:?}"),
-            })?;
+            .map_err(|e| BusError::WaitSetCreation { process: process_name.to_string(), source: e.into() })?;
 
         Ok(Bus {
             waitset,
@@ -139,6 +133,7 @@ impl Bus {
             prefix: cfg.prefix.clone(),
             process: process_name.to_string(),
             busy_poll: cfg.busy_poll,
+            stop: cfg.stop.clone(),
             cleanup,
             tick_found_data: Cell::new(0),
         })
@@ -160,21 +155,11 @@ impl Bus {
         let attach = match (backpressure, spec.attached_name) {
             (Backpressure::Block, Some(attached_name)) => {
                 let factory = self.open_ack_service(&spec, attached_name)?;
-                let acks = factory
-                    .subscriber_builder()
-                    .buffer_size(ACK_BUFFER)
-                    .create()
-                    .map_err(|e| match e {
-                        SubscriberCreateError::ExceedsMaxSupportedSubscribers => {
-                            self.publisher_exists(&spec)
-                        }
-                        e => self.port_error("subscriber", attached_name, e),
-                    })?;
-                Some(AttachWait {
-                    acks,
-                    _factory: factory,
-                    pending: Vec::new(),
-                })
+                let acks = factory.subscriber_builder().buffer_size(ACK_BUFFER).create().map_err(|e| match e {
+                    SubscriberCreateError::ExceedsMaxSupportedSubscribers => self.publisher_exists(&spec),
+                    e => self.port_error("subscriber", attached_name, e),
+                })?;
+                Some(AttachWait { acks, _factory: factory, pending: Vec::new() })
             }
             _ => None,
         };
@@ -184,10 +169,8 @@ impl Bus {
         let builder = match backpressure {
             Backpressure::Block => builder
                 .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-                .set_backpressure_handler(blocking_handler(retries.clone())),
-            Backpressure::Discard => {
-                builder.backpressure_strategy(BackpressureStrategy::DiscardData)
-            }
+                .set_backpressure_handler(blocking_handler(retries.clone(), self.stop.clone())),
+            Backpressure::Discard => builder.backpressure_strategy(BackpressureStrategy::DiscardData),
         };
         let publisher = builder.create().map_err(|e| match e {
             PublisherCreateError::ExceedsMaxSupportedPublishers => self.publisher_exists(&spec),
@@ -207,9 +190,7 @@ impl Bus {
             Some(factory) => {
                 let name = spec.batch_event_name.unwrap_or(spec.event_name);
                 let batch_notifier = factory.notifier_builder().create().map_err(|e| match e {
-                    NotifierCreateError::ExceedsMaxSupportedNotifiers => {
-                        self.publisher_exists(&spec)
-                    }
+                    NotifierCreateError::ExceedsMaxSupportedNotifiers => self.publisher_exists(&spec),
                     e => self.port_error("notifier", name, e),
                 })?;
                 Some((batch_notifier, spec.batch_every))
@@ -246,6 +227,7 @@ impl Bus {
             sent: Cell::new(0),
             undelivered: Cell::new(0),
             retries,
+            stop: self.stop.clone(),
         })
     }
 
@@ -258,25 +240,19 @@ impl Bus {
     /// Creates the receiving end of `spec`, woken as `wake` says: on every sample (the listener
     /// of `<name>/event`) or once per batch (the listener of `<name>/batch`; services without a
     /// batch event fall back to every sample).
-    pub fn subscriber_with<T: Payload>(
-        &self,
-        spec: ServiceSpec<T>,
-        wake: Wake,
-    ) -> Result<Receiver<T>, BusError> {
+    pub fn subscriber_with<T: Payload>(&self, spec: ServiceSpec<T>, wake: Wake) -> Result<Receiver<T>, BusError> {
         let pubsub = self.open_pubsub(&spec)?;
         let subscriber = pubsub
             .subscriber_builder()
             .buffer_size(spec.subscriber_buffer_size)
-            .history_request(spec.history_size)
+            .history_request(spec.subscriber_history_request())
             .create()
             .map_err(|e| match e {
-                SubscriberCreateError::ExceedsMaxSupportedSubscribers => {
-                    BusError::TooManySubscribers {
-                        service: spec.name.to_string(),
-                        prefix: self.prefix.clone(),
-                        max: spec.max_subscribers,
-                    }
-                }
+                SubscriberCreateError::ExceedsMaxSupportedSubscribers => BusError::TooManySubscribers {
+                    service: spec.name.to_string(),
+                    prefix: self.prefix.clone(),
+                    max: spec.max_subscribers,
+                },
                 e => self.port_error("subscriber", spec.name, e),
             })?;
 
@@ -298,20 +274,14 @@ impl Bus {
             Some(attached_name) => {
                 let factory = self.open_ack_service(&spec, attached_name)?;
                 let publisher = factory.publisher_builder().create().map_err(|e| match e {
-                    PublisherCreateError::ExceedsMaxSupportedPublishers => {
-                        BusError::TooManySubscribers {
-                            service: spec.name.to_string(),
-                            prefix: self.prefix.clone(),
-                            max: spec.max_subscribers,
-                        }
-                    }
+                    PublisherCreateError::ExceedsMaxSupportedPublishers => BusError::TooManySubscribers {
+                        service: spec.name.to_string(),
+                        prefix: self.prefix.clone(),
+                        max: spec.max_subscribers,
+                    },
                     e => self.port_error("publisher", attached_name, e),
                 })?;
-                Some(AckSender {
-                    publisher,
-                    _factory: factory,
-                    publishers_seen: Cell::new(0),
-                })
+                Some(AckSender { publisher, _factory: factory, publishers_seen: Cell::new(0) })
             }
             None => None,
         };
@@ -332,9 +302,7 @@ impl Bus {
     /// A [`Waiter`] on `receivers`. One waiter may exist per bus at a time.
     pub fn waiter<'a>(&'a self, receivers: &[&'a dyn Wakeable]) -> Result<Waiter<'a>, BusError> {
         if self.waiter_active.replace(true) {
-            return Err(BusError::WaiterInUse {
-                process: self.process.clone(),
-            });
+            return Err(BusError::WaiterInUse { process: self.process.clone() });
         }
         Waiter::new(self, &self.waitset, receivers).inspect_err(|_| self.release_waiter())
     }
@@ -371,9 +339,15 @@ impl Bus {
         self.cleanup
     }
 
-    /// Same as [`stop_requested`](crate::stop_requested).
+    /// True once this bus's [`Stop`] was requested or the process got SIGINT/SIGTERM (or
+    /// [`request_stop`](crate::request_stop)): [`Stop::is_requested`].
     pub fn stop_requested(&self) -> bool {
-        stop::stop_requested()
+        self.stop.is_requested()
+    }
+
+    /// This bus's stop handle (the one of its [`BusConfig`]).
+    pub fn stop(&self) -> &Stop {
+        &self.stop
     }
 
     fn open_pubsub<T: Payload>(
@@ -385,7 +359,7 @@ impl Bus {
             .service_builder(&name)
             .publish_subscribe::<T>()
             .history_size(spec.history_size)
-            .subscriber_max_buffer_size(spec.subscriber_buffer_size)
+            .subscriber_max_buffer_size(spec.subscriber_max_buffer_size())
             .enable_safe_overflow(spec.safe_overflow)
             .max_publishers(spec.max_publishers)
             .max_subscribers(spec.max_subscribers)
@@ -413,7 +387,7 @@ impl Bus {
             .map_err(|e| BusError::OpenService {
                 service: attached_name.to_string(),
                 prefix: self.prefix.clone(),
-                cause: format!("{e:?}"),
+                source: e.into(),
             })
     }
 
@@ -430,22 +404,17 @@ impl Bus {
             .max_listeners(spec.max_subscribers)
             .open_or_create()
             .map_err(|e| match e {
-                EventOpenOrCreateError::EventOpenError(open) => {
-                    self.settings_error(spec, event_name, open)
-                }
+                EventOpenOrCreateError::EventOpenError(open) => self.settings_error(spec, event_name, open),
                 e => BusError::OpenService {
                     service: event_name.to_string(),
                     prefix: self.prefix.clone(),
-                    cause: format!("{e:?}"),
+                    source: e.into(),
                 },
             })
     }
 
     fn service_name(&self, name: &str) -> Result<ServiceName, BusError> {
-        ServiceName::new(name).map_err(|e| BusError::InvalidServiceName {
-            service: name.to_string(),
-            cause: format!("{e:?}"),
-        })
+        ServiceName::new(name).map_err(|e| BusError::InvalidServiceName { service: name.to_string(), source: e.into() })
     }
 
     fn pubsub_error<T: Payload>(
@@ -456,19 +425,13 @@ impl Bus {
     ) -> BusError {
         use PublishSubscribeOpenError as Open;
         match e {
-            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
-                Open::IncompatibleTypes,
-            ) => {
+            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(Open::IncompatibleTypes) => {
                 BusError::IncompatiblePayload {
                     service: spec.name.to_string(),
                     // SAFETY: `type_name` is unsafe to implement, not to call.
-                    expected: format!(
-                        "{}, {} bytes",
-                        unsafe { <T as ZeroCopySend>::type_name() },
-                        size_of::<T>()
-                    ),
+                    expected: format!("{}, {} bytes", unsafe { <T as ZeroCopySend>::type_name() }, size_of::<T>()),
                     found: self.existing_payload(name),
-                    cause: format!("{e:?}"),
+                    source: e.into(),
                 }
             }
             PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
@@ -481,11 +444,9 @@ impl Bus {
                 | Open::DoesNotSupportRequestedAmountOfSubscribers
                 | Open::DoesNotSupportRequestedAmountOfNodes,
             ) => self.settings_error(spec, spec.name, e),
-            e => BusError::OpenService {
-                service: spec.name.to_string(),
-                prefix: self.prefix.clone(),
-                cause: format!("{e:?}"),
-            },
+            e => {
+                BusError::OpenService { service: spec.name.to_string(), prefix: self.prefix.clone(), source: e.into() }
+            }
         }
     }
 
@@ -493,29 +454,15 @@ impl Bus {
     fn existing_payload(&self, name: &ServiceName) -> String {
         match ipc::Service::details(name, &self.config, MessagingPattern::PublishSubscribe) {
             Ok(Some(details)) => {
-                let payload = &details
-                    .static_details
-                    .publish_subscribe()
-                    .message_type_details()
-                    .payload;
-                format!(
-                    "{}, {} bytes, alignment {}",
-                    payload.type_name(),
-                    payload.size(),
-                    payload.alignment()
-                )
+                let payload = &details.static_details.publish_subscribe().message_type_details().payload;
+                format!("{}, {} bytes, alignment {}", payload.type_name(), payload.size(), payload.alignment())
             }
             Ok(None) => "a service that has disappeared since".to_string(),
             Err(e) => format!("a type that cannot be read ({e:?})"),
         }
     }
 
-    fn settings_error<T>(
-        &self,
-        spec: &ServiceSpec<T>,
-        service: &str,
-        e: impl std::fmt::Debug,
-    ) -> BusError {
+    fn settings_error<T>(&self, spec: &ServiceSpec<T>, service: &str, e: impl Into<Iceoryx2Error>) -> BusError {
         BusError::IncompatibleSettings {
             service: service.to_string(),
             prefix: self.prefix.clone(),
@@ -527,7 +474,7 @@ impl Bus {
                 spec.max_publishers,
                 spec.max_subscribers
             ),
-            cause: format!("{e:?}"),
+            source: e.into(),
         }
     }
 
@@ -539,13 +486,8 @@ impl Bus {
         }
     }
 
-    fn port_error(&self, port: &'static str, service: &str, e: impl std::fmt::Debug) -> BusError {
-        BusError::CreatePort {
-            port,
-            service: service.to_string(),
-            prefix: self.prefix.clone(),
-            cause: format!("{e:?}"),
-        }
+    fn port_error(&self, port: &'static str, service: &str, e: impl Into<Iceoryx2Error>) -> BusError {
+        BusError::CreatePort { port, service: service.to_string(), prefix: self.prefix.clone(), source: e.into() }
     }
 }
 

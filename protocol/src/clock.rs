@@ -3,10 +3,7 @@
 
 /// `CLOCK_MONOTONIC` now, in nanoseconds (`clock_gettime(2)`). Use it for every `*_ns` field.
 pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC is always available on Linux.
     let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
     debug_assert_eq!(rc, 0, "clock_gettime(CLOCK_MONOTONIC) failed");
@@ -24,10 +21,6 @@ mod tests {
         std::thread::sleep(std::time::Duration::from_millis(2));
         let b = monotonic_ns();
         assert!(b > a);
-        assert!(
-            b - a >= 2_000_000,
-            "slept 2 ms but the clock moved {} ns",
-            b - a
-        );
+        assert!(b - a >= 2_000_000, "slept 2 ms but the clock moved {} ns", b - a);
     }
 }

@@ -5,15 +5,18 @@
 //!
 //! | module | what lives there |
 //! |---|---|
-//! | [`payloads`] | the five `#[repr(C)]` payload types, their bit and mode constants, layout checks |
+//! | [`payloads`] | the five `#[repr(C)]` payload types, their bit constants (the `mode` byte is `model::Mode::wire`), layout checks |
 //! | [`services`] | the service names (the only place they are spelled) and each one's settings |
+//! | [`process_name`] | [`ProcessName`]: the processes' names (node, publisher, log prefix, run-directory files) |
+//! | [`screen`] | the screening of a raw sample before use, and the rejection reasons counted in the stats |
 //! | `bus` | [`Bus`]/[`BusConfig`]: one iceoryx2 node per process under a prefix; port factory |
 //! | `port` | [`Sender`] (publisher + notifiers), [`Receiver`] (subscriber + listener), [`Wake`], [`Backpressure`] |
 //! | `wakeups` | the sender side of waking: per-sample and batch notifications, [`flush_batches_due_by`] |
 //! | `waiter` | [`Waiter`]: block on several receivers (WaitSet) or busy-poll; the lost wake-up guard; stop handling |
 //! | `stamp` | [`Stamped`]: each payload's send stamp |
 //! | [`attach`] | the attach handshake of the lossless services and its [`AttachAck`](attach::AttachAck) |
-//! | `stop` | [`stop_requested`] / [`request_stop`]: SIGINT, SIGTERM |
+//! | `stop` | [`Stop`] (per bus), [`stop_requested`] / [`request_stop`]: SIGINT, SIGTERM |
+//! | `alive` | [`set_alive_hook`]: what waits call to prove the loop turns (a process's heartbeat) |
 //! | `prefix` | prefix validation, [`prefix_from_env_or`], dead-node cleanup, [`shm_entries_for_prefix`] |
 //! | `clock` | [`monotonic_ns`] |
 //! | `error` | [`BusError`] |
@@ -240,8 +243,11 @@
 //!   exists. [`shm_entries_for_prefix`] lists what a prefix holds, for leak checks.
 
 pub mod payloads;
+pub mod process_name;
+pub mod screen;
 pub mod services;
 
+mod alive;
 pub mod attach;
 mod bus;
 mod clock;
@@ -253,19 +259,19 @@ mod stop;
 mod waiter;
 mod wakeups;
 
+pub use alive::set_alive_hook;
 pub use attach::ATTACH_TIMEOUT;
 pub use bus::{Bus, BusConfig};
 pub use clock::monotonic_ns;
 pub use error::BusError;
-pub use port::{
-    BLOCK_SLEEP, BLOCK_YIELDS, Backpressure, Payload, Receiver, SendStats, Sender, Wake, Wakeable,
-};
+pub use port::{BLOCK_SLEEP, BLOCK_YIELDS, Backpressure, Payload, Receiver, SendStats, Sender, Wake, Wakeable};
 pub use prefix::{
-    CleanupReport, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV, cleanup_dead_nodes, iceoryx2_config,
-    prefix_from_env_or, release_prefix, shm_entries_for_prefix, validate_prefix,
+    CleanupReport, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV, cleanup_dead_nodes, iceoryx2_config, prefix_from_env_or,
+    release_prefix, shm_entries_for_prefix, validate_prefix,
 };
+pub use process_name::{ProcessName, UnknownProcess};
 pub use services::ServiceSpec;
 pub use stamp::Stamped;
-pub use stop::{request_stop, stop_requested};
+pub use stop::{Stop, install_signal_handler, request_stop, stop_requested};
 pub use waiter::{TICK_FOUND_DATA_AGE, WaitOutcome, Waiter};
 pub use wakeups::flush_batches_due_by;

@@ -22,9 +22,10 @@
 use core::mem::{offset_of, size_of};
 
 use iceoryx2::prelude::ZeroCopySend;
+use model::Mode;
 
-/// Number of disturbance parameters f1..f8 carried in every vector.
-pub const PARAM_COUNT: usize = 8;
+/// Number of disturbance parameters f1..f8 carried in every vector: the model's.
+pub use model::PARAM_COUNT;
 
 /// Bit of [`RawSample::meters_present`]: the velocity meter reading is valid.
 pub const METER_VELOCITY: u8 = 1 << 0;
@@ -34,11 +35,6 @@ pub const METER_ANGLE: u8 = 1 << 1;
 pub const METER_POSITION: u8 = 1 << 2;
 /// All three meter bits.
 pub const METERS_ALL: u8 = METER_VELOCITY | METER_ANGLE | METER_POSITION;
-
-/// Value of [`Estimate::mode`] / [`ModeCommand::mode`]: all eight disturbances estimated.
-pub const MODE_FULL: u8 = 0;
-/// Value of [`Estimate::mode`] / [`ModeCommand::mode`]: only the parameters in the active mask.
-pub const MODE_REDUCED: u8 = 1;
 
 /// Active mask with all eight parameters f1..f8 (bit i = f(i+1)).
 pub const ACTIVE_ALL: u8 = 0xff;
@@ -128,7 +124,7 @@ pub struct TruthSample {
 pub struct Estimate {
     /// Cycle counter of the estimator, 0, 1, 2, … (survives estimator restarts via checkpoint).
     pub cycle: u64,
-    /// Mode used for this cycle: [`MODE_FULL`] (0) or [`MODE_REDUCED`] (1).
+    /// Mode used for this cycle: [`Mode::wire`] of full (0) or reduced (1); read it with [`Mode::from_wire`].
     pub mode: u8,
     /// Parameters estimated in this cycle: bit i set = f(i+1) active.
     pub active_mask: u8,
@@ -279,7 +275,7 @@ pub struct MeterReport {
 pub struct ModeCommand {
     /// Command counter of the supervisor, starting at 1 (0 means "no command" in an Estimate).
     pub seq: u64,
-    /// Commanded mode: [`MODE_FULL`] (0) or [`MODE_REDUCED`] (1).
+    /// Commanded mode: [`Mode::wire`] of full (0) or reduced (1); read it with [`Mode::from_wire`].
     pub mode: u8,
     /// Parameters to estimate: bit i set = f(i+1) active ([`ACTIVE_ALL`] in full mode).
     pub active_mask: u8,
@@ -366,49 +362,51 @@ macro_rules! zeroed_default {
 
 zeroed_default!(RawSample, TruthSample, Estimate, NavSample, MeterReport);
 
-/// A payload whose every byte is initialized and for which every bit pattern is a valid value: `repr(C)`,
-/// numbers and arrays of numbers only, every gap an explicit `_pad` field (layouts asserted in this module's
-/// tests). Such a value can be stored as its bytes, as the write-ahead checkpoints do ([`to_hex`]).
-///
-/// # Safety
-/// Implement it only for types with the properties above.
-pub unsafe trait PlainBytes: Copy {
-    /// The all-zero value.
-    fn all_zero() -> Self;
-}
-
-// SAFETY: see each type's layout assertions below; all numbers, explicit padding.
-unsafe impl PlainBytes for Estimate {
-    fn all_zero() -> Self {
-        Self::zeroed()
-    }
-}
-
+// SAFETY (both impls): `repr(C)`, numbers and arrays of numbers only, every gap an explicit `_pad` field (the
+// layout assertions at the end of this file), so every byte is initialized, every bit pattern is a valid value
+// and all zeros is one: what `bytemuck::Pod` and `Zeroable` ask. They let the write-ahead checkpoints store
+// these payloads as their bytes ([`to_hex`]).
+unsafe impl bytemuck::Zeroable for Estimate {}
+unsafe impl bytemuck::Pod for Estimate {}
 // SAFETY: as for `Estimate`.
-unsafe impl PlainBytes for ModeCommand {
-    fn all_zero() -> Self {
-        Self::zeroed()
-    }
+unsafe impl bytemuck::Zeroable for ModeCommand {}
+unsafe impl bytemuck::Pod for ModeCommand {}
+
+/// Why a checkpoint's hex text is not a payload ([`from_hex`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum HexError {
+    /// Not two ASCII characters per byte of the payload.
+    #[error("expected {expected} hex digits, found {found} characters")]
+    Length {
+        /// Twice the payload's size.
+        expected: usize,
+        /// The length of the text, in bytes.
+        found: usize,
+    },
+    /// The two characters at `offset` are not a hex byte.
+    #[error("not hex at {offset}")]
+    Digit {
+        /// Offset of the byte's first character in the text.
+        offset: usize,
+    },
 }
 
-/// The payload's bytes in hex (two lower-case digits per byte, in memory order).
-pub fn to_hex<T: PlainBytes>(value: &T) -> String {
-    // SAFETY: `PlainBytes` guarantees every byte of `T` is initialized.
-    let bytes = unsafe { std::slice::from_raw_parts((value as *const T).cast::<u8>(), size_of::<T>()) };
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
+/// The payload's bytes in hex (two lower-case digits per byte, in memory order): how the write-ahead
+/// checkpoints store the last published estimate or command.
+pub fn to_hex<T: bytemuck::Pod>(value: &T) -> String {
+    bytemuck::bytes_of(value).iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// The inverse of [`to_hex`]; an error says what is wrong with `hex`.
-pub fn from_hex<T: PlainBytes>(hex: &str) -> Result<T, String> {
+/// The inverse of [`to_hex`].
+pub fn from_hex<T: bytemuck::Pod>(hex: &str) -> Result<T, HexError> {
     let size = size_of::<T>();
     if hex.len() != 2 * size || !hex.is_ascii() {
-        return Err(format!("expected {} hex digits, found {} characters", 2 * size, hex.len()));
+        return Err(HexError::Length { expected: 2 * size, found: hex.len() });
     }
-    let mut value = T::all_zero();
-    // SAFETY: `PlainBytes` guarantees every bit pattern is a valid `T`.
-    let bytes = unsafe { std::slice::from_raw_parts_mut((&mut value as *mut T).cast::<u8>(), size) };
-    for (k, byte) in bytes.iter_mut().enumerate() {
-        *byte = u8::from_str_radix(&hex[2 * k..2 * k + 2], 16).map_err(|_| format!("not hex at {}", 2 * k))?;
+    let mut value = T::zeroed();
+    for (k, byte) in bytemuck::bytes_of_mut(&mut value).iter_mut().enumerate() {
+        let offset = 2 * k;
+        *byte = u8::from_str_radix(&hex[offset..offset + 2], 16).map_err(|_| HexError::Digit { offset })?;
     }
     Ok(value)
 }
@@ -425,12 +423,7 @@ impl ModeCommand {
 impl Default for ModeCommand {
     /// A full-mode command with all parameters active and no monitored parameter.
     fn default() -> Self {
-        Self {
-            mode: MODE_FULL,
-            active_mask: ACTIVE_ALL,
-            monitored_param: NO_MONITORED_PARAM,
-            ..Self::zeroed()
-        }
+        Self { mode: Mode::Full.wire(), active_mask: ACTIVE_ALL, monitored_param: NO_MONITORED_PARAM, ..Self::zeroed() }
     }
 }
 
@@ -459,9 +452,7 @@ impl Estimate {
 
     /// The valid null-space combinations (0, 1 or 2 slices of 8 weights).
     pub fn unobservable_combinations(&self) -> impl Iterator<Item = &[f64]> {
-        self.unobservable
-            .chunks_exact(PARAM_COUNT)
-            .take(usize::from(self.n_unobservable.min(2)))
+        self.unobservable.chunks_exact(PARAM_COUNT).take(usize::from(self.n_unobservable.min(2)))
     }
 }
 

@@ -17,9 +17,9 @@ use iceoryx2::prelude::{ZeroCopySend, ipc};
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::attach::{AckSender, AttachWait};
-use crate::error::BusError;
+use crate::error::{BusError, Iceoryx2Error};
 use crate::stamp::Stamped;
-use crate::stop;
+use crate::stop::Stop;
 use crate::wakeups::{self, Wakeups};
 
 /// What a payload type must be to travel over the bus: the types of
@@ -94,6 +94,8 @@ pub struct Sender<T: Payload> {
     pub(crate) sent: Cell<u64>,
     pub(crate) undelivered: Cell<u64>,
     pub(crate) retries: Arc<AtomicU64>,
+    /// The bus's stop: ends the waits for subscribers and attachment.
+    pub(crate) stop: Stop,
     /// Blocking senders of lossless services, until the subscribers that predate the publisher
     /// have acknowledged it (see [`attach`](crate::attach)).
     pub(crate) attach: RefCell<Option<AttachWait>>,
@@ -108,13 +110,11 @@ impl<T: Payload> Sender<T> {
     /// [`ATTACH_TIMEOUT`](crate::ATTACH_TIMEOUT)) until the subscribers that existed before
     /// this sender have connected, so that none of them can lose the start of the stream.
     pub fn send(&self, value: T) -> Result<usize, BusError> {
+        crate::alive::alive();
         if self.attach_pending.get() {
             self.await_attachment(AttachWait::deadline())?;
         }
-        let sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|e| self.send_error(e))?;
+        let sample = self.publisher.loan_uninit().map_err(|e| self.send_error(e))?;
         let sample = sample.write_payload(value);
         let delivered = sample.send().map_err(|e| self.send_error(e))?;
         self.sent.set(self.sent.get() + 1);
@@ -142,9 +142,7 @@ impl<T: Payload> Sender<T> {
     /// that publishes rarely (`estimate`, `mode`): iceoryx2 otherwise connects late subscribers
     /// only at the next send (upstream issue #1641). Cheap when nothing changed.
     pub fn update_connections(&self) -> Result<(), BusError> {
-        self.publisher
-            .update_connections()
-            .map_err(|e| self.send_error(e))?;
+        self.publisher.update_connections().map_err(|e| self.send_error(e))?;
         if self.history {
             let fingerprint = self.subscriber_fingerprint();
             if fingerprint != self.subscribers_seen.replace(fingerprint) {
@@ -161,7 +159,7 @@ impl<T: Payload> Sender<T> {
     pub fn wait_for_subscribers(&self, n: usize, timeout: Duration) -> Result<bool, BusError> {
         let deadline = Instant::now() + timeout;
         while self.subscriber_count() < n {
-            if stop::stop_requested() || Instant::now() >= deadline {
+            if self.stop.is_requested() || Instant::now() >= deadline {
                 return Ok(false);
             }
             std::thread::sleep(Duration::from_millis(1));
@@ -181,10 +179,8 @@ impl<T: Payload> Sender<T> {
         };
         let publisher_id = self.publisher.id().value();
         loop {
-            self.publisher
-                .update_connections()
-                .map_err(|e| self.send_error(e))?;
-            if wait.poll(publisher_id, &self.subscriber_ids()) || stop::stop_requested() {
+            self.publisher.update_connections().map_err(|e| self.send_error(e))?;
+            if wait.poll(publisher_id, &self.subscriber_ids()) || self.stop.is_requested() {
                 return Ok(());
             }
             if Instant::now() >= deadline {
@@ -233,16 +229,11 @@ impl<T: Payload> Sender<T> {
     }
 
     fn subscriber_fingerprint(&self) -> u128 {
-        self.subscriber_ids()
-            .iter()
-            .fold(0u128, |acc, id| acc.wrapping_mul(31).wrapping_add(*id))
+        self.subscriber_ids().iter().fold(0u128, |acc, id| acc.wrapping_mul(31).wrapping_add(*id))
     }
 
-    fn send_error(&self, e: impl Debug) -> BusError {
-        BusError::Send {
-            service: self.service.to_string(),
-            cause: format!("{e:?}"),
-        }
+    fn send_error(&self, e: impl Into<Iceoryx2Error>) -> BusError {
+        BusError::Send { service: self.service.to_string(), source: e.into() }
     }
 }
 
@@ -255,10 +246,7 @@ impl<T: Payload> Drop for Sender<T> {
 
 impl<T: Payload> Debug for Sender<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Sender")
-            .field("service", &self.service)
-            .field("stats", &self.stats())
-            .finish_non_exhaustive()
+        f.debug_struct("Sender").field("service", &self.service).field("stats", &self.stats()).finish_non_exhaustive()
     }
 }
 
@@ -266,10 +254,12 @@ impl<T: Payload> Debug for Sender<T> {
 /// retry while a subscriber's buffer is full.
 pub(crate) fn blocking_handler(
     retries: Arc<AtomicU64>,
+    stop: Stop,
 ) -> impl Fn(&BackpressureInfo) -> BackpressureAction + Send + 'static {
     move |info: &BackpressureInfo| {
         retries.fetch_add(1, Ordering::Relaxed);
-        if stop::stop_requested() {
+        crate::alive::alive();
+        if stop.is_requested() {
             return BackpressureAction::DiscardData;
         }
         // The full subscriber must be woken even if it waits for a batch, and the subscribers
@@ -332,9 +322,7 @@ impl<T: Payload> Receiver<T> {
     /// Connects to new publishers and acknowledges them (lossless services; no-op otherwise).
     fn acknowledge_publishers(&self) -> Result<(), BusError> {
         match &self.ack {
-            Some(ack) => ack
-                .acknowledge(&self.subscriber, &self.pubsub)
-                .map_err(|cause| self.receive_error(cause)),
+            Some(ack) => ack.acknowledge(&self.subscriber, &self.pubsub).map_err(|cause| self.receive_error(cause)),
             None => Ok(()),
         }
     }
@@ -355,9 +343,7 @@ impl<T: Payload> Receiver<T> {
         if self.peeked.get().is_some() {
             return Ok(true);
         }
-        self.subscriber
-            .has_samples()
-            .map_err(|e| self.receive_error(e))
+        self.subscriber.has_samples().map_err(|e| self.receive_error(e))
     }
 
     /// How this receiver is woken.
@@ -375,11 +361,8 @@ impl<T: Payload> Receiver<T> {
         self.service
     }
 
-    fn receive_error(&self, e: impl Debug) -> BusError {
-        BusError::Receive {
-            service: self.service.to_string(),
-            cause: format!("{e:?}"),
-        }
+    fn receive_error(&self, e: impl Into<Iceoryx2Error>) -> BusError {
+        BusError::Receive { service: self.service.to_string(), source: e.into() }
     }
 }
 

@@ -14,9 +14,7 @@
 use std::path::{Path, PathBuf};
 
 use iceoryx2::config::Config;
-use iceoryx2::prelude::{
-    CallbackProgression, FileName, LogLevel, Node, NodeState, SemanticString, ipc,
-};
+use iceoryx2::prelude::{CallbackProgression, FileName, LogLevel, Node, NodeState, SemanticString, ipc};
 
 use crate::error::BusError;
 
@@ -46,22 +44,14 @@ pub fn prefix_from_env_or(default: &str) -> String {
 
 /// Checks that `prefix` is 1..=[`MAX_PREFIX_LEN`] ASCII letters, digits or `-`.
 pub fn validate_prefix(prefix: &str) -> Result<(), BusError> {
-    let invalid = |reason| {
-        Err(BusError::InvalidPrefix {
-            value: prefix.to_string(),
-            reason,
-        })
-    };
+    let invalid = |reason| Err(BusError::InvalidPrefix { value: prefix.to_string(), reason });
     if prefix.is_empty() {
         return invalid("it is empty");
     }
     if prefix.len() > MAX_PREFIX_LEN {
         return invalid("it is longer than 64 characters");
     }
-    if !prefix
-        .bytes()
-        .all(|b| b.is_ascii_alphanumeric() || b == b'-')
-    {
+    if !prefix.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
         return invalid(
             "only ASCII letters, digits and '-' are allowed \
              ('_' separates the prefix from iceoryx2's file names)",
@@ -76,11 +66,10 @@ pub fn iceoryx2_config(prefix: &str) -> Result<Config, BusError> {
     validate_prefix(prefix)?;
     quiet_iceoryx2_logs();
     let mut config = Config::global_config().clone();
-    config.global.prefix =
-        FileName::new(file_prefix(prefix).as_bytes()).map_err(|_| BusError::InvalidPrefix {
-            value: prefix.to_string(),
-            reason: "iceoryx2 does not accept it as a file name",
-        })?;
+    config.global.prefix = FileName::new(file_prefix(prefix).as_bytes()).map_err(|_| BusError::InvalidPrefix {
+        value: prefix.to_string(),
+        reason: "iceoryx2 does not accept it as a file name",
+    })?;
     Ok(config)
 }
 
@@ -115,10 +104,7 @@ pub fn cleanup_dead_nodes(prefix: &str) -> Result<CleanupReport, BusError> {
     cleanup_dead_nodes_with(&config, prefix)
 }
 
-pub(crate) fn cleanup_dead_nodes_with(
-    config: &Config,
-    prefix: &str,
-) -> Result<CleanupReport, BusError> {
+pub(crate) fn cleanup_dead_nodes_with(config: &Config, prefix: &str) -> Result<CleanupReport, BusError> {
     let mut report = CleanupReport::default();
     Node::<ipc::Service>::list(config, |state| {
         match state {
@@ -132,10 +118,7 @@ pub(crate) fn cleanup_dead_nodes_with(
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| BusError::NodeList {
-        prefix: prefix.to_string(),
-        cause: format!("{e:?}"),
-    })?;
+    .map_err(|e| BusError::NodeList { prefix: prefix.to_string(), source: e.into() })?;
     Ok(report)
 }
 
@@ -153,21 +136,14 @@ pub fn release_prefix(prefix: &str) -> Result<bool, BusError> {
         nodes += 1;
         CallbackProgression::Continue
     })
-    .map_err(|e| BusError::NodeList {
-        prefix: prefix.to_string(),
-        cause: format!("{e:?}"),
-    })?;
+    .map_err(|e| BusError::NodeList { prefix: prefix.to_string(), source: e.into() })?;
     if nodes > 0 {
         return Ok(false);
     }
     // SAFETY: no node, alive or dead, exists under this prefix, so no process uses it; the
     // caller promises that none is about to start (see above).
-    unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&config) }.map_err(|e| {
-        BusError::NodeList {
-            prefix: prefix.to_string(),
-            cause: format!("cannot remove the node counter: {e:?}"),
-        }
-    })
+    unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&config) }
+        .map_err(|e| BusError::NodeCounter { prefix: prefix.to_string(), source: e.into() })
 }
 
 /// Every file iceoryx2 holds for `prefix` in `/dev/shm` and under its root directory

@@ -8,7 +8,7 @@
 //!
 //! | service | payload | publisher | subscribers | history | buffer | safe overflow |
 //! |---|---|---|---|---|---|---|
-//! | `selforg/raw` | [`RawSample`] | sensor-sim | estimator, compensator, recorder | 0 | 1024 | off |
+//! | `selforg/raw` | [`RawSample`] | sensor-sim | estimator, compensator, recorder | 16384 (requested by a resuming estimator only) | 1024 (a resuming estimator 16384) | off |
 //! | `selforg/truth` | [`TruthSample`] | sensor-sim | recorder | 0 | 1024 | off |
 //! | `selforg/estimate` | [`Estimate`] | estimator | supervisor, compensator, recorder | 1 | 64 | on |
 //! | `selforg/mode` | [`ModeCommand`] | supervisor | estimator, recorder | 1 | 16 | on |
@@ -24,6 +24,7 @@
 use core::fmt;
 use core::marker::PhantomData;
 
+use crate::ProcessName;
 use crate::payloads::{Estimate, ModeCommand, NavSample, RawSample, TruthSample};
 
 /// Subscribers per service: the three consumers of `raw` plus the recorder, tests and tools.
@@ -32,6 +33,13 @@ pub const MAX_SUBSCRIBERS: usize = 8;
 /// Buffer of the high-rate services (`raw`, `truth`, `nav`): deep enough that an
 /// as-fast-as-possible producer rarely has to wait for its consumer.
 pub const STREAM_BUFFER: usize = 1024;
+
+/// Samples of `raw` the publisher keeps for a (re)joining subscriber that asks for them: a restarted
+/// estimator takes from there the samples of its open cycle published after its last checkpoint
+/// ([`RAW_RESUME`]). Bounded by what it costs: the data segment holds
+/// `MAX_SUBSCRIBERS · (RAW_HISTORY + 2) + RAW_HISTORY` chunks (iceoryx2 sizes it for every subscriber
+/// at the largest buffer), ≈ 20 MB of shared memory, of which only the chunks in use are touched.
+pub const RAW_HISTORY: usize = 16384;
 
 /// Name of the raw-sample service.
 pub const RAW_NAME: &str = "selforg/raw";
@@ -85,7 +93,8 @@ pub const ALL_NAMES: [&str; 5] = [RAW_NAME, TRUTH_NAME, ESTIMATE_NAME, MODE_NAME
 ///
 /// - Publisher: sensor-sim (exactly one).
 /// - Subscribers: estimator, compensator, recorder.
-/// - No history: a late joiner starts with the next sample.
+/// - History [`RAW_HISTORY`], requested only by a restarted estimator ([`RAW_RESUME`]); every other
+///   subscriber asks for none: a late joiner starts with the next sample.
 /// - Buffer 1024, safe overflow off: the publisher chooses. With
 ///   [`Backpressure::Block`](crate::Backpressure::Block) (as-fast-as-possible runs) nothing is
 ///   lost: the publisher waits, yielding then sleeping, while a subscriber's buffer is full.
@@ -93,24 +102,30 @@ pub const ALL_NAMES: [&str; 5] = [RAW_NAME, TRUTH_NAME, ESTIMATE_NAME, MODE_NAME
 ///   subscriber misses the newest sample and sees a gap in `seq`.
 /// - Attach handshake on `selforg/raw/attached`: a blocking publisher's first send waits until
 ///   the subscribers that existed before it have connected ([`attach`](crate::attach)).
-pub const RAW: ServiceSpec<RawSample> = ServiceSpec::new(RAW_NAME, RAW_EVENT_NAME, "sensor-sim")
-    .history_size(0)
+pub const RAW: ServiceSpec<RawSample> = ServiceSpec::new(RAW_NAME, RAW_EVENT_NAME, ProcessName::SensorSim.as_str())
+    .history_size(RAW_HISTORY)
+    .history_request(0)
     .subscriber_buffer_size(STREAM_BUFFER)
     .safe_overflow(false)
     .attach_handshake(RAW_ATTACHED_NAME)
     .batch_wake(RAW_BATCH_NAME, BATCH_EVERY);
+
+/// [`RAW`] as a restarted estimator subscribes it: a buffer of [`RAW_HISTORY`] and the whole history
+/// requested, so the samples published since its last checkpoint (up to [`RAW_HISTORY`] of the newest)
+/// are delivered to it at once. Same service settings as [`RAW`].
+pub const RAW_RESUME: ServiceSpec<RawSample> = RAW.subscriber_buffer_size(RAW_HISTORY).history_request(RAW_HISTORY);
 
 /// `selforg/truth`: the true error state and disturbances behind each raw sample.
 ///
 /// - Publisher: sensor-sim (exactly one). Subscribers: recorder only (never an estimator).
 /// - Same settings as [`RAW`]: no history, buffer 1024, safe overflow off.
 pub const TRUTH: ServiceSpec<TruthSample> =
-    ServiceSpec::new(TRUTH_NAME, TRUTH_EVENT_NAME, "sensor-sim")
+    ServiceSpec::new(TRUTH_NAME, TRUTH_EVENT_NAME, ProcessName::SensorSim.as_str())
         .history_size(0)
         .subscriber_buffer_size(STREAM_BUFFER)
         .safe_overflow(false)
         .attach_handshake(TRUTH_ATTACHED_NAME)
-    .batch_wake(TRUTH_BATCH_NAME, BATCH_EVERY);
+        .batch_wake(TRUTH_BATCH_NAME, BATCH_EVERY);
 
 /// `selforg/estimate`: one [`Estimate`] per estimator cycle (ΔF, covariance, cumulative
 /// compensation).
@@ -124,7 +139,7 @@ pub const TRUTH: ServiceSpec<TruthSample> =
 /// - Buffer 64, safe overflow on: the estimator never blocks on a stuck consumer; a consumer
 ///   more than 64 cycles behind loses the oldest estimates, never the newest.
 pub const ESTIMATE: ServiceSpec<Estimate> =
-    ServiceSpec::new(ESTIMATE_NAME, ESTIMATE_EVENT_NAME, "estimator")
+    ServiceSpec::new(ESTIMATE_NAME, ESTIMATE_EVENT_NAME, ProcessName::Estimator.as_str())
         .history_size(1)
         .subscriber_buffer_size(64)
         .safe_overflow(true);
@@ -136,7 +151,7 @@ pub const ESTIMATE: ServiceSpec<Estimate> =
 /// - History 1: a restarted estimator receives the latest command.
 /// - Buffer 16, safe overflow on (commands are rare; the newest is the one that counts).
 pub const MODE: ServiceSpec<ModeCommand> =
-    ServiceSpec::new(MODE_NAME, MODE_EVENT_NAME, "supervisor")
+    ServiceSpec::new(MODE_NAME, MODE_EVENT_NAME, ProcessName::Supervisor.as_str())
         .history_size(1)
         .subscriber_buffer_size(16)
         .safe_overflow(true);
@@ -146,7 +161,7 @@ pub const MODE: ServiceSpec<ModeCommand> =
 /// - Publisher: compensator (exactly one). Subscribers: recorder, tools.
 /// - Same settings as [`RAW`]: no history, buffer 1024, safe overflow off, so an
 ///   as-fast-as-possible run is lossless end to end when every publisher blocks.
-pub const NAV: ServiceSpec<NavSample> = ServiceSpec::new(NAV_NAME, NAV_EVENT_NAME, "compensator")
+pub const NAV: ServiceSpec<NavSample> = ServiceSpec::new(NAV_NAME, NAV_EVENT_NAME, ProcessName::Compensator.as_str())
     .history_size(0)
     .subscriber_buffer_size(STREAM_BUFFER)
     .safe_overflow(false)
@@ -167,7 +182,11 @@ pub struct ServiceSpec<T> {
     pub publisher_process: &'static str,
     /// Samples the service keeps for subscribers that join later.
     pub history_size: usize,
-    /// Capacity of each subscriber's receive buffer.
+    /// How many of them a subscriber opened with this spec asks for (≤ `history_size` and ≤ its
+    /// buffer; [`ServiceSpec::history_size`] sets it to the whole history).
+    pub history_request: usize,
+    /// Capacity of the receive buffer of a subscriber opened with this spec. The service's
+    /// maximum is [`ServiceSpec::subscriber_max_buffer_size`].
     pub subscriber_buffer_size: usize,
     /// Publishers allowed at once; 1 means a second publisher is refused.
     pub max_publishers: usize,
@@ -191,16 +210,13 @@ pub struct ServiceSpec<T> {
 impl<T> ServiceSpec<T> {
     /// A spec with one publisher, [`MAX_SUBSCRIBERS`] subscribers, no history, a buffer of 16
     /// and safe overflow on; adjust with the `const` setters.
-    pub const fn new(
-        name: &'static str,
-        event_name: &'static str,
-        publisher_process: &'static str,
-    ) -> Self {
+    pub const fn new(name: &'static str, event_name: &'static str, publisher_process: &'static str) -> Self {
         Self {
             name,
             event_name,
             publisher_process,
             history_size: 0,
+            history_request: 0,
             subscriber_buffer_size: 16,
             max_publishers: 1,
             max_subscribers: MAX_SUBSCRIBERS,
@@ -212,10 +228,29 @@ impl<T> ServiceSpec<T> {
         }
     }
 
-    /// Sets [`ServiceSpec::history_size`].
+    /// Sets [`ServiceSpec::history_size`] and requests all of it ([`ServiceSpec::history_request`]).
     pub const fn history_size(mut self, value: usize) -> Self {
         self.history_size = value;
+        self.history_request = value;
         self
+    }
+
+    /// Sets [`ServiceSpec::history_request`].
+    pub const fn history_request(mut self, value: usize) -> Self {
+        self.history_request = value;
+        self
+    }
+
+    /// The service's largest subscriber buffer: this spec's buffer, at least the history (iceoryx2
+    /// requires it to hold the history).
+    pub const fn subscriber_max_buffer_size(&self) -> usize {
+        if self.subscriber_buffer_size > self.history_size { self.subscriber_buffer_size } else { self.history_size }
+    }
+
+    /// The history a subscriber opened with this spec receives: its request, at most its buffer.
+    pub const fn subscriber_history_request(&self) -> usize {
+        let r = if self.history_request < self.history_size { self.history_request } else { self.history_size };
+        if r < self.subscriber_buffer_size { r } else { self.subscriber_buffer_size }
     }
 
     /// Sets [`ServiceSpec::subscriber_buffer_size`].
@@ -263,6 +298,7 @@ impl<T> ServiceSpec<T> {
             event_name: self.event_name,
             publisher_process: self.publisher_process,
             history_size: self.history_size,
+            history_request: self.history_request,
             subscriber_buffer_size: self.subscriber_buffer_size,
             max_publishers: self.max_publishers,
             max_subscribers: self.max_subscribers,
@@ -291,6 +327,7 @@ impl<T> fmt::Debug for ServiceSpec<T> {
             .field("payload", &core::any::type_name::<T>())
             .field("publisher_process", &self.publisher_process)
             .field("history_size", &self.history_size)
+            .field("history_request", &self.history_request)
             .field("subscriber_buffer_size", &self.subscriber_buffer_size)
             .field("max_publishers", &self.max_publishers)
             .field("max_subscribers", &self.max_subscribers)

@@ -37,7 +37,7 @@ use crate::wakeups;
 
 /// Longest single block inside [`Waiter::wait`]: a signal that lands just before the WaitSet
 /// blocks is still noticed within this time.
-const STOP_POLL: Duration = Duration::from_millis(200);
+const STOP_POLL: Duration = Duration::from_millis(100);
 
 /// Spins between two checks of the clock and the stop flag in busy-poll mode.
 const BUSY_CHECK_EVERY: u32 = 1024;
@@ -67,8 +67,8 @@ pub enum WaitOutcome {
     Tick,
     /// The timeout given to [`Waiter::wait_timeout`] elapsed without data.
     Timeout,
-    /// SIGINT/SIGTERM was received or [`request_stop`](crate::request_stop) was called: end the
-    /// loop and drop the ports.
+    /// The bus's [`Stop`](crate::Stop) was requested (its own handle, SIGINT/SIGTERM or
+    /// [`request_stop`](crate::request_stop)): end the loop and drop the ports.
     Stop,
 }
 
@@ -119,10 +119,7 @@ pub struct Waiter<'a> {
 }
 
 enum Mode<'a> {
-    Blocking {
-        waitset: &'a WaitSet<ipc::Service>,
-        guards: Vec<WaitSetGuard<'a, 'a, ipc::Service>>,
-    },
+    Blocking { waitset: &'a WaitSet<ipc::Service>, guards: Vec<WaitSetGuard<'a, 'a, ipc::Service>> },
     BusyPoll,
 }
 
@@ -139,12 +136,7 @@ impl<'a> Waiter<'a> {
             for receiver in receivers {
                 let guard = waitset
                     .attach_notification(receiver.wake_listener())
-                    .map_err(|e| BusError::Wait {
-                        cause: format!(
-                            "cannot attach the listener of '{}': {e:?}",
-                            receiver.wake_service()
-                        ),
-                    })?;
+                    .map_err(|e| BusError::Attach { service: receiver.wake_service().to_string(), source: e.into() })?;
                 guards.push(guard);
             }
             Mode::Blocking { waitset, guards }
@@ -179,7 +171,8 @@ impl<'a> Waiter<'a> {
     }
 
     fn wait_until(&mut self, deadline: Option<Instant>) -> Result<WaitOutcome, BusError> {
-        if stop::stop_requested() {
+        crate::alive::alive();
+        if self.bus.stop_requested() {
             return Ok(WaitOutcome::Stop);
         }
         if std::mem::take(&mut self.first) && !self.receivers.is_empty() {
@@ -208,11 +201,7 @@ impl<'a> Waiter<'a> {
 
     /// [`WaitOutcome::Tick`] if the tick is due, else [`WaitOutcome::Ready`].
     fn data_outcome(&mut self) -> WaitOutcome {
-        if self.take_tick(Instant::now()) {
-            WaitOutcome::Tick
-        } else {
-            WaitOutcome::Ready
-        }
+        if self.take_tick(Instant::now()) { WaitOutcome::Tick } else { WaitOutcome::Ready }
     }
 
     fn wait_blocking(&mut self, deadline: Option<Instant>) -> Result<WaitOutcome, BusError> {
@@ -238,11 +227,12 @@ impl<'a> Waiter<'a> {
                 timeout = timeout.min(Duration::from_nanos(due_ns.saturating_sub(monotonic_ns())));
             }
             let fired = self.block_once(timeout)?;
+            crate::alive::alive();
             let Some(fired) = fired else {
                 return Ok(WaitOutcome::Stop);
             };
             self.housekeeping()?;
-            if stop::stop_requested() {
+            if self.bus.stop_requested() {
                 return Ok(WaitOutcome::Stop);
             }
             if fired {
@@ -287,9 +277,7 @@ impl<'a> Waiter<'a> {
             Ok(WaitSetRunResult::Interrupt) => {}
             Ok(WaitSetRunResult::AllEventsHandled | WaitSetRunResult::StopRequest) => {}
             Err(e) => {
-                return Err(BusError::Wait {
-                    cause: format!("{e:?}"),
-                });
+                return Err(BusError::Wait { source: e.into() });
             }
         }
         if fired.is_empty() {
@@ -310,14 +298,9 @@ impl<'a> Waiter<'a> {
             }
             let mut calls = 0;
             loop {
-                let notifications =
-                    receiver
-                        .wake_listener()
-                        .try_wait(|_| {})
-                        .map_err(|e| BusError::Receive {
-                            service: receiver.wake_service().to_string(),
-                            cause: format!("cannot consume notifications: {e:?}"),
-                        })?;
+                let notifications = receiver.wake_listener().try_wait(|_| {}).map_err(|e| {
+                    BusError::ConsumeNotifications { service: receiver.wake_service().to_string(), source: e.into() }
+                })?;
                 calls += 1;
                 if notifications == 0 {
                     break;
@@ -381,9 +364,10 @@ impl<'a> Waiter<'a> {
             }
             spins = spins.wrapping_add(1);
             if spins.is_multiple_of(BUSY_CHECK_EVERY) {
+                crate::alive::alive();
                 wakeups::flush_batches_due_by(monotonic_ns())?;
                 self.housekeeping()?;
-                if stop::stop_requested() {
+                if self.bus.stop_requested() {
                     return Ok(WaitOutcome::Stop);
                 }
                 let now = Instant::now();
@@ -401,9 +385,7 @@ impl<'a> Waiter<'a> {
     /// Lets every receiver connect to and acknowledge publishers that appeared meanwhile (the
     /// attach handshake), even if no sample has reached it yet.
     fn housekeeping(&self) -> Result<(), BusError> {
-        self.receivers
-            .iter()
-            .try_for_each(|receiver| receiver.wake_housekeeping())
+        self.receivers.iter().try_for_each(|receiver| receiver.wake_housekeeping())
     }
 
     /// The bus this waiter belongs to.

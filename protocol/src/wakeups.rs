@@ -119,11 +119,8 @@ impl Wakeups {
         (batch.pending.get() > 0).then(|| batch.oldest_ns.get() + BATCH_MAX_AGE.as_nanos() as u64)
     }
 
-    fn error(&self, e: impl std::fmt::Debug) -> BusError {
-        BusError::Send {
-            service: self.service.to_string(),
-            cause: format!("cannot notify the listeners: {e:?}"),
-        }
+    fn error(&self, e: impl Into<crate::error::Iceoryx2Error>) -> BusError {
+        BusError::Notify { service: self.service.to_string(), source: e.into() }
     }
 }
 
@@ -134,12 +131,9 @@ impl Drop for Wakeups {
     }
 }
 
-fn for_each_on_this_thread(
-    mut f: impl FnMut(&Wakeups) -> Result<(), BusError>,
-) -> Result<(), BusError> {
+fn for_each_on_this_thread(mut f: impl FnMut(&Wakeups) -> Result<(), BusError>) -> Result<(), BusError> {
     // Collect first: a notification never re-enters the registry, but keep the borrow short.
-    let live: Vec<Rc<Wakeups>> =
-        REGISTRY.with_borrow(|registry| registry.iter().filter_map(Weak::upgrade).collect());
+    let live: Vec<Rc<Wakeups>> = REGISTRY.with_borrow(|registry| registry.iter().filter_map(Weak::upgrade).collect());
     live.iter().try_for_each(|w| f(w))
 }
 
@@ -155,13 +149,7 @@ pub fn flush_batches_due_by(until_ns: u64) -> Result<(), BusError> {
 
 /// The earliest time one of this thread's open batches must be notified [ns].
 pub(crate) fn earliest_batch_due_ns() -> Option<u64> {
-    REGISTRY.with_borrow(|registry| {
-        registry
-            .iter()
-            .filter_map(Weak::upgrade)
-            .filter_map(|w| w.due_ns())
-            .min()
-    })
+    REGISTRY.with_borrow(|registry| registry.iter().filter_map(Weak::upgrade).filter_map(|w| w.due_ns()).min())
 }
 
 /// Wakes every listener of every sender of this thread whose samples may be waiting: called by

@@ -15,7 +15,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::RecorderError;
-use crate::join::NavRow;
+use records::NavRow;
 
 /// File name of the saved decimation in `DIR/records/`.
 pub const DECIMATION_JSON: &str = "decimation.json";
@@ -181,26 +181,20 @@ impl Decimation {
     /// Writes the decimation to `path` as JSON, atomically.
     pub fn save(&self, path: &Path) -> Result<(), RecorderError> {
         let bytes = serde_json::to_vec(self).expect("a decimation serializes");
-        runtime::write_atomic(path, &bytes).map_err(|e| match e {
-            runtime::CheckpointError::Io { path, source } => RecorderError::Io { path, source },
-            other => RecorderError::Io { path: path.to_path_buf(), source: std::io::Error::other(other.to_string()) },
-        })
+        runtime::write_atomic(path, &bytes).map_err(RecorderError::checkpoint(path, std::io::ErrorKind::Other))
     }
 
     /// Reads a decimation saved by [`Decimation::save`]; an error names the file.
     pub fn load(path: &Path) -> Result<Decimation, RecorderError> {
         let bytes = std::fs::read(path).map_err(RecorderError::io(path))?;
-        let d: Decimation = serde_json::from_slice(&bytes).map_err(|e| RecorderError::Csv {
-            path: path.to_path_buf(),
-            line: e.line(),
-            message: format!("not a decimation: {e}"),
-        })?;
+        let d: Decimation = serde_json::from_slice(&bytes)
+            .map_err(|e| RecorderError::csv(path, e.line(), format!("not a decimation: {e}")))?;
         if d.columns.len() != COLUMNS || !(d.end_s.is_finite() && d.end_s > 0.0) {
-            return Err(RecorderError::Csv {
-                path: path.to_path_buf(),
-                line: 1,
-                message: format!("{} columns over end_s {} (expected {COLUMNS} over > 0)", d.columns.len(), d.end_s),
-            });
+            return Err(RecorderError::csv(
+                path,
+                1,
+                format!("{} columns over end_s {} (expected {COLUMNS} over > 0)", d.columns.len(), d.end_s),
+            ));
         }
         Ok(d)
     }

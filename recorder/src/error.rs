@@ -1,7 +1,9 @@
 //! [`RecorderError`]: everything `recorder run` and `recorder plot` can fail with, each variant naming the file,
 //! the process or the value it is about.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use records::RecordError;
 
 /// An error of the recorder. Every message is one line that names what it is about.
 #[derive(Debug, thiserror::Error)]
@@ -12,34 +14,11 @@ pub enum RecorderError {
     /// Joining the bus or receiving failed (the bus error names the service and prefix).
     #[error("recorder: {0}")]
     Bus(#[from] protocol::BusError),
-    /// Reading or writing a file of the run directory failed.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file or directory.
-        path: PathBuf,
-        /// What the operating system said.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A CSV file of the run directory is malformed (`recorder plot` reads them back).
-    #[error("{path}:{line}: {message}")]
-    Csv {
-        /// The CSV file.
-        path: PathBuf,
-        /// 1-based line number (1 = the header).
-        line: usize,
-        /// What is wrong there.
-        message: String,
-    },
-    /// An Arrow IPC record could not be written or read.
-    #[error("{path}: {source}")]
-    Arrow {
-        /// The `.arrow` file.
-        path: PathBuf,
-        /// What the Arrow library said.
-        #[source]
-        source: arrow_schema::ArrowError,
-    },
+    /// A file of the run directory could not be written or read, or is malformed: a record file (the nav or raw
+    /// record: Arrow IPC or `nav.csv`), a per-cycle CSV file, a JSON file or a checkpoint (the record error names
+    /// the file, and the line for CSV and JSON).
+    #[error(transparent)]
+    Record(#[from] RecordError),
     /// A plot could not be drawn.
     #[error("{path}: cannot draw the plot: {message}")]
     Plot {
@@ -51,9 +30,23 @@ pub enum RecorderError {
 }
 
 impl RecorderError {
-    /// A closure turning an `io::Error` into [`RecorderError::Io`] about `path`.
+    /// A closure turning an `io::Error` into a [`RecordError::Io`] about `path`.
     pub fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> RecorderError {
         let path = path.into();
-        move |source| RecorderError::Io { path, source }
+        move |source| RecorderError::Record(RecordError::Io { path, source })
+    }
+
+    /// A [`RecordError::Csv`]: the CSV or JSON file `path` is malformed at `line` (1-based).
+    pub fn csv(path: &Path, line: usize, message: String) -> RecorderError {
+        RecorderError::Record(RecordError::Csv { path: path.to_path_buf(), line, message })
+    }
+
+    /// The checkpoint error of writing or reading `path`, as a [`RecordError::Io`] about it (an error that is not
+    /// the operating system's becomes one of kind `kind`).
+    pub fn checkpoint(path: &Path, kind: std::io::ErrorKind) -> impl FnOnce(runtime::CheckpointError) -> RecorderError {
+        move |e| match e {
+            runtime::CheckpointError::Io { path, source } => RecorderError::io(path)(source),
+            other => RecorderError::io(path)(std::io::Error::new(kind, other.to_string())),
+        }
     }
 }

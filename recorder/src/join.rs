@@ -1,4 +1,5 @@
-//! The nav/truth join: pairs each [`NavSample`] with the [`TruthSample`] of the same `seq`.
+//! The nav/truth join: pairs each [`NavSample`] with the [`TruthSample`] of the same `seq` into a [`NavRow`]
+//! (the nav record's row, crate `records`).
 //!
 //! Both streams arrive in `seq` order, but either may come first for a given `seq` (sensor-sim publishes truth
 //! next to raw, the compensator publishes nav after it has seen raw). So the join parks whichever side is early,
@@ -13,44 +14,7 @@
 use std::collections::BTreeMap;
 
 use protocol::payloads::{NavSample, TruthSample};
-
-/// One nav sample with its truth (if any) and its raw → nav latency: a row of `nav.csv`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NavRow {
-    /// The nav sample as received.
-    pub nav: NavSample,
-    /// The truth sample of the same `seq`, `None` if it never arrived.
-    pub truth: Option<TruthSample>,
-    /// `monotonic_ns()` at reception − `nav.origin_ns`, in µs: raw → nav, end to end.
-    pub latency_us: f64,
-}
-
-impl NavRow {
-    /// Uncompensated (INS) position error = true `error_position_m` \[m\]; `NaN` without truth.
-    pub fn uncompensated_error_position_m(&self) -> f64 {
-        self.truth.map_or(f64::NAN, |t| t.error_position_m)
-    }
-
-    /// Uncompensated (INS) velocity error = true `error_velocity_mps` \[m/s\]; `NaN` without truth.
-    pub fn uncompensated_error_velocity_mps(&self) -> f64 {
-        self.truth.map_or(f64::NAN, |t| t.error_velocity_mps)
-    }
-
-    /// Compensated position error = nav position − true vehicle position \[m\]; `NaN` without truth.
-    pub fn compensated_error_position_m(&self) -> f64 {
-        self.truth.map_or(f64::NAN, |t| self.nav.position_m - t.vehicle_position_m)
-    }
-
-    /// Compensated velocity error = nav velocity − true vehicle velocity \[m/s\]; `NaN` without truth.
-    pub fn compensated_error_velocity_mps(&self) -> f64 {
-        self.truth.map_or(f64::NAN, |t| self.nav.velocity_mps - t.vehicle_velocity_mps)
-    }
-
-    /// Compensated angle error = nav angle − true vehicle angle \[rad\]; `NaN` without truth.
-    pub fn compensated_error_angle_rad(&self) -> f64 {
-        self.truth.map_or(f64::NAN, |t| self.nav.angle_rad - t.vehicle_angle_rad)
-    }
-}
+use records::NavRow;
 
 /// Default number of samples either side may wait for the other (a few seconds at any sensible rate; far more
 /// than the 1024-sample buffers of the streams).
@@ -237,16 +201,5 @@ mod tests {
         let (rows, join) = run(&events, 3);
         assert!(rows.is_empty());
         assert_eq!(join.unmatched_truth(), 10);
-    }
-
-    #[test]
-    fn row_errors() {
-        let row = NavRow { nav: nav(3), truth: Some(truth(3)), latency_us: 1.0 };
-        assert_eq!(row.uncompensated_error_position_m(), 103.0);
-        assert_eq!(row.uncompensated_error_velocity_mps(), 0.5);
-        assert!((row.compensated_error_position_m() - 2.0).abs() < 1e-12);
-        assert!((row.compensated_error_velocity_mps() - 0.1).abs() < 1e-12);
-        let row = NavRow { truth: None, ..row };
-        assert!(row.compensated_error_position_m().is_nan());
     }
 }

@@ -1,21 +1,24 @@
 //! The recorder process of selforg: it listens to the whole pipeline (`raw`, `truth`, `estimate`, `mode`,
 //! `nav`), joins the navigation solution with the truth, writes the records (the nav record as Arrow IPC or CSV),
 //! measures latency, keeps the run's statistics and the pictures' data streaming, and at the end of a run writes
-//! `summary.json` and the SVG pictures into the run directory. Its memory does not grow with the run.
+//! `summary.json` and the SVG pictures into the run directory. Its memory does not grow with the run. A run
+//! without truth (`recorder run --no-truth`: a replayed raw record, real data) subscribes no `truth`, writes the
+//! nav rows without it, and its summary has `nav_error: null` with the reason in `nav_error_absent`.
 //!
 //! # Layout
 //! - [`recorder`]: [`Recorder`], the state without IPC: `on_raw`, `on_truth`, `on_nav`, `on_estimate`, `on_mode`,
 //!   `finish`; counts ([`SampleCounts`]), completeness, latency histograms, error statistics, the decimation.
-//! - [`join`]: the bounded nav/truth join by `seq` and [`NavRow`] (one joined sample, its error definitions).
+//! - [`join`]: the bounded nav/truth join by `seq`, giving a `records::NavRow` (one joined sample, its error
+//!   definitions).
 //! - [`stats`]: [`SeqSet`] (sequence numbers seen, as ranges: gaps, duplicates, coverage) and RMS / max of error
 //!   series, both streaming.
 //! - [`decimate`]: [`Decimation`], per column of the time axis the extremes of each series the position picture
 //!   draws; saved as `records/decimation.json`.
-//! - [`records`]: the [`Sink`] trait, [`RecordSink`] (the nav record by `[record]`: all / every N-th / none,
-//!   Arrow or CSV; `cycles.csv`, `modes.csv`), the CSV columns and line formats.
-//! - [`arrow_nav`]: the nav record as Arrow IPC files (`nav-NNN.arrow`, one per recorder start): schema, batched
-//!   writer, reader of complete and torn files, repair.
-//! - [`nav_reader`]: the one typed reader of the nav record, whichever its format ([`read_nav`], [`nav_rows`]).
+//! - [`sink`]: the recorder's output side, the [`Sink`] trait, [`RecordSink`] (when and where the records are written: the
+//!   nav record by `[record]`: all / every N-th / none, Arrow or CSV; the raw record; `cycles.csv`, `modes.csv`),
+//!   the per-cycle CSV columns and line formats. The per-sample record formats themselves (the nav and raw
+//!   records' Arrow files, `nav.csv`, their writers, repair and the typed reader `records::read_nav`) are crate
+//!   `records`.
 //! - [`summary`]: `summary.json` ([`Summary`]): cycles, mode switches and their reasons (from the supervisor's
 //!   `decisions.jsonl` or the commands), error, counts, latency of every hop with its expected count, restarts
 //!   and faults.
@@ -33,6 +36,7 @@
 //! ```text
 //! DIR/records/nav-NNN.arrow  one row per nav sample (by [record] nav), joined with truth, per start (written)
 //!   or DIR/records/nav.csv   the same as CSV ([record] format = "csv")                            (written)
+//! DIR/records/raw-NNN.arrow  one row per raw sample, every field ([record] raw = "all"), per start (written)
 //! DIR/records/cycles.csv     one row per distinct estimate                                       (written)
 //! DIR/records/modes.csv      one row per mode command                                            (written)
 //! DIR/records/decimation.json  the position picture's data (≈ 0.57 MB)                           (written)
@@ -60,30 +64,27 @@
 //! SI throughout, as in the column and key names: `_s` simulated seconds, `_m` metres, `_mps` m/s, `_rad`
 //! radians, `_us` microseconds, `_ns` `CLOCK_MONOTONIC` nanoseconds; `wall_s` is wall-clock seconds.
 
-pub mod arrow_nav;
 pub mod decimate;
 pub mod error;
 pub mod join;
 pub mod meters;
-pub mod nav_reader;
 pub mod plot;
 pub mod progress;
 pub mod recorder;
-pub mod records;
 pub mod report;
 pub mod resume;
 pub mod run;
+pub mod sink;
 pub mod stats;
 pub mod summary;
 pub mod table;
 pub mod usage;
 
-pub use error::RecorderError;
-pub use join::{Join, NavRow};
-pub use recorder::{Expected, Recorder, SampleCounts};
 pub use decimate::Decimation;
-pub use nav_reader::{nav_rows, read_nav};
-pub use records::{NullSink, RecordSink, Sink};
+pub use error::RecorderError;
+pub use join::Join;
+pub use recorder::{Expected, Recorder, SampleCounts};
 pub use run::{RunOptions, RunReport, run};
+pub use sink::{NullSink, RecordSink, Sink};
 pub use stats::SeqSet;
 pub use summary::{EndReason, Summary};

@@ -2,22 +2,16 @@
 //! summary (`report`). Errors are one line on stderr; exit code 2 for a bad option or scenario, 1 for any
 //! other failure (`runtime::status::Exit`).
 
+use runtime::status::ConfigError;
 use std::path::PathBuf;
-use runtime::status::Exit;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use clap::{Parser, Subcommand};
+use clap::Parser;
 
 #[derive(Parser)]
 #[command(name = "recorder", about = "Records a selforg run: Arrow or CSV records, latency, summary.json and plots")]
-struct Cli {
-    #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Subcommand)]
-enum Command {
+enum Cli {
     /// Subscribe to raw, truth, estimate, mode and nav and record the run until it is complete or stopped.
     Run {
         #[command(flatten)]
@@ -39,6 +33,14 @@ enum Command {
         /// Format of the per-sample record: arrow or csv (default: the scenario's [record] format, else arrow).
         #[arg(long, value_parser = parse::<scenario::RecordFormat>)]
         record_format: Option<scenario::RecordFormat>,
+        /// Whether every raw sample is recorded (records/raw-NNN.arrow, what `sensor-sim replay` reads): all or
+        /// none (default: the scenario's [record] raw, else none).
+        #[arg(long, value_parser = parse::<scenario::RawSelection>)]
+        record_raw: Option<scenario::RawSelection>,
+        /// The run has no truth (a replayed record or real data): do not subscribe `truth`; the summary has
+        /// `nav_error: null` and says why.
+        #[arg(long)]
+        no_truth: bool,
     },
     /// Redraw DIR/position_error.svg and DIR/sprt.svg from DIR/records/decimation.json (written by `run`),
     /// cycles.csv and sprt.csv.
@@ -58,61 +60,54 @@ enum Command {
     },
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {
-        Command::Run { common, grace_s, idle_timeout_s, no_plots, record_nav, record_format } => {
-            runtime::status::init(&common.run_dir, "recorder");
-            for (name, value) in [("--grace-s", grace_s), ("--idle-timeout-s", idle_timeout_s)] {
-                if !(value.is_finite() && value >= 0.0) {
-                    return Err(anyhow::Error::new(BadOption(format!("{name} {value}: must be finite and >= 0"))));
+fn main() -> ExitCode {
+    match Cli::parse() {
+        Cli::Run { common, grace_s, idle_timeout_s, no_plots, record_nav, record_format, record_raw, no_truth } => {
+            runtime::entry::run("recorder", &common, || {
+                for (name, value) in [("--grace-s", grace_s), ("--idle-timeout-s", idle_timeout_s)] {
+                    if !(value.is_finite() && value >= 0.0) {
+                        return Err(ConfigError::Option(format!("{name} {value}: must be finite and >= 0")).into());
+                    }
                 }
-            }
-            let options = recorder::RunOptions {
-                grace: Duration::from_secs_f64(grace_s),
-                idle_timeout: (idle_timeout_s > 0.0).then(|| Duration::from_secs_f64(idle_timeout_s)),
-                plots: !no_plots,
-                record_nav,
-                record_format,
-                ..recorder::RunOptions::default()
-            };
-            recorder::run(&common, &options)?;
+                let options = recorder::RunOptions {
+                    grace: Duration::from_secs_f64(grace_s),
+                    idle_timeout: (idle_timeout_s > 0.0).then(|| Duration::from_secs_f64(idle_timeout_s)),
+                    plots: !no_plots,
+                    record_nav,
+                    record_format,
+                    record_raw,
+                    truth: !no_truth,
+                    ..recorder::RunOptions::default()
+                };
+                match recorder::run(&common, &options) {
+                    Ok(_) => Ok(()),
+                    // The scenario's own error, so that it counts as a configuration error (`Exit::for_error`).
+                    Err(recorder::RecorderError::Scenario(e)) => Err(e.into()),
+                    Err(e) => Err(e.into()),
+                }
+            })
         }
-        Command::Plot { run_dir, scenario } => {
-            let scenario = scenario.map(scenario::Scenario::from_file).transpose()?;
-            let faults = scenario.as_ref().map_or_else(Vec::new, |s| recorder::plot::FaultMark::of(s.faults()));
-            let duration_s = scenario.as_ref().map(|s| s.run().duration_s);
-            for file in recorder::plot::plot_run(&runtime::RunDir::new(run_dir), None, &faults, duration_s)? {
-                println!("{}", file.display());
-            }
-        }
-        Command::Report { run_dir } => {
-            print!("{}", recorder::report::report_file(&runtime::RunDir::new(run_dir).summary())?);
-        }
+        Cli::Plot { run_dir, scenario } => runtime::entry::finish("recorder", plot(run_dir, scenario)),
+        Cli::Report { run_dir } => runtime::entry::finish("recorder", report(run_dir)),
+    }
+}
+
+fn plot(run_dir: PathBuf, scenario: Option<PathBuf>) -> anyhow::Result<()> {
+    let scenario = scenario.map(scenario::Scenario::from_file).transpose()?;
+    let faults = scenario.as_ref().map_or_else(Vec::new, |s| recorder::plot::FaultMark::of(s.faults()));
+    let duration_s = scenario.as_ref().map(|s| s.run().duration_s);
+    for file in recorder::plot::plot_run(&runtime::RunDir::new(run_dir), None, &faults, duration_s)? {
+        println!("{}", file.display());
     }
     Ok(())
 }
 
-/// A command-line value clap cannot check.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-struct BadOption(String);
+fn report(run_dir: PathBuf) -> anyhow::Result<()> {
+    print!("{}", recorder::report::report_file(&runtime::RunDir::new(run_dir).summary())?);
+    Ok(())
+}
 
 /// A command-line value parsed by its `FromStr` (the error says what is accepted).
 fn parse<T: std::str::FromStr<Err = String>>(s: &str) -> Result<T, String> {
     s.parse()
-}
-
-fn main() -> ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => Exit::Ok.into(),
-        Err(e) => {
-            eprintln!("recorder: {e:#}");
-            let config = e.chain().any(|c| {
-                c.is::<BadOption>()
-                    || c.is::<scenario::ScenarioError>()
-                    || matches!(c.downcast_ref::<recorder::RecorderError>(), Some(recorder::RecorderError::Scenario(_)))
-            });
-            if config { Exit::Config } else { Exit::Failure }.into()
-        }
-    }
 }

@@ -101,10 +101,14 @@ fn number(v: f64) -> Value {
 /// per meter its state, σ used, σ nominal, σ estimated, ν, k, both Λ and their thresholds, rows, gated, seen.
 pub fn cycle_meters(e: &Estimate) -> Value {
     let mut out = Map::new();
-    let in_use: Vec<Value> = (0..3).filter(|k| e.meters_in_use & (1 << k) != 0).map(|k| Value::from(NAMES[k])).collect();
+    let in_use: Vec<Value> =
+        (0..3).filter(|k| e.meters_in_use & (1 << k) != 0).map(|k| Value::from(NAMES[k])).collect();
     out.insert("in_use".into(), Value::Array(in_use));
-    let dropped: Vec<Value> =
-        model::Param::ALL.iter().filter(|q| e.reformed_dropped_mask & (1 << q.index()) != 0).map(|q| Value::from(q.name())).collect();
+    let dropped: Vec<Value> = model::Param::ALL
+        .iter()
+        .filter(|q| e.reformed_dropped_mask & (1 << q.index()) != 0)
+        .map(|q| Value::from(q.name()))
+        .collect();
     out.insert("reformed_dropped".into(), Value::Array(dropped));
     out.insert("degraded".into(), Value::Bool(e.meters_degraded != 0));
     for (k, m) in e.meters.iter().enumerate() {
@@ -216,7 +220,10 @@ fn draw(path: &Path, cycles: &[Value]) -> Result<(), String> {
                 _ => RGBColor(200, 200, 200),
             };
             chart
-                .draw_series(std::iter::once(Rectangle::new([(t0 / 3600.0, band_bottom), (t1 / 3600.0, band_top)], color.filled())))
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(t0 / 3600.0, band_bottom), (t1 / 3600.0, band_top)],
+                    color.filled(),
+                )))
                 .map_err(|x| e(&x))?;
         }
         for (y, color) in [(high, RED), (low, BLACK)] {
@@ -258,7 +265,8 @@ mod tests {
                 e.meters[0].event = p::METER_EVENT_REWEIGHTED;
                 e.meters[0].reason = p::METER_REASON_NOISE;
                 e.meters[0].state = p::METER_STATE_REWEIGHTED;
-                (e.meters[0].llr_noise, e.meters[0].sigma_nominal_si, e.meters[0].sigma_estimated_si) = (99.0, 0.05, 0.25);
+                (e.meters[0].llr_noise, e.meters[0].sigma_nominal_si, e.meters[0].sigma_estimated_si) =
+                    (99.0, 0.05, 0.25);
             }
             estimates.insert(cycle, e);
         }

@@ -27,7 +27,7 @@ use runtime::RunDir;
 
 use crate::decimate::{Column, DECIMATION_JSON, Decimation};
 use crate::error::RecorderError;
-use crate::records::{CYCLES_CSV, SPRT_CSV};
+use crate::sink::{CYCLES_CSV, SPRT_CSV};
 use crate::table::Table;
 
 /// File name of the position error picture in the run directory.
@@ -198,7 +198,8 @@ pub fn read_sprt(path: &Path) -> Result<Option<Vec<SprtSeries>>, RecorderError> 
 }
 
 /// Draws both pictures of the run in `run_dir` from `decimation` (`None`: from `DIR/records/decimation.json`)
-/// and the per-cycle records; returns the files written.
+/// and the per-cycle records; returns the files written. A run whose nav samples all lack truth (a replay)
+/// gets no `position_error.svg`: it shows errors against truth.
 ///
 /// `faults` are the scenario's faults (the vertical lines); `duration_s` the scenario's length, which fixes the
 /// time axis (`None`: the decimation's axis).
@@ -219,11 +220,17 @@ pub fn plot_run(
     let modes = read_modes(&run_dir.record(CYCLES_CSV))?;
     let sprt = read_sprt(&run_dir.record(SPRT_CSV))?;
     let end_s = duration_s.unwrap_or(decimation.end_s);
-    let position = run_dir.file(POSITION_ERROR_SVG);
-    draw_position_error(&position, &PositionLines::of(decimation), &modes, faults, end_s)?;
+    let mut files = Vec::new();
+    // A run without truth (a replay, real data) has no error against truth to draw: no position picture.
+    let without_truth = decimation.samples() > 0 && decimation.columns.iter().all(|c| c.samples == c.without_truth);
+    if !without_truth {
+        let position = run_dir.file(POSITION_ERROR_SVG);
+        draw_position_error(&position, &PositionLines::of(decimation), &modes, faults, end_s)?;
+        files.push(position);
+    }
     let sprt_path = run_dir.file(SPRT_SVG);
     draw_sprt(&sprt_path, sprt.as_deref(), &modes, faults, end_s)?;
-    let mut files = vec![position, sprt_path];
+    files.push(sprt_path);
     files.extend(crate::meters::plot(&run_dir.file(crate::meters::METERS_SVG), &run_dir.summary())?);
     Ok(files)
 }
@@ -625,8 +632,8 @@ mod tests {
     use super::*;
 
     use crate::decimate::COLUMNS;
-    use crate::join::NavRow;
     use protocol::payloads::{NavSample, TruthSample};
+    use records::NavRow;
 
     /// A nav row at `t_s` with compensated error `comp_m`, uncompensated `unc_m` (no truth when NaN).
     fn row(seq: u64, t_s: f64, comp_m: f64, unc_m: f64, degraded: bool) -> NavRow {
@@ -639,7 +646,12 @@ mod tests {
                 degraded: u8::from(degraded),
                 ..NavSample::zeroed()
             },
-            truth: unc_m.is_finite().then(|| TruthSample { seq, t_s, error_position_m: unc_m, ..TruthSample::zeroed() }),
+            truth: unc_m.is_finite().then(|| TruthSample {
+                seq,
+                t_s,
+                error_position_m: unc_m,
+                ..TruthSample::zeroed()
+            }),
             latency_us: 1.0,
         }
     }
@@ -737,7 +749,7 @@ mod tests {
             d.add(&row(seq, t, comp, if seq == 100 { f64::NAN } else { unc }, seq < 600));
         }
         d.save(&run_dir.record(DECIMATION_JSON)).unwrap();
-        let mut cycles = crate::records::cycles_header() + "\n";
+        let mut cycles = crate::sink::cycles_header() + "\n";
         for c in 0..12u64 {
             let mode = if (6..8).contains(&c) || c == 0 { "full" } else { "reduced" };
             let fill = vec![""; 24].join(",");

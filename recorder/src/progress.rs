@@ -147,7 +147,17 @@ mod tests {
         let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
         assert_eq!((json["finished"].as_bool(), json["samples"].as_u64()), (Some(true), Some(100)));
         assert!(json["mode"].is_null());
-        for key in ["wall_s", "samples_expected", "samples_per_s", "sim_t_s", "duration_s", "cycles", "cycles_expected", "lost", "eta_s"] {
+        for key in [
+            "wall_s",
+            "samples_expected",
+            "samples_per_s",
+            "sim_t_s",
+            "duration_s",
+            "cycles",
+            "cycles_expected",
+            "lost",
+            "eta_s",
+        ] {
             assert!(json.get(key).is_some(), "{key}");
         }
         std::fs::remove_dir_all(&dir).unwrap();

@@ -10,10 +10,12 @@ use runtime::LatencyHistogram;
 use scenario::Scenario;
 use serde::Serialize;
 
-use crate::error::RecorderError;
 use crate::decimate::Decimation;
-use crate::join::{Join, NavRow};
-use crate::records::{Sink, cycle_line};
+use crate::error::RecorderError;
+use records::NavRow;
+
+use crate::join::Join;
+use crate::sink::{Sink, cycle_line};
 use crate::stats::{NavErrorStats, SeqSet};
 
 /// What a complete run delivers: nav for every sample `0..samples` and an estimate for every cycle
@@ -153,6 +155,8 @@ pub struct Recorder<S: Sink> {
     intended: Box<[(u64, FirstStamp)]>,
     restored_without_truth: u64,
     newest_t_s: Option<f64>,
+    /// Whether the run has truth (`false`: a replayed or real source; nav rows are written at once, without it).
+    truth: bool,
 }
 
 /// Samples whose first stamp (raw or nav) is remembered until the other one arrives.
@@ -200,14 +204,29 @@ impl<S: Sink> Recorder<S> {
             intended: vec![(u64::MAX, FirstStamp::None); INTENDED_SLOTS].into_boxed_slice(),
             restored_without_truth: 0,
             newest_t_s: None,
+            truth: true,
         }
     }
 
-    /// A raw sample received at `now_ns` (`CLOCK_MONOTONIC`): counted, its seq tracked, raw → recorder latency.
-    pub fn on_raw(&mut self, raw: &RawSample, now_ns: u64) {
+    /// The same recorder for a run without truth (a replayed record or real data): a nav sample is written at
+    /// once without a truth sample and is not counted in `nav_without_truth`; there are no errors against truth.
+    pub fn without_truth(mut self) -> Recorder<S> {
+        self.truth = false;
+        self
+    }
+
+    /// Whether the run has truth (see [`Recorder::without_truth`]).
+    pub fn has_truth(&self) -> bool {
+        self.truth
+    }
+
+    /// A raw sample received at `now_ns` (`CLOCK_MONOTONIC`): counted, its seq tracked, raw → recorder latency;
+    /// the first one of its `seq` goes to the raw record ([`Sink::raw`]).
+    pub fn on_raw(&mut self, raw: &RawSample, now_ns: u64) -> Result<(), RecorderError> {
         self.raw_received += 1;
         if self.raw.insert(raw.seq) {
             self.latency.raw_to_recorder.record_since(raw.origin_ns, now_ns);
+            self.sink.raw(raw)?;
         }
         let slot = &mut self.intended[raw.seq as usize % INTENDED_SLOTS];
         match *slot {
@@ -217,6 +236,7 @@ impl<S: Sink> Recorder<S> {
             }
             _ => *slot = (raw.seq, FirstStamp::Intended(raw.intended_ns)),
         }
+        Ok(())
     }
 
     /// A truth sample: joined with its nav sample.
@@ -248,6 +268,10 @@ impl<S: Sink> Recorder<S> {
         }
         self.latency.nav_to_recorder.record_since(nav.published_ns, now_ns);
         let latency_us = now_ns.saturating_sub(nav.origin_ns) as f64 / 1000.0;
+        if !self.truth {
+            self.rows.push(NavRow { nav: *nav, truth: None, latency_us });
+            return self.write_rows();
+        }
         let rows = &mut self.rows;
         self.join.nav(*nav, latency_us, &mut |row| rows.push(row));
         self.write_rows()
@@ -427,7 +451,7 @@ impl<S: Sink> Recorder<S> {
         self.raw.insert(row.nav.seq);
         if row.truth.is_some() {
             self.truth_received += 1;
-        } else {
+        } else if self.truth {
             self.restored_without_truth += 1;
         }
         if row.nav.degraded != 0 {
@@ -485,8 +509,8 @@ impl<S: Sink> Recorder<S> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::records::NullSink;
-    use protocol::payloads::{MODE_FULL, MODE_REDUCED};
+    use crate::sink::NullSink;
+    use model::Mode;
 
     /// A sink that keeps what it is given.
     #[derive(Default)]
@@ -520,37 +544,15 @@ pub(crate) mod tests {
         RawSample { seq, t_s: seq as f64, origin_ns: 1_000_000 * seq, ..RawSample::zeroed() }
     }
 
-    /// Truth with an INS position error of 100 m·(−1)^seq and velocity error 1 m/s; the vehicle stands still.
-    pub(crate) fn truth(seq: u64) -> TruthSample {
-        let sign = if seq.is_multiple_of(2) { 1.0 } else { -1.0 };
-        TruthSample {
-            seq,
-            t_s: seq as f64,
-            error_position_m: 100.0 * sign,
-            error_velocity_mps: 1.0,
-            ..TruthSample::zeroed()
-        }
-    }
+    /// The nav and truth samples of the records' unit tests (compensated position error 3 m, the first two
+    /// degraded with 50 m; INS position error 100 m·(−1)^seq).
+    pub(crate) use records::fixtures::{nav, truth};
 
-    /// Nav with a compensated position error of 3 m (first two degraded with 50 m) and velocity error 0.
-    pub(crate) fn nav(seq: u64) -> NavSample {
-        let degraded = seq < 2;
-        NavSample {
-            seq,
-            t_s: seq as f64,
-            position_m: if degraded { 50.0 } else { 3.0 },
-            degraded: u8::from(degraded),
-            origin_ns: 1_000_000 * seq,
-            published_ns: 1_000_000 * seq + 100_000,
-            ..NavSample::zeroed()
-        }
-    }
-
-    pub(crate) fn estimate(cycle: u64, mode: u8, command_seq: u64) -> Estimate {
+    pub(crate) fn estimate(cycle: u64, mode: Mode, command_seq: u64) -> Estimate {
         Estimate {
             cycle,
-            mode,
-            active_mask: if mode == MODE_FULL { 0xff } else { 0b0001_1100 },
+            mode: mode.wire(),
+            active_mask: if mode == Mode::Full { 0xff } else { 0b0001_1100 },
             t0_s: 10.0 * cycle as f64,
             t1_s: 10.0 * (cycle + 1) as f64,
             mode_command_seq: command_seq,
@@ -565,7 +567,7 @@ pub(crate) mod tests {
             if seq == 4 {
                 continue; // raw 4 lost to the recorder, but its nav arrives
             }
-            r.on_raw(&raw(seq), 1_000_000 * seq + 20_000);
+            r.on_raw(&raw(seq), 1_000_000 * seq + 20_000).unwrap();
         }
         for seq in 0..10 {
             if seq != 6 {
@@ -623,11 +625,11 @@ pub(crate) mod tests {
             r.on_nav(&nav(seq), 0).unwrap();
         }
         assert!(r.input_ended());
-        r.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
+        r.on_estimate(&estimate(0, Mode::Full, 0)).unwrap();
         assert!(!r.is_complete());
-        r.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
+        r.on_estimate(&estimate(0, Mode::Full, 0)).unwrap();
         assert!(!r.is_complete(), "a repeated estimate is not a new cycle");
-        r.on_estimate(&estimate(1, MODE_REDUCED, 1)).unwrap();
+        r.on_estimate(&estimate(1, Mode::Reduced, 1)).unwrap();
         assert!(r.is_complete());
         assert_eq!(r.counts().estimate_duplicates, 1);
         assert_eq!(r.counts().negative_latency, 5, "stamps after the reception time are counted, not recorded");
@@ -639,14 +641,15 @@ pub(crate) mod tests {
         for seq in 0..2 {
             // Sent 30 µs late; its nav arrives 100 µs after it was sent.
             let intended_ns = 1_000_000 * seq;
-            r.on_raw(&RawSample { intended_ns, origin_ns: intended_ns + 30_000, ..raw(seq) }, intended_ns + 50_000);
+            r.on_raw(&RawSample { intended_ns, origin_ns: intended_ns + 30_000, ..raw(seq) }, intended_ns + 50_000)
+                .unwrap();
             let nav = NavSample { origin_ns: intended_ns + 30_000, ..nav(seq) };
             r.on_nav(&nav, intended_ns + 130_000).unwrap();
         }
         r.on_nav(&nav(2), 2_100_000).unwrap(); // its raw sample never arrives: left out of the open-loop histogram
         // Nav before its raw sample: counted when the raw sample comes, from the nav's reception time.
         r.on_nav(&NavSample { origin_ns: 3_000_000, ..nav(3) }, 3_120_000).unwrap();
-        r.on_raw(&RawSample { intended_ns: 3_000_000, origin_ns: 3_000_000, ..raw(3) }, 3_150_000);
+        r.on_raw(&RawSample { intended_ns: 3_000_000, origin_ns: 3_000_000, ..raw(3) }, 3_150_000).unwrap();
         let l = r.latencies();
         assert_eq!((l.raw_to_nav.count(), l.raw_to_nav_intended.count()), (4, 3));
         assert!((l.raw_to_nav_intended.histogram().min() as f64 - 120_000.0).abs() < 200.0);
@@ -663,7 +666,7 @@ pub(crate) mod tests {
         r.on_mode(&ModeCommand { seq: 2, ..c }).unwrap();
         assert_eq!(r.sink().modes, [1, 2]);
         assert_eq!(r.counts().mode_commands, 3);
-        r.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
+        r.on_estimate(&estimate(0, Mode::Full, 0)).unwrap();
         assert_eq!(r.sink().cycles, [0]);
         assert!(r.sink().flushes >= 1, "an estimate flushes the records");
     }

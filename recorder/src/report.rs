@@ -13,11 +13,8 @@ use crate::error::RecorderError;
 /// Reads `path` (a `summary.json`) and returns the report text.
 pub fn report_file(path: &Path) -> Result<String, RecorderError> {
     let bytes = std::fs::read(path).map_err(RecorderError::io(path))?;
-    let summary: Value = serde_json::from_slice(&bytes).map_err(|e| RecorderError::Csv {
-        path: path.to_path_buf(),
-        line: e.line(),
-        message: format!("not JSON: {e}"),
-    })?;
+    let summary: Value =
+        serde_json::from_slice(&bytes).map_err(|e| RecorderError::csv(path, e.line(), format!("not JSON: {e}")))?;
     Ok(report(&summary))
 }
 
@@ -85,12 +82,19 @@ pub fn report(s: &Value) -> String {
             text(&sw["reason"])
         );
     }
-    let _ = writeln!(
-        out,
-        "{:<22}{:>14}{:>14}{:>16}{:>10}",
-        "error against truth", "pos rms [m]", "pos max [m]", "vel rms [m/s]", "samples"
-    );
-    for side in ["uncompensated", "compensated", "compensated_nominal"] {
+    if s["nav_error"].is_null() {
+        let why = s["nav_error_absent"].as_str().unwrap_or("not in the summary");
+        let _ = writeln!(out, "error against truth: none ({why})");
+    } else {
+        let _ = writeln!(
+            out,
+            "{:<22}{:>14}{:>14}{:>16}{:>10}",
+            "error against truth", "pos rms [m]", "pos max [m]", "vel rms [m/s]", "samples"
+        );
+    }
+    for side in
+        ["uncompensated", "compensated", "compensated_nominal"].into_iter().filter(|_| !s["nav_error"].is_null())
+    {
         let e = &s["nav_error"][side];
         let _ = writeln!(
             out,

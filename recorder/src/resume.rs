@@ -11,23 +11,21 @@
 //!
 //! What a restart cannot restore exactly: raw and truth samples are not recorded, so those of the restored nav
 //! rows count as received; latency measured after the last cycle end before the crash is lost; an Arrow record
-//! loses the rows not yet written as a batch (≤ `arrow_nav::FLUSH_INTERVAL` of wall time); with `[record] nav =
-//! "every:N"` or `"none"` only the recorded rows are restored, so the summary under-counts the samples before the
-//! restart. Samples that
+//! loses the rows not yet written as a batch (≤ `records::arrow_nav::FLUSH_INTERVAL` of wall time); with
+//! `[record] nav = "every:N"` or `"none"` only the recorded rows are restored, so the summary under-counts the
+//! samples before the restart. Samples that
 //! arrived while no recorder ran show up as `lost` / `nav_missing`, so such a run is not complete.
 
 use std::path::{Path, PathBuf};
 
-use model::Param;
-use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, PARAM_COUNT};
+use model::{Mode, Param};
+use protocol::payloads::{Estimate, ModeCommand, PARAM_COUNT};
 use runtime::{LatencyHistogram, RunDir};
 use serde::{Deserialize, Serialize};
 
 use crate::error::RecorderError;
-use crate::arrow_nav;
-use crate::nav_reader;
 use crate::recorder::{Expected, Recorder};
-use crate::records::{CYCLES_CSV, MODES_CSV, Sink};
+use crate::sink::{CYCLES_CSV, MODES_CSV, Sink};
 use crate::table::Table;
 
 /// Name of the recorder's checkpoint (`DIR/checkpoints/recorder.json`).
@@ -73,13 +71,7 @@ pub fn save(run_dir: &RunDir, checkpoint: &RecorderCheckpoint) -> Result<(), Rec
 }
 
 fn checkpoint_error(run_dir: &RunDir, e: runtime::CheckpointError) -> RecorderError {
-    match e {
-        runtime::CheckpointError::Io { path, source } => RecorderError::Io { path, source },
-        other => RecorderError::Io {
-            path: run_dir.checkpoint(CHECKPOINT),
-            source: std::io::Error::new(std::io::ErrorKind::InvalidData, other.to_string()),
-        },
-    }
+    RecorderError::checkpoint(&run_dir.checkpoint(CHECKPOINT), std::io::ErrorKind::InvalidData)(e)
 }
 
 /// What [`restore`] read back.
@@ -98,21 +90,27 @@ pub struct Restored {
 pub struct EarlierNav {
     /// The nav record files of the earlier starts, in order.
     pub files: Vec<PathBuf>,
-    /// Arrow files that had no footer and were rewritten, with their rows.
+    /// Arrow files (nav and raw records) that had no footer and were rewritten, with their rows.
     pub repaired: Vec<(PathBuf, u64)>,
 }
 
 /// Prepares the nav record of an earlier start in `records` for reading back: Arrow files without a footer
-/// (their recorder was killed) are rewritten as valid files ([`arrow_nav::repair`]). Call it before the new
+/// (their recorder was killed) are rewritten as valid files ([`records::arrow_nav::repair`]). Call it before the new
 /// start creates its own file.
 pub fn repair_nav(records: &Path) -> Result<EarlierNav, RecorderError> {
     let mut repaired = Vec::new();
-    for path in arrow_nav::files(records)? {
-        if let Some(rows) = arrow_nav::repair(&path)? {
+    for path in records::arrow_nav::files(records)? {
+        if let Some(rows) = records::arrow_nav::repair(&path)? {
             repaired.push((path, rows));
         }
     }
-    Ok(EarlierNav { files: nav_reader::record_files(records)?, repaired })
+    // The raw record too (it is not read back, but a replay reads it): the new start writes the next file.
+    for path in records::arrow_raw::files(records)? {
+        if let Some(rows) = records::arrow_raw::repair(&path)? {
+            repaired.push((path, rows));
+        }
+    }
+    Ok(EarlierNav { files: records::nav_reader::record_files(records)?, repaired })
 }
 
 /// Feeds the records of an earlier start in `run_dir` into `recorder` (see the module docs): the nav rows of
@@ -128,7 +126,7 @@ pub fn restore<S: Sink>(
         let path = run_dir.record(name);
         if path.exists() { Table::read(&path).map(Some) } else { Ok(None) }
     };
-    restored.nav = nav_reader::read_files(nav_files, |row| recorder.restore_nav(&row))?.rows as usize;
+    restored.nav = records::nav_reader::read_files(nav_files, |row| recorder.restore_nav(&row))?.rows as usize;
     if let Some(t) = read(CYCLES_CSV)? {
         for e in estimates(&t)? {
             recorder.restore_estimate(&e);
@@ -156,11 +154,11 @@ pub fn restore<S: Sink>(
     Ok(restored)
 }
 
+/// The inverse of [`crate::sink::mode_name`].
 fn mode_value(name: &str) -> u8 {
-    match name {
-        "full" => MODE_FULL,
-        "reduced" => MODE_REDUCED,
-        other => other.strip_prefix("mode").and_then(|n| n.parse().ok()).unwrap_or(u8::MAX),
+    match name.parse::<Mode>() {
+        Ok(mode) => mode.wire(),
+        Err(_) => name.strip_prefix("mode").and_then(|n| n.parse().ok()).unwrap_or(u8::MAX),
     }
 }
 
@@ -245,7 +243,8 @@ pub fn commands(t: &Table) -> Result<Vec<ModeCommand>, RecorderError> {
 mod tests {
     use super::*;
     use crate::recorder::tests::{estimate, nav, raw, truth};
-    use crate::records::{NAV_CSV, RecordSink};
+    use crate::sink::RecordSink;
+    use records::nav_csv::NAV_CSV;
     use scenario::{NavSelection, Record, RecordFormat};
 
     /// A recorder that dies after half a run and one that continues it from the records: the second one's
@@ -257,12 +256,12 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         let run_dir = RunDir::new(&dir);
         run_dir.create().unwrap();
-        let record = Record { nav: NavSelection::All, format };
+        let record = Record { nav: NavSelection::All, format, ..Record::default() };
         let expected = Expected { samples: 20, cycles: 2, duration_s: 20.0 };
-        let command = ModeCommand { seq: 1, mode: MODE_REDUCED, monitored_param: 1, ..ModeCommand::default() };
+        let command = ModeCommand { seq: 1, mode: Mode::Reduced.wire(), monitored_param: 1, ..ModeCommand::default() };
         let feed = |r: &mut Recorder<RecordSink>, seqs: std::ops::Range<u64>| {
             for seq in seqs {
-                r.on_raw(&raw(seq), 1_000_000 * seq + 1000);
+                r.on_raw(&raw(seq), 1_000_000 * seq + 1000).unwrap();
                 if seq != 7 {
                     r.on_truth(&truth(seq)).unwrap();
                 }
@@ -272,9 +271,9 @@ mod tests {
 
         let mut reference = Recorder::new(expected, RecordSink::create(&dir.join("reference"), record).unwrap());
         feed(&mut reference, 0..20);
-        reference.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
+        reference.on_estimate(&estimate(0, Mode::Full, 0)).unwrap();
         reference.on_mode(&command).unwrap();
-        reference.on_estimate(&estimate(1, MODE_REDUCED, 1)).unwrap();
+        reference.on_estimate(&estimate(1, Mode::Reduced, 1)).unwrap();
         reference.finish().unwrap();
 
         let records = dir.join("records");
@@ -282,7 +281,7 @@ mod tests {
         sink.set_arrow_flush_interval(std::time::Duration::ZERO); // every flush writes its rows as a batch
         let mut first = Recorder::new(expected, sink);
         feed(&mut first, 0..10);
-        first.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
+        first.on_estimate(&estimate(0, Mode::Full, 0)).unwrap();
         first.on_mode(&command).unwrap();
         first.flush().unwrap();
         drop(first); // killed: no footer
@@ -301,7 +300,7 @@ mod tests {
         assert_eq!(restored, Restored { nav: 10, cycles: 1, modes: 1 });
         feed(&mut second, 10..20);
         second.on_mode(&command).unwrap(); // history delivers the latest command again
-        second.on_estimate(&estimate(1, MODE_REDUCED, 1)).unwrap();
+        second.on_estimate(&estimate(1, Mode::Reduced, 1)).unwrap();
         assert!(second.is_complete());
         second.finish().unwrap();
 
@@ -312,19 +311,20 @@ mod tests {
         assert_eq!((ra.samples, ra.position_max_m), (rb.samples, rb.position_max_m));
         assert!((ra.position_rms_m - rb.position_rms_m).abs() < 1e-12);
         assert_eq!(second.commands()[&1].monitored_param, 1);
-        assert_eq!(second.estimates()[&0].mode, MODE_FULL);
+        assert_eq!(second.estimates()[&0].mode, Mode::Full.wire());
         assert_eq!(second.decimation(), reference.decimation(), "the pictures' data is restored too");
 
-        let key = |r: &crate::join::NavRow| (r.nav.seq, r.truth.is_some(), r.compensated_error_position_m().to_bits());
-        let reference_rows: Vec<_> = nav_reader::nav_rows(&dir.join("reference")).unwrap().iter().map(key).collect();
-        let resumed_rows: Vec<_> = nav_reader::nav_rows(&records).unwrap().iter().map(key).collect();
+        let key = |r: &records::NavRow| (r.nav.seq, r.truth.is_some(), r.compensated_error_position_m().to_bits());
+        let reference_rows: Vec<_> =
+            records::nav_reader::nav_rows(&dir.join("reference")).unwrap().iter().map(key).collect();
+        let resumed_rows: Vec<_> = records::nav_reader::nav_rows(&records).unwrap().iter().map(key).collect();
         assert_eq!(resumed_rows, reference_rows, "the continued nav record equals an uninterrupted one");
         if format == RecordFormat::Csv {
             let reference_nav = std::fs::read_to_string(dir.join("reference").join(NAV_CSV)).unwrap();
             let resumed_nav = std::fs::read_to_string(run_dir.record(NAV_CSV)).unwrap();
             assert_eq!(resumed_nav, reference_nav, "the appended nav.csv equals an uninterrupted one");
         } else {
-            assert_eq!(arrow_nav::files(&records).unwrap().len(), 2, "one file per recorder start");
+            assert_eq!(records::arrow_nav::files(&records).unwrap().len(), 2, "one file per recorder start");
         }
         assert_eq!(std::fs::read_to_string(run_dir.record(MODES_CSV)).unwrap().lines().count(), 2);
         std::fs::remove_dir_all(&dir).unwrap();

@@ -35,8 +35,8 @@ use crate::error::RecorderError;
 use crate::plot::{self, FaultMark};
 use crate::progress::{PROGRESS_EVERY, PROGRESS_JSON, Progress, ProgressWriter};
 use crate::recorder::{Expected, Recorder};
-use crate::records::{RecordSink, Sink, mode_name};
 use crate::resume::{self, RecorderCheckpoint};
+use crate::sink::{RecordSink, Sink, mode_name};
 use crate::summary::{self, EndReason, Summary, SummaryContext};
 use crate::usage::{RecorderStats, Usage};
 
@@ -67,6 +67,11 @@ pub struct RunOptions {
     pub record_nav: Option<scenario::NavSelection>,
     /// Overrides the scenario's `[record] format`.
     pub record_format: Option<scenario::RecordFormat>,
+    /// Overrides the scenario's `[record] raw`.
+    pub record_raw: Option<scenario::RawSelection>,
+    /// Whether the run has truth (`false`, `recorder run --no-truth`: a replayed record or real data; `truth`
+    /// is not subscribed, nav rows are written without it and the summary has no errors against truth).
+    pub truth: bool,
 }
 
 impl Default for RunOptions {
@@ -78,6 +83,8 @@ impl Default for RunOptions {
             plots: true,
             record_nav: None,
             record_format: None,
+            record_raw: None,
+            truth: true,
         }
     }
 }
@@ -109,20 +116,30 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     let mut record = *scenario.record();
     record.nav = options.record_nav.unwrap_or(record.nav);
     record.format = options.record_format.unwrap_or(record.format);
+    record.raw = options.record_raw.unwrap_or(record.raw);
     // A restart reads the earlier starts' nav record back: repair it before this start adds its own file.
     let nav_files = match resuming {
         Some(_) => {
             let resume::EarlierNav { files, repaired } = resume::repair_nav(&records)?;
             for (path, rows) in repaired {
-                runtime::log!(PROCESS, "{}: no footer (its recorder was killed): rewritten with its {rows} complete rows", path.display());
+                runtime::log!(
+                    PROCESS,
+                    "{}: no footer (its recorder was killed): rewritten with its {rows} complete rows",
+                    path.display()
+                );
             }
             files
         }
         None => Vec::new(),
     };
-    let sink = if resuming.is_some() { RecordSink::append(&records, record)? } else { RecordSink::create(&records, record)? };
+    let sink =
+        if resuming.is_some() { RecordSink::append(&records, record)? } else { RecordSink::create(&records, record)? };
     let nav_record = sink.nav_path().map(|p| p.display().to_string());
+    let raw_record = sink.raw_path().map(|p| p.display().to_string());
     let mut recorder = Recorder::new(expected, sink);
+    if !options.truth {
+        recorder = recorder.without_truth();
+    }
     let starts = match resuming {
         Some(previous) => {
             let restored = resume::restore(&mut recorder, &run_dir, &nav_files)?;
@@ -153,18 +170,21 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     // history, so a nav subscriber created after that would miss the first samples for good.
     // `raw` and `truth` wake it once per batch (`protocol::Wake`): it is off their latency path. `nav` wakes
     // it on every sample: its receipt is the end of the raw → nav path it measures (`raw_to_nav`).
+    // Without truth (a replay: no process publishes it) `truth` is not subscribed at all.
     let nav = bus.subscriber(services::NAV)?;
-    let truth = bus.subscriber_with(services::TRUTH, protocol::Wake::Batch)?;
+    let truth = options.truth.then(|| bus.subscriber_with(services::TRUTH, protocol::Wake::Batch)).transpose()?;
     let estimate = bus.subscriber(services::ESTIMATE)?;
     let mode = bus.subscriber(services::MODE)?;
     let raw = bus.subscriber_with(services::RAW, protocol::Wake::Batch)?;
     let ports = Ports { raw, truth, estimate, mode, nav, saver: runtime::latency::HistogramSaver::start(PROCESS) };
-    let mut waiter = bus
-        .waiter(&[&ports.raw, &ports.truth, &ports.estimate, &ports.mode, &ports.nav])?
-        .with_interval(options.flush_every)?;
+    let mut inputs: Vec<&dyn protocol::Wakeable> = vec![&ports.raw, &ports.estimate, &ports.mode, &ports.nav];
+    if let Some(truth) = &ports.truth {
+        inputs.push(truth);
+    }
+    let mut waiter = bus.waiter(&inputs)?.with_interval(options.flush_every)?;
     runtime::log!(
         PROCESS,
-        "recording {} samples and {} cycles of {} under prefix '{}' into {} (nav record: {}, {}){}",
+        "recording {} samples and {} cycles of {} under prefix '{}' into {} (nav record: {}, {}; raw record: {}){}{}",
         recorder.expected().samples,
         recorder.expected().cycles,
         args.scenario.display(),
@@ -172,6 +192,8 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
         run_dir.root().display(),
         record.nav,
         nav_record.as_deref().unwrap_or("none"),
+        raw_record.as_deref().unwrap_or("none"),
+        if options.truth { "" } else { " (no truth: errors against truth are not computed)" },
         if args.busy_poll { " (busy-poll)" } else { "" }
     );
     let progress = ProgressWriter::start(run_dir.file(PROGRESS_JSON));
@@ -181,37 +203,31 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     // Whether the last drain left samples behind (it took DRAIN_MAX from a receiver): drain again before waiting.
     let mut pending = false;
     let end = loop {
-        if pending {
-            if protocol::stop_requested() {
+        // Samples left behind are drained without waiting (`None`: no wait, so no tick either).
+        let outcome = if pending {
+            if bus.stop_requested() {
                 break EndReason::Stopped;
             }
-            let drained = ports.drain(&mut recorder, &run_dir)?;
-            pending = drained.more;
-            if drained.any() {
-                last_data = Instant::now();
-                meter.offer(&recorder, &progress);
-            }
-            if recorder.is_complete() {
-                break EndReason::Complete;
-            }
-            continue;
-        }
-        // The one deadline in force: the grace period once the last sample is in, else the idle timeout.
-        let deadline = if recorder.input_ended() {
-            Some((last_data + options.grace, EndReason::GraceTimeout))
+            None
         } else {
-            options.idle_timeout.map(|idle| (last_data + idle, EndReason::IdleTimeout))
+            // The one deadline in force: the grace period once the last sample is in, else the idle timeout.
+            let deadline = if recorder.input_ended() {
+                Some((last_data + options.grace, EndReason::GraceTimeout))
+            } else {
+                options.idle_timeout.map(|idle| (last_data + idle, EndReason::IdleTimeout))
+            };
+            let outcome = match deadline {
+                Some((at, reason)) => match at.checked_duration_since(Instant::now()) {
+                    Some(left) if !left.is_zero() => waiter.wait_timeout(left)?,
+                    _ => break reason,
+                },
+                None => waiter.wait()?,
+            };
+            if outcome == WaitOutcome::Stop {
+                break EndReason::Stopped;
+            }
+            Some(outcome)
         };
-        let outcome = match deadline {
-            Some((at, reason)) => match at.checked_duration_since(Instant::now()) {
-                Some(left) if !left.is_zero() => waiter.wait_timeout(left)?,
-                _ => break reason,
-            },
-            None => waiter.wait()?,
-        };
-        if outcome == WaitOutcome::Stop {
-            break EndReason::Stopped;
-        }
         let drained = ports.drain(&mut recorder, &run_dir)?;
         pending = drained.more;
         if drained.any() {
@@ -221,7 +237,7 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
         if recorder.is_complete() {
             break EndReason::Complete;
         }
-        if outcome == WaitOutcome::Tick {
+        if outcome == Some(WaitOutcome::Tick) {
             recorder.flush()?;
             meter.offer(&recorder, &progress);
         }
@@ -242,6 +258,8 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
         }
     }
     drop(waiter);
+    // The loop is over: the summary, records and pictures are bounded work, not a stall (`runtime::heartbeat`).
+    runtime::heartbeat::finishing();
 
     recorder.finish()?;
     // The queued saves first (they write the same files), then the final histograms.
@@ -299,10 +317,13 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     let stats = RecorderStats {
         max_rss_kib: usage.max_rss_kib,
         cpu_s: usage.cpu_s(),
-        cpu_ns_per_sample: (meter.received(&recorder) > 0).then(|| usage.cpu_s() * 1e9 / meter.received(&recorder) as f64),
+        cpu_ns_per_sample: (meter.received(&recorder) > 0)
+            .then(|| usage.cpu_s() * 1e9 / meter.received(&recorder) as f64),
         nav_received,
         nav_rows_written: recorder.sink().nav_rows(),
         nav_record,
+        raw_rows_written: recorder.sink().raw_rows(),
+        raw_record,
         tick_found_data: bus.tick_found_data(),
         seq_ranges_raw,
         seq_ranges_nav,
@@ -317,7 +338,8 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
 /// The recorder's five receivers.
 struct Ports {
     raw: Receiver<protocol::payloads::RawSample>,
-    truth: Receiver<protocol::payloads::TruthSample>,
+    /// `None` in a run without truth.
+    truth: Option<Receiver<protocol::payloads::TruthSample>>,
     estimate: Receiver<protocol::payloads::Estimate>,
     mode: Receiver<protocol::payloads::ModeCommand>,
     nav: Receiver<protocol::payloads::NavSample>,
@@ -410,8 +432,9 @@ impl Ports {
             recorder.on_estimate(&estimate)?;
             n.estimate += 1;
         }
-        while n.truth < DRAIN_MAX
-            && let Some(truth) = self.truth.try_recv()?
+        while let Some(receiver) = &self.truth
+            && n.truth < DRAIN_MAX
+            && let Some(truth) = receiver.try_recv()?
         {
             recorder.on_truth(&truth)?;
             n.truth += 1;
@@ -419,7 +442,7 @@ impl Ports {
         while n.raw < DRAIN_MAX
             && let Some(raw) = self.raw.try_recv()?
         {
-            recorder.on_raw(&raw, monotonic_ns());
+            recorder.on_raw(&raw, monotonic_ns())?;
             n.raw += 1;
         }
         while n.nav < DRAIN_MAX

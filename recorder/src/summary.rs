@@ -9,15 +9,16 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use model::Param;
+use model::{Mode, Param};
 use protocol::payloads::{Estimate, ModeCommand, PARAM_COUNT};
+use records::{DECISIONS_JSONL, DecisionRecord};
 use runtime::{LatencyHistogram, RunDir};
 use serde::Serialize;
 use serde_json::{Map, Value};
 
 use crate::error::RecorderError;
 use crate::recorder::{Expected, RAW_TO_ESTIMATOR, RAW_TO_NAV, Recorder, SampleCounts};
-use crate::records::{DECISIONS_JSONL, Sink, mode_name, monitored_param_name};
+use crate::sink::{Sink, mode_name, monitored_param_name};
 use crate::stats::NavErrorReport;
 
 /// Why the recorder stopped.
@@ -34,55 +35,26 @@ pub enum EndReason {
     Stopped,
 }
 
-/// One line of the supervisor's `decisions.jsonl` (only the fields the recorder uses).
-#[derive(Debug, Clone, PartialEq)]
-pub struct DecisionEntry {
-    /// `Estimate::cycle` the decision was taken on.
-    pub cycle: u64,
-    /// `stay`, `switch_to_full`, `switch_to_reduced`, …
-    pub decision: String,
-    /// The supervisor's explanation.
-    pub reason: String,
-}
-
-impl DecisionEntry {
-    /// Whether the decision asks for a mode change (anything but `stay`).
-    pub fn is_switch(&self) -> bool {
-        self.decision != "stay"
-    }
-}
-
-/// Reads `decisions.jsonl`: one JSON object per line with at least `cycle`, `decision`, `reason`. Returns the
-/// entries and a warning per line that is not such an object. An absent file gives no entries.
-pub fn read_decisions(path: &Path) -> (Vec<DecisionEntry>, Vec<String>) {
+/// Reads `decisions.jsonl`: one [`DecisionRecord`] per line (keys the record does not have are ignored). Returns
+/// the records and a warning per line that is not such a record. An absent file gives no records.
+pub fn read_decisions(path: &Path) -> (Vec<DecisionRecord>, Vec<String>) {
     let text = match std::fs::read_to_string(path) {
         Ok(text) => text,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return (Vec::new(), Vec::new()),
         Err(e) => return (Vec::new(), vec![format!("{}: {e}", path.display())]),
     };
-    let mut entries = Vec::new();
+    let mut records = Vec::new();
     let mut warnings = Vec::new();
     for (i, line) in text.lines().enumerate() {
         if line.trim().is_empty() {
             continue;
         }
-        let parsed = serde_json::from_str::<Value>(line).ok().and_then(|v| {
-            Some(DecisionEntry {
-                cycle: v.get("cycle")?.as_u64()?,
-                decision: v.get("decision")?.as_str()?.to_string(),
-                reason: v.get("reason").and_then(Value::as_str).unwrap_or("").to_string(),
-            })
-        });
-        match parsed {
-            Some(entry) => entries.push(entry),
-            None => warnings.push(format!(
-                "{}:{}: not a JSON object with a numeric 'cycle' and a string 'decision'",
-                path.display(),
-                i + 1
-            )),
+        match serde_json::from_str::<DecisionRecord>(line) {
+            Ok(record) => records.push(record),
+            Err(e) => warnings.push(format!("{}:{}: not a decision record: {e}", path.display(), i + 1)),
         }
     }
-    (entries, warnings)
+    (records, warnings)
 }
 
 /// A mode switch seen in the estimates: cycle `cycle` was the first one estimated in mode `to`.
@@ -108,12 +80,12 @@ pub struct Switch {
 /// The switches of a run: every pair of consecutive estimates (by cycle) whose mode differs, with the command
 /// that caused it and the reason (see [`Switch::reason`]). The reason is that of the latest switch decision of
 /// `decisions` taken in the stretch of cycles before the switch, no later than the command's `decided_at_cycle`
-/// (preferring one whose name ends with the new mode): a supervisor may repeat a pending command on later
+/// (preferring one whose target is the new mode): a supervisor may repeat a pending command on later
 /// cycles whose own decision is `stay`.
 pub fn switches(
     estimates: &BTreeMap<u64, Estimate>,
     commands: &BTreeMap<u64, ModeCommand>,
-    decisions: &[DecisionEntry],
+    decisions: &[DecisionRecord],
 ) -> Vec<Switch> {
     let ordered: Vec<&Estimate> = estimates.values().collect();
     (1..ordered.len())
@@ -129,10 +101,14 @@ pub fn switches(
             // (a supervisor may repeat a pending command on later cycles whose own decision is "stay"), or
             // before this cycle when the command is unknown; one that names the new mode is preferred.
             let last_cycle = decided_at.unwrap_or(after.cycle.saturating_sub(1));
-            let to = mode_name(after.mode);
-            let candidates =
-                || decisions.iter().rev().filter(|d| d.is_switch() && (stretch_start..=last_cycle).contains(&d.cycle));
-            let decision = candidates().find(|d| d.decision.ends_with(&to)).or_else(|| candidates().next());
+            let to = Mode::from_wire(after.mode).ok();
+            let candidates = || {
+                decisions
+                    .iter()
+                    .rev()
+                    .filter(|d| d.decision.is_switch() && (stretch_start..=last_cycle).contains(&d.cycle))
+            };
+            let decision = candidates().find(|d| d.decision.target() == to).or_else(|| candidates().next());
             let reason = match (decision, command) {
                 (Some(d), _) if !d.reason.is_empty() => d.reason.clone(),
                 (_, Some(c)) => command_reason(c),
@@ -286,8 +262,12 @@ pub struct Summary {
     pub switches: Vec<Switch>,
     /// The meters' exclusions, re-weightings and re-admissions ([`crate::meters::meter_events`]).
     pub meter_events: Vec<crate::meters::MeterEventRecord>,
-    /// Navigation error against truth.
-    pub nav_error: NavErrorSection,
+    /// Navigation error against truth; `null` in a run without truth (a replayed record or real data), with
+    /// the reason in `nav_error_absent`.
+    pub nav_error: Option<NavErrorSection>,
+    /// Why `nav_error` is `null` (absent from the file when there is truth).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nav_error_absent: Option<String>,
     /// Counts, with the readings the meters' gate rejected (`gated`).
     pub samples: crate::meters::SamplesWithGated<SampleCounts>,
     /// Latency per hop \[µs\] by file stem: `p50`, `p90`, `p99`, `p999`, `max`, `count`, and `expected_count`
@@ -305,6 +285,10 @@ pub struct Summary {
     /// Files that could not be read or parsed (their defaults were used).
     pub warnings: Vec<String>,
 }
+
+/// `nav_error_absent` of a run without truth.
+pub const NO_TRUTH: &str = "no truth in this run (recorder run --no-truth: a replayed record or real data): \
+                            errors against truth cannot be computed";
 
 /// What [`build`] needs besides the recorder.
 #[derive(Debug, Clone, Copy)]
@@ -349,12 +333,16 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
         cycles: recorder.estimates().values().map(CycleSummary::of).collect(),
         switches: switches(recorder.estimates(), recorder.commands(), &decisions),
         meter_events: crate::meters::meter_events(recorder.estimates()),
-        nav_error: NavErrorSection {
+        nav_error: recorder.has_truth().then(|| NavErrorSection {
             uncompensated: recorder.uncompensated().report(),
             compensated: recorder.compensated().report(),
             compensated_nominal: recorder.compensated_nominal().report(),
+        }),
+        nav_error_absent: (!recorder.has_truth()).then(|| NO_TRUTH.to_string()),
+        samples: crate::meters::SamplesWithGated {
+            counts: recorder.counts(),
+            gated: crate::meters::gated(recorder.estimates()),
         },
-        samples: crate::meters::SamplesWithGated { counts: recorder.counts(), gated: crate::meters::gated(recorder.estimates()) },
         latency_us,
         restarts,
         faults,
@@ -407,7 +395,8 @@ fn latency_section<S: Sink>(
     }
     // Only a complete run waits for the others' last saves (one deadline for all files); a stopped run's hops are
     // short by nature and its summary must not delay the stop.
-    let wait_until = std::time::Instant::now() + if recorder.is_complete() { PEER_HISTOGRAM_WAIT } else { std::time::Duration::ZERO };
+    let wait_until = std::time::Instant::now()
+        + if recorder.is_complete() { PEER_HISTOGRAM_WAIT } else { std::time::Duration::ZERO };
     for (stem, path) in files {
         if own.iter().any(|(s, _)| *s == stem) {
             continue;
@@ -520,18 +509,15 @@ fn read_json_lines(path: &Path, warnings: &mut Vec<String>) -> Vec<Value> {
 pub fn write(summary: &Summary, path: &Path) -> Result<(), RecorderError> {
     let mut bytes = serde_json::to_vec_pretty(summary).expect("the summary serializes");
     bytes.push(b'\n');
-    runtime::write_atomic(path, &bytes).map_err(|e| match e {
-        runtime::CheckpointError::Io { path, source } => RecorderError::Io { path, source },
-        other => RecorderError::Io { path: path.to_path_buf(), source: std::io::Error::other(other.to_string()) },
-    })
+    runtime::write_atomic(path, &bytes).map_err(RecorderError::checkpoint(path, std::io::ErrorKind::Other))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::recorder::tests::{estimate, nav, raw, truth};
-    use crate::records::NullSink;
-    use protocol::payloads::{MODE_FULL, MODE_REDUCED};
+    use crate::sink::NullSink;
+    use records::Decision;
 
     fn temp_dir(name: &str) -> std::path::PathBuf {
         let dir = std::env::temp_dir().join(format!("recorder-{name}-{}", std::process::id()));
@@ -541,10 +527,26 @@ mod tests {
         dir
     }
 
-    fn command(seq: u64, mode: u8, decided_at_cycle: u64) -> ModeCommand {
+    /// A decision record with only the fields the summary reads set.
+    fn decision(cycle: u64, decision: Decision, reason: &str) -> DecisionRecord {
+        DecisionRecord {
+            cycle,
+            mode_used: Mode::Full,
+            decision,
+            command: decision.target().unwrap_or(Mode::Full),
+            forget_carried_prior: false,
+            parameter: None,
+            statistic: None,
+            lower_threshold: None,
+            upper_threshold: None,
+            reason: reason.to_string(),
+        }
+    }
+
+    fn command(seq: u64, mode: Mode, decided_at_cycle: u64) -> ModeCommand {
         ModeCommand {
             seq,
-            mode,
+            mode: mode.wire(),
             decided_at_cycle,
             monitored_param: 1,
             statistic: 5.2,
@@ -557,22 +559,22 @@ mod tests {
     #[test]
     fn switches_from_consecutive_estimates_with_reasons() {
         let estimates: BTreeMap<u64, Estimate> = [
-            estimate(0, MODE_FULL, 0),
-            estimate(1, MODE_REDUCED, 1),
-            estimate(2, MODE_REDUCED, 1),
-            estimate(3, MODE_FULL, 2),
-            estimate(4, MODE_REDUCED, 3),
+            estimate(0, Mode::Full, 0),
+            estimate(1, Mode::Reduced, 1),
+            estimate(2, Mode::Reduced, 1),
+            estimate(3, Mode::Full, 2),
+            estimate(4, Mode::Reduced, 3),
         ]
         .into_iter()
         .map(|e| (e.cycle, e))
         .collect();
         let commands: BTreeMap<u64, ModeCommand> =
-            [command(1, MODE_REDUCED, 0), command(2, MODE_FULL, 2)].into_iter().map(|c| (c.seq, c)).collect();
+            [command(1, Mode::Reduced, 0), command(2, Mode::Full, 2)].into_iter().map(|c| (c.seq, c)).collect();
         let decisions = vec![
-            DecisionEntry { cycle: 0, decision: "switch_to_reduced".into(), reason: "all |f/σ| < 3".into() },
-            DecisionEntry { cycle: 1, decision: "stay".into(), reason: "Λ inside".into() },
-            DecisionEntry { cycle: 2, decision: "stay".into(), reason: "a stay on the same cycle".into() },
-            DecisionEntry { cycle: 2, decision: "switch_to_full".into(), reason: "Λ above ln A for f2".into() },
+            decision(0, Decision::SwitchToReduced, "all |f/σ| < 3"),
+            decision(1, Decision::Stay, "Λ inside"),
+            decision(2, Decision::Stay, "a stay on the same cycle"),
+            decision(2, Decision::SwitchToFull, "Λ above ln A for f2"),
         ];
         let s = switches(&estimates, &commands, &decisions);
         assert_eq!(s.len(), 3);
@@ -588,23 +590,23 @@ mod tests {
 
         // A pending command repeated on "stay" cycles: the reason is the switch decision that started it.
         let pending_estimates: BTreeMap<u64, Estimate> = [
-            estimate(0, MODE_FULL, 0),
-            estimate(1, MODE_FULL, 1),
-            estimate(2, MODE_FULL, 1),
-            estimate(3, MODE_REDUCED, 3),
+            estimate(0, Mode::Full, 0),
+            estimate(1, Mode::Full, 1),
+            estimate(2, Mode::Full, 1),
+            estimate(3, Mode::Reduced, 3),
         ]
         .into_iter()
         .map(|e| (e.cycle, e))
         .collect();
         let pending_commands: BTreeMap<u64, ModeCommand> =
-            [command(1, MODE_REDUCED, 0), command(2, MODE_REDUCED, 1), command(3, MODE_REDUCED, 2)]
+            [command(1, Mode::Reduced, 0), command(2, Mode::Reduced, 1), command(3, Mode::Reduced, 2)]
                 .into_iter()
                 .map(|c| (c.seq, c))
                 .collect();
         let pending = vec![
-            DecisionEntry { cycle: 0, decision: "switch_to_reduced".into(), reason: "compensated".into() },
-            DecisionEntry { cycle: 1, decision: "stay".into(), reason: "pending".into() },
-            DecisionEntry { cycle: 2, decision: "stay".into(), reason: "pending".into() },
+            decision(0, Decision::SwitchToReduced, "compensated"),
+            decision(1, Decision::Stay, "pending"),
+            decision(2, Decision::Stay, "pending"),
         ];
         let s = switches(&pending_estimates, &pending_commands, &pending);
         assert_eq!((s.len(), s[0].cycle, s[0].decided_at_cycle), (1, 3, Some(2)));
@@ -623,15 +625,18 @@ mod tests {
     fn decisions_file_is_read_tolerantly() {
         let dir = temp_dir("decisions");
         let path = dir.join("records").join(DECISIONS_JSONL);
-        std::fs::write(
-            &path,
-            "{\"cycle\":3,\"decision\":\"switch_to_full\",\"reason\":\"r\",\"extra\":1}\n\nnot json\n{\"cycle\":4}\n",
-        )
-        .unwrap();
+        // A record with the extra keys the supervisor appends, a blank line, then three lines that are not records:
+        // not JSON, a record cut short, a decision the format does not have.
+        let record = serde_json::to_string(&decision(3, Decision::SwitchToFull, "r")).unwrap();
+        let with_extra =
+            format!("{},\"t1_s\":40.0,\"from\":\"reduced\",\"to\":\"full\"}}", record.trim_end_matches('}'));
+        let unknown = record.replace("switch_to_full", "switch_to_sideways");
+        std::fs::write(&path, format!("{with_extra}\n\nnot json\n{{\"cycle\":4}}\n{unknown}\n")).unwrap();
         let (entries, warnings) = read_decisions(&path);
-        assert_eq!(entries, [DecisionEntry { cycle: 3, decision: "switch_to_full".into(), reason: "r".into() }]);
-        assert_eq!(warnings.len(), 2);
-        assert!(warnings[0].contains(":3:"), "{warnings:?}");
+        assert_eq!(entries, [decision(3, Decision::SwitchToFull, "r")]);
+        assert_eq!(warnings.len(), 3, "{warnings:?}");
+        assert!(warnings[0].contains(":3: not a decision record"), "{warnings:?}");
+        assert!(warnings[2].contains(":5:") && warnings[2].contains("switch_to_sideways"), "{warnings:?}");
         assert_eq!(read_decisions(&dir.join("absent.jsonl")), (vec![], vec![]));
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -651,13 +656,13 @@ mod tests {
 
         let mut r = Recorder::new(Expected { samples: 4, cycles: 2, duration_s: 4.0 }, NullSink);
         for seq in 0..4 {
-            r.on_raw(&raw(seq), 1_000_000 * seq + 10_000);
+            r.on_raw(&raw(seq), 1_000_000 * seq + 10_000).unwrap();
             r.on_truth(&truth(seq)).unwrap();
             r.on_nav(&nav(seq), 1_000_000 * seq + 400_000).unwrap();
         }
-        r.on_estimate(&estimate(0, MODE_FULL, 0)).unwrap();
-        r.on_mode(&command(1, MODE_REDUCED, 0)).unwrap();
-        r.on_estimate(&estimate(1, MODE_REDUCED, 1)).unwrap();
+        r.on_estimate(&estimate(0, Mode::Full, 0)).unwrap();
+        r.on_mode(&command(1, Mode::Reduced, 0)).unwrap();
+        r.on_estimate(&estimate(1, Mode::Reduced, 1)).unwrap();
         r.finish().unwrap();
 
         let scenario_path = Path::new("scenarios/short.toml");
@@ -802,6 +807,48 @@ mod tests {
         let json = serde_json::to_value(&s).unwrap();
         assert_eq!(json["end"], "stopped");
         assert!(json["nav_error"]["compensated"]["position_rms_m"].is_null(), "no sample: null, not NaN");
+        assert!(json.get("nav_error_absent").is_none(), "only without truth");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Without truth: `nav_error` is null with its reason, every nav sample is recorded and none counts as
+    /// "without truth", nothing is lost.
+    #[test]
+    fn a_run_without_truth_has_no_nav_error() {
+        let dir = temp_dir("no-truth");
+        let run_dir = RunDir::new(&dir);
+        let mut r = Recorder::new(
+            Expected { samples: 4, cycles: 1, duration_s: 4.0 },
+            crate::recorder::tests::MemorySink::default(),
+        )
+        .without_truth();
+        for seq in 0..4 {
+            r.on_raw(&raw(seq), 1_000_000 * seq + 10_000).unwrap();
+            r.on_nav(&nav(seq), 1_000_000 * seq + 400_000).unwrap();
+            assert_eq!(r.sink().navs.len() as u64, seq + 1, "written at once, not parked for a truth sample");
+        }
+        r.on_estimate(&estimate(0, Mode::Full, 0)).unwrap();
+        assert!(r.is_complete());
+        assert_eq!(r.navs_waiting_for_truth(), 0);
+        r.finish().unwrap();
+        let cx = SummaryContext {
+            scenario_path: Path::new("s.toml"),
+            scenario_faults: &[],
+            run_dir: &run_dir,
+            wall_s: 0.5,
+            end: EndReason::Complete,
+            recorder_starts: 1,
+        };
+        let json = serde_json::to_value(build(&r, &cx)).unwrap();
+        assert!(json["nav_error"].is_null(), "{}", json["nav_error"]);
+        assert!(json["nav_error_absent"].as_str().unwrap().contains("no truth"));
+        let samples = &json["samples"];
+        assert_eq!(
+            (samples["raw"].as_u64(), samples["nav"].as_u64(), samples["truth"].as_u64()),
+            (Some(4), Some(4), Some(0))
+        );
+        assert_eq!((samples["lost"].as_u64(), samples["nav_without_truth"].as_u64()), (Some(0), Some(0)));
+        assert_eq!(json["latency_us"]["raw_to_nav"]["count"], 4);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

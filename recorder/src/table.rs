@@ -27,7 +27,7 @@ impl Table {
         let header: Vec<String> = match lines.next() {
             Some((_, line)) => line.split(',').map(|s| s.trim().to_string()).collect(),
             None => {
-                return Err(RecorderError::Csv { path: path.to_path_buf(), line: 1, message: "empty file".into() });
+                return Err(RecorderError::csv(path, 1, "empty file".into()));
             }
         };
         let mut rows = Vec::new();
@@ -38,11 +38,11 @@ impl Table {
                 if i + 1 == text.lines().count() && !text.ends_with('\n') {
                     break;
                 }
-                return Err(RecorderError::Csv {
-                    path: path.to_path_buf(),
-                    line: i + 1,
-                    message: format!("{} fields, the header has {}", fields.len(), header.len()),
-                });
+                return Err(RecorderError::csv(
+                    path,
+                    i + 1,
+                    format!("{} fields, the header has {}", fields.len(), header.len()),
+                ));
             }
             rows.push(fields);
         }
@@ -60,10 +60,8 @@ impl Table {
     }
 
     fn index(&self, name: &str) -> Result<usize, RecorderError> {
-        self.header.iter().position(|h| h == name).ok_or_else(|| RecorderError::Csv {
-            path: self.path.clone(),
-            line: 1,
-            message: format!("no column '{name}' (columns: {})", self.header.join(", ")),
+        self.header.iter().position(|h| h == name).ok_or_else(|| {
+            RecorderError::csv(&self.path, 1, format!("no column '{name}' (columns: {})", self.header.join(", ")))
         })
     }
 
@@ -78,10 +76,8 @@ impl Table {
                 if field.is_empty() {
                     return Ok(f64::NAN);
                 }
-                field.parse::<f64>().map_err(|_| RecorderError::Csv {
-                    path: self.path.clone(),
-                    line: row + 2,
-                    message: format!("column '{name}': '{field}' is not a number"),
+                field.parse::<f64>().map_err(|_| {
+                    RecorderError::csv(&self.path, row + 2, format!("column '{name}': '{field}' is not a number"))
                 })
             })
             .collect()

@@ -48,6 +48,10 @@ pub struct RecorderStats {
     pub nav_rows_written: u64,
     /// The nav record file of this start (`null` with `[record] nav = "none"`).
     pub nav_record: Option<String>,
+    /// Rows this start wrote to the raw record (0 without `[record] raw = "all"`).
+    pub raw_rows_written: u64,
+    /// The raw record file of this start (`null` without `[record] raw = "all"`).
+    pub raw_record: Option<String>,
     /// Interval ticks that found a sample waiting without a wake-up (`protocol::Bus::tick_found_data`; 0 in a
     /// fault-free run).
     pub tick_found_data: u64,

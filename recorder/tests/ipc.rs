@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, NavSample, RawSample, TruthSample};
+use model::Mode;
+use protocol::payloads::{Estimate, ModeCommand, NavSample, RawSample, TruthSample};
 use protocol::{Backpressure, Bus, BusConfig, Sender, monotonic_ns, services};
 use serde_json::Value;
 
@@ -82,7 +83,7 @@ impl Fixture {
 
     /// Rows of the nav record (any format), through the crate's typed reader.
     fn nav_rows(&self) -> usize {
-        recorder::nav_rows(&self.dir.join("records")).unwrap().len()
+        records::nav_rows(&self.dir.join("records")).unwrap().len()
     }
 
     fn json(&self, file: &str) -> Value {
@@ -190,13 +191,13 @@ impl Upstream {
         }
     }
 
-    fn estimate(&self, cycle: u64, mode: u8, mode_command_seq: u64) {
+    fn estimate(&self, cycle: u64, mode: Mode, mode_command_seq: u64) {
         self.estimate
             .send(Estimate {
                 cycle,
-                mode,
-                active_mask: if mode == MODE_FULL { 0xff } else { 0b0001_1100 },
-                rank: if mode == MODE_FULL { 8 } else { 3 },
+                mode: mode.wire(),
+                active_mask: if mode == Mode::Full { 0xff } else { 0b0001_1100 },
+                rank: if mode == Mode::Full { 8 } else { 3 },
                 t0_s: 50.0 * cycle as f64,
                 t1_s: 50.0 * (cycle + 1) as f64,
                 n_measurements: 150,
@@ -210,11 +211,11 @@ impl Upstream {
             .unwrap();
     }
 
-    fn command(&self, seq: u64, mode: u8, decided_at_cycle: u64) {
+    fn command(&self, seq: u64, mode: Mode, decided_at_cycle: u64) {
         self.mode
             .send(ModeCommand {
                 seq,
-                mode,
+                mode: mode.wire(),
                 active_mask: 0b0001_1100,
                 decided_at_cycle,
                 monitored_param: -1,
@@ -261,13 +262,13 @@ fn complete_run_ends_by_itself_with_a_full_summary() {
     for seq in 0..50 {
         up.sample(seq, true, true);
     }
-    up.estimate(0, MODE_FULL, 0);
-    up.command(1, MODE_REDUCED, 0);
+    up.estimate(0, Mode::Full, 0);
+    up.command(1, Mode::Reduced, 0);
     for seq in 50..100 {
         up.sample(seq, true, true);
     }
     let started = Instant::now();
-    up.estimate(1, MODE_REDUCED, 1);
+    up.estimate(1, Mode::Reduced, 1);
     let (status, stderr) = finish(recorder);
     assert!(status.success(), "{status}: {stderr}");
     assert!(started.elapsed() < Duration::from_secs(20), "ended on completion, not on the 30 s grace period");
@@ -327,7 +328,7 @@ fn missing_final_estimate_ends_after_the_grace_period() {
     for seq in 0..100 {
         up.sample(seq, seq != 10, seq != 20);
     }
-    up.estimate(0, MODE_FULL, 0);
+    up.estimate(0, Mode::Full, 0);
     let (status, stderr) = finish(recorder);
     assert!(status.success(), "{status}: {stderr}");
     let s = fx.summary();
@@ -390,13 +391,13 @@ fn a_killed_recorder_continues_its_run_when_restarted(format: &str) {
     for seq in 0..50 {
         up.sample(seq, true, true);
     }
-    up.estimate(0, MODE_FULL, 0);
-    up.command(1, MODE_REDUCED, 0);
+    up.estimate(0, Mode::Full, 0);
+    up.command(1, Mode::Reduced, 0);
     let start = Instant::now();
     let lines =
         |file: &str| std::fs::read_to_string(fx.dir.join("records").join(file)).map_or(0, |t| t.lines().count());
     // The estimate (a cycle end) writes the nav rows out; the command reaches modes.csv at the next 1 s flush.
-    let nav_rows = || recorder::read_nav(&fx.dir.join("records"), |_| {}).map_or(0, |r| r.rows);
+    let nav_rows = || records::read_nav(&fx.dir.join("records"), |_| {}).map_or(0, |r| r.rows);
     while nav_rows() < 50 || lines("cycles.csv") < 2 || lines("modes.csv") < 2 {
         assert!(start.elapsed() < HARD_CAP, "the recorder did not record the first half");
         std::thread::sleep(Duration::from_millis(50));
@@ -415,7 +416,7 @@ fn a_killed_recorder_continues_its_run_when_restarted(format: &str) {
     for seq in 50..100 {
         up.sample(seq, true, true);
     }
-    up.estimate(1, MODE_REDUCED, 1);
+    up.estimate(1, Mode::Reduced, 1);
     let (status, stderr) = finish(recorder);
     assert!(status.success(), "{status}: {stderr}");
     assert!(stderr.contains("restarted (start 2)"), "{stderr}");
@@ -430,7 +431,10 @@ fn a_killed_recorder_continues_its_run_when_restarted(format: &str) {
     if format == "csv" {
         assert_eq!(fx.lines("nav.csv").len(), 101);
     } else {
-        assert!(stderr.contains("no footer (its recorder was killed): rewritten with its 50 complete rows"), "{stderr}");
+        assert!(
+            stderr.contains("no footer (its recorder was killed): rewritten with its 50 complete rows"),
+            "{stderr}"
+        );
         assert!(exists(&fx.dir, "records/nav-001.arrow"), "one file per recorder start");
     }
     assert_eq!(fx.lines("cycles.csv").len(), 3);

@@ -10,18 +10,19 @@
 use std::io::Sink as Nowhere;
 use std::path::Path;
 
-use protocol::payloads::{Estimate, MODE_REDUCED, ModeCommand, NavSample, RawSample, TruthSample};
-use recorder::arrow_nav::{ArrowNavWriter, BATCH_ROWS};
+use protocol::payloads::{Estimate, ModeCommand, NavSample, RawSample, TruthSample};
 use recorder::recorder::{Expected, Recorder};
 use recorder::usage::Usage;
-use recorder::{NavRow, RecorderError, Sink};
+use recorder::{RecorderError, Sink};
+use records::NavRow;
+use records::arrow_nav::{ArrowNavWriter, BATCH_ROWS};
 
 /// The Arrow writer of the real record, writing into nothing.
 struct ArrowToNowhere(ArrowNavWriter<Nowhere>);
 
 impl Sink for ArrowToNowhere {
     fn nav(&mut self, row: &NavRow) -> Result<(), RecorderError> {
-        self.0.push(row)
+        Ok(self.0.push(row)?)
     }
     fn cycle(&mut self, _: &Estimate) -> Result<(), RecorderError> {
         Ok(())
@@ -30,13 +31,13 @@ impl Sink for ArrowToNowhere {
         Ok(())
     }
     fn flush(&mut self) -> Result<(), RecorderError> {
-        self.0.flush()
+        Ok(self.0.flush()?)
     }
     fn end_cycle(&mut self) -> Result<(), RecorderError> {
-        self.0.write_waiting()
+        Ok(self.0.write_waiting()?)
     }
     fn finish(&mut self) -> Result<(), RecorderError> {
-        self.0.finish()
+        Ok(self.0.finish()?)
     }
 }
 
@@ -67,11 +68,16 @@ fn feed(r: &mut Recorder<ArrowToNowhere>, seqs: std::ops::Range<u64>) {
             ..NavSample::zeroed()
         };
         r.on_truth(&truth).unwrap();
-        r.on_raw(&raw, ns + 200);
+        r.on_raw(&raw, ns + 200).unwrap();
         r.on_nav(&nav, ns + 300).unwrap();
         if (seq + 1) % CYCLE == 0 {
             let cycle = seq / CYCLE;
-            let e = Estimate { cycle, mode: MODE_REDUCED, t0_s: (cycle * CYCLE) as f64 / RATE_HZ, ..Estimate::zeroed() };
+            let e = Estimate {
+                cycle,
+                mode: model::Mode::Reduced.wire(),
+                t0_s: (cycle * CYCLE) as f64 / RATE_HZ,
+                ..Estimate::zeroed()
+            };
             r.on_estimate(&e).unwrap();
         }
     }

@@ -36,6 +36,13 @@ pub fn save_checkpoint<T: Serialize>(path: &Path, state: &T) -> Result<(), Check
     write_atomic(path, &bytes)
 }
 
+/// [`save_checkpoint`] without the indentation: for large states written often (the estimator's open cycle,
+/// ≈ 40 KB compact), where pretty-printing would double the size and the time.
+pub fn save_checkpoint_compact<T: Serialize>(path: &Path, state: &T) -> Result<(), CheckpointError> {
+    let bytes = serde_json::to_vec(state).expect("checkpoint state serializes");
+    write_atomic(path, &bytes)
+}
+
 /// `Ok(None)` when there is no checkpoint; an unreadable or corrupt one is an error, never ignored.
 pub fn load_checkpoint<T: DeserializeOwned>(path: &Path) -> Result<Option<T>, CheckpointError> {
     match std::fs::read(path) {

@@ -21,7 +21,10 @@ impl Default for LatencyHistogram {
 
 impl LatencyHistogram {
     pub fn new() -> LatencyHistogram {
-        LatencyHistogram { histogram: Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds"), negative: 0 }
+        LatencyHistogram {
+            histogram: Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds"),
+            negative: 0,
+        }
     }
 
     /// Records `now_ns − stamp_ns` (saturating at the upper bound).
@@ -60,8 +63,9 @@ impl LatencyHistogram {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(e),
         };
-        let histogram: Histogram<u64> =
-            Deserializer::new().deserialize(&mut bytes.as_slice()).map_err(|e| std::io::Error::other(format!("{}: {e:?}", path.display())))?;
+        let histogram: Histogram<u64> = Deserializer::new()
+            .deserialize(&mut bytes.as_slice())
+            .map_err(|e| std::io::Error::other(format!("{}: {e:?}", path.display())))?;
         let mut out = LatencyHistogram::new();
         out.histogram.add(&histogram).map_err(|e| std::io::Error::other(format!("{e:?}")))?;
         Ok(Some(out))
@@ -202,6 +206,13 @@ impl HistogramSaver {
         self.stop()
     }
 
+    /// The end of a process's hops: the queued saves first (they write the same files), then each hop's final
+    /// save, synchronously.
+    pub fn finish_hops(self, hops: &[&HopLatency]) -> std::io::Result<()> {
+        self.finish();
+        hops.iter().try_for_each(|hop| hop.histogram.save(&hop.path))
+    }
+
     fn stop(&mut self) -> u64 {
         drop(self.queue.take());
         self.thread.take().map_or(0, |t| t.join().unwrap_or(1))
@@ -224,6 +235,50 @@ impl ImmediateSaves {
 impl Drop for HistogramSaver {
     fn drop(&mut self) {
         self.stop();
+    }
+}
+
+/// One hop's histogram with its file `DIR/latency/HOP.hdr`, through its whole life in a process: loaded at
+/// the start (a restarted process continues its predecessor's histogram), recorded on the data path, queued
+/// for the [`HistogramSaver`] periodically, saved at once where the file must be complete before the process
+/// publishes something (the run's last sample, estimate or command), and saved one last time at the end
+/// ([`HistogramSaver::finish_hops`]).
+pub struct HopLatency {
+    histogram: LatencyHistogram,
+    path: std::path::PathBuf,
+}
+
+impl HopLatency {
+    /// The histogram saved at `path`, or an empty one when there is none.
+    pub fn load(path: std::path::PathBuf) -> std::io::Result<HopLatency> {
+        Ok(HopLatency { histogram: LatencyHistogram::load(&path)?.unwrap_or_default(), path })
+    }
+
+    /// Records `now_ns − stamp_ns` ([`LatencyHistogram::record_since`]).
+    #[inline]
+    pub fn record_since(&mut self, stamp_ns: u64, now_ns: u64) {
+        self.histogram.record_since(stamp_ns, now_ns);
+    }
+
+    pub fn histogram(&self) -> &LatencyHistogram {
+        &self.histogram
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Queues a copy for the saver thread (the periodic save, off the data path).
+    pub fn queue(&self, saver: &HistogramSaver) {
+        saver.save(&self.path, &self.histogram);
+    }
+
+    /// Saves now, on this thread ([`ImmediateSaves::save`]); a failure is logged as `warning: PATH: ERROR`
+    /// for `process`, never returned (a histogram is a measurement, not state).
+    pub fn save_now(&self, saves: &ImmediateSaves, process: &str) {
+        if let Err(error) = saves.save(&self.path, &self.histogram) {
+            crate::log!(process, "warning: {}: {error}", self.path.display());
+        }
     }
 }
 
@@ -256,6 +311,31 @@ mod saver_tests {
         let bad = HistogramSaver::start("test");
         bad.save(&dir.join("missing-dir").join("x.hdr"), &h);
         assert_eq!(bad.finish(), 1, "a failed save is counted");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A hop continues the file it finds, and its final save holds everything recorded, the queued saves
+    /// notwithstanding.
+    #[test]
+    fn a_hop_is_loaded_continued_and_saved_at_the_end() {
+        let dir = std::env::temp_dir().join(format!("selforg-hop-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("hop.hdr");
+        let mut hop = HopLatency::load(path.clone()).unwrap();
+        assert_eq!(hop.histogram().count(), 0, "no file: empty");
+        hop.record_since(0, 1000);
+        let saver = HistogramSaver::start("test");
+        hop.save_now(&saver.immediate(), "test");
+        assert_eq!(LatencyHistogram::load(&path).unwrap().unwrap().count(), 1);
+        saver.finish_hops(&[&hop]).unwrap();
+        let mut hop = HopLatency::load(path.clone()).unwrap();
+        assert_eq!(hop.histogram().count(), 1, "a restart continues the file");
+        hop.record_since(0, 2000);
+        let saver = HistogramSaver::start("test");
+        hop.queue(&saver);
+        hop.record_since(0, 3000);
+        saver.finish_hops(&[&hop]).unwrap();
+        assert_eq!(LatencyHistogram::load(&path).unwrap().unwrap().count(), 3, "the final save is the file");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -6,6 +6,10 @@
 //! scenario or setting: a restart would fail the same way, so the launcher never respawns it). A process
 //! killed by a signal has no code; launchers report it as 128 + the signal number, as shells do.
 //!
+//! Which errors are configuration errors is one rule, [`Exit::for_error`]: an error whose chain holds a
+//! [`ConfigError`] (a bad option or setting the process found itself), a `scenario::ScenarioError` (a bad
+//! scenario file) or a `protocol::BusError::PublisherExists` (a second instance of the process on the prefix).
+//!
 //! # The status file
 //! `DIR/status/NAME.json`, written atomically (temporary file, then rename) once per process instance, at its
 //! first publication since it started:
@@ -23,7 +27,7 @@
 //! output, the compensator's first nav sample).
 //!
 //! [`init`] is called by `main` (it fixes the start stamp and where the file goes); [`first_publication`] at
-//! the first publication. Writing the status never fails the data path: a status that cannot be written is
+//! the first publication, which a process loop reports through [`Publishing`]. Writing the status never fails the data path: a status that cannot be written is
 //! logged and the process goes on (its launcher then reports it as not publishing).
 
 use std::path::{Path, PathBuf};
@@ -63,6 +67,40 @@ impl Exit {
             Self::CONFIG_CODE => Exit::Config,
             _ => Exit::Failure,
         }
+    }
+}
+
+impl Exit {
+    /// The exit code of a process that failed with `error` (see the module docs): [`Exit::Config`] when any
+    /// error of its chain is a configuration error, else [`Exit::Failure`].
+    pub fn for_error(error: &anyhow::Error) -> Exit {
+        let config = error.chain().any(|e| {
+            e.is::<ConfigError>()
+                || e.is::<scenario::ScenarioError>()
+                || matches!(e.downcast_ref::<protocol::BusError>(), Some(protocol::BusError::PublisherExists { .. }))
+        });
+        if config { Exit::Config } else { Exit::Failure }
+    }
+}
+
+/// A configuration error a process finds itself (exit code 2, never respawned): a command-line value clap
+/// cannot check, or a setting a library refused. A bad scenario file (`scenario::ScenarioError`) needs no
+/// wrapping.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// A bad option, said as `--flag value: what is wrong`.
+    #[error("{0}")]
+    Option(String),
+    /// A library's error that is a configuration error here (a bad `[sprt]` table, a bad link name); its
+    /// text and source are the library's.
+    #[error(transparent)]
+    Invalid(Box<dyn std::error::Error + Send + Sync + 'static>),
+}
+
+impl ConfigError {
+    /// `error` as a configuration error ([`ConfigError::Invalid`]), for `map_err`.
+    pub fn invalid(error: impl std::error::Error + Send + Sync + 'static) -> ConfigError {
+        ConfigError::Invalid(Box::new(error))
     }
 }
 
@@ -133,11 +171,49 @@ pub fn first_publication() {
         first_published_mono_ns: monotonic_ns(),
         first_published_utc: crate::log::utc_now(),
     };
-    let written = id.path.parent().map_or(Ok(()), std::fs::create_dir_all).map_err(|source| {
-        crate::CheckpointError::Io { path: id.path.clone(), source }
-    });
+    let written = id
+        .path
+        .parent()
+        .map_or(Ok(()), std::fs::create_dir_all)
+        .map_err(|source| crate::CheckpointError::Io { path: id.path.clone(), source });
     if let Err(e) = written.and_then(|()| crate::save_checkpoint(&id.path, &status)) {
         crate::log::line(&id.process, &format!("warning: cannot write the status file: {e}"));
+    }
+}
+
+/// Whether this instance has published yet. At its first publication it logs
+/// `first sample published since start (pid N)` (launchers and tests time recoveries with that line) and
+/// writes the status file ([`first_publication`]); later publications cost one branch.
+#[derive(Debug)]
+pub struct Publishing {
+    process: &'static str,
+    published: bool,
+}
+
+impl Publishing {
+    /// Nothing published yet by `process` since this instance started.
+    pub fn new(process: &'static str) -> Publishing {
+        Publishing { process, published: false }
+    }
+
+    /// Call after each publication: the first one is logged and written to the status file.
+    #[inline]
+    pub fn published(&mut self) {
+        if !self.published {
+            self.first();
+        }
+    }
+
+    #[cold]
+    fn first(&mut self) {
+        self.published = true;
+        crate::log!(self.process, "first sample published since start (pid {})", std::process::id());
+        first_publication();
+    }
+
+    /// Whether anything has been published since this instance started.
+    pub fn has_published(&self) -> bool {
+        self.published
     }
 }
 
@@ -162,6 +238,26 @@ mod tests {
     }
 
     #[test]
+    fn configuration_errors_exit_2_wherever_they_are_in_the_chain() {
+        let option = anyhow::Error::new(ConfigError::Option("--speed -1: must be finite and >= 0".into()));
+        assert_eq!(Exit::for_error(&option), Exit::Config);
+        assert_eq!(Exit::for_error(&option.context("starting")), Exit::Config);
+        let invalid = anyhow::Error::new(ConfigError::invalid(std::fmt::Error));
+        assert_eq!(Exit::for_error(&invalid), Exit::Config);
+        let scenario = scenario::Scenario::from_file(std::path::Path::new("/nonexistent/scenario.toml"))
+            .expect_err("no such file");
+        assert_eq!(Exit::for_error(&anyhow::Error::new(scenario)), Exit::Config);
+        let second = protocol::BusError::PublisherExists {
+            service: "selforg/raw".into(),
+            process: "sensor-sim".into(),
+            prefix: "p".into(),
+        };
+        assert_eq!(Exit::for_error(&anyhow::Error::new(second)), Exit::Config);
+        let io = std::io::Error::other("disk full");
+        assert_eq!(Exit::for_error(&anyhow::Error::new(io).context("saving")), Exit::Failure);
+    }
+
+    #[test]
     fn status_written_once_and_read_back() {
         let dir = std::env::temp_dir().join(format!("selforg-status-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -175,5 +271,15 @@ mod tests {
         first_publication();
         assert_eq!(read_status(&dir, "probe"), None, "written once per instance");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn publishing_remembers_the_first_publication() {
+        let mut publishing = Publishing::new("probe");
+        assert!(!publishing.has_published());
+        publishing.published();
+        assert!(publishing.has_published());
+        publishing.published();
+        assert!(publishing.has_published());
     }
 }

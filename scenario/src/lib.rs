@@ -57,5 +57,5 @@ pub mod scenario;
 pub use error::{Location, ScenarioError};
 pub use fault::Fault;
 pub use meters::{MeterCondition, MeterFault, MeterFaultKind, MeterSettings, condition_at};
-pub use record::{NavSelection, Record, RecordFormat};
+pub use record::{NavSelection, RawSelection, Record, RecordFormat};
 pub use scenario::{Noise, Run, RunMode, Scenario, Vehicle};

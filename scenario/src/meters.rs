@@ -158,7 +158,8 @@ mod tests {
             factor,
             rate: 0.0,
         };
-        let faults = [fault(MeterFaultKind::Noise, 10.0, Some(20.0), 5.0), fault(MeterFaultKind::Noise, 15.0, None, 2.0)];
+        let faults =
+            [fault(MeterFaultKind::Noise, 10.0, Some(20.0), 5.0), fault(MeterFaultKind::Noise, 15.0, None, 2.0)];
         assert_eq!(condition_at(&faults, MeasurementKind::Velocity, 9.0).noise_factor, 1.0);
         assert_eq!(condition_at(&faults, MeasurementKind::Velocity, 16.0).noise_factor, 10.0);
         assert_eq!(condition_at(&faults, MeasurementKind::Velocity, 20.0).noise_factor, 2.0);

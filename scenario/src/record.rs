@@ -4,6 +4,7 @@
 //! [record]
 //! nav = "all"        # "all" (default), "every:N" (samples with seq % N == 0), or "none"
 //! format = "arrow"   # "arrow" (default: Arrow IPC files, records/nav-NNN.arrow) or "csv" (records/nav.csv)
+//! raw = "none"       # "none" (default) or "all": every raw sample, records/raw-NNN.arrow (what a replay reads)
 //! ```
 //!
 //! The recorder's command line (`--record-nav`, `--record-format`) overrides the table. Statistics, the summary
@@ -23,6 +24,40 @@ pub struct RecordTable {
     pub nav: Option<Spanned<String>>,
     /// The per-sample record's format: "arrow" (default) or "csv".
     pub format: Option<Spanned<String>>,
+    /// The raw record: "none" (default) or "all".
+    pub raw: Option<Spanned<String>>,
+}
+
+/// Whether the recorder writes the raw record (every raw sample received, Arrow IPC `records/raw-NNN.arrow`,
+/// whatever `format` says: the replay's input).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RawSelection {
+    /// No raw record (the default: a day at 100 Hz is ≈ 1 GB).
+    #[default]
+    None,
+    /// Every raw sample.
+    All,
+}
+
+impl FromStr for RawSelection {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<RawSelection, String> {
+        match s {
+            "all" => Ok(RawSelection::All),
+            "none" => Ok(RawSelection::None),
+            other => Err(format!("'{other}': expected \"all\" or \"none\"")),
+        }
+    }
+}
+
+impl fmt::Display for RawSelection {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            RawSelection::All => "all",
+            RawSelection::None => "none",
+        })
+    }
 }
 
 /// Which nav samples get a row in the per-sample record.
@@ -113,6 +148,8 @@ pub struct Record {
     pub nav: NavSelection,
     /// In which format.
     pub format: RecordFormat,
+    /// Whether every raw sample is recorded too.
+    pub raw: RawSelection,
 }
 
 #[cfg(test)]
@@ -132,5 +169,8 @@ mod tests {
         assert_eq!(NavSelection::EveryNth(10).to_string(), "every:10");
         assert_eq!("csv".parse(), Ok(RecordFormat::Csv));
         assert!("parquet".parse::<RecordFormat>().is_err());
+        assert_eq!("all".parse(), Ok(RawSelection::All));
+        assert_eq!(RawSelection::default(), RawSelection::None);
+        assert!("every:2".parse::<RawSelection>().unwrap_err().contains("expected \"all\" or \"none\""));
     }
 }

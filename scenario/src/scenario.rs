@@ -17,42 +17,53 @@
 //! - `[meters]`: gate_sigma > 0; 0 < alpha, beta < 0.5; lambda_noise > 1; 0 < lambda_collapse < 1;
 //!   exclude_sigma_ratio > √lambda_noise; dead_timeout_s > 0; 0 < rejected_fraction_limit ≤ 1;
 //!   probation_cycles an integer ≥ 1; all finite.
-//! - `[record]`: `nav` is "all", "every:N" (N ≥ 1) or "none"; `format` is "arrow" or "csv" (`crate::record`).
+//! - `[record]`: `nav` is "all", "every:N" (N ≥ 1) or "none"; `format` is "arrow" or "csv"; `raw` is "none" or
+//!   "all" (`crate::record`).
 //! - Anywhere: unknown keys and tables are errors; a missing required key is an error.
 
 use crate::error::{Location, ScenarioError};
 use crate::fault::Fault;
 use crate::file::{FaultTable, MeterFaultTable, MetersTable, ScenarioFile};
-use crate::meters::{MeterFault, MeterFaultKind, MeterSettings};
 use crate::locate::{array_entry_name, from_toml_error};
-use model::{ErrorState, PARAM_COUNT, Param};
+use crate::meters::{MeterFault, MeterFaultKind, MeterSettings};
+use model::{ErrorState, Mode, PARAM_COUNT, Param};
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;
 use toml::Spanned;
 
-/// How the estimator's mode is chosen (`[run] mode`).
+/// How the estimator's mode is chosen (`[run] mode`): by the supervisor, or pinned to one [`Mode`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RunMode {
-    /// The supervisor decides (the default).
+    /// The supervisor decides (the default); the estimator starts in full mode.
     #[default]
     Auto,
-    /// Pinned to the full estimator (all eight disturbances, with priors).
-    Full,
-    /// Pinned to the reduced estimator (f3, f4, f5).
-    Reduced,
+    /// Pinned: `full` (all eight disturbances, with priors) or `reduced` (f3, f4, f5).
+    Fixed(Mode),
 }
 
 impl RunMode {
-    pub const ALL: [RunMode; 3] = [RunMode::Auto, RunMode::Full, RunMode::Reduced];
+    pub const ALL: [RunMode; 3] = [RunMode::Auto, RunMode::Fixed(Mode::Full), RunMode::Fixed(Mode::Reduced)];
 
     /// The name used in the file: "auto", "full" or "reduced".
     pub fn name(self) -> &'static str {
         match self {
             RunMode::Auto => "auto",
-            RunMode::Full => "full",
-            RunMode::Reduced => "reduced",
+            RunMode::Fixed(mode) => mode.name(),
         }
+    }
+
+    /// The pinned mode, if any.
+    pub fn fixed(self) -> Option<Mode> {
+        match self {
+            RunMode::Auto => None,
+            RunMode::Fixed(mode) => Some(mode),
+        }
+    }
+
+    /// The mode the estimator starts in: the pinned one, else full.
+    pub fn initial(self) -> Mode {
+        self.fixed().unwrap_or(Mode::Full)
     }
 }
 
@@ -349,51 +360,56 @@ impl Checker<'_> {
         if let Some(v) = &table.format {
             record.format = v.get_ref().parse().map_err(|rule: String| self.invalid("[record]", "format", v, &rule))?;
         }
+        if let Some(v) = &table.raw {
+            record.raw = v.get_ref().parse().map_err(|rule: String| self.invalid("[record]", "raw", v, &rule))?;
+        }
         Ok(record)
     }
 
-    fn meter_fault(&self, table: &str, spanned: &Spanned<MeterFaultTable>, run: &Run) -> Result<MeterFault, ScenarioError> {
+    fn meter_fault(
+        &self,
+        table: &str,
+        spanned: &Spanned<MeterFaultTable>,
+        run: &Run,
+    ) -> Result<MeterFault, ScenarioError> {
         let raw = spanned.get_ref();
-        let meter: model::MeasurementKind = raw
-            .meter
-            .get_ref()
-            .parse()
-            .map_err(|_| self.invalid(table, "meter", &raw.meter, "must be \"velocity\", \"angle\" or \"position\""))?;
-        let kind = MeterFaultKind::ALL
-            .into_iter()
-            .find(|k| k.name() == raw.kind.get_ref())
-            .ok_or_else(|| self.invalid(table, "kind", &raw.kind, "must be \"dead\", \"stuck\", \"noise\" or \"outliers\""))?;
+        let meter: model::MeasurementKind =
+            raw.meter.get_ref().parse().map_err(|_| {
+                self.invalid(table, "meter", &raw.meter, "must be \"velocity\", \"angle\" or \"position\"")
+            })?;
+        let kind = MeterFaultKind::ALL.into_iter().find(|k| k.name() == raw.kind.get_ref()).ok_or_else(|| {
+            self.invalid(table, "kind", &raw.kind, "must be \"dead\", \"stuck\", \"noise\" or \"outliers\"")
+        })?;
         let at = &raw.at_s;
-        let at_s = self.check(
-            table,
-            "at_s",
-            at,
-            (0.0..=run.duration_s).contains(at.get_ref()),
-            &format!("must be within [0, duration_s = {}]", run.duration_s),
-        )?;
-        let until_s = match &raw.until_s {
-            Some(u) => Some(self.check(
-                table,
-                "until_s",
-                u,
-                *u.get_ref() > at_s && u.get_ref().is_finite(),
-                &format!("must be finite and > at_s = {at_s}"),
-            )?),
-            None => None,
-        };
+        let at_s = self.start_s(table, at, run)?;
+        let until_s = self.until_s(table, raw.until_s.as_ref(), at_s)?;
         let needs_factor = matches!(kind, MeterFaultKind::Noise | MeterFaultKind::Outliers);
         let factor = match (&raw.factor, needs_factor) {
             (Some(f), true) => self.positive(table, "factor", f)?,
             (Some(f), false) => {
-                return Err(self.invalid(table, "factor", f, &format!("has no meaning for kind \"{}\" (only noise and outliers)", kind.name())));
+                return Err(self.invalid(
+                    table,
+                    "factor",
+                    f,
+                    &format!("has no meaning for kind \"{}\" (only noise and outliers)", kind.name()),
+                ));
             }
-            (None, true) => return Err(self.missing(table, &format!("factor (required for kind \"{}\")", kind.name()), spanned)),
+            (None, true) => {
+                return Err(self.missing(table, &format!("factor (required for kind \"{}\")", kind.name()), spanned));
+            }
             (None, false) => 1.0,
         };
         let rate = match (&raw.rate, kind == MeterFaultKind::Outliers) {
-            (Some(r), true) => self.check(table, "rate", r, *r.get_ref() > 0.0 && *r.get_ref() <= 1.0, "must be in (0, 1]")?,
+            (Some(r), true) => {
+                self.check(table, "rate", r, *r.get_ref() > 0.0 && *r.get_ref() <= 1.0, "must be in (0, 1]")?
+            }
             (Some(r), false) => {
-                return Err(self.invalid(table, "rate", r, &format!("has no meaning for kind \"{}\" (only outliers)", kind.name())));
+                return Err(self.invalid(
+                    table,
+                    "rate",
+                    r,
+                    &format!("has no meaning for kind \"{}\" (only outliers)", kind.name()),
+                ));
             }
             (None, true) => return Err(self.missing(table, "rate (required for kind \"outliers\")", spanned)),
             (None, false) => 0.0,
@@ -414,11 +430,29 @@ impl Checker<'_> {
         get("alpha", &raw.alpha, &|v| v > 0.0 && v < 0.5, "must be in (0, 0.5)", &mut m.alpha)?;
         get("beta", &raw.beta, &|v| v > 0.0 && v < 0.5, "must be in (0, 0.5)", &mut m.beta)?;
         get("lambda_noise", &raw.lambda_noise, &|v| v > 1.0, "must be > 1 and finite (H1: λ·σ²)", &mut m.lambda_noise)?;
-        get("lambda_collapse", &raw.lambda_collapse, &|v| v > 0.0 && v < 1.0, "must be in (0, 1) (H1: λ·σ²)", &mut m.lambda_collapse)?;
+        get(
+            "lambda_collapse",
+            &raw.lambda_collapse,
+            &|v| v > 0.0 && v < 1.0,
+            "must be in (0, 1) (H1: λ·σ²)",
+            &mut m.lambda_collapse,
+        )?;
         get("dead_timeout_s", &raw.dead_timeout_s, &|v| v > 0.0, "must be > 0 and finite", &mut m.dead_timeout_s)?;
-        get("rejected_fraction_limit", &raw.rejected_fraction_limit, &|v| v > 0.0 && v <= 1.0, "must be in (0, 1]", &mut m.rejected_fraction_limit)?;
+        get(
+            "rejected_fraction_limit",
+            &raw.rejected_fraction_limit,
+            &|v| v > 0.0 && v <= 1.0,
+            "must be in (0, 1]",
+            &mut m.rejected_fraction_limit,
+        )?;
         let lambda = m.lambda_noise;
-        get("exclude_sigma_ratio", &raw.exclude_sigma_ratio, &|v| v > lambda.sqrt(), &format!("must be finite and > √lambda_noise = {}", lambda.sqrt()), &mut m.exclude_sigma_ratio)?;
+        get(
+            "exclude_sigma_ratio",
+            &raw.exclude_sigma_ratio,
+            &|v| v > lambda.sqrt(),
+            &format!("must be finite and > √lambda_noise = {}", lambda.sqrt()),
+            &mut m.exclude_sigma_ratio,
+        )?;
         if let Some(p) = &raw.probation_cycles {
             let v = *p.get_ref();
             if !(1..=255).contains(&v) {
@@ -518,15 +552,35 @@ impl Checker<'_> {
         }
     }
 
-    fn fault(&self, table: &str, raw: &FaultTable, run: &Run) -> Result<Fault, ScenarioError> {
-        let at = &raw.at_s;
-        let at_s = self.check(
+    /// A fault's `at_s`: within [0, duration_s].
+    fn start_s(&self, table: &str, at: &Spanned<f64>, run: &Run) -> Result<f64, ScenarioError> {
+        self.check(
             table,
             "at_s",
             at,
             (0.0..=run.duration_s).contains(at.get_ref()),
             &format!("must be within [0, duration_s = {}]", run.duration_s),
-        )?;
+        )
+    }
+
+    /// A fault's optional `until_s`: finite and after its `at_s`.
+    fn until_s(&self, table: &str, until: Option<&Spanned<f64>>, at_s: f64) -> Result<Option<f64>, ScenarioError> {
+        until
+            .map(|u| {
+                self.check(
+                    table,
+                    "until_s",
+                    u,
+                    *u.get_ref() > at_s && u.get_ref().is_finite(),
+                    &format!("must be finite and > at_s = {at_s}"),
+                )
+            })
+            .transpose()
+    }
+
+    fn fault(&self, table: &str, raw: &FaultTable, run: &Run) -> Result<Fault, ScenarioError> {
+        let at = &raw.at_s;
+        let at_s = self.start_s(table, at, run)?;
         let param: Param = raw.param.get_ref().parse().map_err(|_| {
             self.invalid(table, "param", &raw.param, &format!("unknown parameter (expected {})", param_names()))
         })?;
@@ -540,16 +594,7 @@ impl Checker<'_> {
         }
         let step = raw.step.as_ref().map_or(Ok(0.0), |s| self.finite(table, "step", s))?;
         let ramp_per_s = raw.ramp_per_s.as_ref().map_or(Ok(0.0), |r| self.finite(table, "ramp_per_s", r))?;
-        let until_s = match &raw.until_s {
-            Some(u) => Some(self.check(
-                table,
-                "until_s",
-                u,
-                *u.get_ref() > at_s && u.get_ref().is_finite(),
-                &format!("must be finite and > at_s = {at_s}"),
-            )?),
-            None => None,
-        };
+        let until_s = self.until_s(table, raw.until_s.as_ref(), at_s)?;
         Ok(Fault { at_s, param, step, ramp_per_s, until_s })
     }
 }

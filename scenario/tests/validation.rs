@@ -1,6 +1,7 @@
 //! One test per validation rule: each bad value must be rejected with one line that names the file, the line
 //! and column, the table, the key and the value.
 
+use model::Mode;
 use model::Param;
 use scenario::{RunMode, Scenario, ScenarioError};
 
@@ -178,7 +179,9 @@ fn cycle_must_be_positive_and_within_the_run() {
 
 #[test]
 fn mode_must_be_auto_full_or_reduced() {
-    for (name, mode) in [("auto", RunMode::Auto), ("full", RunMode::Full), ("reduced", RunMode::Reduced)] {
+    for (name, mode) in
+        [("auto", RunMode::Auto), ("full", RunMode::Fixed(Mode::Full)), ("reduced", RunMode::Fixed(Mode::Reduced))]
+    {
         let s = Scenario::from_str(&with("seed = 3", &format!("seed = 3\nmode = \"{name}\"")), ORIGIN).unwrap();
         assert_eq!(s.run().mode, mode);
     }

@@ -5,29 +5,18 @@
 
 use crate::simulate::{SimSample, Simulator};
 use model::Param;
+use records::arrow_raw::RAW_COLUMNS;
 use std::io::{self, Write};
+
+/// Index of `sigma_position_m` in [`RAW_COLUMNS`]: the last column the dump shares with the raw record.
+const RAW_COLUMNS_SIGMA_POSITION: usize = 10;
 
 /// The header row: seq, t_s, INS, meter, σ, true error, true f1..f8 (SI names), vehicle, then the meter bits:
 /// `meters_present` (bit k: meter k has a reading) and `outliers` (bit k: meter k's reading carries an outlier).
 pub fn header() -> String {
-    let mut columns: Vec<String> = [
-        "seq",
-        "t_s",
-        "ins_velocity_mps",
-        "ins_angle_rad",
-        "ins_position_m",
-        "meter_velocity_mps",
-        "meter_angle_rad",
-        "meter_position_m",
-        "sigma_velocity_mps",
-        "sigma_angle_rad",
-        "sigma_position_m",
-        "true_velocity_error_mps",
-        "true_tilt_rad",
-        "true_position_error_m",
-    ]
-    .map(String::from)
-    .into();
+    // The raw sample's columns as the raw record names them, `seq` … `sigma_position_m`.
+    let mut columns: Vec<String> = RAW_COLUMNS[..=RAW_COLUMNS_SIGMA_POSITION].iter().map(|c| c.to_string()).collect();
+    columns.extend(["true_velocity_error_mps", "true_tilt_rad", "true_position_error_m"].map(String::from));
     columns.extend(Param::ALL.iter().map(|p| format!("true_{}", p.name())));
     columns.extend(["vehicle_velocity_mps", "vehicle_angle_rad", "vehicle_position_m"].map(String::from));
     columns.extend(["meters_present", "outliers"].map(String::from));

@@ -111,32 +111,12 @@ mod tests {
     use super::*;
     use model::closed_form_state;
 
-    const NO_FAULT: &str = r#"
-[run]
-duration_s = 20000
-rate_hz = 1
-cycle_s = 1000
-seed = 1
-[noise]
-velocity_mps = 0.05
-angle_rad = 2.4e-5
-position_m = 30
-[truth]
-f1 = 2e-4
-f2 = 4.8e-8
-f3 = 0.2
-f4 = 5e-5
-f5 = 50
-[prior]
-f1 = 1
-f2 = 1
-f3 = 1
-f4 = 1
-f5 = 1
-f6 = 1
-f7 = 1
-f8 = 1
-"#;
+    /// 20 000 s at 1 Hz, constant biases, no fault.
+    static NO_FAULT: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
+        let run = "[run]\nduration_s = 20000\nrate_hz = 1\ncycle_s = 1000\nseed = 1\n";
+        let truth = "[truth]\nf1 = 2e-4\nf2 = 4.8e-8\nf3 = 0.2\nf4 = 5e-5\nf5 = 50\n";
+        format!("{run}{truth}{}", crate::simulate::TEST_NOISE_AND_PRIOR)
+    });
 
     fn close(a: f64, b: f64, scale: f64) -> bool {
         (a - b).abs() <= 1e-9 * scale
@@ -144,7 +124,7 @@ f8 = 1
 
     #[test]
     fn one_long_interval_matches_the_closed_form() {
-        let s = Scenario::from_str(NO_FAULT, "test").unwrap();
+        let s = Scenario::from_str(&NO_FAULT, "test").unwrap();
         let x0 = s.initial_state();
         let got = propagate(&s, &[], &x0, 0.0, 20_000.0);
         let want = closed_form_state(20_000.0, 2e-4, 4.8e-8, &x0);
@@ -157,7 +137,7 @@ f8 = 1
     fn a_ramp_in_gyro_drift_is_integrated_exactly_enough() {
         // ε(t) = ε0 + r·t has no closed form in `model`, but by linearity its effect is the integral of the
         // closed-form response to a drift step: compare with a 0.1 s-step integration instead.
-        let text = format!("{NO_FAULT}\n[[fault]]\nat_s = 0\nparam = \"f2\"\nramp_per_s = 1e-12\n");
+        let text = format!("{}\n[[fault]]\nat_s = 0\nparam = \"f2\"\nramp_per_s = 1e-12\n", *NO_FAULT);
         let s = Scenario::from_str(&text, "test").unwrap();
         let x0 = s.initial_state();
         let coarse = propagate(&s, &s.breakpoints_s(), &x0, 0.0, 5000.0);

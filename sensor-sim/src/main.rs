@@ -1,37 +1,38 @@
-//! `sensor-sim`: publishes a scenario's samples (`run`), validates a scenario (`check`) or writes its
-//! simulated samples as CSV (`dump`). Errors are one line on stderr; the exit code says what kind
+//! `sensor-sim`: publishes a scenario's samples (`run`) or a recorded raw stream (`replay`, `replay.rs`),
+//! validates a scenario (`check`) or writes its simulated samples as CSV (`dump`). Errors are one line on stderr; the exit code says what kind
 //! (`runtime::status::Exit`: 2 for a bad option or scenario and for a second sensor-sim, 1 otherwise).
 
 use anyhow::Context;
-use clap::{Parser, Subcommand};
+use clap::Parser;
+use runtime::status::ConfigError;
 use scenario::Scenario;
 use sensor_sim::Simulator;
 use std::path::PathBuf;
-use runtime::status::Exit;
 use std::process::ExitCode;
+
+mod replay;
 
 #[derive(Parser)]
 #[command(name = "sensor-sim", about = "Simulated INS and external meters for a scenario")]
-struct Cli {
-    #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Subcommand)]
-enum Command {
+enum Cli {
     /// Publish the scenario's samples on `raw` and `truth` (the pipeline's source).
     Run {
         #[command(flatten)]
         common: runtime::ProcessArgs,
-        /// Raw subscribers to wait for before publishing (estimator, compensator, recorder).
-        #[arg(long, default_value_t = 3)]
-        wait_subscribers: usize,
-        /// Seconds to wait for them before publishing anyway.
-        #[arg(long, default_value_t = 30.0)]
-        wait_timeout_s: f64,
-        /// Override the scenario's [run] speed (simulated s per wall s; 0 = as fast as possible).
-        #[arg(long)]
-        speed: Option<f64>,
+        #[command(flatten)]
+        publishing: Publishing,
+    },
+    /// Publish a recorded raw stream (records/raw-NNN.arrow of a run with [record] raw = "all") on `raw`,
+    /// without truth: the pipeline's source in a replay (pipelines/replay.toml).
+    Replay {
+        #[command(flatten)]
+        common: runtime::ProcessArgs,
+        /// The raw record: raw-NNN.arrow files or directories holding them (e.g. DIR/records of the original
+        /// run), replayed in this order.
+        #[arg(long, num_args = 1.., required = true, env = "SELFORG_REPLAY_RECORD", value_delimiter = ':')]
+        record: Vec<PathBuf>,
+        #[command(flatten)]
+        publishing: Publishing,
     },
     /// Validate a scenario file and print a one-line summary.
     Check {
@@ -51,63 +52,88 @@ enum Command {
     },
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {
-        Command::Run { common, wait_subscribers, wait_timeout_s, speed } => {
-            runtime::status::init(&common.run_dir, "sensor-sim");
-            let scenario = Scenario::from_file(&common.scenario)?;
-            if let Some(s) = speed
-                && !(s.is_finite() && s >= 0.0)
-            {
-                return Err(anyhow::Error::new(BadOption(format!("--speed {s}: must be finite and >= 0"))));
+/// How `run` and `replay` start publishing and how fast they go.
+#[derive(clap::Args)]
+struct Publishing {
+    /// Raw subscribers to wait for before publishing (estimator, compensator, recorder).
+    #[arg(long, default_value_t = 3)]
+    wait_subscribers: usize,
+    /// Seconds to wait for them before publishing anyway.
+    #[arg(long, default_value_t = 30.0)]
+    wait_timeout_s: f64,
+    /// Override the scenario's [run] speed (simulated s per wall s; 0 = as fast as possible).
+    #[arg(long)]
+    speed: Option<f64>,
+}
+
+impl Publishing {
+    fn wait_timeout(&self) -> std::time::Duration {
+        std::time::Duration::from_secs_f64(self.wait_timeout_s.max(0.0))
+    }
+
+    /// `--speed`, which must be finite and >= 0 when given.
+    fn speed(&self) -> Result<Option<f64>, ConfigError> {
+        match self.speed {
+            Some(s) if !(s.is_finite() && s >= 0.0) => {
+                Err(ConfigError::Option(format!("--speed {s}: must be finite and >= 0")))
             }
-            let options = sensor_sim::publish::PublishOptions {
-                wait_subscribers,
-                wait_timeout: std::time::Duration::from_secs_f64(wait_timeout_s.max(0.0)),
-                speed,
-            };
-            let bus = protocol::BusConfig::new(common.prefix.clone()).with_busy_poll(common.busy_poll);
-            sensor_sim::publish::run(&scenario, bus, &runtime::RunDir::new(&common.run_dir), &options)?;
-        }
-        Command::Check { scenario } => {
-            let scenario = Scenario::from_file(&scenario)?;
-            println!("{}", sensor_sim::check::summary(&scenario));
-        }
-        Command::Dump { scenario, out, start_seq } => {
-            let scenario = Scenario::from_file(&scenario)?;
-            let file = std::fs::File::create(&out).with_context(|| format!("cannot create {}", out.display()))?;
-            let mut writer = std::io::BufWriter::new(file);
-            let mut sim = Simulator::resume_at(&scenario, start_seq);
-            let rows = sensor_sim::csv::write_csv(&mut sim, &mut writer)
-                .with_context(|| format!("cannot write {}", out.display()))?;
-            eprintln!("{}: {rows} samples written to {}", scenario.origin(), out.display());
+            speed => Ok(speed),
         }
     }
+}
+
+/// Exit codes (`runtime::status::Exit::for_error`): 2 for a bad option, scenario or record and for a second
+/// sensor-sim on the prefix (a launcher does not respawn them), 1 for any other failure.
+fn main() -> ExitCode {
+    match Cli::parse() {
+        Cli::Run { common, publishing } => runtime::entry::run("sensor-sim", &common, || {
+            let scenario = common.load_scenario()?;
+            let options = sensor_sim::publish::PublishOptions {
+                wait_subscribers: publishing.wait_subscribers,
+                wait_timeout: publishing.wait_timeout(),
+                speed: publishing.speed()?,
+            };
+            sensor_sim::publish::run(&scenario, common.bus(), &common.run_directory(), &options)
+        }),
+        Cli::Replay { common, record, publishing } => {
+            // Its status and heartbeat are the replay's; its error line is sensor-sim's.
+            runtime::entry::start(replay::PROCESS, &common.run_dir);
+            runtime::entry::finish("sensor-sim", replay(&common, record, &publishing))
+        }
+        Cli::Check { scenario } => runtime::entry::finish("sensor-sim", check(&scenario)),
+        Cli::Dump { scenario, out, start_seq } => {
+            runtime::entry::finish("sensor-sim", dump(&scenario, &out, start_seq))
+        }
+    }
+}
+
+fn replay(common: &runtime::ProcessArgs, records: Vec<PathBuf>, publishing: &Publishing) -> anyhow::Result<()> {
+    let scenario = common.load_scenario()?;
+    let options = replay::ReplayOptions {
+        records,
+        wait_subscribers: publishing.wait_subscribers,
+        wait_timeout: publishing.wait_timeout(),
+        speed: publishing.speed()?,
+    };
+    replay::run(&scenario, common.bus(), &common.run_directory(), &options).map_err(|e| {
+        // A record that does not fit the scenario: nothing was published, a restart would fail again.
+        if e.chain().any(|c| c.is::<replay::ReplayError>()) { ConfigError::Invalid(e.into()).into() } else { e }
+    })
+}
+
+fn check(scenario: &std::path::Path) -> anyhow::Result<()> {
+    let scenario = Scenario::from_file(scenario)?;
+    println!("{}", sensor_sim::check::summary(&scenario));
     Ok(())
 }
 
-/// A command-line value clap cannot check.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-struct BadOption(String);
-
-/// Configuration errors (a bad scenario or option, a second sensor-sim on the prefix) exit with
-/// `Exit::Config`, so a launcher does not respawn them; everything else is `Exit::Failure`.
-fn exit_of(err: &anyhow::Error) -> Exit {
-    let config = err.chain().any(|e| {
-        e.is::<scenario::ScenarioError>()
-            || e.is::<BadOption>()
-            || matches!(e.downcast_ref::<protocol::BusError>(), Some(protocol::BusError::PublisherExists { .. }))
-    });
-    if config { Exit::Config } else { Exit::Failure }
-}
-
-fn main() -> ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => Exit::Ok.into(),
-        Err(err) => {
-            eprintln!("sensor-sim: {err:#}");
-            exit_of(&err).into()
-        }
-    }
+fn dump(scenario: &std::path::Path, out: &std::path::Path, start_seq: u64) -> anyhow::Result<()> {
+    let scenario = Scenario::from_file(scenario)?;
+    let file = std::fs::File::create(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut writer = std::io::BufWriter::new(file);
+    let mut sim = Simulator::resume_at(&scenario, start_seq);
+    let rows =
+        sensor_sim::csv::write_csv(&mut sim, &mut writer).with_context(|| format!("cannot write {}", out.display()))?;
+    eprintln!("{}: {rows} samples written to {}", scenario.origin(), out.display());
+    Ok(())
 }

@@ -142,7 +142,9 @@ impl Simulator {
             }
             let reading_seq = match condition.stuck_since_s {
                 // The last sample before the fault started (the first sample when it starts at 0).
-                Some(since_s) => ((since_s * self.scenario.run().rate_hz * (1.0 - 1e-12)).ceil() as u64).saturating_sub(1).min(seq),
+                Some(since_s) => {
+                    ((since_s * self.scenario.run().rate_hz * (1.0 - 1e-12)).ceil() as u64).saturating_sub(1).min(seq)
+                }
                 None => seq,
             };
             let (value, hit) = self.reading(kind, reading_seq);
@@ -170,7 +172,8 @@ impl Simulator {
     fn reading(&self, kind: MeasurementKind, seq: u64) -> (f64, bool) {
         let k = kind.index();
         let t_s = self.scenario.sample_time_s(seq);
-        let bias = self.scenario.true_params_at(t_s)[[Param::VelocityMeterBias, Param::AngleMeterBias, Param::PositionMeterBias][k].index()];
+        let bias = self.scenario.true_params_at(t_s)
+            [[Param::VelocityMeterBias, Param::AngleMeterBias, Param::PositionMeterBias][k].index()];
         let velocity_mps = self.scenario.vehicle().velocity_mps;
         let position_m = velocity_mps * t_s;
         let vehicle = [velocity_mps, position_m / EARTH_RADIUS_M, position_m][k];
@@ -207,25 +210,14 @@ impl Iterator for Simulator {
     }
 }
 
+/// The `[noise]` and `[prior]` tables of this crate's unit-test scenarios (the default meters' noise, a unit
+/// prior on every parameter); each test adds its `[run]` and `[truth]`.
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    const TEXT: &str = r#"
-[run]
-duration_s = 100
-rate_hz = 2
-cycle_s = 50
-seed = 9
+pub(crate) const TEST_NOISE_AND_PRIOR: &str = r#"
 [noise]
 velocity_mps = 0.05
 angle_rad = 2.4e-5
 position_m = 30
-[truth]
-f3 = 0.2
-f6 = 0.02
-f7 = 1e-5
-f8 = 10
 [prior]
 f1 = 1
 f2 = 1
@@ -235,13 +227,22 @@ f5 = 1
 f6 = 1
 f7 = 1
 f8 = 1
-[vehicle]
-velocity_mps = 10
 "#;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 100 s at 2 Hz, constant biases and a moving vehicle.
+    static TEXT: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
+        let run = "[run]\nduration_s = 100\nrate_hz = 2\ncycle_s = 50\nseed = 9\n";
+        let truth = "[truth]\nf3 = 0.2\nf6 = 0.02\nf7 = 1e-5\nf8 = 10\n[vehicle]\nvelocity_mps = 10\n";
+        format!("{run}{truth}{TEST_NOISE_AND_PRIOR}")
+    });
 
     #[test]
     fn run_has_duration_times_rate_samples_all_before_the_end() {
-        let s = Scenario::from_str(TEXT, "test").unwrap();
+        let s = Scenario::from_str(&TEXT, "test").unwrap();
         let samples: Vec<SimSample> = Simulator::new(&s).collect();
         assert_eq!(samples.len(), 200);
         assert_eq!(samples[0].t_s, 0.0);
@@ -251,7 +252,7 @@ velocity_mps = 10
 
     #[test]
     fn first_sample_is_truth_plus_errors() {
-        let s = Scenario::from_str(TEXT, "test").unwrap();
+        let s = Scenario::from_str(&TEXT, "test").unwrap();
         let first = Simulator::new(&s).next_sample().unwrap();
         assert_eq!(first.truth_error, ErrorState { velocity_mps: 0.2, tilt_rad: 0.0, position_m: 0.0 });
         assert_eq!(first.vehicle, [10.0, 0.0, 0.0]);
@@ -265,7 +266,7 @@ velocity_mps = 10
 
     #[test]
     fn resume_past_the_end_is_finished() {
-        let s = Scenario::from_str(TEXT, "test").unwrap();
+        let s = Scenario::from_str(&TEXT, "test").unwrap();
         assert!(Simulator::resume_at(&s, 200).next_sample().is_none());
         assert!(Simulator::resume_at(&s, 5000).next_sample().is_none());
         assert_eq!(Simulator::resume_at(&s, 199).next_sample().unwrap().seq, 199);
@@ -277,12 +278,13 @@ velocity_mps = 10
     #[test]
     fn meter_faults_act_on_the_readings_only() {
         let text = format!(
-            "{TEXT}[[meter_fault]]\nmeter = \"angle\"\nkind = \"dead\"\nat_s = 10\nuntil_s = 20\n\
+            "{}[[meter_fault]]\nmeter = \"angle\"\nkind = \"dead\"\nat_s = 10\nuntil_s = 20\n\
              [[meter_fault]]\nmeter = \"position\"\nkind = \"stuck\"\nat_s = 30.25\n\
-             [[meter_fault]]\nmeter = \"velocity\"\nkind = \"outliers\"\nat_s = 0\nfactor = 20\nrate = 0.25\n"
+             [[meter_fault]]\nmeter = \"velocity\"\nkind = \"outliers\"\nat_s = 0\nfactor = 20\nrate = 0.25\n",
+            *TEXT
         );
         let s = Scenario::from_str(&text, "test").unwrap();
-        let healthy: Vec<SimSample> = Simulator::new(&Scenario::from_str(TEXT, "test").unwrap()).collect();
+        let healthy: Vec<SimSample> = Simulator::new(&Scenario::from_str(&TEXT, "test").unwrap()).collect();
         let faulty: Vec<SimSample> = Simulator::new(&s).collect();
         for (h, f) in healthy.iter().zip(&faulty) {
             assert_eq!(h.ins, f.ins);

@@ -28,7 +28,6 @@ use std::collections::BTreeMap;
 use model::{Param, ParamParseError};
 use serde::{Deserialize, Serialize};
 
-use crate::param_serde;
 use crate::sprt::{Form, InvalidValue, Separation, SprtSpec};
 
 pub const DEFAULT_ALPHA: f64 = 1e-3;
@@ -47,7 +46,7 @@ pub struct SprtConfig {
     #[serde(default = "default_beta")]
     pub beta: f64,
     /// The parameters with a test, by SI name or alias.
-    #[serde(default = "default_monitored", with = "param_serde::list")]
+    #[serde(default = "default_monitored")]
     pub monitored: Vec<Param>,
     /// d in SI for some monitored parameters, keyed by SI name or alias; the others use `d_sigma`.
     #[serde(default)]

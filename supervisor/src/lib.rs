@@ -7,15 +7,13 @@
 //! - [`wald`]: Wald's OC and ASN approximations for that test.
 //! - [`oc`]: the test alone on simulated normal sequences, empirical OC/ASN next to Wald's (`supervisor oc`).
 //! - [`config`]: the scenario's `[sprt]` table with defaults and validation.
-//! - [`policy`]: per-parameter tests and the full ↔ reduced mode policy as a pure state machine, and the
-//!   decision-log entry.
-//! - [`param_serde`]: serde for `model::Param` by SI name (aliases f1..f8 accepted on input).
+//! - [`policy`]: per-parameter tests and the full ↔ reduced mode policy as a pure state machine; its output is
+//!   the decision-log entry of crate `records` ([`DecisionRecord`]).
 //! - [`process`]: `supervisor run`: subscribes `estimate`, runs the policy, publishes `mode`, checkpoints and
 //!   writes the decision log.
 
 pub mod config;
 pub mod oc;
-pub mod param_serde;
 pub mod policy;
 pub mod process;
 pub mod sprt;

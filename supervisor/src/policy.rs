@@ -1,5 +1,5 @@
 //! The mode policy: per-parameter sequential tests and the full ↔ reduced switching rule, as a pure state
-//! machine (one cycle's result in, one [`DecisionRecord`] out, no IPC). Seed, "Full and reduced algorithm";
+//! machine (one cycle's result in, one [`DecisionRecord`] (crate `records`, the decision log's format) out, no IPC). Seed, "Full and reduced algorithm";
 //! `model.md`, "Closing the loop".
 //!
 //! # reduced → full
@@ -39,34 +39,17 @@
 //! command). A mode change that was not commanded (an estimator restarted in its default mode) is followed, with
 //! fresh tests.
 
+pub use model::Mode;
 use model::{Param, ParamSet};
+pub use records::{Decision, DecisionRecord};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{ConfigError, SprtConfig};
-use crate::param_serde;
 use crate::sprt::{Sprt, Verdict};
-
-/// The estimator's form.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Mode {
-    Full,
-    Reduced,
-}
-
-impl std::fmt::Display for Mode {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Mode::Full => "full",
-            Mode::Reduced => "reduced",
-        })
-    }
-}
 
 /// One parameter's estimate f̃ (relative to the cycle's compensation) and its σ, both SI.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ParamEstimate {
-    #[serde(with = "param_serde::one")]
     pub param: Param,
     pub estimate: f64,
     pub sigma: f64,
@@ -80,36 +63,6 @@ pub struct CycleResult {
     pub mode: Mode,
     /// At least the monitored parameters (reduced) or the dropped ones (full); others are ignored.
     pub estimates: Vec<ParamEstimate>,
-}
-
-/// What the policy decided for one cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Decision {
-    Stay,
-    SwitchToFull,
-    SwitchToReduced,
-}
-
-/// One decision-log entry. For a test in reduced mode `statistic` is Λ of the reported side and the thresholds
-/// are ln B, ln A; for the full → reduced check `statistic` is f̃/σ of the parameter farthest from zero and the
-/// thresholds are −k, +k.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DecisionRecord {
-    pub cycle: u64,
-    pub mode_used: Mode,
-    pub decision: Decision,
-    /// The mode the estimator should use from its next cycle boundary.
-    pub command: Mode,
-    /// With a command to go full: drop the prior carried from earlier full cycles (set on the switch record and on
-    /// the records that repeat the command while it is pending).
-    pub forget_carried_prior: bool,
-    #[serde(with = "param_serde::option")]
-    pub parameter: Option<Param>,
-    pub statistic: Option<f64>,
-    pub lower_threshold: Option<f64>,
-    pub upper_threshold: Option<f64>,
-    pub reason: String,
 }
 
 /// A cycle result the policy cannot use; its state is unchanged.
@@ -126,7 +79,6 @@ pub enum PolicyError {
 /// A monitored parameter's test.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MonitoredTest {
-    #[serde(with = "param_serde::one")]
     pub param: Param,
     pub sprt: Sprt,
 }
@@ -143,7 +95,6 @@ struct Command {
 pub struct Policy {
     config: SprtConfig,
     /// Parameters the full form estimates and the reduced form drops.
-    #[serde(with = "param_serde::list")]
     dropped: Vec<Param>,
     tests: Vec<MonitoredTest>,
     /// The mode in effect (as last echoed, or assumed at start).
@@ -208,7 +159,11 @@ impl Policy {
     /// As [`Policy::step`] for an estimator re-formed around fewer meters: the parameters in `not_estimable`
     /// (left out because the meters in use cannot determine them) are neither required nor tested — the
     /// monitored set follows the active set; their tests keep their state for when they return.
-    pub fn step_reformed(&mut self, result: &CycleResult, not_estimable: ParamSet) -> Result<DecisionRecord, PolicyError> {
+    pub fn step_reformed(
+        &mut self,
+        result: &CycleResult,
+        not_estimable: ParamSet,
+    ) -> Result<DecisionRecord, PolicyError> {
         if let Some(last) = self.last_cycle.filter(|&last| result.cycle <= last) {
             return Err(PolicyError::Stale { cycle: result.cycle, last });
         }
@@ -443,7 +398,11 @@ mod reformed_tests {
         let f5 = ParamSet::EMPTY.with(Param::InitialPosition);
         let record = policy.step_reformed(&without_f5, f5).unwrap();
         assert_eq!(record.decision, Decision::Stay);
-        let shifted = CycleResult { cycle: 1, estimates: vec![est(Param::InitialVelocity, 50.0), est(Param::InitialTilt, 0.0)], ..without_f5.clone() };
+        let shifted = CycleResult {
+            cycle: 1,
+            estimates: vec![est(Param::InitialVelocity, 50.0), est(Param::InitialTilt, 0.0)],
+            ..without_f5.clone()
+        };
         assert_eq!(policy.step_reformed(&shifted, f5).unwrap().decision, Decision::SwitchToFull);
         let nothing = CycleResult { cycle: 2, estimates: vec![], ..without_f5 };
         assert_eq!(policy.step_reformed(&nothing, ParamSet::FULL).unwrap().decision, Decision::Stay);

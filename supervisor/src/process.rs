@@ -18,13 +18,14 @@
 //! When the scenario pins the mode (`[run] mode = "full"` or `"reduced"`), it still runs and logs the tests but
 //! only restates the pinned mode.
 
-use crate::policy::{CycleResult, Decision, DecisionRecord, Mode, ParamEstimate, Policy, PolicyError};
+use crate::policy::{CycleResult, DecisionRecord, Mode, ParamEstimate, Policy, PolicyError};
 use crate::{ConfigError, SprtConfig};
 use model::{Param, ParamSet};
-use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, NO_MONITORED_PARAM};
+use protocol::payloads::{Estimate, ModeCommand, NO_MONITORED_PARAM};
 use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
-use runtime::{LatencyHistogram, RunDir, load_checkpoint, log, save_checkpoint};
-use scenario::{RunMode, Scenario};
+use runtime::latency::HistogramSaver;
+use runtime::{HopLatency, ProcessFigures, Publishing, RunDir, load_checkpoint, log, save_checkpoint};
+use scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::time::Duration;
@@ -48,18 +49,14 @@ struct Stats {
     /// Estimates of a cycle already answered (a restarted estimator's or the history's replay).
     estimates_stale: u64,
     commands_published: u64,
-    /// Interval ticks that found a sample waiting without a wake-up ([`protocol::Bus::tick_found_data`]; 0).
-    tick_found_data: u64,
-    /// Peak resident memory so far [KiB].
-    max_rss_kib: u64,
+    #[serde(flatten)]
+    figures: ProcessFigures,
 }
 
 impl Stats {
     fn save(&mut self, run_dir: &RunDir, bus: &Bus) -> anyhow::Result<()> {
-        self.tick_found_data = bus.tick_found_data();
-        self.max_rss_kib = runtime::resources::max_rss_kib();
-        save_checkpoint(&run_dir.stats(PROCESS), self)?;
-        Ok(())
+        self.figures = ProcessFigures::now(bus.tick_found_data());
+        Ok(save_checkpoint(&run_dir.stats(PROCESS), self)?)
     }
 }
 
@@ -85,12 +82,18 @@ pub fn sprt_config(scenario: &Scenario) -> anyhow::Result<SprtConfig> {
 
 pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyhow::Result<()> {
     run_dir.create()?;
-    let pinned = scenario.run().mode != RunMode::Auto;
-    let initial = if scenario.run().mode == RunMode::Reduced { Mode::Reduced } else { Mode::Full };
+    let pinned = scenario.run().mode.fixed().is_some();
+    let initial = scenario.run().mode.initial();
     let checkpoint_path = run_dir.checkpoint(PROCESS);
     let mut state = match load_checkpoint::<SupervisorCheckpoint>(&checkpoint_path)? {
         Some(state) => {
-            log!(PROCESS, "restored from {}: mode {}, last command {}", checkpoint_path.display(), state.policy.mode(), state.last_command_seq);
+            log!(
+                PROCESS,
+                "restored from {}: mode {}, last command {}",
+                checkpoint_path.display(),
+                state.policy.mode(),
+                state.last_command_seq
+            );
             state
         }
         None => SupervisorCheckpoint {
@@ -99,30 +102,35 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             last_command: None,
         },
     };
-    let mut decisions = append(&run_dir.record("decisions.jsonl"))?;
+    let mut decisions = append(&run_dir.record(records::DECISIONS_JSONL))?;
     let sprt_csv_path = run_dir.record("sprt.csv");
     let new_csv = !sprt_csv_path.exists();
     let mut sprt_csv = append(&sprt_csv_path)?;
     if new_csv {
         writeln!(sprt_csv, "cycle,t1_s,param,statistic,threshold_low,threshold_high,decision")?;
     }
-    let latency_path = run_dir.latency("estimate_to_supervisor");
-    let mut latency = LatencyHistogram::load(&latency_path)?.unwrap_or_default();
+    let mut latency = HopLatency::load(run_dir.latency("estimate_to_supervisor"))?;
     // Saves after every answer off this thread (≈ 0.5 ms, which would delay the estimator waiting for the
     // answer when both share a CPU); the last one below is written synchronously.
-    let saver = runtime::latency::HistogramSaver::start(PROCESS);
+    let saver = HistogramSaver::start(PROCESS);
+    let saves = saver.immediate();
+    let mut publishing = Publishing::new(PROCESS);
 
     let bus = Bus::open(bus_config, PROCESS)?;
     let estimates = bus.subscriber(services::ESTIMATE)?;
     let modes = bus.publisher(services::MODE, Backpressure::Block)?;
     if let Some(hex) = &state.last_command {
-        let command = protocol::payloads::from_hex::<ModeCommand>(hex).map_err(|why| anyhow::anyhow!("{}: last_command: {why}", checkpoint_path.display()))?;
+        let command = protocol::payloads::from_hex::<ModeCommand>(hex)
+            .map_err(|why| anyhow::anyhow!("{}: last_command: {why}", checkpoint_path.display()))?;
         modes.send(command)?;
-        log!(PROCESS, "published command {} (decided at cycle {}) again after the restart", command.seq, command.decided_at_cycle);
-        log!(PROCESS, "first sample published since start (pid {})", std::process::id());
-        runtime::status::first_publication();
+        log!(
+            PROCESS,
+            "published command {} (decided at cycle {}) again after the restart",
+            command.seq,
+            command.decided_at_cycle
+        );
+        publishing.published();
     }
-    let mut first_published = state.last_command.is_some();
     let mut waiter = bus.waiter(&[&estimates])?.with_interval(CONNECTION_CHECK)?;
     let mut pending = Vec::new();
     let mut stats = Stats::default();
@@ -161,12 +169,25 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                 }
             };
             write_log(&mut decisions, &mut sprt_csv, &statistics, &record, &estimate)?;
-            let switch = matches!(record.decision, Decision::SwitchToFull | Decision::SwitchToReduced);
+            let switch = record.decision.is_switch();
             if switch && pinned {
-                log!(PROCESS, "cycle {}: the test says {:?}, but the scenario pins the mode to {}: no switch ({})",
-                    record.cycle, record.decision, scenario.run().mode.name(), record.reason);
+                log!(
+                    PROCESS,
+                    "cycle {}: the test says {:?}, but the scenario pins the mode to {}: no switch ({})",
+                    record.cycle,
+                    record.decision,
+                    scenario.run().mode.name(),
+                    record.reason
+                );
             } else if switch {
-                log!(PROCESS, "cycle {}: {:?} (command {}): {}", record.cycle, record.decision, state.last_command_seq + 1, record.reason);
+                log!(
+                    PROCESS,
+                    "cycle {}: {:?} (command {}): {}",
+                    record.cycle,
+                    record.decision,
+                    state.last_command_seq + 1,
+                    record.reason
+                );
             }
             // Every cycle gets an answer (the estimator waits for it at the boundary); a pinned mode is restated.
             state.last_command_seq += 1;
@@ -175,26 +196,18 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             // Write-ahead (module docs).
             state.last_command = Some(protocol::payloads::to_hex(&command));
             save_checkpoint(&checkpoint_path, &state)?;
-            if estimate.cycle == last_cycle
-                && let Err(error) = saver.save_now(&latency_path, &latency)
-            {
+            if estimate.cycle == last_cycle {
                 // The run's last answer: the hop's file is complete before the command goes out.
-                log!(PROCESS, "warning: {}: {error}", latency_path.display());
+                latency.save_now(&saves, PROCESS);
             }
             modes.send(command)?;
             stats.commands_published += 1;
-            if !first_published {
-                first_published = true;
-                log!(PROCESS, "first sample published since start (pid {})", std::process::id());
-                runtime::status::first_publication();
-            }
-            saver.save(&latency_path, &latency);
+            publishing.published();
+            latency.queue(&saver);
             stats.save(run_dir, &bus)?;
         }
     }
-    // The queued saves first (same file), then the final one.
-    saver.finish();
-    latency.save(&latency_path)?;
+    saver.finish_hops(&[&latency])?;
     stats.save(run_dir, &bus)?;
     log!(PROCESS, "stopped in {} mode after command {}", state.policy.mode(), state.last_command_seq);
     Ok(())
@@ -216,13 +229,18 @@ fn not_estimable(e: &Estimate) -> ParamSet {
 
 /// The policy's input from one estimate: the active parameters with the σ the supervisor must use.
 fn cycle_result(e: &Estimate) -> CycleResult {
-    let mode = if e.mode == MODE_FULL { Mode::Full } else { Mode::Reduced };
+    // The estimator writes only the two wire values; any other byte is taken as reduced, as always.
+    let mode = Mode::from_wire(e.mode).unwrap_or(Mode::Reduced);
     let estimates = Param::ALL
         .into_iter()
-        .filter(|p| e.active_mask & (1 << p.index()) != 0)
+        .filter(|p| e.is_active(p.index()))
         .map(|param| {
             let i = param.index();
-            ParamEstimate { param, estimate: e.delta[i], sigma: if mode == Mode::Full { e.sigma[i] } else { e.consider_sigma[i] } }
+            ParamEstimate {
+                param,
+                estimate: e.delta[i],
+                sigma: if mode == Mode::Full { e.sigma[i] } else { e.consider_sigma[i] },
+            }
         })
         .collect();
     CycleResult { cycle: e.cycle, mode, estimates }
@@ -233,7 +251,7 @@ fn build_command(seq: u64, record: &DecisionRecord, commanded: Mode, switch: boo
     let mut command = ModeCommand::zeroed();
     command.seq = seq;
     let full = commanded == Mode::Full;
-    command.mode = if full { MODE_FULL } else { MODE_REDUCED };
+    command.mode = commanded.wire();
     command.active_mask = if full { ParamSet::FULL.mask() } else { ParamSet::REDUCED_DEFAULT.mask() };
     command.forget_prior = u8::from(record.forget_carried_prior);
     command.decided_at_cycle = record.cycle;
@@ -255,7 +273,7 @@ fn restatement(seq: u64, cycle: u64, commanded: Mode) -> ModeCommand {
     let mut command = ModeCommand::zeroed();
     command.seq = seq;
     let full = commanded == Mode::Full;
-    command.mode = if full { MODE_FULL } else { MODE_REDUCED };
+    command.mode = commanded.wire();
     command.active_mask = if full { ParamSet::FULL.mask() } else { ParamSet::REDUCED_DEFAULT.mask() };
     command.decided_at_cycle = cycle;
     command.monitored_param = NO_MONITORED_PARAM;
@@ -298,16 +316,14 @@ fn write_log(
     line["from"] = serde_json::json!(record.mode_used.to_string());
     line["to"] = serde_json::json!(record.command.to_string());
     writeln!(decisions, "{line}")?;
-    let decision = match record.decision {
-        Decision::Stay => "stay",
-        Decision::SwitchToFull => "switch_to_full",
-        Decision::SwitchToReduced => "switch_to_reduced",
-    };
+    let decision = record.decision;
     if record.mode_used == Mode::Reduced {
         for (param, llr, low, high) in statistics {
             writeln!(sprt_csv, "{},{},{},{llr},{low},{high},{decision}", record.cycle, estimate.t1_s, param.name())?;
         }
-    } else if let (Some(p), Some(s), Some(lo), Some(hi)) = (record.parameter, record.statistic, record.lower_threshold, record.upper_threshold) {
+    } else if let (Some(p), Some(s), Some(lo), Some(hi)) =
+        (record.parameter, record.statistic, record.lower_threshold, record.upper_threshold)
+    {
         writeln!(sprt_csv, "{},{},{},{s},{lo},{hi},{decision}", record.cycle, estimate.t1_s, p.name())?;
     }
     decisions.flush()?;
@@ -324,7 +340,10 @@ mod tests {
     fn command_round_trips_through_hex() {
         let c = restatement(12, 7, Mode::Reduced);
         let back = protocol::payloads::from_hex::<ModeCommand>(&protocol::payloads::to_hex(&c)).unwrap();
-        assert_eq!((back.seq, back.decided_at_cycle, back.mode, back.reason_code), (12, 7, MODE_REDUCED, REASON_RESTATED));
+        assert_eq!(
+            (back.seq, back.decided_at_cycle, back.mode, back.reason_code),
+            (12, 7, Mode::Reduced.wire(), REASON_RESTATED)
+        );
         assert!(back.statistic.is_nan() && back.decided_ns == c.decided_ns);
         assert!(protocol::payloads::from_hex::<ModeCommand>("zz").is_err());
     }

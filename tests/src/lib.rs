@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU32, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// The repository root.
 pub fn root() -> PathBuf {
@@ -33,7 +33,10 @@ pub fn bin_dir() -> &'static Path {
         }
         let status = cargo.status().expect("run cargo build");
         assert!(status.success(), "cargo build --bins failed");
-        std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| root().join("target")).join(if release { "release" } else { "debug" })
+        std::env::var_os("CARGO_TARGET_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root().join("target"))
+            .join(if release { "release" } else { "debug" })
     })
 }
 
@@ -74,7 +77,11 @@ impl Run {
     pub fn launch(&self, scenario: &Path, extra: &[&str], cap: Duration) -> Output {
         bin_dir();
         let mut cmd = Command::new(root().join("launch.sh"));
-        cmd.args(["--no-build", "--scenario"]).arg(scenario).arg("--out").arg(&self.dir).args(["--prefix", &self.prefix]);
+        cmd.args(["--no-build", "--scenario"])
+            .arg(scenario)
+            .arg("--out")
+            .arg(&self.dir)
+            .args(["--prefix", &self.prefix]);
         cmd.args(extra);
         cmd.env("SELFORG_BIN_DIR", bin_dir());
         run_capped(cmd, cap)
@@ -82,7 +89,8 @@ impl Run {
 
     pub fn summary(&self) -> serde_json::Value {
         let path = self.dir.join("summary.json");
-        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}\n{}", path.display(), self.logs()));
+        let text =
+            std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}\n{}", path.display(), self.logs()));
         serde_json::from_str(&text).expect("summary.json is JSON")
     }
 
@@ -107,7 +115,18 @@ impl Run {
 
     /// Entries iceoryx2 left in /dev/shm or /tmp/iceoryx2 for this prefix (the global_mgmt file excepted).
     pub fn leftovers(&self) -> Vec<PathBuf> {
-        protocol::shm_entries_for_prefix(&self.prefix).into_iter().filter(|p| !p.to_string_lossy().contains("global_mgmt")).collect()
+        protocol::shm_entries_for_prefix(&self.prefix)
+            .into_iter()
+            .filter(|p| !p.to_string_lossy().contains("global_mgmt"))
+            .collect()
+    }
+
+    /// Fails the test, naming what was left and showing the processes' logs, if the run left
+    /// anything of its prefix in shared memory ([`Run::leftovers`]).
+    #[track_caller]
+    pub fn assert_no_leftovers(&self) {
+        let left = self.leftovers();
+        assert!(left.is_empty(), "shared memory left for {}: {left:?}\n{}", self.prefix, self.logs());
     }
 }
 
@@ -122,29 +141,19 @@ impl Drop for Run {
     }
 }
 
-/// Runs `cmd`, killing it (and failing the test) if it takes longer than `cap`.
+/// Runs `cmd` with its output captured, failing the test if it takes longer than `cap` (its process group gets
+/// SIGINT, so launch.sh cleans up, then SIGKILL 20 s later: [`runtime::capped`]).
 pub fn run_capped(mut cmd: Command, cap: Duration) -> Output {
-    use std::os::unix::process::CommandExt;
-    cmd.process_group(0);
-    cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped());
-    let child = cmd.spawn().expect("spawn");
-    let pid = child.id() as i32;
-    let start = Instant::now();
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        let _ = tx.send(child.wait_with_output());
-    });
-    match rx.recv_timeout(cap) {
-        Ok(output) => output.expect("wait"),
-        Err(_) => {
-            // SIGINT to the group lets launch.sh clean up; then force.
-            unsafe { libc::kill(-pid, libc::SIGINT) };
-            let out = rx.recv_timeout(Duration::from_secs(20)).ok().and_then(|o| o.ok());
-            unsafe { libc::kill(-pid, libc::SIGKILL) };
-            panic!("{:?} exceeded its cap of {cap:?} ({:?} elapsed); output: {:?}", cmd.get_program(), start.elapsed(),
-                out.map(|o| String::from_utf8_lossy(&o.stderr).to_string()));
-        }
+    let run = runtime::capped::run_capped(&mut cmd, cap, Duration::from_secs(20)).expect("spawn");
+    if run.exceeded {
+        panic!(
+            "{:?} exceeded its cap of {cap:?} ({:?} elapsed); output: {:?}",
+            cmd.get_program(),
+            run.elapsed,
+            String::from_utf8_lossy(&run.output.stderr)
+        );
     }
+    run.output
 }
 
 /// A scenario file written into the run directory (tests compose small scenarios of their own).
@@ -168,10 +177,10 @@ pub struct NavError {
     pub uncompensated_position_m: f64,
 }
 
-/// The position errors of a run, read through the recorder's typed reader (`recorder::nav_rows`), by `seq`.
+/// The position errors of a run, read through the typed reader of the nav record (`records::nav_rows`), by `seq`.
 pub fn nav_errors(dir: &Path) -> Vec<NavError> {
     let records = dir.join("records");
-    let rows = recorder::nav_rows(&records).unwrap_or_else(|e| panic!("{}: {e}", records.display()));
+    let rows = records::nav_rows(&records).unwrap_or_else(|e| panic!("{}: {e}", records.display()));
     rows.iter()
         .map(|r| NavError {
             t_s: r.nav.t_s,
@@ -183,7 +192,8 @@ pub fn nav_errors(dir: &Path) -> Vec<NavError> {
 
 /// RMS of the compensated position error over samples with from_s ≤ t < to_s.
 pub fn compensated_rms_m(errors: &[NavError], from_s: f64, to_s: f64) -> f64 {
-    let window: Vec<f64> = errors.iter().filter(|e| e.t_s >= from_s && e.t_s < to_s).map(|e| e.compensated_position_m).collect();
+    let window: Vec<f64> =
+        errors.iter().filter(|e| e.t_s >= from_s && e.t_s < to_s).map(|e| e.compensated_position_m).collect();
     assert!(!window.is_empty(), "no nav samples in [{from_s}, {to_s})");
     (window.iter().map(|x| x * x).sum::<f64>() / window.len() as f64).sqrt()
 }
@@ -211,6 +221,12 @@ pub fn switches(summary: &serde_json::Value) -> Vec<(u64, String, String)> {
         .as_array()
         .expect("switches")
         .iter()
-        .map(|s| (s["cycle"].as_u64().unwrap(), s["from"].as_str().unwrap().to_string(), s["to"].as_str().unwrap().to_string()))
+        .map(|s| {
+            (
+                s["cycle"].as_u64().unwrap(),
+                s["from"].as_str().unwrap().to_string(),
+                s["to"].as_str().unwrap().to_string(),
+            )
+        })
         .collect()
 }

@@ -104,10 +104,10 @@ struct NavRow {
     compensated_position_m: f64,
 }
 
-/// The nav rows of a run by `seq`, through the recorder's typed reader (`recorder::nav_rows`).
+/// The nav rows of a run by `seq`, through the typed reader of the nav record (`records::nav_rows`).
 fn nav_rows(run: &Run) -> Vec<NavRow> {
     let records = run.dir.join("records");
-    let rows = recorder::nav_rows(&records).unwrap_or_else(|e| panic!("{}: {e}", records.display()));
+    let rows = records::nav_rows(&records).unwrap_or_else(|e| panic!("{}: {e}", records.display()));
     rows.iter()
         .map(|r| NavRow {
             seq: r.nav.seq,
@@ -123,8 +123,11 @@ fn nav_rows(run: &Run) -> Vec<NavRow> {
 fn final_error_m(run: &Run) -> f64 {
     let rows = nav_rows(run);
     let end = rows.last().expect("nav rows").t_s + 1.0;
-    let window: Vec<f64> =
-        rows.iter().filter(|r| r.t_s >= end - cycle_s() && r.compensated_position_m.is_finite()).map(|r| r.compensated_position_m).collect();
+    let window: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.t_s >= end - cycle_s() && r.compensated_position_m.is_finite())
+        .map(|r| r.compensated_position_m)
+        .collect();
     assert!(window.len() > 100, "only {} nav rows in the last cycle", window.len());
     (window.iter().map(|x| x * x).sum::<f64>() / window.len() as f64).sqrt()
 }
@@ -151,7 +154,15 @@ fn cycles(summary: &Value) -> Vec<(u64, Value, Value, Value, u64)> {
         .as_array()
         .expect("cycles")
         .iter()
-        .map(|c| (count(&c["index"]), c["estimate"].clone(), c["sigma"].clone(), c["compensation"].clone(), count(&c["compensation_id"])))
+        .map(|c| {
+            (
+                count(&c["index"]),
+                c["estimate"].clone(),
+                c["sigma"].clone(),
+                c["compensation"].clone(),
+                count(&c["compensation_id"]),
+            )
+        })
         .collect()
 }
 
@@ -190,13 +201,19 @@ fn assert_only_restarted(run: &Run, summary: &Value, name: &str, n: usize) {
 /// The injected faults and recoveries of a run (`summary.json` → `faults`).
 fn faults(summary: &Value) -> (Vec<Value>, Vec<Value>) {
     let f = &summary["faults"];
-    (f["injected"].as_array().expect("faults.injected").clone(), f["recoveries"].as_array().expect("faults.recoveries").clone())
+    (
+        f["injected"].as_array().expect("faults.injected").clone(),
+        f["recoveries"].as_array().expect("faults.recoveries").clone(),
+    )
 }
 
 /// The recovery of fault `index`, which must have recovered.
 fn recovery(summary: &Value, index: u64) -> Value {
     let (_, recoveries) = faults(summary);
-    let r = recoveries.iter().find(|r| r["fault"] == index).unwrap_or_else(|| panic!("no recovery of fault {index}: {recoveries:?}"));
+    let r = recoveries
+        .iter()
+        .find(|r| r["fault"] == index)
+        .unwrap_or_else(|| panic!("no recovery of fault {index}: {recoveries:?}"));
     assert_eq!(r["recovered"], true, "{r}");
     r.clone()
 }
@@ -223,8 +240,14 @@ fn sigkill_sensor_sim_resumes_where_it_was() {
     assert_eq!(count(&summary["samples"]["nav_duplicates"]), 0);
     assert_eq!(rejected(&stats(&run, "estimator"), "out_of_order_or_duplicate"), replayed);
     assert_eq!(rejected(&stats(&run, "compensator"), "out_of_order_or_duplicate"), replayed);
-    let second = log(&run, "sensor-sim").lines().filter(|l| l.contains(" publishing ")).nth(1).expect("second start").to_string();
-    let t: f64 = second.split("(t = ").nth(1).and_then(|s| s.split(' ').next()).and_then(|s| s.parse().ok()).expect(&second);
+    let second = log(&run, "sensor-sim")
+        .lines()
+        .filter(|l| l.contains(" publishing "))
+        .nth(1)
+        .expect("second start")
+        .to_string();
+    let t: f64 =
+        second.split("(t = ").nth(1).and_then(|s| s.split(' ').next()).and_then(|s| s.parse().ok()).expect(&second);
     assert!(t >= 2700.0 - 300.0, "resumed at t = {t} s: {second}");
     assert_same_estimates(&base_summary, &summary, 0..12, "the estimator saw the same samples");
     assert_final_error_close(&base, &run);
@@ -232,22 +255,26 @@ fn sigkill_sensor_sim_resumes_where_it_was() {
 
 /// SIGKILL the estimator mid-cycle (t = 2700 s, cycle 4, reduced mode): the respawned estimator restores
 /// cycle, mode and cumulative compensation from its checkpoint and publishes its last estimate again (the
-/// recorder sees the same estimate, the supervisor an estimate already seen); the open cycle restarts with
-/// the samples that still come. The compensator never stops: nav is complete, flagged degraded while the
-/// estimator is down (no more of those samples than its downtime holds, plus 50 ms for the liveness check;
-/// possibly none, as the launcher respawns at once).
-/// Cycles before the kill are identical to the undisturbed run; the compensation id never repeats with other
-/// values; the final compensated error is within 10%.
+/// recorder sees the same estimate, the supervisor an estimate already seen); the open cycle resumes from
+/// its mid-cycle checkpoint with the samples after it from raw's history. The compensator never stops: nav is
+/// complete, flagged degraded while the estimator is down (no more of those samples than its downtime holds,
+/// plus 50 ms for the liveness check; possibly none, as the launcher respawns at once).
+/// Every cycle, the killed one included, is identical to the undisturbed run; the compensation id never
+/// repeats with other values; the final compensated error is within 10%.
 #[test]
 fn sigkill_estimator_keeps_compensation_and_mode() {
-    let (base, base_summary, run, summary) = with_baseline("kill_estimator", &short(), &["--kill", "estimator@sim=2700"]);
+    let (base, base_summary, run, summary) =
+        with_baseline("kill_estimator", &short(), &["--kill", "estimator@sim=2700"]);
     assert_only_restarted(&run, &summary, "estimator", 1);
     let r = recovery(&summary, 0);
     assert_complete_nav(&summary, &run);
     let est_log = log(&run, "estimator");
     assert!(est_log.contains("restored from") && est_log.contains("cycle 4, mode"), "{est_log}");
     assert!(est_log.contains("published the estimate of cycle 3"), "{est_log}");
-    assert_same_estimates(&base_summary, &summary, 0..4, "before the kill");
+    // The open cycle resumes from the mid-cycle checkpoint and raw's history (tests/tests/estimator_resume.rs):
+    // every cycle, the killed one included, is the undisturbed run's.
+    assert_same_estimates(&base_summary, &summary, 0..12, "the open cycle resumed without a lost sample");
+    assert_eq!(count(&stats(&run, "estimator")["raw_lost_at_restart"]), 0);
     assert_compensation_chain(&summary);
     let degraded = count(&stats(&run, "compensator")["nav_degraded_upstream_down"]);
     let down_s = num(&r["publishing_again_after_s"]);
@@ -284,7 +311,8 @@ fn assert_compensation_chain(summary: &Value) {
 /// the supervisor is down), the others never stopped, the final compensated error is within 10%.
 #[test]
 fn sigkill_supervisor_keeps_its_tests() {
-    let (base, base_summary, run, summary) = with_baseline("kill_supervisor", &short(), &["--kill", "supervisor@sim=2950"]);
+    let (base, base_summary, run, summary) =
+        with_baseline("kill_supervisor", &short(), &["--kill", "supervisor@sim=2950"]);
     assert_only_restarted(&run, &summary, "supervisor", 1);
     let r = recovery(&summary, 0);
     assert_complete_nav(&summary, &run);
@@ -310,7 +338,8 @@ fn sigkill_supervisor_keeps_its_tests() {
 /// the final compensated error is within 10%.
 #[test]
 fn sigkill_compensator_loses_only_its_downtime() {
-    let (base, base_summary, run, summary) = with_baseline("kill_compensator", &short(), &["--kill", "compensator@sim=2700"]);
+    let (base, base_summary, run, summary) =
+        with_baseline("kill_compensator", &short(), &["--kill", "compensator@sim=2700"]);
     assert_only_restarted(&run, &summary, "compensator", 1);
     let r = recovery(&summary, 0);
     let s = &summary["samples"];
@@ -321,7 +350,12 @@ fn sigkill_compensator_loses_only_its_downtime() {
     let missing: Vec<u64> = (0..7200).filter(|k| !seqs.contains(k)).collect();
     assert_eq!(missing.len() as u64, count(&s["nav_missing"]));
     let (first, last) = (*missing.first().expect("some nav missing"), *missing.last().unwrap());
-    assert_eq!(last - first + 1, missing.len() as u64, "missing nav not one block: {first}..={last}, {} samples", missing.len());
+    assert_eq!(
+        last - first + 1,
+        missing.len() as u64,
+        "missing nav not one block: {first}..={last}, {} samples",
+        missing.len()
+    );
     assert!((2700..2700 + 300).contains(&first), "nav stops at seq {first}, the kill was at t = 2700 s");
     let down_s = num(&r["publishing_again_after_s"]);
     let n = missing.len() as f64;
@@ -329,7 +363,10 @@ fn sigkill_compensator_loses_only_its_downtime() {
     assert!(n >= 1.0, "{n} nav samples missing: none, though the compensator was down");
     let before = rows.iter().rev().find(|r| r.seq < first).unwrap();
     let after = rows.iter().find(|r| r.seq > last).unwrap();
-    assert!(after.compensation_id >= before.compensation_id && !after.degraded, "after the restart: {after:?}, before: {before:?}");
+    assert!(
+        after.compensation_id >= before.compensation_id && !after.degraded,
+        "after the restart: {after:?}, before: {before:?}"
+    );
     assert_same_estimates(&base_summary, &summary, 0..12, "the estimator never stopped");
     assert_final_error_close(&base, &run);
 }
@@ -337,14 +374,15 @@ fn sigkill_compensator_loses_only_its_downtime() {
 /// SIGKILL the estimator twice in one run (t = 2100 s and 4500 s): two respawns, the first at once, the
 /// second after the first backoff step (0 s, then 0.2 s: the first instance ran less than --stable-s), two
 /// recoveries; the compensation
-/// chain stays consistent, nav complete. The final compensated error within 25%, not 10%: each kill costs
-/// the part of its cycle before the restart, and the second falls in cycle 7, the full cycle that
-/// re-estimates the drift step of 1 h from what is left of it (measured: 24.2 m against 20.0 m; with the
-/// second kill at 5700 s instead, 22.4 m).
+/// chain stays consistent, nav complete. Each restart resumes its open cycle from the mid-cycle checkpoint
+/// and raw's history, so every estimate is the undisturbed run's and the final compensated error within 10%.
 #[test]
 fn sigkill_estimator_twice_in_one_run() {
-    let (base, _, run, summary) =
-        with_baseline("kill_estimator_twice", &short(), &["--kill", "estimator@sim=2100", "--kill", "estimator@sim=4500"]);
+    let (base, base_summary, run, summary) = with_baseline(
+        "kill_estimator_twice",
+        &short(),
+        &["--kill", "estimator@sim=2100", "--kill", "estimator@sim=4500"],
+    );
     assert_only_restarted(&run, &summary, "estimator", 2);
     let delays: Vec<f64> = summary["restarts"].as_array().unwrap().iter().map(|r| num(&r["delay_s"])).collect();
     assert_eq!(delays, vec![0.0, 0.2]);
@@ -353,17 +391,21 @@ fn sigkill_estimator_twice_in_one_run() {
     assert_complete_nav(&summary, &run);
     assert_eq!(log(&run, "estimator").matches("restored from").count(), 2);
     assert_compensation_chain(&summary);
-    assert_final_error_within(&base, &run, 0.25);
+    // Each restart resumes its open cycle: nothing of either cycle is lost, every estimate is the undisturbed
+    // run's (before mid-cycle checkpoints each kill cost the part of its cycle before it: 24.2 m vs 20.0 m).
+    assert_same_estimates(&base_summary, &summary, 0..12, "both open cycles resumed");
+    assert_final_error_close(&base, &run);
 }
 
 /// SIGKILL the estimator right at a cycle end (as soon as its checkpoint says cycle 4 closed): the checkpoint
 /// is written before the estimate is published, so whether the kill fell before or after the publication the
 /// restarted estimator has the estimate of cycle 4 and publishes it again. Cycle 4 appears once in the
-/// records (the recorder sees the same estimate again), the estimates of cycles 0-4 are the undisturbed run's,
+/// records (the recorder sees the same estimate again), every estimate is the undisturbed run's,
 /// one compensation id never means two compensations, and the final compensated error is within 10%.
 #[test]
 fn sigkill_estimator_exactly_at_a_cycle_end() {
-    let (base, base_summary, run, summary) = with_baseline("kill_estimator_cycle_end", &short(), &["--kill", "estimator@cycle-end=4"]);
+    let (base, base_summary, run, summary) =
+        with_baseline("kill_estimator_cycle_end", &short(), &["--kill", "estimator@cycle-end=4"]);
     assert_only_restarted(&run, &summary, "estimator", 1);
     recovery(&summary, 0);
     assert_complete_nav(&summary, &run);
@@ -375,7 +417,7 @@ fn sigkill_estimator_exactly_at_a_cycle_end() {
     assert!(est_log.contains("published the estimate of cycle 4"), "{est_log}");
     let cycles_csv = std::fs::read_to_string(run.dir.join("records/cycles.csv")).unwrap();
     assert_eq!(cycles_csv.lines().filter(|l| l.starts_with("4,")).count(), 1, "{cycles_csv}");
-    assert_same_estimates(&base_summary, &summary, 0..5, "up to the kill");
+    assert_same_estimates(&base_summary, &summary, 0..12, "the restart resumed at the cycle end");
     assert_compensation_chain(&summary);
     assert_final_error_close(&base, &run);
 }
@@ -386,7 +428,8 @@ fn sigkill_estimator_exactly_at_a_cycle_end() {
 /// complete, the final compensated error within 10%.
 #[test]
 fn stall_estimator_longer_than_a_cycle_loses_nothing() {
-    let (base, base_summary, run, summary) = with_baseline("stall_estimator", &short(), &["--stall", "estimator@sim=2700:0.6"]);
+    let (base, base_summary, run, summary) =
+        with_baseline("stall_estimator", &short(), &["--stall", "estimator@sim=2700:0.6"]);
     assert_only_restarted(&run, &summary, "estimator", 0);
     let r = recovery(&summary, 0);
     assert!(num(&r["resumed_after_s"]) * SPEED > cycle_s(), "{r}");
@@ -400,11 +443,16 @@ fn stall_estimator_longer_than_a_cycle_loses_nothing() {
 /// (nav complete) and flags as degraded every nav sample two cycles past the end of the cycle of the last
 /// estimate it has (3600 s onward) until the estimator has caught up; the estimator's buffer holds 1024
 /// samples, the rest it never sees and counts as gaps: (stall × speed − 1024) ± 120 (0.1 s of wall time
-/// for the stall's timing and the sensor's pacing). Every cycle still has an estimate, nothing restarts.
+/// for the stall's timing and the sensor's pacing). Every cycle still has an estimate, nothing restarts (the
+/// heartbeat timeout is raised to 3 s: this test is about a stall the liveness watch does not act on).
 #[test]
 fn stall_estimator_three_cycles_flags_nav_degraded_and_counts_the_loss() {
     let run = Run::new("stall_estimator_long");
-    let summary = launch_ok(&run, &short(), &["--speed", &SPEED.to_string(), "--stall", "estimator@sim=2700:1.5"]);
+    let summary = launch_ok(
+        &run,
+        &short(),
+        &["--speed", &SPEED.to_string(), "--stall", "estimator@sim=2700:1.5", "--heartbeat-timeout-s", "3"],
+    );
     assert_only_restarted(&run, &summary, "estimator", 0);
     let r = recovery(&summary, 0);
     let (injected, _) = faults(&summary);
@@ -422,7 +470,10 @@ fn stall_estimator_three_cycles_flags_nav_degraded_and_counts_the_loss() {
     let window: Vec<&NavRow> = rows.iter().filter(|r| r.t_s >= stale_from && r.t_s < resumed_t - 120.0).collect();
     assert!(window.len() > 300, "{} nav rows in [{stale_from}, {resumed_t})", window.len());
     assert!(window.iter().all(|r| r.degraded), "nav not flagged degraded while the compensation was two cycles old");
-    assert!(rows.iter().filter(|r| r.t_s >= 6000.0).all(|r| !r.degraded), "still degraded after the estimator caught up");
+    assert!(
+        rows.iter().filter(|r| r.t_s >= 6000.0).all(|r| !r.degraded),
+        "still degraded after the estimator caught up"
+    );
 }
 
 /// `--fault gyro_drift_radps@3600:5e-8` on the no-fault twin of short.toml is the same run as short.toml
@@ -433,19 +484,24 @@ fn stall_estimator_three_cycles_flags_nav_degraded_and_counts_the_loss() {
 #[test]
 fn drift_injected_by_launch_sh_is_detected_and_compensated() {
     let twin_run = Run::new("drift_twin");
-    let twin_path = write_scenario(&twin_run.dir, "twin.toml", &without_faults(&std::fs::read_to_string(short()).unwrap()));
+    let twin_path =
+        write_scenario(&twin_run.dir, "twin.toml", &without_faults(&std::fs::read_to_string(short()).unwrap()));
     let drift_run = Run::new("drift_tool");
     let shipped_run = Run::new("drift_shipped");
     let speed = SPEED.to_string();
     let (twin, drift, shipped) = std::thread::scope(|s| {
         let t = s.spawn(|| launch_ok(&twin_run, &twin_path, &["--speed", &speed]));
-        let d = s.spawn(|| launch_ok(&drift_run, &twin_path, &["--speed", &speed, "--fault", "gyro_drift_radps@3600:5e-8"]));
+        let d = s
+            .spawn(|| launch_ok(&drift_run, &twin_path, &["--speed", &speed, "--fault", "gyro_drift_radps@3600:5e-8"]));
         let sh = launch_ok(&shipped_run, &short(), &["--speed", &speed]);
         (t.join().unwrap(), d.join().unwrap(), sh)
     });
     let (injected, _) = faults(&drift);
     assert_eq!(injected.len(), 1, "{injected:?}");
-    assert_eq!((injected[0]["kind"].as_str(), injected[0]["param"].as_str(), num(&injected[0]["step"])), (Some("drift"), Some("gyro_drift_radps"), 5e-8));
+    assert_eq!(
+        (injected[0]["kind"].as_str(), injected[0]["param"].as_str(), num(&injected[0]["step"])),
+        (Some("drift"), Some("gyro_drift_radps"), 5e-8)
+    );
     assert_eq!(drift["scenario_faults"][0]["param"], "gyro_drift_radps");
     assert_same_estimates(&shipped, &drift, 0..12, "the tool's drift is the scenario's [[fault]]");
 
@@ -472,7 +528,11 @@ fn drift_injected_by_launch_sh_is_detected_and_compensated() {
 /// Spawns `NAME run` for the run directly (no launcher), stderr appended to DIR/logs/NAME.log.
 fn spawn_process(run: &Run, name: &str, scenario: &Path, extra: &[&str]) -> Child {
     std::fs::create_dir_all(run.dir.join("logs")).unwrap();
-    let log = std::fs::OpenOptions::new().create(true).append(true).open(run.dir.join("logs").join(format!("{name}.log"))).unwrap();
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(run.dir.join("logs").join(format!("{name}.log")))
+        .unwrap();
     Command::new(bin(name))
         .arg("run")
         .args(extra)
@@ -503,8 +563,10 @@ fn wait_capped(child: &mut Child, name: &str, cap: Duration) -> std::process::Ex
 /// Recorder, estimator, compensator and supervisor for `run`, fed by a `rogue-sensor --every EVERY` instead
 /// of sensor-sim; returns the summary and the rogue's report.
 fn rogue_pipeline(run: &Run, scenario: &Path, every: u64) -> (Value, Value) {
-    let mut consumers: Vec<(&str, Child)> =
-        ["recorder", "estimator", "compensator", "supervisor"].into_iter().map(|n| (n, spawn_process(run, n, scenario, &[]))).collect();
+    let mut consumers: Vec<(&str, Child)> = ["recorder", "estimator", "compensator", "supervisor"]
+        .into_iter()
+        .map(|n| (n, spawn_process(run, n, scenario, &[])))
+        .collect();
     let mut rogue = Command::new(bin("rogue-sensor"));
     rogue.args(["--prefix", &run.prefix, "--every", &every.to_string(), "--scenario"]).arg(scenario);
     let out = run_capped(rogue, Duration::from_secs(60));
@@ -549,11 +611,20 @@ fn rogue_raw_publisher_bad_samples_are_rejected_one_by_one_and_change_nothing() 
     assert_eq!(rejected(&est, "non_finite_value"), sent("inf_ins") + sent("nan_meter"), "{est}");
     assert_eq!(rejected(&est, "non_finite_sigma"), sent("inf_sigma"), "{est}");
     assert_eq!(rejected(&est, "non_positive_sigma"), sent("zero_sigma"), "{est}");
-    assert_eq!(rejected(&est, "out_of_order_or_duplicate"), sent("duplicate") + sent("old") + sent("same_seq_later_time"), "{est}");
+    assert_eq!(
+        rejected(&est, "out_of_order_or_duplicate"),
+        sent("duplicate") + sent("old") + sent("same_seq_later_time"),
+        "{est}"
+    );
     assert_eq!(count(&est["epochs_accepted"]), 7200, "{est}");
     let est_log = log(&bad_run, "estimator");
-    for reason in ["non_finite_time", "non_finite_value", "non_finite_sigma", "non_positive_sigma", "out_of_order_or_duplicate"] {
-        assert!(est_log.contains(&format!("rejected sample ({reason}, 1 so far): sample seq ")), "no log line for {reason}:\n{est_log}");
+    for reason in
+        ["non_finite_time", "non_finite_value", "non_finite_sigma", "non_positive_sigma", "out_of_order_or_duplicate"]
+    {
+        assert!(
+            est_log.contains(&format!("rejected sample ({reason}, 1 so far): sample seq ")),
+            "no log line for {reason}:\n{est_log}"
+        );
     }
     let comp = stats(&bad_run, "compensator");
     let comp_rejected: u64 = comp["rejected"].as_object().unwrap().values().map(count).sum();
@@ -588,7 +659,12 @@ impl Background {
         use std::os::unix::process::CommandExt;
         bin_dir();
         let mut cmd = Command::new(root().join("launch.sh"));
-        cmd.args(["--no-build", "--scenario"]).arg(scenario).arg("--out").arg(&run.dir).args(["--prefix", &run.prefix]).args(extra);
+        cmd.args(["--no-build", "--scenario"])
+            .arg(scenario)
+            .arg("--out")
+            .arg(&run.dir)
+            .args(["--prefix", &run.prefix])
+            .args(extra);
         cmd.env("SELFORG_BIN_DIR", bins).process_group(0).stdout(Stdio::piped()).stderr(Stdio::piped());
         Background { child: cmd.spawn().expect("spawn launch.sh") }
     }
@@ -622,7 +698,11 @@ fn a_second_sensor_sim_is_refused_not_mixed_in() {
     wait_for("sensor-sim publishing", Duration::from_secs(30), || log(&run, "sensor-sim").contains(PUBLISHED_MARK));
     std::thread::sleep(Duration::from_millis(500));
     let mut second = Command::new(bin("sensor-sim"));
-    second.arg("run").env("SELFORG_PREFIX", &run.prefix).env("SELFORG_RUN_DIR", &run.dir).env("SELFORG_SCENARIO", run.dir.join("scenario.toml"));
+    second
+        .arg("run")
+        .env("SELFORG_PREFIX", &run.prefix)
+        .env("SELFORG_RUN_DIR", &run.dir)
+        .env("SELFORG_SCENARIO", run.dir.join("scenario.toml"));
     let out = run_capped(second, Duration::from_secs(30));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -652,8 +732,14 @@ fn cpu_s(pid: u32) -> f64 {
 #[test]
 fn with_the_sensor_down_the_others_wait_without_spinning_and_resume() {
     let run = Run::new("sensor_down");
-    let launched = Background::launch(&run, &short(), &["--speed", &SPEED.to_string(), "--no-respawn", "--kill", "sensor-sim@sim=2400"]);
-    wait_for("the kill", Duration::from_secs(40), || std::fs::read_to_string(run.dir.join("faults.jsonl")).unwrap_or_default().contains("\"kill\""));
+    let launched = Background::launch(
+        &run,
+        &short(),
+        &["--speed", &SPEED.to_string(), "--no-respawn", "--kill", "sensor-sim@sim=2400"],
+    );
+    wait_for("the kill", Duration::from_secs(40), || {
+        std::fs::read_to_string(run.dir.join("faults.jsonl")).unwrap_or_default().contains("\"kill\"")
+    });
     std::thread::sleep(Duration::from_millis(200));
     let pids: Vec<(&str, u32)> = ["estimator", "compensator", "supervisor", "recorder"]
         .into_iter()
@@ -664,10 +750,14 @@ fn with_the_sensor_down_the_others_wait_without_spinning_and_resume() {
     std::thread::sleep(window);
     for (k, &(name, pid)) in pids.iter().enumerate() {
         let used = cpu_s(pid) - before[k];
-        assert!(used < 0.05 * window.as_secs_f64(), "{name} used {used:.3} s of CPU in {window:?} while the sensor was down");
+        assert!(
+            used < 0.05 * window.as_secs_f64(),
+            "{name} used {used:.3} s of CPU in {window:?} while the sensor was down"
+        );
     }
     assert!(!run.dir.join("pids/sensor-sim.pid").exists(), "respawned despite --no-respawn");
-    let mut sensor = spawn_process(&run, "sensor-sim", &run.dir.join("scenario.toml"), &["--speed", &SPEED.to_string()]);
+    let mut sensor =
+        spawn_process(&run, "sensor-sim", &run.dir.join("scenario.toml"), &["--speed", &SPEED.to_string()]);
     let status = wait_capped(&mut sensor, "sensor-sim", Duration::from_secs(60));
     assert!(status.success(), "hand-started sensor-sim: {status}\n{}", log(&run, "sensor-sim"));
     let summary = check_launch(&run, &launched.finish(CAP));
@@ -698,7 +788,10 @@ fn respawn_stops_at_max_restarts() {
     );
     let stderr = String::from_utf8_lossy(&out.stderr);
     let summary = check_launch(&run, &out);
-    assert!(stderr.contains("compensator exited with code 137; not respawned: 1 restarts already (--max-restarts 1)"), "{stderr}");
+    assert!(
+        stderr.contains("compensator exited with code 137; not respawned: 1 restarts already (--max-restarts 1)"),
+        "{stderr}"
+    );
     assert_eq!(summary["restarts"].as_array().unwrap().len(), 1);
     recovery(&summary, 0);
     let (_, recoveries) = faults(&summary);

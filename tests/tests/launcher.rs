@@ -49,7 +49,7 @@ fn an_unknown_sprt_key_is_refused_before_anything_starts() {
     assert!(elapsed < Duration::from_secs(5), "refused after {elapsed:?}");
     assert!(err.contains(&format!("typo.toml:{line}:1:")) && err.contains("alpah"), "{err}");
     assert!(!out_dir.join("logs").exists() && !out_dir.join("summary.json").exists(), "something started");
-    assert!(run.leftovers().is_empty());
+    run.assert_no_leftovers();
 }
 
 /// A bad `--kill` target and a broken pipeline file are configuration errors too (exit code 2, the option or
@@ -62,7 +62,8 @@ fn bad_options_and_pipeline_files_are_configuration_errors() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("--kill 'estimater@sim=10': 'estimater' is not a process"), "{err}");
     let pipeline = run.dir.join("p.toml");
-    std::fs::write(&pipeline, "[[process]]\nname = \"recorder\"\ncommand = [\"recorder\", \"run\"]\nend_run = true\n").unwrap();
+    std::fs::write(&pipeline, "[[process]]\nname = \"recorder\"\ncommand = [\"recorder\", \"run\"]\nend_run = true\n")
+        .unwrap();
     let out = run.launch(&scenario("short.toml"), &["--pipeline", pipeline.to_str().unwrap()], CAP);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -71,23 +72,33 @@ fn bad_options_and_pipeline_files_are_configuration_errors() {
 
 /// A process that exits with code 2 (here: the supervisor given an option it does not know, through a
 /// pipeline file) is a configuration error: it is not respawned (no restart listed, one start in its log),
-/// the launcher says so, and the run goes on without it (the estimator stops waiting for decisions) and
-/// ends with its summary.
+/// the launcher says so and stops the run at once (a pipeline missing one of its processes cannot give the
+/// run it was asked for): exit code 2 and a final line naming the process (and the summary of the incomplete
+/// run, if the recorder had begun recording).
 #[test]
-fn a_process_exiting_with_a_configuration_error_is_not_respawned() {
+fn a_process_exiting_with_a_configuration_error_is_not_respawned_and_stops_the_run() {
     let run = Run::new("config_exit");
     let default = std::fs::read_to_string(root().join("pipelines/default.toml")).unwrap();
     let pipeline = run.dir.join("bad-supervisor.toml");
-    std::fs::write(&pipeline, default.replace("[\"supervisor\", \"run\"]", "[\"supervisor\", \"run\", \"--no-such-option\"]")).unwrap();
+    std::fs::write(
+        &pipeline,
+        default.replace("[\"supervisor\", \"run\"]", "[\"supervisor\", \"run\", \"--no-such-option\"]"),
+    )
+    .unwrap();
     let out = run.launch(&scenario("short.toml"), &["--pipeline", pipeline.to_str().unwrap()], CAP);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}\n{}", run.logs());
+    assert_eq!(out.status.code(), Some(2), "{err}\n{}", run.logs());
     assert!(err.contains("supervisor exited with code 2 (a configuration error); not respawned"), "{err}");
-    let summary = run.summary();
-    assert_eq!(summary["restarts"].as_array().unwrap().len(), 0, "{}", summary["restarts"]);
+    assert!(err.contains("supervisor exited with a configuration error (an incomplete run)"), "{err}");
+    // The error comes at start-up, usually before the recorder records anything (then there is no summary).
+    if run.dir.join("summary.json").exists() {
+        let summary = run.summary();
+        assert_eq!(summary["complete"], false, "{}", summary["samples"]);
+        assert_eq!(summary["restarts"].as_array().unwrap().len(), 0, "{}", summary["restarts"]);
+    }
     let log = std::fs::read_to_string(run.dir.join("logs/supervisor.log")).unwrap();
     assert_eq!(log.matches("--no-such-option").count(), 1, "started more than once:\n{log}");
-    assert!(run.leftovers().is_empty());
+    run.assert_no_leftovers();
 }
 
 /// SIGKILL of the estimator mid-run: the restart policy respawns it at once (delay 0: the first failure),
@@ -102,17 +113,21 @@ fn a_killed_process_is_respawned_at_once_and_its_recovery_timed_from_its_status(
     let summary = run.summary();
     let restarts = summary["restarts"].as_array().unwrap();
     assert_eq!(restarts.len(), 1, "{restarts:?}");
-    assert_eq!((restarts[0]["process"].as_str(), restarts[0]["exit_code"].as_i64(), restarts[0]["delay_s"].as_f64()), (Some("estimator"), Some(137), Some(0.0)));
+    assert_eq!(
+        (restarts[0]["process"].as_str(), restarts[0]["exit_code"].as_i64(), restarts[0]["delay_s"].as_f64()),
+        (Some("estimator"), Some(137), Some(0.0))
+    );
     let recovery = &summary["faults"]["recoveries"][0];
     assert_eq!(recovery["recovered"], true, "{recovery}");
-    let (respawned, publishing) = (recovery["respawned_after_s"].as_f64().unwrap(), recovery["publishing_again_after_s"].as_f64().unwrap());
+    let (respawned, publishing) =
+        (recovery["respawned_after_s"].as_f64().unwrap(), recovery["publishing_again_after_s"].as_f64().unwrap());
     assert!(0.0 < respawned && respawned <= publishing && publishing < 60.0, "{recovery}");
     let status = read_json(&run.dir.join("status/estimator.json"));
     assert_eq!(status["pid"], recovery["pid"], "the status is the new instance's");
     // The run's iceoryx2 config for `iox2` (README): the prefix's file-name prefix.
     let iox2 = std::fs::read_to_string(run.dir.join("config/iceoryx2.toml")).unwrap();
     assert!(iox2.contains(&format!("prefix = \"{}_\"", run.prefix)), "{iox2}");
-    assert!(run.leftovers().is_empty());
+    run.assert_no_leftovers();
 }
 
 /// `launch.sh` in the background of a script (where SIGINT is ignored by inheritance) running an as-fast
@@ -152,7 +167,9 @@ fn sigterm_to_a_background_launch_under_load_stops_everything_with_one_final_lin
     assert_eq!(pids.len(), 5, "five processes running");
     let signalled = Instant::now();
     unsafe { libc::kill(launcher, libc::SIGTERM) };
-    wait_for("every process gone", Duration::from_secs(10), || pids.iter().all(|p| !Path::new(&format!("/proc/{p}")).exists()));
+    wait_for("every process gone", Duration::from_secs(10), || {
+        pids.iter().all(|p| !Path::new(&format!("/proc/{p}")).exists())
+    });
     let gone_after = signalled.elapsed();
     let status = {
         let start = Instant::now();
@@ -169,7 +186,8 @@ fn sigterm_to_a_background_launch_under_load_stops_everything_with_one_final_lin
     eprintln!("all processes gone {gone_after:?} after SIGTERM");
     assert_eq!(status.code(), Some(143), "{err}");
     assert!(gone_after < Duration::from_secs(5), "processes gone only after {gone_after:?}");
-    let finals: Vec<&str> = err.lines().filter(|l| l.contains("run directory") && l.contains("shared-memory entries left")).collect();
+    let finals: Vec<&str> =
+        err.lines().filter(|l| l.contains("run directory") && l.contains("shared-memory entries left")).collect();
     assert_eq!(finals.len(), 1, "{err}");
     assert!(finals[0].contains("stopped by SIGTERM"), "{err}");
     assert!(!err.contains("Bad file descriptor"), "{err}");

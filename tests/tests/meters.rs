@@ -57,16 +57,25 @@ fn noise_story(run: &Run, path: &std::path::Path) {
     let parsed = scenario::Scenario::from_file(path).unwrap();
     let fault = parsed.meter_faults()[0];
     let cycle_s = parsed.run().cycle_s;
-    let (at_cycle, until_cycle) = ((fault.at_s / cycle_s).floor() as u64, (fault.until_s.unwrap() / cycle_s).floor() as u64);
+    let (at_cycle, until_cycle) =
+        ((fault.at_s / cycle_s).floor() as u64, (fault.until_s.unwrap() / cycle_s).floor() as u64);
     let summary = launch(run, path);
     let ev = events(&summary);
     let true_sigma = fault.factor * parsed.noise().velocity_mps;
     let reweighted = ev.iter().find(|e| e.2 == "reweighted").unwrap_or_else(|| panic!("never reweighted: {ev:?}"));
     assert_eq!((reweighted.1.as_str(), reweighted.3.as_str()), ("velocity", "noise"), "{ev:?}");
-    assert!(reweighted.0 >= at_cycle && reweighted.0 <= at_cycle + 2, "fault in cycle {at_cycle}, reweighted at {}: {ev:?}", reweighted.0);
+    assert!(
+        reweighted.0 >= at_cycle && reweighted.0 <= at_cycle + 2,
+        "fault in cycle {at_cycle}, reweighted at {}: {ev:?}",
+        reweighted.0
+    );
     assert!((reweighted.4 / true_sigma - 1.0).abs() < 0.10, "σ̂ {} vs true {true_sigma}", reweighted.4);
     let readmitted = ev.iter().find(|e| e.2 == "readmitted").unwrap_or_else(|| panic!("never readmitted: {ev:?}"));
-    assert!(readmitted.0 > until_cycle && readmitted.0 <= until_cycle + 3, "recovered in cycle {until_cycle}, readmitted at {}", readmitted.0);
+    assert!(
+        readmitted.0 > until_cycle && readmitted.0 <= until_cycle + 3,
+        "recovered in cycle {until_cycle}, readmitted at {}",
+        readmitted.0
+    );
     assert_eq!(ev.len(), 2, "{ev:?}");
     assert!(reduced_to_full(&summary).is_empty(), "a switch to full caused by a noisy meter: {:?}", switches(&summary));
     // While re-weighted, the cycles say so and use the estimated σ.
@@ -87,12 +96,16 @@ fn noisy_velocity_meter_is_reweighted_and_readmitted() {
 #[test]
 fn noise_starting_inside_a_cycle_is_estimated_from_after_the_change() {
     let run = Run::new("meter_noise_mid");
-    let path = variant(&run, "meter_velocity_noise.toml", &[
-        ("at_s = 43200", "at_s = 33480"),
-        ("until_s = 64800", "until_s = 56160"),
-        ("factor = 5.0", "factor = 4.0"),
-        ("seed = 1966", "seed = 7"),
-    ]);
+    let path = variant(
+        &run,
+        "meter_velocity_noise.toml",
+        &[
+            ("at_s = 43200", "at_s = 33480"),
+            ("until_s = 64800", "until_s = 56160"),
+            ("factor = 5.0", "factor = 4.0"),
+            ("seed = 1966", "seed = 7"),
+        ],
+    );
     noise_story(&run, &path);
 }
 
@@ -107,13 +120,21 @@ fn dead_angle_meter_is_excluded_in_the_cycle_it_stops() {
     let summary = launch(&run, &path);
     let ev = events(&summary);
     assert_eq!(ev.len(), 1, "{ev:?}");
-    assert_eq!((ev[0].0, ev[0].1.as_str(), ev[0].2.as_str(), ev[0].3.as_str()), (fault_cycle, "angle", "excluded", "dead"));
+    assert_eq!(
+        (ev[0].0, ev[0].1.as_str(), ev[0].2.as_str(), ev[0].3.as_str()),
+        (fault_cycle, "angle", "excluded", "dead")
+    );
     assert_eq!(summary["samples"]["nav"].as_u64(), Some(parsed.sample_count()), "every nav sample published");
     for cycle in summary["cycles"].as_array().unwrap().iter().skip(fault_cycle as usize + 1) {
-        let in_use: Vec<&str> = cycle["meters"]["in_use"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+        let in_use: Vec<&str> =
+            cycle["meters"]["in_use"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
         assert_eq!(in_use, ["velocity", "position"], "cycle {}", cycle["index"]);
         assert!(cycle["rank"].as_u64().unwrap() >= 3, "cycle {}: rank {}", cycle["index"], cycle["rank"]);
-        assert!(cycle["estimate"].get("angle_meter_bias_rad").is_none(), "f7 estimated without its meter: {}", cycle["estimate"]);
+        assert!(
+            cycle["estimate"].get("angle_meter_bias_rad").is_none(),
+            "f7 estimated without its meter: {}",
+            cycle["estimate"]
+        );
     }
 }
 
@@ -121,7 +142,10 @@ fn dead_angle_meter_is_excluded_in_the_cycle_it_stops() {
 /// cycles.
 #[test]
 fn stuck_position_meter_is_excluded_within_two_cycles() {
-    for (name, replace) in [("meter_stuck", vec![]), ("meter_stuck_mid", vec![("at_s = 28800", "at_s = 48240"), ("seed = 1966", "seed = 11")])] {
+    for (name, replace) in [
+        ("meter_stuck", vec![]),
+        ("meter_stuck_mid", vec![("at_s = 28800", "at_s = 48240"), ("seed = 1966", "seed = 11")]),
+    ] {
         let run = Run::new(name);
         let path = variant(&run, "meter_position_stuck.toml", &replace);
         let parsed = scenario::Scenario::from_file(&path).unwrap();
@@ -129,8 +153,16 @@ fn stuck_position_meter_is_excluded_within_two_cycles() {
         let summary = launch(&run, &path);
         let ev = events(&summary);
         assert_eq!(ev.len(), 1, "{name}: {ev:?}");
-        assert_eq!((ev[0].1.as_str(), ev[0].2.as_str(), ev[0].3.as_str()), ("position", "excluded", "collapse"), "{name}");
-        assert!(ev[0].0 >= fault_cycle && ev[0].0 <= fault_cycle + 1, "{name}: stuck in cycle {fault_cycle}, excluded at {}", ev[0].0);
+        assert_eq!(
+            (ev[0].1.as_str(), ev[0].2.as_str(), ev[0].3.as_str()),
+            ("position", "excluded", "collapse"),
+            "{name}"
+        );
+        assert!(
+            ev[0].0 >= fault_cycle && ev[0].0 <= fault_cycle + 1,
+            "{name}: stuck in cycle {fault_cycle}, excluded at {}",
+            ev[0].0
+        );
     }
 }
 
@@ -147,7 +179,10 @@ fn velocity_outliers_are_gated_and_do_not_hurt_the_navigation() {
     let summary = launch(&run, &path);
     let gated = summary["samples"]["gated"]["velocity"].as_f64().unwrap();
     assert!(gated >= 0.95 * hits, "gated {gated} of {hits} hit readings");
-    assert!(gated <= hits + 0.001 * clean, "gated {gated}: more than 0.1 % of {clean} clean readings on top of {hits} hits");
+    assert!(
+        gated <= hits + 0.001 * clean,
+        "gated {gated}: more than 0.1 % of {clean} clean readings on top of {hits} hits"
+    );
     assert_eq!(summary["samples"]["gated"]["angle"], 0);
     assert_eq!(summary["samples"]["gated"]["position"], 0);
     assert!(events(&summary).is_empty(), "{:?}", events(&summary));
@@ -157,7 +192,12 @@ fn velocity_outliers_are_gated_and_do_not_hurt_the_navigation() {
     let twin_text = &text[..text.find("[[meter_fault]]").unwrap()];
     let twin_summary = launch(&twin_run, &write_scenario(&twin_run.dir, "twin.toml", twin_text));
     let rms = |s: &serde_json::Value| s["nav_error"]["compensated"]["position_rms_m"].as_f64().unwrap();
-    assert!(rms(&summary) <= 1.2 * rms(&twin_summary), "compensated RMS {} m vs {} m without outliers", rms(&summary), rms(&twin_summary));
+    assert!(
+        rms(&summary) <= 1.2 * rms(&twin_summary),
+        "compensated RMS {} m vs {} m without outliers",
+        rms(&summary),
+        rms(&twin_summary)
+    );
 }
 
 /// 200 fault-free cycles (and the shipped systematic-fault scenarios, whose errors are the mean test's job):

@@ -84,7 +84,11 @@ fn short_text() -> String {
 /// starts, with one line naming the file and what is wrong.
 #[test]
 fn bad_scenarios_are_refused_with_a_clear_error() {
-    launch_expect_error("unknown_key", &short_text().replace("duration_s = 7200", "durration_s = 7200"), "unknown key 'durration_s'");
+    launch_expect_error(
+        "unknown_key",
+        &short_text().replace("duration_s = 7200", "durration_s = 7200"),
+        "unknown key 'durration_s'",
+    );
     launch_expect_error("negative_rate", &short_text().replace("rate_hz = 1.0", "rate_hz = -1.0"), "rate_hz");
     launch_expect_error("not_toml", "[run\nduration_s = ", "bad.toml");
 }
@@ -109,7 +113,10 @@ fn a_second_raw_publisher_is_refused() {
     let out = run_capped(
         {
             let mut c = Command::new(bin("sensor-sim"));
-            c.args(["run", "--prefix", &run.prefix, "--scenario"]).arg(scenario("short.toml")).arg("--run-dir").arg(&run.dir);
+            c.args(["run", "--prefix", &run.prefix, "--scenario"])
+                .arg(scenario("short.toml"))
+                .arg("--run-dir")
+                .arg(&run.dir);
             c
         },
         Duration::from_secs(30),
@@ -128,7 +135,8 @@ fn a_second_raw_publisher_is_refused() {
 #[test]
 fn a_last_partial_cycle_is_estimated() {
     let run = Run::new("partial_cycle");
-    let path = write_scenario(&run.dir, "partial.toml", &short_text().replace("duration_s = 7200", "duration_s = 6900"));
+    let path =
+        write_scenario(&run.dir, "partial.toml", &short_text().replace("duration_s = 7200", "duration_s = 6900"));
     let out = run.launch(&path, &[], CAP);
     assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stderr), run.logs());
     let s = run.summary();

@@ -37,27 +37,38 @@ fn launch(run: &Run, path: &std::path::Path) -> Outcome {
 fn fault_story(file: &str) {
     let path = scenario(file);
     let parsed = scenario::Scenario::from_file(&path).unwrap();
-    let fault = parsed.faults().first().expect("a fault scenario has a [[fault]]").clone();
+    let fault = *parsed.faults().first().expect("a fault scenario has a [[fault]]");
     let cycle_s = parsed.run().cycle_s;
     let fault_cycle = (fault.at_s / cycle_s).floor() as u64;
 
     let run = Run::new(file);
     let faulty = launch(&run, &path);
     let twin_run = Run::new(&format!("{file}-twin"));
-    let twin_path = write_scenario(&twin_run.dir, "twin.toml", &without_faults(&std::fs::read_to_string(&path).unwrap()));
+    let twin_path =
+        write_scenario(&twin_run.dir, "twin.toml", &without_faults(&std::fs::read_to_string(&path).unwrap()));
     let twin = launch(&twin_run, &twin_path);
 
     let switches = switches(&faulty.summary);
     let to_full: Vec<u64> = switches.iter().filter(|s| s.1 == "reduced" && s.2 == "full").map(|s| s.0).collect();
-    assert!(to_full.iter().all(|&c| c > fault_cycle), "{file}: switch to full before the fault (cycle {fault_cycle}): {switches:?}");
+    assert!(
+        to_full.iter().all(|&c| c > fault_cycle),
+        "{file}: switch to full before the fault (cycle {fault_cycle}): {switches:?}"
+    );
     let first_full = *to_full.first().unwrap_or_else(|| panic!("{file}: never switched to full: {switches:?}"));
-    assert!(first_full <= fault_cycle + 2, "{file}: fault in cycle {fault_cycle}, switch to full only at {first_full}: {switches:?}");
+    assert!(
+        first_full <= fault_cycle + 2,
+        "{file}: fault in cycle {fault_cycle}, switch to full only at {first_full}: {switches:?}"
+    );
     let back = switches
         .iter()
         .find(|s| s.0 > first_full && s.1 == "full" && s.2 == "reduced")
         .unwrap_or_else(|| panic!("{file}: never returned to reduced: {switches:?}"));
     if let Some(until_s) = fault.until_s {
-        assert!(back.0 as f64 * cycle_s > until_s, "{file}: returned to reduced at cycle {} before the ramp ended ({until_s} s)", back.0);
+        assert!(
+            back.0 as f64 * cycle_s > until_s,
+            "{file}: returned to reduced at cycle {} before the ramp ended ({until_s} s)",
+            back.0
+        );
     }
 
     if fault.ramp_per_s == 0.0 {
@@ -65,7 +76,11 @@ fn fault_story(file: &str) {
         assert_eq!(cycle["mode"], "full");
         let name = fault.param.name();
         let (e, sigma) = (cycle["estimate"][name].as_f64().unwrap(), cycle["sigma"][name].as_f64().unwrap());
-        assert!((e - fault.step).abs() < 4.0 * sigma, "{file}: re-estimated {name} = {e} ± {sigma}, step {}", fault.step);
+        assert!(
+            (e - fault.step).abs() < 4.0 * sigma,
+            "{file}: re-estimated {name} = {e} ± {sigma}, step {}",
+            fault.step
+        );
     }
 
     let end = parsed.cycle_count() as f64 * cycle_s;

@@ -12,7 +12,10 @@ use bench::scale::{self, ScaleSpec};
 use clap::Parser;
 
 #[derive(Parser)]
-#[command(name = "selforg-scale", about = "Wall time, samples/s and max RSS of the selforg pipeline from 86 400 to 8.64 M samples")]
+#[command(
+    name = "selforg-scale",
+    about = "Wall time, samples/s and max RSS of the selforg pipeline from 86 400 to 8.64 M samples"
+)]
 struct Cli {
     /// Repository root (launch.sh, scenarios/default.toml).
     #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/.."))]
@@ -71,7 +74,11 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
             r.worst_hop.0,
             r.worst_hop.1,
             r.record_bytes as f64 / spec.samples().max(1) as f64,
-            r.max_rss_kib.iter().map(|(p, k)| format!("{p} {}", k.map_or("?".into(), |k| format!("{:.1}", k as f64 / 1024.0)))).collect::<Vec<_>>().join(", ")
+            r.max_rss_kib
+                .iter()
+                .map(|(p, k)| format!("{p} {}", k.map_or("?".into(), |k| format!("{:.1}", k as f64 / 1024.0))))
+                .collect::<Vec<_>>()
+                .join(", ")
         );
         results.push(r);
     }

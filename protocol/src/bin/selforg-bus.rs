@@ -24,154 +24,183 @@
 //!
 //! The prefix defaults to `SELFORG_PREFIX`, else `selforg`. The last three commands are the
 //! probe roles the protocol crate's cross-process tests spawn; they print `ready` on stdout
-//! once their ports exist. Exit status: 0 success, 1 failure, 2 usage error.
+//! once their ports exist. Exit status: 0 success, 1 failure, 2 usage error (clap's).
 
 use std::io::Write;
 use std::process::ExitCode;
 use std::time::Duration;
 
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use protocol::payloads::{METERS_ALL, RawSample};
-use protocol::{Backpressure, Bus, BusConfig, BusError, WaitOutcome, monotonic_ns, services};
+use protocol::{Backpressure, Bus, BusConfig, BusError, ServiceSpec, WaitOutcome, monotonic_ns, services};
 
-const USAGE: &str = "usage: selforg-bus <cleanup|entries|release|publish-raw|hold-raw|wait-raw> \
-                     [--prefix P] [--count N] [--discard] [--wait-subscribers K]";
-
-/// How long `publish-raw` waits for its subscribers to appear.
+/// How long `publish-raw` and `stress-publish` wait for their subscribers to appear.
 const SUBSCRIBER_WAIT: Duration = Duration::from_secs(20);
 
-#[derive(Debug)]
-struct Args {
-    command: String,
-    prefix: String,
-    count: u64,
-    discard: bool,
-    wait_subscribers: usize,
-    /// Stress roles: subscriber buffer, batch size, wake mode, waiter interval.
-    buffer: usize,
-    batch: usize,
-    wake_batch: bool,
-    interval_ms: u64,
-    /// Stress roles: every this many samples, rebuild the waiter / pause / go idle (0 = never).
-    rebuild_every: u64,
-    pause_every: u64,
-    pause_us: u64,
-    idle_every: u64,
-    idle_us: u64,
+#[derive(Parser)]
+#[command(name = "selforg-bus", about = "Small tool around the selforg bus, and the probe roles of its tests")]
+struct Cli {
+    /// The iceoryx2 prefix (default: SELFORG_PREFIX, else selforg).
+    #[arg(long, global = true)]
+    prefix: Option<String>,
+    #[command(subcommand)]
+    command: Command,
 }
 
-fn parse(mut argv: impl Iterator<Item = String>) -> Result<Args, String> {
-    let command = argv.next().ok_or("missing command")?;
-    let mut args = Args {
-        command,
-        prefix: protocol::prefix_from_env_or(protocol::DEFAULT_PREFIX),
-        count: 0,
-        discard: false,
-        wait_subscribers: 1,
-        buffer: 16,
-        batch: 4,
-        wake_batch: false,
-        interval_ms: 1000,
-        rebuild_every: 0,
-        pause_every: 0,
-        pause_us: 0,
-        idle_every: 0,
-        idle_us: 0,
-    };
-    while let Some(flag) = argv.next() {
-        let mut value = |name: &str| argv.next().ok_or(format!("{name} needs a value"));
-        match flag.as_str() {
-            "--prefix" => args.prefix = value("--prefix")?,
-            "--count" => {
-                let v = value("--count")?;
-                args.count = v
-                    .parse()
-                    .map_err(|_| format!("--count {v:?} is not a number"))?;
-            }
-            "--wait-subscribers" => {
-                let v = value("--wait-subscribers")?;
-                args.wait_subscribers = v
-                    .parse()
-                    .map_err(|_| format!("--wait-subscribers {v:?} is not a number"))?;
-            }
-            "--discard" => args.discard = true,
-            "--wake" => match value("--wake")?.as_str() {
-                "sample" => args.wake_batch = false,
-                "batch" => args.wake_batch = true,
-                other => return Err(format!("--wake {other:?}: expected sample or batch")),
-            },
-            "--buffer" | "--batch" | "--interval-ms" | "--rebuild-every" | "--pause-every"
-            | "--pause-us" | "--idle-every" | "--idle-us" => {
-                let v = value(&flag)?;
-                let n: u64 = v
-                    .parse()
-                    .map_err(|_| format!("{flag} {v:?} is not a number"))?;
-                match flag.as_str() {
-                    "--buffer" => args.buffer = n.max(1) as usize,
-                    "--batch" => args.batch = n.max(1) as usize,
-                    "--interval-ms" => args.interval_ms = n.max(1),
-                    "--rebuild-every" => args.rebuild_every = n,
-                    "--pause-every" => args.pause_every = n,
-                    "--pause-us" => args.pause_us = n,
-                    "--idle-every" => args.idle_every = n,
-                    _ => args.idle_us = n,
-                }
-            }
-            other => return Err(format!("unknown argument {other:?}")),
-        }
-    }
-    Ok(args)
+#[derive(Subcommand)]
+enum Command {
+    /// Remove what dead processes of the prefix left behind.
+    Cleanup,
+    /// List the prefix's files in /dev/shm and /tmp/iceoryx2.
+    Entries,
+    /// Remove the prefix's node counter if no node of the prefix exists.
+    Release,
+    /// Publish --count RawSamples (seq 0..N) as fast as possible.
+    PublishRaw {
+        #[command(flatten)]
+        publish: Publish,
+        /// Drop samples for full subscribers instead of blocking.
+        #[arg(long)]
+        discard: bool,
+    },
+    /// Hold the raw publisher until stopped (tests: SIGKILL).
+    HoldRaw,
+    /// Wait on raw until SIGINT/SIGTERM, then exit cleanly.
+    WaitRaw,
+    /// Publish --count samples on the test service `stress/raw`, blocking on full subscribers.
+    StressPublish {
+        #[command(flatten)]
+        publish: Publish,
+        #[command(flatten)]
+        stress: Stress,
+        /// Every this many samples, pause --idle-us (a sender going idle; 0 = never).
+        #[arg(long, default_value_t = 0)]
+        idle_every: u64,
+        #[arg(long, default_value_t = 0)]
+        idle_us: u64,
+    },
+    /// Receive --count samples of `stress/raw`; prints `received R gaps G max_latency_us L tick_found_data F`.
+    StressConsume {
+        #[arg(long, default_value_t = 0)]
+        count: u64,
+        #[command(flatten)]
+        stress: Stress,
+        /// Wake on every sample or once per batch.
+        #[arg(long, value_enum, default_value_t = WakeOn::Sample)]
+        wake: WakeOn,
+        /// The waiter's interval [ms] (at least 1).
+        #[arg(long, default_value_t = 1000)]
+        interval_ms: u64,
+        /// Rebuild the waiter every this many samples (a cycle boundary; 0 = never).
+        #[arg(long, default_value_t = 0)]
+        rebuild_every: u64,
+        /// Every this many samples, pause --pause-us without draining (0 = never).
+        #[arg(long, default_value_t = 0)]
+        pause_every: u64,
+        #[arg(long, default_value_t = 0)]
+        pause_us: u64,
+    },
+}
+
+/// What a publishing role sends, and to how many subscribers.
+#[derive(Args)]
+struct Publish {
+    /// Samples to send.
+    #[arg(long, default_value_t = 0)]
+    count: u64,
+    /// Subscribers to wait for (up to 20 s) before sending.
+    #[arg(long, default_value_t = 1)]
+    wait_subscribers: usize,
+}
+
+/// The settings of the test service `stress/raw`.
+#[derive(Args)]
+struct Stress {
+    /// Subscriber buffer (at least 1).
+    #[arg(long, default_value_t = 16)]
+    buffer: u64,
+    /// Samples per batch wake-up (at least 1).
+    #[arg(long, default_value_t = 4)]
+    batch: u64,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum WakeOn {
+    Sample,
+    Batch,
 }
 
 fn main() -> ExitCode {
-    let args = match parse(std::env::args().skip(1)) {
-        Ok(args) => args,
-        Err(e) => {
-            eprintln!("selforg-bus: {e}\n{USAGE}");
-            return ExitCode::from(2);
-        }
+    let matches = Cli::command().get_matches();
+    let name = matches.subcommand_name().unwrap_or_default().to_string();
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
     };
-    match run(&args) {
+    let prefix = cli.prefix.unwrap_or_else(|| protocol::prefix_from_env_or(protocol::DEFAULT_PREFIX));
+    match run(&prefix, cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("selforg-bus {}: {e}", args.command);
+            let mut line = format!("selforg-bus {name}: {e}");
+            let mut source = e.source();
+            while let Some(cause) = source {
+                line.push_str(&format!(": {cause}"));
+                source = cause.source();
+            }
+            eprintln!("{line}");
             ExitCode::FAILURE
         }
     }
 }
 
-fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
-    match args.command.as_str() {
-        "cleanup" => {
-            let report = protocol::cleanup_dead_nodes(&args.prefix)?;
+fn run(prefix: &str, command: Command) -> Result<(), Box<dyn std::error::Error>> {
+    match command {
+        Command::Cleanup => {
+            let report = protocol::cleanup_dead_nodes(prefix)?;
             println!(
-                "prefix {}: removed {} dead node(s), {} could not be cleaned, {} alive",
-                args.prefix, report.removed, report.failed, report.alive
+                "prefix {prefix}: removed {} dead node(s), {} could not be cleaned, {} alive",
+                report.removed, report.failed, report.alive
             );
         }
-        "entries" => {
-            protocol::validate_prefix(&args.prefix)?;
-            for path in protocol::shm_entries_for_prefix(&args.prefix) {
+        Command::Entries => {
+            protocol::validate_prefix(prefix)?;
+            for path in protocol::shm_entries_for_prefix(prefix) {
                 println!("{}", path.display());
             }
         }
-        "release" => {
-            let removed = protocol::release_prefix(&args.prefix)?;
+        Command::Release => {
+            let removed = protocol::release_prefix(prefix)?;
             println!(
-                "prefix {}: node counter {}",
-                args.prefix,
-                if removed {
-                    "removed"
-                } else {
-                    "kept (nodes exist, or none was there)"
-                }
+                "prefix {prefix}: node counter {}",
+                if removed { "removed" } else { "kept (nodes exist, or none was there)" }
             );
         }
-        "publish-raw" => publish_raw(args)?,
-        "hold-raw" => hold_raw(args)?,
-        "wait-raw" => wait_raw(args)?,
-        "stress-publish" => stress_publish(args)?,
-        "stress-consume" => stress_consume(args)?,
-        other => return Err(format!("unknown command {other:?}\n{USAGE}").into()),
+        Command::PublishRaw { publish: p, discard } => {
+            let backpressure = if discard { Backpressure::Discard } else { Backpressure::Block };
+            let bus = Bus::open(BusConfig::new(prefix), "probe-publisher")?;
+            publish(&bus, "publish-raw", services::RAW, backpressure, &p, Idle::never())?;
+        }
+        Command::HoldRaw => hold_raw(prefix)?,
+        Command::WaitRaw => wait_raw(prefix)?,
+        Command::StressPublish { publish: p, stress, idle_every, idle_us } => {
+            let bus = Bus::open(BusConfig::new(prefix), "stress-publisher")?;
+            let idle = Idle { every: idle_every, pause: Duration::from_micros(idle_us) };
+            publish(&bus, "stress-publish", stress_spec(&stress), Backpressure::Block, &p, idle)?;
+        }
+        Command::StressConsume { count, stress, wake, interval_ms, rebuild_every, pause_every, pause_us } => {
+            let consume = Consume {
+                count,
+                wake: match wake {
+                    WakeOn::Sample => protocol::Wake::EverySample,
+                    WakeOn::Batch => protocol::Wake::Batch,
+                },
+                interval: Duration::from_millis(interval_ms.max(1)),
+                rebuild_every,
+                pause_every,
+                pause: Duration::from_micros(pause_us),
+            };
+            stress_consume(prefix, &stress, &consume)?;
+        }
     }
     Ok(())
 }
@@ -206,38 +235,8 @@ fn ready() -> std::io::Result<()> {
     out.flush()
 }
 
-fn publish_raw(args: &Args) -> Result<(), BusError> {
-    let bus = Bus::open(BusConfig::new(&args.prefix), "probe-publisher")?;
-    let backpressure = if args.discard {
-        Backpressure::Discard
-    } else {
-        Backpressure::Block
-    };
-    let raw = bus.publisher(services::RAW, backpressure)?;
-    if !raw.wait_for_subscribers(args.wait_subscribers, SUBSCRIBER_WAIT)? {
-        eprintln!(
-            "selforg-bus publish-raw: only {} of {} subscriber(s) after {SUBSCRIBER_WAIT:?}",
-            raw.subscriber_count(),
-            args.wait_subscribers
-        );
-    }
-    let instance = u64::from(std::process::id());
-    for seq in 0..args.count {
-        if bus.stop_requested() {
-            break;
-        }
-        raw.send(probe_sample(seq, instance))?;
-    }
-    let stats = raw.stats();
-    println!(
-        "sent {} retries {} undelivered {}",
-        stats.sent, stats.retries, stats.undelivered
-    );
-    Ok(())
-}
-
-fn hold_raw(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
-    let bus = Bus::open(BusConfig::new(&args.prefix), "probe-holder")?;
+fn hold_raw(prefix: &str) -> Result<(), Box<dyn std::error::Error>> {
+    let bus = Bus::open(BusConfig::new(prefix), "probe-holder")?;
     let _raw = bus.publisher(services::RAW, Backpressure::Discard)?;
     ready()?;
     while !bus.stop_requested() {
@@ -246,8 +245,8 @@ fn hold_raw(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-fn wait_raw(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
-    let bus = Bus::open(BusConfig::new(&args.prefix), "probe-waiter")?;
+fn wait_raw(prefix: &str) -> Result<(), Box<dyn std::error::Error>> {
+    let bus = Bus::open(BusConfig::new(prefix), "probe-waiter")?;
     let raw = bus.subscriber(services::RAW)?;
     let mut waiter = bus.waiter(&[&raw])?;
     ready()?;
@@ -262,67 +261,88 @@ fn wait_raw(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// The test service of the stress roles: like `raw`, with a small buffer and small batches.
-fn stress_spec(args: &Args) -> protocol::ServiceSpec<RawSample> {
-    let mut spec = protocol::ServiceSpec::new("stress/raw", "stress/raw/event", "stress-publish")
-        .safe_overflow(false)
-        .attach_handshake("stress/raw/attached")
-        .batch_wake("stress/raw/batch", 1);
-    spec.subscriber_buffer_size = args.buffer;
-    spec.batch_every = args.batch;
-    spec
+/// A publisher's pauses: every `every` samples (0 = never) it sleeps `pause`.
+struct Idle {
+    every: u64,
+    pause: Duration,
 }
 
-fn stress_publish(args: &Args) -> Result<(), BusError> {
-    let bus = Bus::open(BusConfig::new(&args.prefix), "stress-publisher")?;
-    let raw = bus.publisher(stress_spec(args), Backpressure::Block)?;
-    if !raw.wait_for_subscribers(args.wait_subscribers, SUBSCRIBER_WAIT)? {
+impl Idle {
+    fn never() -> Idle {
+        Idle { every: 0, pause: Duration::ZERO }
+    }
+}
+
+/// Sends `p.count` probe samples on `spec` once `p.wait_subscribers` subscribers are there (or 20 s passed),
+/// pausing as `idle` says, then prints `sent S retries R undelivered U`.
+fn publish(
+    bus: &Bus,
+    role: &str,
+    spec: ServiceSpec<RawSample>,
+    backpressure: Backpressure,
+    p: &Publish,
+    idle: Idle,
+) -> Result<(), BusError> {
+    let raw = bus.publisher(spec, backpressure)?;
+    if !raw.wait_for_subscribers(p.wait_subscribers, SUBSCRIBER_WAIT)? {
         eprintln!(
-            "selforg-bus stress-publish: only {} of {} subscriber(s) after {SUBSCRIBER_WAIT:?}",
+            "selforg-bus {role}: only {} of {} subscriber(s) after {SUBSCRIBER_WAIT:?}",
             raw.subscriber_count(),
-            args.wait_subscribers
+            p.wait_subscribers
         );
     }
     let instance = u64::from(std::process::id());
-    for seq in 0..args.count {
+    for seq in 0..p.count {
         if bus.stop_requested() {
             break;
         }
         raw.send(probe_sample(seq, instance))?;
-        if args.idle_every > 0 && (seq + 1) % args.idle_every == 0 {
+        if idle.every > 0 && (seq + 1) % idle.every == 0 {
             // A pacing sender: notify what would be overdue by the end of the pause, then sleep.
-            let pause = Duration::from_micros(args.idle_us);
-            protocol::flush_batches_due_by(monotonic_ns() + pause.as_nanos() as u64)?;
-            std::thread::sleep(pause);
+            protocol::flush_batches_due_by(monotonic_ns() + idle.pause.as_nanos() as u64)?;
+            std::thread::sleep(idle.pause);
         }
     }
     let stats = raw.stats();
-    println!(
-        "sent {} retries {} undelivered {}",
-        stats.sent, stats.retries, stats.undelivered
-    );
+    println!("sent {} retries {} undelivered {}", stats.sent, stats.retries, stats.undelivered);
     Ok(())
 }
 
-fn stress_consume(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
-    let bus = Bus::open(BusConfig::new(&args.prefix), "stress-consumer")?;
-    let wake = if args.wake_batch {
-        protocol::Wake::Batch
-    } else {
-        protocol::Wake::EverySample
-    };
-    let raw = bus.subscriber_with(stress_spec(args), wake)?;
+/// The test service of the stress roles: like `raw`, with a small buffer and small batches.
+fn stress_spec(stress: &Stress) -> ServiceSpec<RawSample> {
+    let mut spec = ServiceSpec::new("stress/raw", "stress/raw/event", "stress-publish")
+        .safe_overflow(false)
+        .attach_handshake("stress/raw/attached")
+        .batch_wake("stress/raw/batch", 1);
+    spec.subscriber_buffer_size = stress.buffer.max(1) as usize;
+    spec.batch_every = stress.batch.max(1) as usize;
+    spec
+}
+
+/// What `stress-consume` receives and how it behaves meanwhile.
+struct Consume {
+    count: u64,
+    wake: protocol::Wake,
+    interval: Duration,
+    /// Rebuild the waiter / pause every this many samples (0 = never).
+    rebuild_every: u64,
+    pause_every: u64,
+    pause: Duration,
+}
+
+fn stress_consume(prefix: &str, stress: &Stress, args: &Consume) -> Result<(), Box<dyn std::error::Error>> {
+    let bus = Bus::open(BusConfig::new(prefix), "stress-consumer")?;
+    let raw = bus.subscriber_with(stress_spec(stress), args.wake)?;
     ready()?;
-    let interval = Duration::from_millis(args.interval_ms);
+    let interval = args.interval;
     let (mut received, mut gaps, mut max_latency_ns) = (0u64, 0u64, 0u64);
     let mut next_seq = 0u64;
     'run: while received < args.count {
         // One waiter per "cycle": rebuilt every `rebuild_every` samples, as the processes do at
         // their cycle boundaries.
         let mut waiter = bus.waiter(&[&raw])?.with_interval(interval)?;
-        let cycle_end = received
-            .checked_div(args.rebuild_every)
-            .map_or(u64::MAX, |cycles| (cycles + 1) * args.rebuild_every);
+        let cycle_end =
+            received.checked_div(args.rebuild_every).map_or(u64::MAX, |cycles| (cycles + 1) * args.rebuild_every);
         while received < args.count.min(cycle_end) {
             if waiter.wait()? == WaitOutcome::Stop {
                 break 'run;
@@ -335,7 +355,7 @@ fn stress_consume(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                 received += 1;
                 if args.pause_every > 0 && received % args.pause_every == 0 {
                     // Busy elsewhere: the buffer fills and the sender blocks meanwhile.
-                    std::thread::sleep(Duration::from_micros(args.pause_us));
+                    std::thread::sleep(args.pause);
                 }
             }
         }

@@ -16,9 +16,7 @@ fn sigkilled_publisher_is_cleaned_up_by_the_next_open() {
         holder.wait_ready();
 
         let bus = Bus::open(BusConfig::new(&prefix), "sensor-sim").unwrap();
-        let err = bus
-            .publisher(services::RAW, Backpressure::Block)
-            .unwrap_err();
+        let err = bus.publisher(services::RAW, Backpressure::Block).unwrap_err();
         assert!(matches!(err, BusError::PublisherExists { .. }), "{err}");
         drop(bus);
 
@@ -31,12 +29,7 @@ fn sigkilled_publisher_is_cleaned_up_by_the_next_open() {
         );
 
         let bus = Bus::open(BusConfig::new(&prefix), "sensor-sim").unwrap();
-        assert_eq!(
-            bus.cleanup_report().removed,
-            1,
-            "{:?}",
-            bus.cleanup_report()
-        );
+        assert_eq!(bus.cleanup_report().removed, 1, "{:?}", bus.cleanup_report());
         let _raw = bus.publisher(services::RAW, Backpressure::Block).unwrap();
     }
     assert_no_leftovers(&prefix);

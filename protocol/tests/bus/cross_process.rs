@@ -14,13 +14,7 @@ use crate::util::{CAP, Probe, assert_no_leftovers, unique_prefix};
 fn receive_all(bus: &Bus, count: u64, late_start: Duration, stall_first: Duration) -> u64 {
     let raw = bus.subscriber(services::RAW).unwrap();
     let mut waiter = bus.waiter(&[&raw]).unwrap();
-    let mut child = Probe::spawn(&[
-        "publish-raw",
-        "--prefix",
-        bus.prefix(),
-        "--count",
-        &count.to_string(),
-    ]);
+    let mut child = Probe::spawn(&["publish-raw", "--prefix", bus.prefix(), "--count", &count.to_string()]);
 
     std::thread::sleep(late_start);
     let mut next = 0u64;
@@ -31,10 +25,7 @@ fn receive_all(bus: &Bus, count: u64, late_start: Duration, stall_first: Duratio
         match waiter.wait_timeout(Duration::from_secs(1)).unwrap() {
             WaitOutcome::Ready => wakeups += 1,
             WaitOutcome::Timeout => {
-                assert!(
-                    started.elapsed() < CAP,
-                    "only {next} of {count} samples within {CAP:?}"
-                );
+                assert!(started.elapsed() < CAP, "only {next} of {count} samples within {CAP:?}");
                 if child.has_exited() {
                     assert!(
                         raw.has_pending().unwrap(),
@@ -66,10 +57,7 @@ fn receive_all(bus: &Bus, count: u64, late_start: Duration, stall_first: Duratio
     assert_eq!(raw.received(), count);
     if !stall_first.is_zero() {
         let retries: u64 = summary.split_whitespace().nth(3).unwrap().parse().unwrap();
-        assert!(
-            retries > 0,
-            "the stalled receiver made the publisher wait: {summary}"
-        );
+        assert!(retries > 0, "the stalled receiver made the publisher wait: {summary}");
     }
     wakeups
 }

@@ -33,13 +33,8 @@ fn incompatible_payload_type_is_refused_with_a_clear_error() {
         let _raw = bus.publisher(services::RAW, Backpressure::Block).unwrap();
 
         let other = Bus::open(BusConfig::new(&prefix), "old-estimator").unwrap();
-        let err = other
-            .subscriber(services::RAW.with_payload::<LongerRaw>())
-            .unwrap_err();
-        assert!(
-            matches!(err, BusError::IncompatiblePayload { .. }),
-            "{err:?}"
-        );
+        let err = other.subscriber(services::RAW.with_payload::<LongerRaw>()).unwrap_err();
+        assert!(matches!(err, BusError::IncompatiblePayload { .. }), "{err:?}");
         let text = err.to_string();
         assert!(
             text.starts_with(
@@ -49,9 +44,7 @@ fn incompatible_payload_type_is_refused_with_a_clear_error() {
             "{text}"
         );
 
-        let err = other
-            .publisher(services::RAW.with_payload::<RawV2>(), Backpressure::Block)
-            .unwrap_err();
+        let err = other.publisher(services::RAW.with_payload::<RawV2>(), Backpressure::Block).unwrap_err();
         let text = err.to_string();
         assert!(
             text.starts_with(
@@ -72,14 +65,10 @@ fn second_raw_publisher_is_refused() {
     let prefix = unique_prefix("twopub");
     {
         let first_bus = Bus::open(BusConfig::new(&prefix), "sensor-sim").unwrap();
-        let first = first_bus
-            .publisher(services::RAW, Backpressure::Block)
-            .unwrap();
+        let first = first_bus.publisher(services::RAW, Backpressure::Block).unwrap();
 
         let second_bus = Bus::open(BusConfig::new(&prefix), "sensor-sim").unwrap();
-        let err = second_bus
-            .publisher(services::RAW, Backpressure::Block)
-            .unwrap_err();
+        let err = second_bus.publisher(services::RAW, Backpressure::Block).unwrap_err();
         assert!(matches!(err, BusError::PublisherExists { .. }), "{err:?}");
         assert_eq!(
             err.to_string(),
@@ -90,9 +79,7 @@ fn second_raw_publisher_is_refused() {
         );
 
         drop(first);
-        second_bus
-            .publisher(services::RAW, Backpressure::Block)
-            .unwrap();
+        second_bus.publisher(services::RAW, Backpressure::Block).unwrap();
     }
     assert_no_leftovers(&prefix);
 }
@@ -119,11 +106,7 @@ fn prefixes_isolate_pipelines() {
         let rx_b = bus_b.subscriber(services::RAW).unwrap();
         let tx_a = bus_a.publisher(services::RAW, Backpressure::Block).unwrap();
         let _tx_b = bus_b.publisher(services::RAW, Backpressure::Block).unwrap();
-        assert_eq!(
-            tx_a.send(RawSample::zeroed()).unwrap(),
-            0,
-            "nobody under prefix a"
-        );
+        assert_eq!(tx_a.send(RawSample::zeroed()).unwrap(), 0, "nobody under prefix a");
         assert_eq!(rx_b.try_recv().unwrap(), None);
     }
     assert_no_leftovers(&a);
@@ -139,18 +122,12 @@ fn incompatible_settings_are_refused_naming_them() {
         let bus = Bus::open(BusConfig::new(&prefix), "sensor-sim").unwrap();
         let _raw = bus.publisher(services::RAW, Backpressure::Block).unwrap();
 
-        let err = bus
-            .subscriber(services::RAW.subscriber_buffer_size(4096))
-            .unwrap_err();
-        assert!(
-            matches!(err, BusError::IncompatibleSettings { .. }),
-            "{err:?}"
-        );
-        assert!(err.to_string().contains("buffer 4096"), "{err}");
+        let err = bus.subscriber(services::RAW.subscriber_buffer_size(2 * services::RAW_HISTORY)).unwrap_err();
+        assert!(matches!(err, BusError::IncompatibleSettings { .. }), "{err:?}");
+        let asked = format!("buffer {}", 2 * services::RAW_HISTORY);
+        assert!(err.to_string().contains(&asked), "{err}");
 
-        let err = bus
-            .subscriber(services::RAW.safe_overflow(true))
-            .unwrap_err();
+        let err = bus.subscriber(services::RAW.safe_overflow(true)).unwrap_err();
         assert!(err.to_string().contains("safe overflow on"), "{err}");
     }
     assert_no_leftovers(&prefix);

@@ -3,6 +3,7 @@
 
 use std::time::Duration;
 
+use model::Mode;
 use protocol::payloads::*;
 use protocol::{Backpressure, Bus, BusConfig, Payload, ServiceSpec, WaitOutcome, services};
 
@@ -56,7 +57,7 @@ fn truth(seq: u64) -> TruthSample {
 fn estimate(cycle: u64) -> Estimate {
     Estimate {
         cycle,
-        mode: MODE_REDUCED,
+        mode: Mode::Reduced.wire(),
         active_mask: 0b0001_1100,
         rank: 3,
         n_unobservable: 2,
@@ -83,14 +84,21 @@ fn estimate(cycle: u64) -> Estimate {
         reformed_dropped_mask: 0b0100_0000,
         meters_degraded: 0,
         _pad_meters: [0; 5],
-        meters: [protocol::payloads::MeterReport { state: 1, event: 2, reason: 1, rows_used: 3600, nu: v(9), ..protocol::payloads::MeterReport::zeroed() }; 3],
+        meters: [protocol::payloads::MeterReport {
+            state: 1,
+            event: 2,
+            reason: 1,
+            rows_used: 3600,
+            nu: v(9),
+            ..protocol::payloads::MeterReport::zeroed()
+        }; 3],
     }
 }
 
 fn mode_command(seq: u64) -> ModeCommand {
     ModeCommand {
         seq,
-        mode: MODE_REDUCED,
+        mode: Mode::Reduced.wire(),
         active_mask: 0b0001_1100,
         forget_prior: 1,
         _pad: [0; 5],
@@ -129,12 +137,7 @@ fn round_trip<T: Payload + PartialEq>(bus: &Bus, spec: ServiceSpec<T>, make: fn(
     let rx = bus.subscriber(spec).unwrap();
     let tx = bus.publisher(spec, Backpressure::Block).unwrap();
     for i in 1..=3 {
-        assert_eq!(
-            tx.send(make(i)).unwrap(),
-            1,
-            "{}: one subscriber",
-            spec.name
-        );
+        assert_eq!(tx.send(make(i)).unwrap(), 1, "{}: one subscriber", spec.name);
     }
     let mut got = Vec::new();
     rx.drain(|x| got.push(x)).unwrap();
@@ -165,9 +168,7 @@ fn late_subscriber_gets_the_latest_estimate_from_history() {
     let prefix = unique_prefix("history");
     {
         let publisher_bus = Bus::open(BusConfig::new(&prefix), "estimator").unwrap();
-        let tx = publisher_bus
-            .publisher(services::ESTIMATE, Backpressure::Discard)
-            .unwrap();
+        let tx = publisher_bus.publisher(services::ESTIMATE, Backpressure::Discard).unwrap();
         for cycle in 1..=3 {
             tx.send(estimate(cycle)).unwrap();
         }
@@ -175,11 +176,7 @@ fn late_subscriber_gets_the_latest_estimate_from_history() {
         let subscriber_bus = Bus::open(BusConfig::new(&prefix), "supervisor").unwrap();
         let rx = subscriber_bus.subscriber(services::ESTIMATE).unwrap();
         let mut waiter = subscriber_bus.waiter(&[&rx]).unwrap();
-        assert_eq!(
-            waiter.wait().unwrap(),
-            WaitOutcome::Ready,
-            "first wait returns at once"
-        );
+        assert_eq!(waiter.wait().unwrap(), WaitOutcome::Ready, "first wait returns at once");
         assert_eq!(
             rx.try_recv().unwrap(),
             None,
@@ -190,11 +187,7 @@ fn late_subscriber_gets_the_latest_estimate_from_history() {
         assert_eq!(waiter.wait_timeout(CAP).unwrap(), WaitOutcome::Ready);
         let mut got: Vec<u64> = Vec::new();
         rx.drain(|e| got.push(e.cycle)).unwrap();
-        assert_eq!(
-            got,
-            vec![3],
-            "history 1 delivers exactly the latest estimate"
-        );
+        assert_eq!(got, vec![3], "history 1 delivers exactly the latest estimate");
     }
     assert_no_leftovers(&prefix);
 }
@@ -209,17 +202,12 @@ fn waiter_wakes_on_send_times_out_and_ticks() {
         let bus = Bus::open(BusConfig::new(&prefix), "waiter").unwrap();
         let sender_bus = Bus::open(BusConfig::new(&prefix), "sender").unwrap();
         let rx = bus.subscriber(services::MODE).unwrap();
-        let tx = sender_bus
-            .publisher(services::MODE, Backpressure::Discard)
-            .unwrap();
+        let tx = sender_bus.publisher(services::MODE, Backpressure::Discard).unwrap();
 
         let mut waiter = bus.waiter(&[&rx]).unwrap();
         assert_eq!(waiter.wait().unwrap(), WaitOutcome::Ready);
         assert_eq!(rx.try_recv().unwrap(), None);
-        assert_eq!(
-            waiter.wait_timeout(Duration::from_millis(20)).unwrap(),
-            WaitOutcome::Timeout
-        );
+        assert_eq!(waiter.wait_timeout(Duration::from_millis(20)).unwrap(), WaitOutcome::Timeout);
 
         // The notification is pending in the listener, so the wait returns at once.
         assert_eq!(tx.send(mode_command(1)).unwrap(), 1);
@@ -233,11 +221,7 @@ fn waiter_wakes_on_send_times_out_and_ticks() {
         );
         drop(waiter);
 
-        let mut ticking = bus
-            .waiter(&[&rx])
-            .unwrap()
-            .with_interval(Duration::from_millis(10))
-            .unwrap();
+        let mut ticking = bus.waiter(&[&rx]).unwrap().with_interval(Duration::from_millis(10)).unwrap();
         assert_eq!(ticking.wait().unwrap(), WaitOutcome::Ready);
         assert_eq!(ticking.wait_timeout(CAP).unwrap(), WaitOutcome::Tick);
     }
@@ -266,14 +250,8 @@ fn thread_cpu_time() -> Duration {
     let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
     let rc = unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut usage) };
     assert_eq!(rc, 0);
-    let user = Duration::new(
-        usage.ru_utime.tv_sec as u64,
-        usage.ru_utime.tv_usec as u32 * 1000,
-    );
-    let system = Duration::new(
-        usage.ru_stime.tv_sec as u64,
-        usage.ru_stime.tv_usec as u32 * 1000,
-    );
+    let user = Duration::new(usage.ru_utime.tv_sec as u64, usage.ru_utime.tv_usec as u32 * 1000);
+    let system = Duration::new(usage.ru_stime.tv_sec as u64, usage.ru_stime.tv_usec as u32 * 1000);
     user + system
 }
 
@@ -289,15 +267,9 @@ fn idle_blocking_waiter_does_not_spin() {
         let mut waiter = bus.waiter(&[&rx]).unwrap();
         assert_eq!(waiter.wait().unwrap(), WaitOutcome::Ready);
         let before = thread_cpu_time();
-        assert_eq!(
-            waiter.wait_timeout(Duration::from_millis(300)).unwrap(),
-            WaitOutcome::Timeout
-        );
+        assert_eq!(waiter.wait_timeout(Duration::from_millis(300)).unwrap(), WaitOutcome::Timeout);
         let used = thread_cpu_time() - before;
-        assert!(
-            used < Duration::from_millis(100),
-            "idle wait used {used:?} of CPU"
-        );
+        assert!(used < Duration::from_millis(100), "idle wait used {used:?} of CPU");
     }
     assert_no_leftovers(&prefix);
 }

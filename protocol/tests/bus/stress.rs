@@ -61,14 +61,26 @@ fn consumer(prefix: &str, extra: &[&str]) -> Probe {
 fn millions_of_notifications_lose_no_wake_up() {
     let prefix = unique_prefix("stress");
     let mut consumers = vec![
-        consumer(&prefix, &["--wake", "sample", "--rebuild-every", "10000", "--pause-every", "50000", "--pause-us", "1000"]),
+        consumer(
+            &prefix,
+            &["--wake", "sample", "--rebuild-every", "10000", "--pause-every", "50000", "--pause-us", "1000"],
+        ),
         consumer(&prefix, &["--wake", "batch", "--rebuild-every", "7001"]),
         consumer(&prefix, &["--wake", "batch", "--pause-every", "30011", "--pause-us", "2000"]),
     ];
     let count = SAMPLES.to_string();
     let mut publisher = Probe::spawn(&[
-        "stress-publish", "--prefix", &prefix, "--count", &count, "--wait-subscribers", "3",
-        "--idle-every", "100003", "--idle-us", "3000",
+        "stress-publish",
+        "--prefix",
+        &prefix,
+        "--count",
+        &count,
+        "--wait-subscribers",
+        "3",
+        "--idle-every",
+        "100003",
+        "--idle-us",
+        "3000",
     ]);
     let status = publisher.wait_exit();
     assert!(status.success(), "publisher: {status}");

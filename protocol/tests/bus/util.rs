@@ -24,18 +24,9 @@ pub fn unique_prefix(tag: &str) -> String {
 /// in /dev/shm.
 pub fn assert_no_leftovers(prefix: &str) {
     let left = protocol::shm_entries_for_prefix(prefix);
-    assert!(
-        left.is_empty(),
-        "prefix {prefix} left files behind: {left:#?}"
-    );
-    assert!(
-        protocol::release_prefix(prefix).unwrap(),
-        "prefix {prefix} had no node counter to release"
-    );
-    assert!(
-        !global_mgmt_exists(prefix),
-        "prefix {prefix} still has its node counter"
-    );
+    assert!(left.is_empty(), "prefix {prefix} left files behind: {left:#?}");
+    assert!(protocol::release_prefix(prefix).unwrap(), "prefix {prefix} had no node counter to release");
+    assert!(!global_mgmt_exists(prefix), "prefix {prefix} still has its node counter");
 }
 
 fn global_mgmt_exists(prefix: &str) -> bool {
@@ -80,9 +71,7 @@ impl Probe {
 
     /// The next line of stdout; panics after [`CAP`] or when stdout closed.
     pub fn line(&self) -> String {
-        self.lines
-            .recv_timeout(CAP)
-            .unwrap_or_else(|e| panic!("no line from selforg-bus within {CAP:?}: {e}"))
+        self.lines.recv_timeout(CAP).unwrap_or_else(|e| panic!("no line from selforg-bus within {CAP:?}: {e}"))
     }
 
     /// Waits for the child to print `ready`.

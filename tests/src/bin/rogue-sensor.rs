@@ -22,13 +22,13 @@ use std::time::Duration;
 
 /// The kinds of bad sample, in the order they are sent.
 const KINDS: [&str; 8] = [
-    "nan_time",           // t = NaN
-    "inf_ins",            // an INS indication +inf (t half a period later)
-    "nan_meter",          // a meter reading NaN
-    "inf_sigma",          // a meter σ +inf
-    "zero_sigma",         // a meter σ 0
-    "duplicate",          // the last valid sample again, bit for bit
-    "old",                // a sample five periods old again (its own seq)
+    "nan_time",            // t = NaN
+    "inf_ins",             // an INS indication +inf (t half a period later)
+    "nan_meter",           // a meter reading NaN
+    "inf_sigma",           // a meter σ +inf
+    "zero_sigma",          // a meter σ 0
+    "duplicate",           // the last valid sample again, bit for bit
+    "old",                 // a sample five periods old again (its own seq)
     "same_seq_later_time", // valid values, the last seq, t half a period later
 ];
 

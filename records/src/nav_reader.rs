@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use protocol::payloads::{NavSample, TruthSample};
 
 use crate::arrow_nav;
-use crate::error::RecorderError;
-use crate::join::NavRow;
-use crate::records::{NAV_COLUMNS, NAV_CSV, nav_header};
+use crate::error::RecordError;
+use crate::nav_csv::{NAV_COLUMNS, NAV_CSV, nav_header};
+use crate::nav_row::NavRow;
 
 /// What [`read_nav`] read.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -25,7 +25,7 @@ pub struct NavRead {
 
 /// The nav record files in the records directory `dir`: the Arrow files in start order, then `nav.csv` (a run
 /// has one or the other unless its format changed between recorder starts).
-pub fn record_files(dir: &Path) -> Result<Vec<PathBuf>, RecorderError> {
+pub fn record_files(dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
     let mut files = arrow_nav::files(dir)?;
     let csv = dir.join(NAV_CSV);
     if csv.exists() {
@@ -37,12 +37,12 @@ pub fn record_files(dir: &Path) -> Result<Vec<PathBuf>, RecorderError> {
 /// Calls `f` with every nav row recorded in the records directory `dir` ([`record_files`]). No record at all
 /// gives no rows. A malformed file is an error naming the file (and the line, for CSV); a torn last CSV line is
 /// skipped.
-pub fn read_nav(dir: &Path, f: impl FnMut(NavRow)) -> Result<NavRead, RecorderError> {
+pub fn read_nav(dir: &Path, f: impl FnMut(NavRow)) -> Result<NavRead, RecordError> {
     read_files(&record_files(dir)?, f)
 }
 
 /// Calls `f` with every row of the nav record `files` in order (`.arrow` or CSV, by extension).
-pub fn read_files(files: &[PathBuf], mut f: impl FnMut(NavRow)) -> Result<NavRead, RecorderError> {
+pub fn read_files(files: &[PathBuf], mut f: impl FnMut(NavRow)) -> Result<NavRead, RecordError> {
     let mut read = NavRead::default();
     for path in files {
         if path.extension().is_some_and(|e| e == "arrow") {
@@ -60,7 +60,7 @@ pub fn read_files(files: &[PathBuf], mut f: impl FnMut(NavRow)) -> Result<NavRea
 }
 
 /// All rows of the record in `dir`, sorted by `seq` (for tests and small runs: this holds every row).
-pub fn nav_rows(dir: &Path) -> Result<Vec<NavRow>, RecorderError> {
+pub fn nav_rows(dir: &Path) -> Result<Vec<NavRow>, RecordError> {
     let mut rows = Vec::new();
     read_nav(dir, |row| rows.push(row))?;
     rows.sort_by_key(|r| r.nav.seq);
@@ -68,17 +68,17 @@ pub fn nav_rows(dir: &Path) -> Result<Vec<NavRow>, RecorderError> {
 }
 
 /// Streams `nav.csv` line by line (its header must be [`nav_header`]); returns the rows read.
-fn read_csv(path: &Path, f: &mut impl FnMut(NavRow)) -> Result<u64, RecorderError> {
-    let file = std::fs::File::open(path).map_err(RecorderError::io(path))?;
+fn read_csv(path: &Path, f: &mut impl FnMut(NavRow)) -> Result<u64, RecordError> {
+    let file = std::fs::File::open(path).map_err(RecordError::io(path))?;
     let mut reader = std::io::BufReader::with_capacity(1 << 20, file);
-    let error = |line: usize, message: String| RecorderError::Csv { path: path.to_path_buf(), line, message };
+    let error = |line: usize, message: String| RecordError::Csv { path: path.to_path_buf(), line, message };
     let mut line = String::new();
     let mut number = 0usize;
     let mut rows = 0;
     let mut fields: Vec<f64> = Vec::with_capacity(NAV_COLUMNS.len());
     loop {
         line.clear();
-        let n = reader.read_line(&mut line).map_err(RecorderError::io(path))?;
+        let n = reader.read_line(&mut line).map_err(RecordError::io(path))?;
         if n == 0 {
             break;
         }
@@ -149,12 +149,12 @@ fn read_csv(path: &Path, f: &mut impl FnMut(NavRow)) -> Result<u64, RecorderErro
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::recorder::tests::{nav, truth};
-    use crate::records::write_nav_line;
+    use crate::fixtures::{nav, truth};
+    use crate::nav_csv::write_nav_line;
 
     #[test]
     fn reads_csv_rows_and_names_bad_lines() {
-        let dir = std::env::temp_dir().join(format!("recorder-navreader-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("records-navreader-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let mut text = nav_header() + "\n";

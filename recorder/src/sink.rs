@@ -1,63 +1,37 @@
 //! The records of a run under `DIR/records/`: the per-sample nav record (Arrow IPC files `nav-NNN.arrow`, see
-//! [`arrow_nav`], or `nav.csv`; all samples, every N-th or none, by the scenario's `[record]`
-//! table), `cycles.csv` (one row per distinct estimate) and `modes.csv` (one row per mode command), each CSV
+//! [`records::arrow_nav`], or `nav.csv`, [`records::nav_csv`]; all samples, every N-th or none, by the scenario's
+//! `[record]` table), the raw record ([`records::arrow_raw`], `raw = "all"`), `cycles.csv` (one row per distinct estimate) and `modes.csv` (one row per mode command), each CSV
 //! with a header line.
 //!
 //! `cycles.csv` gets a row per distinct estimate: an estimate received again unchanged (the service history after
 //! a restart) is not written twice; a changed one for the same cycle (a re-run cycle) is.
 //!
 //! CSV numbers are written in Rust's shortest round-trip form, SI units as in the column names; a value that does
-//! not exist (no truth for a nav sample, an inactive parameter) is an empty field. [`Sink`] is what the
+//! not exist (an inactive parameter) is an empty field. [`Sink`] is what the
 //! [`Recorder`](crate::Recorder) writes to; [`RecordSink`] writes the files through buffered writers.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use model::Param;
-use protocol::payloads::{Estimate, MODE_FULL, MODE_REDUCED, ModeCommand, PARAM_COUNT};
-use scenario::{NavSelection, Record, RecordFormat};
+use model::{Mode, Param};
+use protocol::payloads::{Estimate, ModeCommand, PARAM_COUNT, RawSample};
+use scenario::{NavSelection, RawSelection, Record, RecordFormat};
 
-use crate::arrow_nav::{self, ArrowNavWriter};
+use records::NavRow;
+use records::arrow_nav::{self, ArrowNavWriter};
+use records::arrow_raw::{self, ArrowRawWriter};
+use records::nav_csv::{NAV_CSV, nav_header, write_nav_line};
+
 use crate::decimate::DECIMATION_JSON;
 use crate::error::RecorderError;
-use crate::join::NavRow;
 
-/// File name of the per-sample record.
-pub const NAV_CSV: &str = "nav.csv";
 /// File name of the per-cycle record.
 pub const CYCLES_CSV: &str = "cycles.csv";
 /// File name of the mode-command record.
 pub const MODES_CSV: &str = "modes.csv";
 /// File name of the supervisor's per-cycle sequential-test record (read, not written, by the recorder).
 pub const SPRT_CSV: &str = "sprt.csv";
-/// File name of the supervisor's decision log, one JSON object per line (read by the recorder).
-pub const DECISIONS_JSONL: &str = "decisions.jsonl";
-
-/// Columns of `nav.csv`. `true_*` is the true vehicle motion; `uncompensated_error_*` the true INS error (truth
-/// `error_velocity_mps`, `error_position_m`); `compensated_error_*` = nav − true vehicle motion; `latency_us` =
-/// raw → nav, end to end, measured at reception by the recorder.
-pub const NAV_COLUMNS: [&str; 19] = [
-    "seq",
-    "t_s",
-    "velocity_mps",
-    "angle_rad",
-    "position_m",
-    "sigma_velocity_mps",
-    "sigma_angle_rad",
-    "sigma_position_m",
-    "compensation_id",
-    "degraded",
-    "true_velocity_mps",
-    "true_angle_rad",
-    "true_position_m",
-    "uncompensated_error_velocity_mps",
-    "uncompensated_error_position_m",
-    "compensated_error_velocity_mps",
-    "compensated_error_angle_rad",
-    "compensated_error_position_m",
-    "latency_us",
-];
 
 /// The fixed columns of `cycles.csv`; they are followed by `estimate_NAME` (ΔF of the cycle, relative to t0),
 /// `sigma_NAME` (its 1σ) for each of the eight parameters (empty where inactive), then `compensation_NAME`
@@ -94,16 +68,7 @@ pub const MODE_COLUMNS: [&str; 11] = [
 
 /// `"full"`, `"reduced"`, or `"mode<N>"` for a value the protocol does not define.
 pub fn mode_name(mode: u8) -> String {
-    match mode {
-        MODE_FULL => "full".to_string(),
-        MODE_REDUCED => "reduced".to_string(),
-        other => format!("mode{other}"),
-    }
-}
-
-/// The header line of `nav.csv` (without the newline).
-pub fn nav_header() -> String {
-    NAV_COLUMNS.join(",")
+    Mode::from_wire(mode).map_or_else(|unknown| format!("mode{}", unknown.0), |m| m.name().to_string())
 }
 
 /// The header line of `cycles.csv` (without the newline).
@@ -123,52 +88,6 @@ pub fn modes_header() -> String {
 /// A number, or an empty field when it is not finite.
 fn num(value: f64) -> String {
     if value.is_finite() { value.to_string() } else { String::new() }
-}
-
-/// One `nav.csv` line (without the newline).
-pub fn nav_line(row: &NavRow) -> String {
-    let mut line = String::new();
-    write_nav_line(&mut line, row);
-    line
-}
-
-/// Appends the shortest text that reads back as exactly `value` (nothing for a non-finite value), without
-/// allocating. zmij (Schubfach) instead of `Display`: the same round trip, a third of the time — float
-/// formatting was the largest cost of the recorder, the pipeline's throughput bottleneck. Very small and very
-/// large values get an exponent (`8.84e-6`), which every CSV reader parses.
-fn push_num(out: &mut String, value: f64) {
-    if value.is_finite() {
-        out.push_str(zmij::Buffer::new().format_finite(value));
-    }
-}
-
-/// Appends one `nav.csv` line (without the newline) to `out`: the recorder's hot path, one call per nav sample,
-/// so it formats in place (the field-by-field `String`s and `join` it replaced were 21 allocations a row and
-/// about a third of the recorder's time in as-fast runs).
-pub fn write_nav_line(out: &mut String, row: &NavRow) {
-    use std::fmt::Write as _;
-    let n = &row.nav;
-    let truth = row.truth.as_ref();
-    let _ = write!(out, "{},", n.seq);
-    for value in [n.t_s, n.velocity_mps, n.angle_rad, n.position_m, n.sigma_velocity_mps, n.sigma_angle_rad, n.sigma_position_m] {
-        push_num(out, value);
-        out.push(',');
-    }
-    let _ = write!(out, "{},{},", n.compensation_id, n.degraded);
-    for value in [
-        truth.map_or(f64::NAN, |t| t.vehicle_velocity_mps),
-        truth.map_or(f64::NAN, |t| t.vehicle_angle_rad),
-        truth.map_or(f64::NAN, |t| t.vehicle_position_m),
-        row.uncompensated_error_velocity_mps(),
-        row.uncompensated_error_position_m(),
-        row.compensated_error_velocity_mps(),
-        row.compensated_error_angle_rad(),
-        row.compensated_error_position_m(),
-    ] {
-        push_num(out, value);
-        out.push(',');
-    }
-    push_num(out, row.latency_us);
 }
 
 /// One `cycles.csv` line (without the newline).
@@ -225,6 +144,10 @@ pub trait Sink {
     fn cycle(&mut self, estimate: &Estimate) -> Result<(), RecorderError>;
     /// One mode command (the first time its `seq` is seen).
     fn mode(&mut self, command: &ModeCommand) -> Result<(), RecorderError>;
+    /// One raw sample (the first time its `seq` is seen); only a sink with a raw record writes it.
+    fn raw(&mut self, _raw: &RawSample) -> Result<(), RecorderError> {
+        Ok(())
+    }
     /// Pushes what is buffered to its destination (an Arrow record: see [`ArrowNavWriter::flush`]).
     fn flush(&mut self) -> Result<(), RecorderError>;
     /// A cycle ended (an estimate arrived): everything so far goes to the files (an Arrow record writes its
@@ -277,7 +200,7 @@ impl CsvFile {
         let text = match std::fs::read_to_string(&path) {
             Ok(text) => text,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return CsvFile::create(path, header),
-            Err(e) => return Err(RecorderError::Io { path, source: e }),
+            Err(e) => return Err(RecorderError::io(path)(e)),
         };
         if text.lines().next() != Some(header) {
             return CsvFile::create(path, header);
@@ -310,33 +233,49 @@ enum NavOut {
 pub struct RecordSink {
     selection: NavSelection,
     nav: NavOut,
+    /// The raw record (`[record] raw = "all"`).
+    raw: Option<Box<ArrowRawWriter<BufWriter<File>>>>,
     cycles: CsvFile,
     modes: CsvFile,
     nav_rows: u64,
 }
 
 impl RecordSink {
-    /// Starts the records of a new run in `dir`: nav records of an earlier run there (`nav.csv`,
-    /// `nav-*.arrow`, `decimation.json`) are removed, the CSV files created with their headers, the nav record
-    /// as `nav-000.arrow` or `nav.csv` (none with `nav = "none"`).
+    /// Starts the records of a new run in `dir`: records of an earlier run there (`nav.csv`, `nav-*.arrow`,
+    /// `raw-*.arrow`, `decimation.json`) are removed, the CSV files created with their headers, the nav record
+    /// as `nav-000.arrow` or `nav.csv` (none with `nav = "none"`), the raw record as `raw-000.arrow` (with
+    /// `raw = "all"`).
     pub fn create(dir: &Path, record: Record) -> Result<RecordSink, RecorderError> {
         std::fs::create_dir_all(dir).map_err(RecorderError::io(dir))?;
         let mut stale = arrow_nav::files(dir)?;
+        stale.extend(arrow_raw::files(dir)?);
         stale.extend([dir.join(NAV_CSV), dir.join(DECIMATION_JSON)]);
         for path in stale {
             match std::fs::remove_file(&path) {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(RecorderError::Io { path, source: e }),
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(RecorderError::io(path)(e));
+                }
                 _ => {}
             }
         }
         let nav = match (record.nav, record.format) {
             (NavSelection::None, _) => NavOut::None,
-            (_, RecordFormat::Csv) => NavOut::Csv { file: CsvFile::create(dir.join(NAV_CSV), &nav_header())?, line: String::with_capacity(512) },
-            (_, RecordFormat::Arrow) => NavOut::Arrow(Box::new(ArrowNavWriter::create(&dir.join(arrow_nav::file_name(0)))?)),
+            (_, RecordFormat::Csv) => NavOut::Csv {
+                file: CsvFile::create(dir.join(NAV_CSV), &nav_header())?,
+                line: String::with_capacity(512),
+            },
+            (_, RecordFormat::Arrow) => {
+                NavOut::Arrow(Box::new(ArrowNavWriter::create(&dir.join(arrow_nav::file_name(0)))?))
+            }
+        };
+        let raw = match record.raw {
+            RawSelection::All => Some(Box::new(ArrowRawWriter::create(&dir.join(arrow_raw::file_name(0)))?)),
+            RawSelection::None => None,
         };
         Ok(RecordSink {
             selection: record.nav,
             nav,
+            raw,
             cycles: CsvFile::create(dir.join(CYCLES_CSV), &cycles_header())?,
             modes: CsvFile::create(dir.join(MODES_CSV), &modes_header())?,
             nav_rows: 0,
@@ -345,20 +284,32 @@ impl RecordSink {
 
     /// Continues the records in `dir` after a restart of the recorder in the same run: the CSV files are
     /// appended to (torn last lines cut off, a missing file created with its header); an Arrow record gets a
-    /// new file `nav-NNN.arrow` after the existing ones (repair those first: [`arrow_nav::repair`]).
+    /// new file `nav-NNN.arrow` after the existing ones (repair those first: [`arrow_nav::repair`]), the raw
+    /// record likewise `raw-NNN.arrow` ([`arrow_raw::repair`]).
     pub fn append(dir: &Path, record: Record) -> Result<RecordSink, RecorderError> {
         std::fs::create_dir_all(dir).map_err(RecorderError::io(dir))?;
         let nav = match (record.nav, record.format) {
             (NavSelection::None, _) => NavOut::None,
-            (_, RecordFormat::Csv) => NavOut::Csv { file: CsvFile::append(dir.join(NAV_CSV), &nav_header())?, line: String::with_capacity(512) },
+            (_, RecordFormat::Csv) => NavOut::Csv {
+                file: CsvFile::append(dir.join(NAV_CSV), &nav_header())?,
+                line: String::with_capacity(512),
+            },
             (_, RecordFormat::Arrow) => {
                 let next = arrow_nav::files(dir)?.len();
                 NavOut::Arrow(Box::new(ArrowNavWriter::create(&dir.join(arrow_nav::file_name(next)))?))
             }
         };
+        let raw = match record.raw {
+            RawSelection::All => {
+                let next = arrow_raw::files(dir)?.len();
+                Some(Box::new(ArrowRawWriter::create(&dir.join(arrow_raw::file_name(next)))?))
+            }
+            RawSelection::None => None,
+        };
         Ok(RecordSink {
             selection: record.nav,
             nav,
+            raw,
             cycles: CsvFile::append(dir.join(CYCLES_CSV), &cycles_header())?,
             modes: CsvFile::append(dir.join(MODES_CSV), &modes_header())?,
             nav_rows: 0,
@@ -377,6 +328,16 @@ impl RecordSink {
     /// Nav rows written by this start.
     pub fn nav_rows(&self) -> u64 {
         self.nav_rows
+    }
+
+    /// The raw record file this start writes, `None` without `raw = "all"`.
+    pub fn raw_path(&self) -> Option<&Path> {
+        self.raw.as_ref().map(|w| w.path())
+    }
+
+    /// Raw rows written by this start.
+    pub fn raw_rows(&self) -> u64 {
+        self.raw.as_ref().map_or(0, |w| w.rows())
     }
 
     /// See [`ArrowNavWriter::set_flush_interval`] (no effect on a CSV record).
@@ -399,7 +360,7 @@ impl Sink for RecordSink {
                 write_nav_line(line, row);
                 file.line(line)
             }
-            NavOut::Arrow(w) => w.push(row),
+            NavOut::Arrow(w) => Ok(w.push(row)?),
             NavOut::None => Ok(()),
         }
     }
@@ -412,11 +373,21 @@ impl Sink for RecordSink {
         self.modes.line(&mode_line(command))
     }
 
+    fn raw(&mut self, raw: &RawSample) -> Result<(), RecorderError> {
+        match &mut self.raw {
+            Some(w) => Ok(w.push(raw)?),
+            None => Ok(()),
+        }
+    }
+
     fn flush(&mut self) -> Result<(), RecorderError> {
         match &mut self.nav {
             NavOut::Csv { file, .. } => file.flush()?,
             NavOut::Arrow(w) => w.flush()?,
             NavOut::None => {}
+        }
+        if let Some(w) = &mut self.raw {
+            w.flush()?;
         }
         self.cycles.flush()?;
         self.modes.flush()
@@ -426,11 +397,17 @@ impl Sink for RecordSink {
         if let NavOut::Arrow(w) = &mut self.nav {
             w.write_waiting()?;
         }
+        if let Some(w) = &mut self.raw {
+            w.write_waiting()?;
+        }
         self.flush()
     }
 
     fn finish(&mut self) -> Result<(), RecorderError> {
         if let NavOut::Arrow(w) = &mut self.nav {
+            w.finish()?;
+        }
+        if let Some(w) = &mut self.raw {
             w.finish()?;
         }
         self.flush()
@@ -440,38 +417,10 @@ impl Sink for RecordSink {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use protocol::payloads::TruthSample;
 
     #[test]
     fn lines_have_as_many_fields_as_headers() {
-        let row = NavRow {
-            nav: protocol::payloads::NavSample { seq: 7, t_s: 7.0, position_m: 12.5, ..Default::default() },
-            truth: Some(TruthSample {
-                seq: 7,
-                vehicle_position_m: 10.0,
-                error_position_m: 300.0,
-                ..Default::default()
-            }),
-            latency_us: 42.5,
-        };
-        let fields: Vec<String> = nav_line(&row).split(',').map(str::to_string).collect();
-        assert_eq!(fields.len(), NAV_COLUMNS.len());
-        let col = |name: &str| &fields[NAV_COLUMNS.iter().position(|c| *c == name).unwrap()];
-        assert_eq!(col("compensated_error_position_m"), "2.5");
-        assert_eq!(col("uncompensated_error_position_m"), "300.0");
-        let mut text = String::new();
-        for value in [0.1 + 0.2, -9.059611894543453e-6, 6.371e6, f64::MIN_POSITIVE, 1e300] {
-            text.clear();
-            push_num(&mut text, value);
-            assert_eq!(text.parse::<f64>().unwrap().to_bits(), value.to_bits(), "{text} reads back as {value:e}");
-        }
-        assert_eq!(col("latency_us"), "42.5");
-
-        let without = nav_line(&NavRow { truth: None, ..row });
-        assert_eq!(without.split(',').count(), NAV_COLUMNS.len());
-        assert!(without.contains(",,,"), "{without}");
-
-        let e = Estimate { cycle: 3, mode: MODE_REDUCED, active_mask: 0b0001_1100, ..Default::default() };
+        let e = Estimate { cycle: 3, mode: Mode::Reduced.wire(), active_mask: 0b0001_1100, ..Default::default() };
         let line = cycle_line(&e);
         assert_eq!(line.split(',').count(), cycles_header().split(',').count());
         assert!(line.starts_with("3,0,0,reduced,28,"), "{line}");

@@ -1,0 +1,122 @@
+//! The bridge's counters (`DIR/stats/bridge.json`) and per-service latency histograms (`DIR/bridge/*.hdr`).
+//!
+//! Nothing is dropped silently: every frame refused, every duplicate, every sequence number a peer could not
+//! replay any more and every wait of a lossless service for an absent peer is counted here.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use serde_json::{Value, json};
+
+use crate::kind::{ALL, Kind};
+
+/// Counters of one service on one bridge.
+#[derive(Debug, Default)]
+pub struct ServiceCounters {
+    /// Exported: samples taken from iceoryx2 and put on zenoh.
+    pub sent: AtomicU64,
+    /// Exported: frames served again to a peer's replay query.
+    pub replayed_to_peer: AtomicU64,
+    /// Exported: waits of a lossless service for an absent peer (the local publisher is held back meanwhile).
+    pub held_back: AtomicU64,
+    /// Imported: frames received (live and replayed).
+    pub received: AtomicU64,
+    /// Imported: frames received through a replay query.
+    pub replayed_from_peer: AtomicU64,
+    /// Imported: samples published into iceoryx2.
+    pub published: AtomicU64,
+    /// Imported: frames already published (a replay overlapping the live stream), dropped.
+    pub duplicates: AtomicU64,
+    /// Imported: sequence numbers the peer no longer had when asked (beyond its replay ring): lost.
+    pub lost: AtomicU64,
+    /// Imported: samples skipped when joining a peer instance that had sent more than the history before.
+    pub skipped_at_join: AtomicU64,
+    /// Imported: frames refused (bad frame, other wire version, other payload type or layout).
+    pub refused: AtomicU64,
+}
+
+/// All counters of a bridge, shared by its threads.
+#[derive(Debug, Default)]
+pub struct Stats {
+    pub services: BTreeMap<Kind, ServiceCounters>,
+    /// Times the peer host's liveliness token appeared / disappeared.
+    pub peer_up: AtomicU64,
+    pub peer_down: AtomicU64,
+    /// Wall time the peer was absent after it was first seen [ns].
+    pub peer_absent_ns: AtomicU64,
+    /// The first refusal's message (the rest are counted).
+    pub first_refusal: Mutex<Option<String>>,
+}
+
+impl Stats {
+    pub fn new() -> Stats {
+        Stats { services: ALL.into_iter().map(|k| (k, ServiceCounters::default())).collect(), ..Stats::default() }
+    }
+
+    pub fn of(&self, kind: Kind) -> &ServiceCounters {
+        &self.services[&kind]
+    }
+
+    /// The JSON of `stats/bridge.json` (services with any traffic only) plus `extra`.
+    pub fn to_json(&self, extra: Value) -> Value {
+        let mut services = serde_json::Map::new();
+        for (kind, c) in &self.services {
+            let fields = [
+                ("sent", &c.sent),
+                ("replayed_to_peer", &c.replayed_to_peer),
+                ("held_back", &c.held_back),
+                ("received", &c.received),
+                ("replayed_from_peer", &c.replayed_from_peer),
+                ("published", &c.published),
+                ("duplicates", &c.duplicates),
+                ("lost", &c.lost),
+                ("skipped_at_join", &c.skipped_at_join),
+                ("refused", &c.refused),
+            ];
+            let values: serde_json::Map<String, Value> =
+                fields.iter().map(|(name, v)| (name.to_string(), json!(v.load(Ordering::Relaxed)))).collect();
+            if values.values().any(|v| v.as_u64() != Some(0)) {
+                services.insert(kind.short().to_string(), Value::Object(values));
+            }
+        }
+        let mut out = json!({
+            "services": services,
+            "peer_up": self.peer_up.load(Ordering::Relaxed),
+            "peer_down": self.peer_down.load(Ordering::Relaxed),
+            "peer_absent_s": self.peer_absent_ns.load(Ordering::Relaxed) as f64 / 1e9,
+            "first_refusal": *self.first_refusal.lock().expect("stats lock"),
+            "max_rss_kib": runtime::resources::max_rss_kib(),
+        });
+        if let (Value::Object(o), Value::Object(e)) = (&mut out, extra) {
+            o.extend(e);
+        }
+        out
+    }
+
+    pub fn refused(&self, kind: Kind, message: String) {
+        self.of(kind).refused.fetch_add(1, Ordering::Relaxed);
+        let mut first = self.first_refusal.lock().expect("stats lock");
+        if first.is_none() {
+            *first = Some(message);
+        }
+    }
+}
+
+/// Where the bridge keeps its histograms: `DIR/bridge/`.
+pub fn latency_dir(run_dir: &Path) -> PathBuf {
+    run_dir.join(crate::PROCESS)
+}
+
+/// `DIR/bridge/link_<service>.hdr`: sending bridge took the sample from iceoryx2 → receiving bridge published
+/// it into iceoryx2 (the zenoh hop, both bridges included).
+pub fn link_hdr(run_dir: &Path, kind: Kind) -> PathBuf {
+    latency_dir(run_dir).join(format!("link_{}.hdr", kind.short()))
+}
+
+/// `DIR/bridge/origin_<service>.hdr`: the payload's own send stamp on the other host → published here (the
+/// remote local hop, the link and both bridges).
+pub fn origin_hdr(run_dir: &Path, kind: Kind) -> PathBuf {
+    latency_dir(run_dir).join(format!("origin_{}.hdr", kind.short()))
+}

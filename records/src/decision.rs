@@ -1,0 +1,92 @@
+//! `DIR/records/decisions.jsonl`: the supervisor's decision log, one [`DecisionRecord`] per cycle as a JSON
+//! object. The supervisor (`supervisor::policy`) builds and writes the records; the recorder reads them back for
+//! the reasons of the mode switches in `summary.json`. Both use this type, so the spelling of a decision or a
+//! mode exists once (serde, snake_case).
+//!
+//! Each line also carries `t1_s` (the cycle's end, simulated), `from` and `to` (the mode used and the mode
+//! commanded, as names) after the record's own keys; a reader of the record ignores them.
+
+use std::fmt;
+
+use model::{Mode, Param};
+use serde::{Deserialize, Serialize};
+
+/// The decision log's file name in `DIR/records/`.
+pub const DECISIONS_JSONL: &str = "decisions.jsonl";
+
+/// What the supervisor's policy decided for one cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Decision {
+    Stay,
+    SwitchToFull,
+    SwitchToReduced,
+}
+
+impl Decision {
+    /// The name in the records (`decisions.jsonl`, `sprt.csv`): `stay`, `switch_to_full`, `switch_to_reduced`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Decision::Stay => "stay",
+            Decision::SwitchToFull => "switch_to_full",
+            Decision::SwitchToReduced => "switch_to_reduced",
+        }
+    }
+
+    /// The mode a switch asks for; `None` for [`Decision::Stay`].
+    pub fn target(self) -> Option<Mode> {
+        match self {
+            Decision::Stay => None,
+            Decision::SwitchToFull => Some(Mode::Full),
+            Decision::SwitchToReduced => Some(Mode::Reduced),
+        }
+    }
+
+    /// Whether the decision asks for a mode change.
+    pub fn is_switch(self) -> bool {
+        self.target().is_some()
+    }
+}
+
+impl fmt::Display for Decision {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// One decision-log entry. For a test in reduced mode `statistic` is Λ of the reported side and the thresholds
+/// are ln B, ln A; for the full → reduced check `statistic` is f̃/σ of the parameter farthest from zero and the
+/// thresholds are −k, +k.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DecisionRecord {
+    /// `Estimate::cycle` the decision was taken on.
+    pub cycle: u64,
+    pub mode_used: Mode,
+    pub decision: Decision,
+    /// The mode the estimator should use from its next cycle boundary.
+    pub command: Mode,
+    /// With a command to go full: drop the prior carried from earlier full cycles (set on the switch record and on
+    /// the records that repeat the command while it is pending).
+    pub forget_carried_prior: bool,
+    pub parameter: Option<Param>,
+    pub statistic: Option<f64>,
+    pub lower_threshold: Option<f64>,
+    pub upper_threshold: Option<f64>,
+    /// The supervisor's explanation.
+    pub reason: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The names serde writes are the ones `name` gives (the supervisor's `sprt.csv` uses `name`).
+    #[test]
+    fn decision_names_agree_with_serde() {
+        for d in [Decision::Stay, Decision::SwitchToFull, Decision::SwitchToReduced] {
+            assert_eq!(serde_json::to_string(&d).unwrap(), format!("\"{d}\""));
+        }
+        assert_eq!(Decision::SwitchToReduced.target(), Some(Mode::Reduced));
+        assert!(!Decision::Stay.is_switch());
+    }
+}

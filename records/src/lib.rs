@@ -1,0 +1,48 @@
+//! The record formats of selforg, with no IPC and no process logic: what the recorder writes into
+//! `DIR/records/`, what `sensor-sim replay` reads back, the supervisor's decision log, and the one typed reader
+//! the recorder's restart, the tests and the benchmarks read the nav record with. When and where to write (the run directory's layout, the
+//! `[record]` selection, the restart) is the recorder's (crate `recorder`).
+//!
+//! # Layout
+//! - [`nav_row`]: [`NavRow`], one row of the nav record (a nav sample, its truth if any, its raw → nav latency)
+//!   and the error definitions of its columns.
+//! - [`nav_csv`]: `nav.csv`: [`NAV_CSV`](nav_csv::NAV_CSV), the nav record's columns
+//!   ([`NAV_COLUMNS`](nav_csv::NAV_COLUMNS), shared with the Arrow file), header and line format.
+//! - [`arrow_file`]: what both Arrow records share: the generic batched writer [`ArrowWriter`](arrow_file::ArrowWriter),
+//!   reader of complete and torn files, repair, over a record's [`ArrowRecord`](arrow_file::ArrowRecord) (its
+//!   columns, how a row goes into a batch and comes out of one).
+//! - [`arrow_nav`]: the nav record as Arrow IPC files (`nav-NNN.arrow`, one per recorder start): its schema and
+//!   columns.
+//! - [`arrow_raw`]: the raw record (`raw-NNN.arrow`, `[record] raw = "all"`): every field of each raw sample,
+//!   what `sensor-sim replay` publishes again: its schema and columns, and
+//!   [`return_batch_memory_to_the_system`](arrow_raw::return_batch_memory_to_the_system) for a process that
+//!   streams a long record.
+//! - [`nav_reader`]: the one typed reader of the nav record, whichever its format ([`read_nav`], [`nav_rows`]).
+//! - [`decision`]: `decisions.jsonl`, the supervisor's [`DecisionRecord`] per cycle (written by the supervisor,
+//!   read by the recorder's summary).
+//! - `fixtures` (tests, feature `fixtures`): rows with known errors for unit tests of the crates using records.
+//! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
+//!
+//! The rows are the payload types of crate `protocol` (`RawSample`, `NavSample`, `TruthSample`); nothing of
+//! its bus is used here.
+//!
+//! # Units
+//! SI throughout, as in the column names: `_s` simulated seconds, `_m` metres, `_mps` m/s, `_rad` radians,
+//! `_us` microseconds, `_ns` `CLOCK_MONOTONIC` nanoseconds.
+
+pub mod arrow_file;
+pub mod arrow_nav;
+pub mod arrow_raw;
+pub mod decision;
+pub mod error;
+#[cfg(any(test, feature = "fixtures"))]
+pub mod fixtures;
+pub mod nav_csv;
+pub mod nav_reader;
+pub mod nav_row;
+
+pub use arrow_file::FileRead;
+pub use decision::{DECISIONS_JSONL, Decision, DecisionRecord};
+pub use error::RecordError;
+pub use nav_reader::{NavRead, nav_rows, read_nav};
+pub use nav_row::NavRow;
