@@ -14,9 +14,17 @@
 //! too old flags nav degraded too
 //! ([`ActiveCompensation::is_stale_at`](crate::compensate::ActiveCompensation::is_stale_at)).
 //!
-//! Listing the nodes costs a few file operations per node (0.6–0.9 ms on the 2-vCPU VM), far more than
-//! compensating a sample (≈ 1 µs). So it is not done on the data path: a watcher thread lists them every
-//! [`CHECK_EVERY`] (sleeping in between) and publishes the answer in an atomic the data path reads for free.
+//! Listing the nodes reads and parses every node's details file (a TOML copy of its configuration) and
+//! formats that configuration into an error context on the way: far more than compensating a sample (≈ 1 µs),
+//! and, done every [`CHECK_EVERY`], the largest cost of an idle compensator. So it is not done on the data path:
+//! a watcher thread looks every [`CHECK_EVERY`] (sleeping in between) and publishes the answer in an atomic the
+//! data path reads for free. And it lists the nodes only when it must: each look reads the two heartbeat files
+//! (64 bytes each) and, while both name the same pids as at the last listing and both pids are running (not
+//! gone, not a zombie: `/proc/PID/stat`), nothing can have died, so the nodes are listed again only after
+//! [`LIST_EVERY`]. A pid that changed, stopped running or has no heartbeat file (a process that writes none, one
+//! down, or a remote one the bridge stands in for) makes every look a listing, as before. So a death is still
+//! seen within [`CHECK_EVERY`], and a node that goes away while its process lives on (a process on its way out)
+//! within [`LIST_EVERY`].
 //! The thread runs at nice 19 ([`runtime::sched`]): when it shares a CPU with the data path (the compensator
 //! pinned beside the sensor), a raw sample arriving preempts the listing, yet under full load it still runs.
 //!
@@ -29,6 +37,7 @@
 
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::{CallbackProgression, Node, NodeState, ipc};
+use runtime::heartbeat::Beat;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
@@ -37,6 +46,9 @@ use std::time::Duration;
 
 /// The longest a dead upstream process goes unnoticed.
 pub const CHECK_EVERY: Duration = Duration::from_millis(50);
+
+/// How often the nodes are listed while the heartbeat files vouch for both processes (see [`Upstream`]).
+pub const LIST_EVERY: Duration = Duration::from_secs(1);
 
 /// How long a watched process that has not been seen yet counts as up after the compensator started.
 pub const STARTUP_GRACE: Duration = Duration::from_secs(2);
@@ -99,19 +111,34 @@ impl Liveness {
     }
 }
 
-/// Whether `process` is stalled by its heartbeat file at `now_mono_ns` (`false` without a file, before its
-/// first beat, or when the file cannot be read: then its node alone decides). A file that cannot be read is
-/// logged once per `warned` flag.
-fn stalled(path: &Path, now_mono_ns: u64, warned: &mut bool) -> bool {
+/// The heartbeat file at `path` (`None` without a file, or when it cannot be read: then its node alone
+/// decides). A file that cannot be read is logged once per `warned` flag.
+fn read_beat(path: &Path, warned: &mut bool) -> Option<Beat> {
     match runtime::heartbeat::read_beat_file(path) {
-        Ok(beat) => beat.is_some_and(|b| b.is_stalled_at(now_mono_ns)),
+        Ok(beat) => beat,
         Err(e) => {
             if !std::mem::replace(warned, true) {
                 runtime::log!("compensator", "warning: {e}; judging that process by its node alone");
             }
-            false
+            None
         }
     }
+}
+
+/// Whether the heartbeat says stalled at `now_mono_ns` (`false` without one, or before its first beat).
+fn stalled(beat: Option<&Beat>, now_mono_ns: u64) -> bool {
+    beat.is_some_and(|b| b.is_stalled_at(now_mono_ns))
+}
+
+/// Whether process `pid` is running: it exists and is not a zombie waiting for its parent to reap it
+/// (`/proc/PID/stat`'s state, the field after the last `)`). One small read, no allocation beyond the path.
+fn running(pid: u32) -> bool {
+    std::fs::read(format!("/proc/{pid}/stat")).ok().is_some_and(|stat| {
+        stat.iter()
+            .rposition(|&b| b == b')')
+            .and_then(|close| stat.get(close + 2))
+            .is_some_and(|&state| state != b'Z' && state != b'X')
+    })
 }
 
 /// Lists the nodes under `config`'s prefix once. `None` when listing failed (that says nothing about the
@@ -149,8 +176,8 @@ pub struct Upstream {
 }
 
 impl Upstream {
-    /// Starts the watcher thread, which lists the nodes (and reads the heartbeats in `run_dir/status/`) at once
-    /// and then every [`CHECK_EVERY`].
+    /// Starts the watcher thread, which lists the nodes and reads the heartbeats in `run_dir/status/` at once,
+    /// then looks every [`CHECK_EVERY`] (listing the nodes again only as the module says).
     pub fn start(prefix: &str, run_dir: &Path) -> Result<Upstream, protocol::BusError> {
         let config = protocol::iceoryx2_config(prefix)?;
         let shared =
@@ -171,15 +198,28 @@ impl Upstream {
                     supervisor_stalled: false,
                 };
                 let mut warned = [false; 2];
+                let mut listed = Liveness { estimator: false, ..seen };
+                let mut listed_pids: [Option<u32>; 2] = [None; 2];
+                let mut listed_at: Option<std::time::Instant> = None;
                 while !watched.stop.load(Ordering::Acquire) {
-                    if let Some(listed) = list(&config) {
+                    let [estimator_warned, supervisor_warned] = &mut warned;
+                    let beat = [read_beat(&beats[0], estimator_warned), read_beat(&beats[1], supervisor_warned)];
+                    let pids = beat.map(|b| b.map(|b| b.pid));
+                    let vouched = pids == listed_pids && pids.iter().all(|pid| pid.is_some_and(running));
+                    if (!vouched || listed_at.is_none_or(|at| at.elapsed() >= LIST_EVERY))
+                        && let Some(now) = list(&config)
+                    {
+                        listed = now;
+                        listed_pids = [pids[0].filter(|_| now.estimator), pids[1].filter(|_| now.supervisor)];
+                        listed_at = Some(std::time::Instant::now());
+                    }
+                    if listed_at.is_some() {
                         seen.estimator |= listed.estimator;
                         seen.supervisor |= listed.supervisor;
                         let grace = started.elapsed() < STARTUP_GRACE;
                         let now_ns = runtime::status::monotonic_ns();
-                        let [estimator_warned, supervisor_warned] = &mut warned;
-                        let estimator_stalled = listed.estimator && stalled(&beats[0], now_ns, estimator_warned);
-                        let supervisor_stalled = listed.supervisor && stalled(&beats[1], now_ns, supervisor_warned);
+                        let estimator_stalled = listed.estimator && stalled(beat[0].as_ref(), now_ns);
+                        let supervisor_stalled = listed.supervisor && stalled(beat[1].as_ref(), now_ns);
                         let now = Liveness {
                             estimator: (listed.estimator || (grace && !seen.estimator)) && !estimator_stalled,
                             supervisor: (listed.supervisor || (grace && !seen.supervisor)) && !supervisor_stalled,
@@ -215,6 +255,21 @@ impl Drop for Upstream {
 mod tests {
     use super::*;
 
+    /// A running process is running; one that exited is not, already while it is a zombie nobody reaped.
+    #[test]
+    fn running_by_proc_stat() {
+        assert!(running(std::process::id()));
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        while running(child.id()) {
+            assert!(std::time::Instant::now() < deadline, "the exited child still counts as running");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let pid = child.id();
+        child.wait().unwrap();
+        assert!(!running(pid));
+    }
+
     #[test]
     fn liveness_bits_round_trip() {
         for bits in 0..16u8 {
@@ -233,21 +288,22 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         let path = runtime::heartbeat::beat_path(&dir, "estimator");
         let mut warned = false;
-        assert!(!stalled(&path, runtime::status::monotonic_ns(), &mut warned), "no file");
+        let stalled_at = |at_ns: u64, warned: &mut bool| stalled(read_beat(&path, warned).as_ref(), at_ns);
+        assert!(!stalled_at(runtime::status::monotonic_ns(), &mut warned), "no file");
         let hb =
             runtime::heartbeat::Heartbeat::start(&path, "estimator", std::time::Duration::from_millis(500)).unwrap();
         let far = runtime::status::monotonic_ns() + 10_000_000_000;
-        assert!(!stalled(&path, far, &mut warned), "not beaten yet");
+        assert!(!stalled_at(far, &mut warned), "not beaten yet");
         // Beat until the writer has written one (a look delayed by a loaded machine credits nothing: beat again).
         while hb.beats_written() == 0 {
             hb.beat();
             std::thread::sleep(std::time::Duration::from_millis(5));
         }
         let now = runtime::status::monotonic_ns();
-        assert!(!stalled(&path, now, &mut warned));
-        assert!(stalled(&path, now + 600_000_000, &mut warned));
+        assert!(!stalled_at(now, &mut warned));
+        assert!(stalled_at(now + 600_000_000, &mut warned));
         std::fs::write(&path, b"garbage").unwrap();
-        assert!(!stalled(&path, far, &mut warned) && warned, "unreadable: judged by the node alone, logged once");
+        assert!(!stalled_at(far, &mut warned) && warned, "unreadable: judged by the node alone, logged once");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
