@@ -31,7 +31,7 @@ use protocol::payloads::RawSample;
 use protocol::screen::Rejection;
 use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
 use runtime::latency::{HistogramSaver, ImmediateSaves};
-use runtime::{HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, log, save_checkpoint};
+use runtime::{HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, StatsFile, log};
 use scenario::Scenario;
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -60,11 +60,9 @@ struct Counters {
     figures: ProcessFigures,
 }
 
-impl Counters {
-    /// Writes DIR/stats/compensator.json with the bus's and the process's figures of now.
-    fn save(&mut self, run_dir: &RunDir, bus: &Bus) -> anyhow::Result<()> {
-        self.figures = ProcessFigures::now(bus.tick_found_data());
-        Ok(save_checkpoint(&run_dir.stats(PROCESS), self)?)
+impl StatsFile for Counters {
+    fn figures_mut(&mut self) -> &mut ProcessFigures {
+        &mut self.figures
     }
 }
 
@@ -260,7 +258,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                 WaitOutcome::Stop => break 'run,
                 WaitOutcome::Tick => {
                     nav.update_connections()?;
-                    counters.save(run_dir, &bus)?;
+                    counters.save(run_dir, PROCESS, bus.tick_found_data())?;
                     raw_latency.queue(&saver);
                     estimate_hop.latency.queue(&saver);
                 }
@@ -327,7 +325,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         }
     }
     saver.finish_hops(&[&raw_latency, &estimate_hop.latency])?;
-    counters.save(run_dir, &bus)?;
+    counters.save(run_dir, PROCESS, bus.tick_found_data())?;
     log!(PROCESS, "stopped: {}", serde_json::to_string(&counters)?);
     Ok(())
 }

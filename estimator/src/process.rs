@@ -42,7 +42,7 @@ use protocol::payloads::{Estimate, RawSample};
 use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
 use runtime::latency::HistogramSaver;
 use runtime::{
-    HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, load_checkpoint, log, save_checkpoint,
+    HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, StatsFile, load_checkpoint, log,
 };
 use scenario::Scenario;
 use screen::{epoch_reason, screen};
@@ -95,11 +95,9 @@ struct Counters {
     figures: ProcessFigures,
 }
 
-impl Counters {
-    /// Writes DIR/stats/estimator.json with the bus's and the process's figures of now.
-    fn save(&mut self, run_dir: &RunDir, bus: &Bus) -> anyhow::Result<()> {
-        self.figures = ProcessFigures::now(bus.tick_found_data());
-        Ok(save_checkpoint(&run_dir.stats(PROCESS), self)?)
+impl StatsFile for Counters {
+    fn figures_mut(&mut self) -> &mut ProcessFigures {
+        &mut self.figures
     }
 }
 
@@ -334,7 +332,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                         publishing.published();
                         latency.queue(&saver);
                         modes.latency.queue(&saver);
-                        counters.save(run_dir, &bus)?;
+                        counters.save(run_dir, PROCESS, bus.tick_found_data())?;
                     } else if checkpoints.due_by_samples() {
                         checkpoints.save(&runner, sequence.last(), last_accepted, &mut counters, true)?;
                     }
@@ -408,7 +406,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
         checkpoints.save(&runner, sequence.last(), last_accepted, &mut counters, true)?;
     }
     saver.finish_hops(&[&latency, &modes.latency])?;
-    counters.save(run_dir, &bus)?;
+    counters.save(run_dir, PROCESS, bus.tick_found_data())?;
     log!(PROCESS, "stopped at cycle {}: {}", runner.state().cycle, serde_json::to_string(&counters)?);
     Ok(())
 }

@@ -40,5 +40,5 @@ pub use latency::{HopLatency, LatencyHistogram};
 pub use rejections::Rejections;
 pub use run_dir::RunDir;
 pub use sequence::SeqTracker;
-pub use stats::ProcessFigures;
+pub use stats::{ProcessFigures, StatsFile};
 pub use status::Publishing;

@@ -21,6 +21,26 @@ impl ProcessFigures {
     }
 }
 
+/// A process's stats struct: whatever it counts, with the [`ProcessFigures`] as its last keys. Implementing
+/// [`figures_mut`](Self::figures_mut) gives it [`save`](Self::save), the one way every process writes
+/// `DIR/stats/NAME.json`.
+pub trait StatsFile: Serialize + Sized {
+    /// The flattened figures field.
+    fn figures_mut(&mut self) -> &mut ProcessFigures;
+
+    /// Writes `DIR/stats/PROCESS.json` of `run_dir` (atomically: a reader never sees half a file) with the
+    /// figures of now and the bus's `tick_found_data`.
+    fn save(
+        &mut self,
+        run_dir: &crate::RunDir,
+        process: &str,
+        tick_found_data: u64,
+    ) -> Result<(), crate::CheckpointError> {
+        *self.figures_mut() = ProcessFigures::now(tick_found_data);
+        crate::save_checkpoint(&run_dir.stats(process), self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -24,7 +24,7 @@ use model::{Param, ParamSet};
 use protocol::payloads::{Estimate, ModeCommand, NO_MONITORED_PARAM};
 use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
 use runtime::latency::HistogramSaver;
-use runtime::{HopLatency, ProcessFigures, Publishing, RunDir, load_checkpoint, log, save_checkpoint};
+use runtime::{HopLatency, ProcessFigures, Publishing, RunDir, StatsFile, load_checkpoint, log, save_checkpoint};
 use scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -53,10 +53,9 @@ struct Stats {
     figures: ProcessFigures,
 }
 
-impl Stats {
-    fn save(&mut self, run_dir: &RunDir, bus: &Bus) -> anyhow::Result<()> {
-        self.figures = ProcessFigures::now(bus.tick_found_data());
-        Ok(save_checkpoint(&run_dir.stats(PROCESS), self)?)
+impl StatsFile for Stats {
+    fn figures_mut(&mut self) -> &mut ProcessFigures {
+        &mut self.figures
     }
 }
 
@@ -204,11 +203,11 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             stats.commands_published += 1;
             publishing.published();
             latency.queue(&saver);
-            stats.save(run_dir, &bus)?;
+            stats.save(run_dir, PROCESS, bus.tick_found_data())?;
         }
     }
     saver.finish_hops(&[&latency])?;
-    stats.save(run_dir, &bus)?;
+    stats.save(run_dir, PROCESS, bus.tick_found_data())?;
     log!(PROCESS, "stopped in {} mode after command {}", state.policy.mode(), state.last_command_seq);
     Ok(())
 }
