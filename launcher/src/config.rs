@@ -11,7 +11,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use scenario::{Location, Scenario, ScenarioError};
+use scenario::{FaultRow, Location, MeterFaultRow, RunKey, Scenario, ScenarioEdit, ScenarioError};
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -140,63 +140,41 @@ pub fn apply_overrides(
     if overrides.is_empty() {
         return Ok(user.clone());
     }
-    let mut doc: toml::Table = user.text.parse().map_err(|e: toml::de::Error| ConfigError::Option(e.to_string()))?;
     let overridden =
         |source: ConfigError| ConfigError::Overridden { options: overrides.options(), source: Box::new(source) };
+    let not_editable = |e: scenario::EditError| overridden(ConfigError::Option(e.to_string()));
+    let mut edit = ScenarioEdit::new(&user.text, &user.scenario.origin()).map_err(not_editable)?;
     if let Some(speed) = overrides.speed {
-        match doc.entry("run").or_insert_with(|| toml::Value::Table(toml::Table::new())) {
-            toml::Value::Table(run) => {
-                run.insert("speed".into(), toml::Value::Float(speed));
-            }
-            _ => return Err(overridden(ConfigError::Option("[run] is not a table".into()))),
-        }
+        edit.set_run(RunKey::Speed, speed).map_err(not_editable)?;
     }
     for d in &overrides.drifts {
-        let mut t = toml::Table::new();
-        t.insert("at_s".into(), toml::Value::Float(d.at_s));
-        t.insert("param".into(), toml::Value::String(d.param.clone()));
-        t.insert("step".into(), toml::Value::Float(d.step));
-        if let Some(r) = d.ramp_per_s {
-            t.insert("ramp_per_s".into(), toml::Value::Float(r));
-        }
-        if let Some(u) = d.until_s {
-            t.insert("until_s".into(), toml::Value::Float(u));
-        }
-        push_table(&mut doc, "fault", t).map_err(overridden)?;
+        let row = FaultRow {
+            param: d.param.clone(),
+            at_s: d.at_s,
+            step: d.step,
+            ramp_per_s: d.ramp_per_s,
+            until_s: d.until_s,
+        };
+        edit.push_fault(&row).map_err(not_editable)?;
     }
     for m in &overrides.meter_faults {
-        let mut t = toml::Table::new();
-        t.insert("meter".into(), toml::Value::String(m.meter.clone()));
-        t.insert("kind".into(), toml::Value::String(m.kind.clone()));
-        t.insert("at_s".into(), toml::Value::Float(m.at_s));
-        if let Some(f) = m.factor {
-            t.insert("factor".into(), toml::Value::Float(f));
-        }
-        if let Some(u) = m.until_s {
-            t.insert("until_s".into(), toml::Value::Float(u));
-        }
-        if let Some(r) = m.rate {
-            t.insert("rate".into(), toml::Value::Float(r));
-        }
-        push_table(&mut doc, "meter_fault", t).map_err(overridden)?;
+        let row = MeterFaultRow {
+            meter: m.meter.clone(),
+            kind: m.kind.clone(),
+            at_s: m.at_s,
+            factor: m.factor,
+            until_s: m.until_s,
+            rate: m.rate,
+        };
+        edit.push_meter_fault(&row).map_err(not_editable)?;
     }
-    let body = toml::to_string(&doc).map_err(|e| overridden(ConfigError::Option(e.to_string())))?;
-    let text = format!(
-        "# {} with the options {} of selforg launch (written by the launcher; the processes read this copy)\n{body}",
+    let header = format!(
+        "{} with the options {} of selforg launch (written by the launcher; the processes read this copy)",
         user.scenario.origin(),
         overrides.options()
     );
+    let text = edit.text(Some(&header)).map_err(not_editable)?;
     check_scenario_text(text, run_origin).map_err(overridden)
-}
-
-fn push_table(doc: &mut toml::Table, key: &str, table: toml::Table) -> Result<(), ConfigError> {
-    match doc.entry(key).or_insert_with(|| toml::Value::Array(Vec::new())) {
-        toml::Value::Array(a) => {
-            a.push(toml::Value::Table(table));
-            Ok(())
-        }
-        _ => Err(ConfigError::Option(format!("'{key}' is not an array of tables"))),
-    }
 }
 
 /// The path of the run's scenario in a run directory.

@@ -11,6 +11,8 @@
 //! - [`fault`]: [`Fault`] and the true parameters at a time t (steps and ramps).
 //! - [`meters`]: [`MeterFault`] (dead, stuck, noisy, outliers) and the `[meters]` settings of the gate and the
 //!   variance tests.
+//! - [`edit`]: [`ScenarioEdit`], a scenario's text changed through its typed form (run keys, fault rows) and
+//!   checked again.
 //! - [`error`]: [`ScenarioError`], one line naming the file, line, column, table, key and value.
 //!
 //! # Example
@@ -46,6 +48,7 @@
 //! assert_eq!(scenario.true_params_at(4000.0)[1], 4.8e-8 + 2.4e-8);
 //! ```
 
+pub mod edit;
 pub mod error;
 pub mod fault;
 pub mod file;
@@ -54,6 +57,7 @@ pub mod meters;
 pub mod record;
 pub mod scenario;
 
+pub use edit::{EditError, FaultRow, MeterFaultRow, RunKey, ScenarioEdit};
 pub use error::{Location, ScenarioError};
 pub use fault::Fault;
 pub use meters::{MeterCondition, MeterFault, MeterFaultKind, MeterSettings, condition_at};

@@ -168,6 +168,21 @@ pub fn scenario(name: &str) -> PathBuf {
     root().join("scenarios").join(name)
 }
 
+/// The text of scenario `text` (named `origin`) with `[run]` keys set, through its typed form
+/// ([`scenario::ScenarioEdit`]) and checked as a scenario.
+pub fn with_run(text: &str, origin: &str, keys: &[(scenario::RunKey, f64)]) -> String {
+    let mut edit = scenario::ScenarioEdit::new(text, origin).unwrap();
+    for &(key, value) in keys {
+        edit.set_run(key, value).unwrap();
+    }
+    edit.finish(Some(&format!("{origin}, edited by the test")), origin).unwrap_or_else(|e| panic!("{e}")).0
+}
+
+/// [`with_run`] on the file `scenarios/NAME`.
+pub fn scenario_with_run(name: &str, keys: &[(scenario::RunKey, f64)]) -> String {
+    with_run(&std::fs::read_to_string(scenario(name)).unwrap(), name, keys)
+}
+
 /// One row of the nav record (DIR/records/nav-*.arrow or nav.csv): simulated time and the compensated /
 /// uncompensated position error [m] (NaN without truth).
 #[derive(Debug, Clone, Copy)]

@@ -13,6 +13,7 @@
 //! each next to the same run without the kill (paced runs take little CPU, so they run side by side); and
 //! the same scenario at 10 Hz (72 000 samples) as fast as possible.
 
+use scenario::RunKey;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -168,8 +169,7 @@ fn sigkill_mid_cycle_leaves_every_estimate_unchanged() {
 fn sigkill_in_an_as_fast_run_leaves_every_estimate_unchanged() {
     let base = Run::new("est_resume_fast-base");
     let run = Run::new("est_resume_fast");
-    let text = std::fs::read_to_string(short()).unwrap().replace("rate_hz = 1.0", "rate_hz = 10.0");
-    assert!(text.contains("rate_hz = 10.0"));
+    let text = scenario_with_run("short.toml", &[(RunKey::RateHz, 10.0)]);
     let scenario_base = write_scenario(&base.dir, "short10.toml", &text);
     let scenario_run = write_scenario(&run.dir, "short10.toml", &text);
     let b = launch_ok(&base, &scenario_base, &[]);

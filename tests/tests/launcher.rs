@@ -3,6 +3,7 @@
 //! load, a SIGKILLed process is respawned at once, and `launcher::run` runs in-process with its stop signal
 //! passed in. Each test's doc comment states the outcome it expects.
 
+use scenario::RunKey;
 use serde_json::Value;
 use std::io::BufRead;
 use std::path::Path;
@@ -138,8 +139,7 @@ fn a_killed_process_is_respawned_at_once_and_its_recovery_timed_from_its_status(
 #[test]
 fn sigterm_to_a_background_launch_under_load_stops_everything_with_one_final_line() {
     let run = Run::new("sigterm_background");
-    let text = std::fs::read_to_string(scenario("default.toml")).unwrap().replace("rate_hz = 1.0", "rate_hz = 25.0");
-    assert!(text.contains("rate_hz = 25.0"), "default.toml sets rate_hz = 1.0");
+    let text = scenario_with_run("default.toml", &[(RunKey::RateHz, 25.0)]);
     let path = write_scenario(&run.dir, "day25.toml", &text);
     bin_dir();
     let script = format!(

@@ -1,6 +1,7 @@
 //! The process pipeline end to end: `launch.sh` starts the five real binaries under an isolated prefix and
 //! run directory; the tests assert on what they wrote.
 
+use scenario::RunKey;
 use std::process::Command;
 use std::time::Duration;
 use tests::*;
@@ -136,7 +137,7 @@ fn a_second_raw_publisher_is_refused() {
 fn a_last_partial_cycle_is_estimated() {
     let run = Run::new("partial_cycle");
     let path =
-        write_scenario(&run.dir, "partial.toml", &short_text().replace("duration_s = 7200", "duration_s = 6900"));
+        write_scenario(&run.dir, "partial.toml", &scenario_with_run("short.toml", &[(RunKey::DurationS, 6900.0)]));
     let out = run.launch(&path, &[], CAP);
     assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stderr), run.logs());
     let s = run.summary();

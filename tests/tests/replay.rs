@@ -5,6 +5,7 @@
 //! relative), lose nothing, and summarize without errors against truth; so must a replay killed (SIGKILL) and
 //! respawned in the middle.
 
+use scenario::RunKey;
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
@@ -145,8 +146,7 @@ fn a_replayed_record_gives_the_original_estimates_without_truth() {
 
     // A record that does not belong to the scenario is refused before anything is published (exit 2), naming
     // the file, the row and the value; so is a path without a record.
-    let mut other = text.replace("rate_hz = 1.0", "rate_hz = 2.0");
-    other.push('\n');
+    let other = with_run(&text, "short.toml", &[(RunKey::RateHz, 2.0)]);
     let other = write_scenario(&replayed.dir, "other_rate.toml", &other);
     for (record, expected) in [
         (records.clone(), "raw-000.arrow: row 1: seq 1: t_s 1 but the scenario".to_string()),
