@@ -130,17 +130,6 @@ fn stalled(beat: Option<&Beat>, now_mono_ns: u64) -> bool {
     beat.is_some_and(|b| b.is_stalled_at(now_mono_ns))
 }
 
-/// Whether process `pid` is running: it exists and is not a zombie waiting for its parent to reap it
-/// (`/proc/PID/stat`'s state, the field after the last `)`). One small read, no allocation beyond the path.
-fn running(pid: u32) -> bool {
-    std::fs::read(format!("/proc/{pid}/stat")).ok().is_some_and(|stat| {
-        stat.iter()
-            .rposition(|&b| b == b')')
-            .and_then(|close| stat.get(close + 2))
-            .is_some_and(|&state| state != b'Z' && state != b'X')
-    })
-}
-
 /// Lists the nodes under `config`'s prefix once. `None` when listing failed (that says nothing about the
 /// processes).
 fn list(config: &iceoryx2::config::Config) -> Option<Liveness> {
@@ -205,7 +194,8 @@ impl Upstream {
                     let [estimator_warned, supervisor_warned] = &mut warned;
                     let beat = [read_beat(&beats[0], estimator_warned), read_beat(&beats[1], supervisor_warned)];
                     let pids = beat.map(|b| b.map(|b| b.pid));
-                    let vouched = pids == listed_pids && pids.iter().all(|pid| pid.is_some_and(running));
+                    let vouched =
+                        pids == listed_pids && pids.iter().all(|pid| pid.is_some_and(runtime::resources::running));
                     if (!vouched || listed_at.is_none_or(|at| at.elapsed() >= LIST_EVERY))
                         && let Some(now) = list(&config)
                     {
@@ -254,21 +244,6 @@ impl Drop for Upstream {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A running process is running; one that exited is not, already while it is a zombie nobody reaped.
-    #[test]
-    fn running_by_proc_stat() {
-        assert!(running(std::process::id()));
-        let mut child = std::process::Command::new("true").spawn().unwrap();
-        let deadline = std::time::Instant::now() + Duration::from_secs(10);
-        while running(child.id()) {
-            assert!(std::time::Instant::now() < deadline, "the exited child still counts as running");
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        let pid = child.id();
-        child.wait().unwrap();
-        assert!(!running(pid));
-    }
 
     #[test]
     fn liveness_bits_round_trip() {

@@ -143,7 +143,7 @@ pub fn apply_overrides(
     let overridden =
         |source: ConfigError| ConfigError::Overridden { options: overrides.options(), source: Box::new(source) };
     let not_editable = |e: scenario::EditError| overridden(ConfigError::Option(e.to_string()));
-    let mut edit = ScenarioEdit::new(&user.text, &user.scenario.origin()).map_err(not_editable)?;
+    let mut edit = ScenarioEdit::new(&user.text, user.scenario.origin()).map_err(not_editable)?;
     if let Some(speed) = overrides.speed {
         edit.set_run(RunKey::Speed, speed).map_err(not_editable)?;
     }

@@ -155,6 +155,8 @@ struct Trigger {
     when: When,
     action: Action,
     fired: bool,
+    /// Due while its process was between two instances: logged once, injected once it runs again.
+    deferred: bool,
 }
 
 /// A kill whose recovery is watched.
@@ -311,7 +313,14 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
     let slot_of = |name: &str| plan.processes.iter().position(|p| p.spec.name == name).expect("checked by Plan::new");
     let mut triggers: Vec<Trigger> = Vec::new();
     for k in &plan.kills {
-        triggers.push(Trigger { fault, slot: slot_of(&k.process), when: k.when, action: Action::Kill, fired: false });
+        triggers.push(Trigger {
+            fault,
+            slot: slot_of(&k.process),
+            when: k.when,
+            action: Action::Kill,
+            fired: false,
+            deferred: false,
+        });
         fault += 1;
     }
     for s in &plan.stalls {
@@ -321,6 +330,7 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
             when: s.when,
             action: Action::Stall(s.duration_s),
             fired: false,
+            deferred: false,
         });
         fault += 1;
     }
@@ -732,8 +742,25 @@ impl Supervisor {
             if !due {
                 continue;
             }
-            t.fired = true;
             let name = slots[t.slot].plan.spec.name.clone();
+            let slot = &slots[t.slot];
+            // Between two instances (killed by an earlier fault and not publishing again yet, or exited and not yet
+            // respawned or reaped): the fault waits for the next instance, so two kills close together are two
+            // kills of two instances.
+            let between = !slot.done
+                && (watches.iter().any(|w| w.slot == t.slot)
+                    || slot.respawn.is_some()
+                    || slot.pid.is_some_and(|pid| !runtime::resources::running(pid)));
+            if between {
+                if !std::mem::replace(&mut t.deferred, true) {
+                    say(&format!(
+                        "fault {}: {name} is between two instances at {}; injected once it runs again",
+                        t.fault, t.when
+                    ));
+                }
+                continue;
+            }
+            t.fired = true;
             let Some(pid) = slots[t.slot].pid else {
                 say(&format!("fault {}: {name} is not running at {}; nothing injected", t.fault, t.when));
                 continue;

@@ -139,15 +139,16 @@ fn paced_with_baseline(test: &str, cases: &[(&str, &[&str])]) -> (Value, Vec<(Ru
     (base_summary, runs.into_iter().zip(summaries).collect())
 }
 
-/// Paced: SIGKILL mid-cycle (t = 2700 s, cycle 4 of 600 s), twice in one cycle (t = 3100 s and 3400 s, the
-/// second respawn after the 0.2 s backoff) and right after the end of cycle 6 (the checkpoint of the cycle
+/// Paced: SIGKILL mid-cycle (t = 2700 s, cycle 4 of 600 s), twice in one cycle (t = 3100 s and 3500 s; the
+/// launcher holds the second until the first respawn publishes again, should a loaded machine make it later,
+/// and the second respawn comes after the 0.2 s backoff) and right after the end of cycle 6 (the checkpoint of the cycle
 /// end, a mode command pending): every cycle of each run is the undisturbed run's, and the estimator lost
 /// no sample.
 #[test]
 fn sigkill_mid_cycle_leaves_every_estimate_unchanged() {
     let cases: [(&str, &[&str]); 3] = [
         ("mid", &["--kill", "estimator@sim=2700"]),
-        ("twice", &["--kill", "estimator@sim=3100", "--kill", "estimator@sim=3400"]),
+        ("twice", &["--kill", "estimator@sim=3100", "--kill", "estimator@sim=3500"]),
         ("cycle_end", &["--kill", "estimator@cycle-end=6"]),
     ];
     let (base, runs) = paced_with_baseline("est_resume", &cases);

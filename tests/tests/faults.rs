@@ -20,6 +20,10 @@ use tests::*;
 
 /// Simulated seconds per wall second of the paced runs.
 const SPEED: f64 = 1200.0;
+/// How late the compensator's liveness watcher may see a process come back [s]: its look every 50 ms
+/// (`compensator::upstream::CHECK_EVERY`) runs on a nice-19 thread, which a machine loaded by the parallel tests
+/// delays by a few hundred ms. A compensator that never saw the return would flag the rest of the run (thousands).
+const WATCHER_LAG_S: f64 = 0.5;
 /// Hard cap of one launch.sh run (a paced short run takes 6-9 s).
 const CAP: Duration = Duration::from_secs(90);
 /// What each process logs after its first publication since it started.
@@ -258,7 +262,7 @@ fn sigkill_sensor_sim_resumes_where_it_was() {
 /// recorder sees the same estimate, the supervisor an estimate already seen); the open cycle resumes from
 /// its mid-cycle checkpoint with the samples after it from raw's history. The compensator never stops: nav is
 /// complete, flagged degraded while the estimator is down (no more of those samples than its downtime holds,
-/// plus 50 ms for the liveness check; possibly none, as the launcher respawns at once).
+/// plus the liveness watcher's lag; possibly none, as the launcher respawns at once).
 /// Every cycle, the killed one included, is identical to the undisturbed run; the compensation id never
 /// repeats with other values; the final compensated error is within 10%.
 #[test]
@@ -278,9 +282,9 @@ fn sigkill_estimator_keeps_compensation_and_mode() {
     assert_compensation_chain(&summary);
     let degraded = count(&stats(&run, "compensator")["nav_degraded_upstream_down"]);
     let down_s = num(&r["publishing_again_after_s"]);
-    // At most its downtime's worth (+ 50 ms, the liveness check's period); none when the respawned instance's
-    // node is up before the check noticed the old one gone (the launcher respawns at once).
-    assert!(degraded as f64 <= (down_s + 0.05) * SPEED, "{degraded} nav samples flagged for {down_s} s down");
+    // At most its downtime's worth (+ the watcher's lag); none when the respawned instance's node is up before
+    // the check noticed the old one gone (the launcher respawns at once).
+    assert!(degraded as f64 <= (down_s + WATCHER_LAG_S) * SPEED, "{degraded} nav samples flagged for {down_s} s down");
     assert_final_error_close(&base, &run);
 }
 
@@ -320,11 +324,11 @@ fn sigkill_supervisor_keeps_its_tests() {
     assert!(!log(&run, "estimator").contains("no decision on cycle"), "{}", log(&run, "estimator"));
     assert_eq!(switches(&summary), switches(&base_summary));
     assert_same_estimates(&base_summary, &summary, 0..12, "the supervisor's decisions were the same");
-    // Flagged degraded for at most its downtime's worth (+ 50 ms, the liveness check's period); none when the
-    // respawned instance's node is up before the check noticed the old one gone (the launcher respawns at once).
+    // Flagged degraded for at most its downtime's worth (+ the watcher's lag); none when the respawned
+    // instance's node is up before the check noticed the old one gone (the launcher respawns at once).
     let degraded = count(&stats(&run, "compensator")["nav_degraded_upstream_down"]);
     let down_s = num(&r["publishing_again_after_s"]);
-    assert!(degraded as f64 <= (down_s + 0.05) * SPEED, "{degraded} nav samples flagged for {down_s} s down");
+    assert!(degraded as f64 <= (down_s + WATCHER_LAG_S) * SPEED, "{degraded} nav samples flagged for {down_s} s down");
     assert_eq!(count(&stats(&run, "estimator")["raw_gaps"]), 0);
     assert_final_error_close(&base, &run);
 }
