@@ -140,5 +140,7 @@ fn stops_on_its_own_stop_and_resumes_after_a_restart() {
     }
     let left = protocol::shm_entries_for_prefix(&prefix);
     assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    // And iceoryx2's node counter of the throwaway prefix, which outlives every node by design.
+    assert!(protocol::release_prefix(&prefix).unwrap(), "no node counter to release for {prefix}");
     std::fs::remove_dir_all(&run_dir).unwrap();
 }

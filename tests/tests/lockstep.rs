@@ -182,6 +182,8 @@ fn run(name: &str, restart_after: Option<u64>) -> (Vec<Estimate>, Vec<ModeComman
     };
     let left = protocol::shm_entries_for_prefix(&prefix);
     assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    // And iceoryx2's node counter of the throwaway prefix, which outlives every node by design.
+    assert!(protocol::release_prefix(&prefix).unwrap(), "no node counter to release for {prefix}");
     std::fs::remove_dir_all(&run_dir).unwrap();
     result
 }
