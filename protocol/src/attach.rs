@@ -59,6 +59,15 @@ fn join(halves: [u64; 2]) -> u128 {
     u128::from(halves[0]) | (u128::from(halves[1]) << 64)
 }
 
+/// Why a subscriber could not acknowledge a new publisher; the iceoryx2 error is kept as the source.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum AckError {
+    #[error("cannot connect to the new publisher")]
+    Connect(#[source] crate::error::Iceoryx2Error),
+    #[error("cannot acknowledge publisher")]
+    Send(#[source] crate::error::Iceoryx2Error),
+}
+
 /// Receiver side: acknowledges every new publisher of the data service.
 pub(crate) struct AckSender {
     pub(crate) publisher: Publisher<ipc::Service, AttachAck, ()>,
@@ -73,7 +82,7 @@ impl AckSender {
         &self,
         subscriber: &Subscriber<ipc::Service, T, ()>,
         data: &publish_subscribe::PortFactory<ipc::Service, T, ()>,
-    ) -> Result<(), String> {
+    ) -> Result<(), AckError> {
         // Cheap check first (this runs at the end of every drain): no allocation.
         let mut fingerprint = 0u128;
         data.dynamic_config().list_publishers(|details| {
@@ -88,11 +97,11 @@ impl AckSender {
             publishers.push(details.publisher_id.value());
             CallbackProgression::Continue
         });
-        subscriber.update_connections().map_err(|e| format!("cannot connect to the new publisher: {e:?}"))?;
+        subscriber.update_connections().map_err(|e| AckError::Connect(Box::new(e)))?;
         let subscriber_id = split(subscriber.id().value());
         for publisher_id in publishers {
             let ack = AttachAck { subscriber_id, publisher_id: split(publisher_id) };
-            self.publisher.send_copy(ack).map_err(|e| format!("cannot acknowledge publisher: {e:?}"))?;
+            self.publisher.send_copy(ack).map_err(|e| AckError::Send(Box::new(e)))?;
         }
         self.publishers_seen.set(fingerprint);
         Ok(())

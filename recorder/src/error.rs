@@ -20,12 +20,13 @@ pub enum RecorderError {
     #[error(transparent)]
     Record(#[from] RecordError),
     /// A plot could not be drawn.
-    #[error("{path}: cannot draw the plot: {message}")]
+    #[error("{path}: cannot draw the plot")]
     Plot {
-        /// The SVG file being written.
+        /// The SVG file being written (or the file it is drawn from).
         path: PathBuf,
-        /// The drawing error.
-        message: String,
+        /// The drawing error (plotters' drawing-area error with the SVG backend's I/O error inside).
+        #[source]
+        source: crate::plot::DrawError,
     },
 }
 

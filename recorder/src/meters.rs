@@ -16,6 +16,7 @@ use serde::Serialize;
 use serde_json::{Map, Value};
 
 use crate::error::RecorderError;
+use crate::plot::{DrawError, draw_error};
 
 /// The picture's file name in the run directory.
 pub const METERS_SVG: &str = "meters.svg";
@@ -179,22 +180,21 @@ pub fn plot(run_dir_file: &Path, summary_path: &Path) -> Result<Option<PathBuf>,
         Err(_) => return Ok(None),
     };
     let summary: Value = serde_json::from_str(&text)
-        .map_err(|e| RecorderError::Plot { path: summary_path.to_path_buf(), message: e.to_string() })?;
+        .map_err(|e| RecorderError::Plot { path: summary_path.to_path_buf(), source: Box::new(e) })?;
     let cycles = summary["cycles"].as_array().cloned().unwrap_or_default();
     if cycles.iter().all(|c| c.get("meters").is_none()) {
         return Ok(None);
     }
-    draw(run_dir_file, &cycles).map_err(|message| RecorderError::Plot { path: run_dir_file.to_path_buf(), message })?;
+    draw(run_dir_file, &cycles).map_err(|source| RecorderError::Plot { path: run_dir_file.to_path_buf(), source })?;
     Ok(Some(run_dir_file.to_path_buf()))
 }
 
-fn draw(path: &Path, cycles: &[Value]) -> Result<(), String> {
-    let e = |err: &dyn std::fmt::Display| err.to_string();
+fn draw(path: &Path, cycles: &[Value]) -> Result<(), DrawError> {
     let root = SVGBackend::new(path, (1200, 40 + 3 * 300)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(&x))?;
+    root.fill(&WHITE).map_err(draw_error)?;
     let root = root
         .titled("Meters: variance tests per cycle (Λ noise blue, Λ collapse green) and state", ("sans-serif", 22))
-        .map_err(|x| e(&x))?;
+        .map_err(draw_error)?;
     let end_h = cycles.iter().filter_map(|c| c["t1_s"].as_f64()).fold(1.0_f64, f64::max) / 3600.0;
     for (k, area) in root.split_evenly((3, 1)).iter().enumerate() {
         let meter = |c: &Value, key: &str| c["meters"][NAMES[k]][key].as_f64();
@@ -207,8 +207,8 @@ fn draw(path: &Path, cycles: &[Value]) -> Result<(), String> {
             .x_label_area_size(30)
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..end_h, (lo - 0.15 * (hi - lo))..hi)
-            .map_err(|x| e(&x))?;
-        chart.configure_mesh().x_desc("simulated time [h]").y_desc("Λ (clamped)").draw().map_err(|x| e(&x))?;
+            .map_err(draw_error)?;
+        chart.configure_mesh().x_desc("simulated time [h]").y_desc("Λ (clamped)").draw().map_err(draw_error)?;
         // State band under the axis, per cycle.
         let band_top = lo - 0.02 * (hi - lo);
         let band_bottom = lo - 0.13 * (hi - lo);
@@ -224,20 +224,20 @@ fn draw(path: &Path, cycles: &[Value]) -> Result<(), String> {
                     [(t0 / 3600.0, band_bottom), (t1 / 3600.0, band_top)],
                     color.filled(),
                 )))
-                .map_err(|x| e(&x))?;
+                .map_err(draw_error)?;
         }
         for (y, color) in [(high, RED), (low, BLACK)] {
             chart
                 .draw_series(DashedLineSeries::new(vec![(0.0, y), (end_h, y)], 6, 4, color.stroke_width(1)))
-                .map_err(|x| e(&x))?;
+                .map_err(draw_error)?;
         }
         for (key, color) in [("llr_noise", BLUE), ("llr_collapse", GREEN)] {
             let points: Vec<(f64, f64)> = cycles
                 .iter()
                 .filter_map(|c| Some((c["t1_s"].as_f64()? / 3600.0, meter(c, key)?.clamp(lo, hi))))
                 .collect();
-            chart.draw_series(LineSeries::new(points.clone(), color.stroke_width(2))).map_err(|x| e(&x))?;
-            chart.draw_series(points.iter().map(|&pt| Circle::new(pt, 3, color.filled()))).map_err(|x| e(&x))?;
+            chart.draw_series(LineSeries::new(points.clone(), color.stroke_width(2))).map_err(draw_error)?;
+            chart.draw_series(points.iter().map(|&pt| Circle::new(pt, 3, color.filled()))).map_err(draw_error)?;
         }
         // Events as triangles on the upper edge.
         let marks: Vec<(f64, f64)> = cycles
@@ -245,9 +245,9 @@ fn draw(path: &Path, cycles: &[Value]) -> Result<(), String> {
             .filter(|c| c["meters"][NAMES[k]].get("event").is_some())
             .filter_map(|c| Some((c["t1_s"].as_f64()? / 3600.0, hi * 0.92)))
             .collect();
-        chart.draw_series(marks.iter().map(|&pt| TriangleMarker::new(pt, 7, BLACK.filled()))).map_err(|x| e(&x))?;
+        chart.draw_series(marks.iter().map(|&pt| TriangleMarker::new(pt, 7, BLACK.filled()))).map_err(draw_error)?;
     }
-    root.present().map_err(|x| e(&x))
+    root.present().map_err(draw_error)
 }
 
 #[cfg(test)]

@@ -235,8 +235,16 @@ pub fn plot_run(
     Ok(files)
 }
 
-fn plot_error(path: &Path) -> impl Fn(String) -> RecorderError + '_ {
-    move |message| RecorderError::Plot { path: path.to_path_buf(), message }
+/// What drawing a picture can fail with: plotters' error (any backend's, boxed), kept as the source.
+pub type DrawError = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// Boxes a plotters error as a [`DrawError`].
+pub(crate) fn draw_error<E: std::error::Error + Send + Sync + 'static>(err: E) -> DrawError {
+    Box::new(err)
+}
+
+fn plot_error(path: &Path) -> impl Fn(DrawError) -> RecorderError + '_ {
+    move |source| RecorderError::Plot { path: path.to_path_buf(), source }
 }
 
 /// Draws `position_error.svg` (see the module docs).
@@ -263,17 +271,13 @@ pub fn draw_sprt(
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
-fn e<E: std::fmt::Display>(err: E) -> String {
-    err.to_string()
-}
-
 fn position_error(
     path: &Path,
     nav: &PositionLines,
     modes: &[ModeSpan],
     faults: &[FaultMark],
     end_s: f64,
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     let mut items = vec![
         Legend::Line(UNCOMPENSATED, "uncompensated (INS alone)".into()),
         Legend::Line(COMPENSATED, "compensated".into()),
@@ -282,8 +286,8 @@ fn position_error(
     items.extend(common_legend(faults));
     let strip_height = legend_height(&items);
     let root = SVGBackend::new(path, (WIDTH, 846 + strip_height)).into_drawing_area();
-    root.fill(&WHITE).map_err(e)?;
-    let root = root.titled("Position error against truth", ("sans-serif", 24)).map_err(e)?;
+    root.fill(&WHITE).map_err(draw_error)?;
+    let root = root.titled("Position error against truth", ("sans-serif", 24)).map_err(draw_error)?;
     let (strip, body) = root.split_vertically(strip_height);
     legend(&strip, &items)?;
     let (top, bottom) = body.split_vertically(410);
@@ -311,12 +315,12 @@ fn position_error(
             let band: Vec<(f64, f64)> = up.iter().copied().chain(down.iter().rev().copied()).collect();
             if band.len() > 2 {
                 let polygon = Polygon::new(band, COMPENSATED.mix(BAND_ALPHA).filled());
-                chart.draw_series(std::iter::once(polygon)).map_err(e)?;
+                chart.draw_series(std::iter::once(polygon)).map_err(draw_error)?;
             }
         }
         draw_line(chart, &comp, COMPENSATED)
     })?;
-    root.present().map_err(e)
+    root.present().map_err(draw_error)
 }
 
 fn sprt_picture(
@@ -325,7 +329,7 @@ fn sprt_picture(
     modes: &[ModeSpan],
     faults: &[FaultMark],
     end_s: f64,
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     let panels = sprt.map_or(1, |s| s.len().max(1));
     let mut items = vec![
         Legend::Line(COMPENSATED, "statistic".into()),
@@ -337,9 +341,10 @@ fn sprt_picture(
     let strip_height = legend_height(&items);
     let height = 40 + strip_height + 300 * panels as u32;
     let root = SVGBackend::new(path, (WIDTH, height)).into_drawing_area();
-    root.fill(&WHITE).map_err(e)?;
-    let root =
-        root.titled("Sequential test per cycle (supervisor's records/sprt.csv)", ("sans-serif", 24)).map_err(e)?;
+    root.fill(&WHITE).map_err(draw_error)?;
+    let root = root
+        .titled("Sequential test per cycle (supervisor's records/sprt.csv)", ("sans-serif", 24))
+        .map_err(draw_error)?;
     let (strip, body) = root.split_vertically(strip_height);
     let x_end_h = end_s / SECONDS_PER_HOUR;
     let series = match sprt {
@@ -352,7 +357,7 @@ fn sprt_picture(
                 "no records/sprt.csv (the supervisor wrote no test records): mode timeline only"
             };
             panel(&body, note, "", x_end_h, (0.0, 1.0), modes, faults, |_| Ok(()))?;
-            return root.present().map_err(e);
+            return root.present().map_err(draw_error);
         }
     };
     legend(&strip, &items)?;
@@ -364,22 +369,24 @@ fn sprt_picture(
             draw_dashed(chart, &view.low, LOW)?;
             draw_line(chart, &view.statistic, COMPENSATED)?;
             let dots = view.statistic.iter().filter(|p| p.1.is_finite());
-            chart.draw_series(dots.map(|p| Circle::new(*p, 3, COMPENSATED.filled()))).map_err(e)?;
+            chart.draw_series(dots.map(|p| Circle::new(*p, 3, COMPENSATED.filled()))).map_err(draw_error)?;
             // Off-scale values: a hollow marker on the edge with the value written next to it.
             for &(x, y, value) in &view.clipped {
-                chart.draw_series(std::iter::once(Circle::new((x, y), 5, COMPENSATED.stroke_width(2)))).map_err(e)?;
+                chart
+                    .draw_series(std::iter::once(Circle::new((x, y), 5, COMPENSATED.stroke_width(2))))
+                    .map_err(draw_error)?;
                 // Text hangs below its anchor: just under the top edge, or high enough above the bottom one.
                 let span = view.range.1 - view.range.0;
                 let y_text = if y >= view.range.1 { y - 0.01 * span } else { y + 0.12 * span };
                 let label = Text::new(format!("  {}", short_number(value)), (x, y_text), ("sans-serif", 12));
-                chart.draw_series(std::iter::once(label)).map_err(e)?;
+                chart.draw_series(std::iter::once(label)).map_err(draw_error)?;
             }
             let decided = view.decided.iter().map(|p| TriangleMarker::new(*p, 8, BLACK.filled()));
-            chart.draw_series(decided).map_err(e)?;
+            chart.draw_series(decided).map_err(draw_error)?;
             Ok(())
         })?;
     }
-    root.present().map_err(e)
+    root.present().map_err(draw_error)
 }
 
 /// What one sequential-test panel draws: lines broken between non-consecutive cycles (the parameter was not
@@ -510,28 +517,29 @@ fn legend_height(items: &[Legend]) -> u32 {
 }
 
 /// Draws `items` in rows in `area` (see [`legend_layout`]).
-fn legend(area: &Area<'_>, items: &[Legend]) -> Result<(), String> {
+fn legend(area: &Area<'_>, items: &[Legend]) -> Result<(), DrawError> {
     let font = ("sans-serif", 14).into_font();
     for (item, (x, row)) in items.iter().zip(legend_layout(items)) {
         let y = row * LEGEND_ROW + LEGEND_ROW / 2 + 4;
         match item {
             Legend::Line(color, _) => {
-                area.draw(&PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))).map_err(e)?;
+                area.draw(&PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))).map_err(draw_error)?;
             }
             Legend::Dashed(color, _) => {
                 for k in 0..3 {
                     let x0 = x + k * 9;
-                    area.draw(&PathElement::new(vec![(x0, y), (x0 + 6, y)], color.stroke_width(2))).map_err(e)?;
+                    area.draw(&PathElement::new(vec![(x0, y), (x0 + 6, y)], color.stroke_width(2)))
+                        .map_err(draw_error)?;
                 }
             }
             Legend::Band(color, _) => {
-                area.draw(&Rectangle::new([(x, y - 6), (x + 24, y + 6)], color.filled())).map_err(e)?;
+                area.draw(&Rectangle::new([(x, y - 6), (x + 24, y + 6)], color.filled())).map_err(draw_error)?;
             }
             Legend::Triangle(_) => {
-                area.draw(&TriangleMarker::new((x + 12, y), 7, BLACK.filled())).map_err(e)?;
+                area.draw(&TriangleMarker::new((x + 12, y), 7, BLACK.filled())).map_err(draw_error)?;
             }
         }
-        area.draw(&Text::new(item.label().to_string(), (x + 30, y - 7), font.clone())).map_err(e)?;
+        area.draw(&Text::new(item.label().to_string(), (x + 30, y - 7), font.clone())).map_err(draw_error)?;
     }
     Ok(())
 }
@@ -546,15 +554,15 @@ fn panel(
     (y_lo, y_hi): (f64, f64),
     modes: &[ModeSpan],
     faults: &[FaultMark],
-    draw: impl FnOnce(&mut Chart<'_, '_>) -> Result<(), String>,
-) -> Result<(), String> {
+    draw: impl FnOnce(&mut Chart<'_, '_>) -> Result<(), DrawError>,
+) -> Result<(), DrawError> {
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 17))
         .margin(12)
         .x_label_area_size(42)
         .y_label_area_size(80)
         .build_cartesian_2d(0.0..x_end_h.max(1e-9), y_lo..y_hi)
-        .map_err(e)?;
+        .map_err(draw_error)?;
     chart
         .configure_mesh()
         .x_desc("simulated time [h]")
@@ -563,37 +571,39 @@ fn panel(
         .bold_line_style(BLACK.mix(0.15))
         .y_label_formatter(&|v| short_number(*v))
         .draw()
-        .map_err(e)?;
+        .map_err(draw_error)?;
     let shade = FULL_SHADE.mix(SHADE_ALPHA);
     let spans = modes.iter().filter(|m| m.full && m.t0_s.is_finite() && m.t1_s.is_finite());
     chart
         .draw_series(spans.map(|m| {
             Rectangle::new([(m.t0_s / SECONDS_PER_HOUR, y_lo), (m.t1_s / SECONDS_PER_HOUR, y_hi)], shade.filled())
         }))
-        .map_err(e)?;
+        .map_err(draw_error)?;
     for (i, fault) in faults.iter().enumerate() {
         let x = fault.at_s / SECONDS_PER_HOUR;
-        chart.draw_series(DashedLineSeries::new(vec![(x, y_lo), (x, y_hi)], 6, 4, BLACK.stroke_width(2))).map_err(e)?;
+        chart
+            .draw_series(DashedLineSeries::new(vec![(x, y_lo), (x, y_hi)], 6, 4, BLACK.stroke_width(2)))
+            .map_err(draw_error)?;
         let y = y_hi - (y_hi - y_lo) * 0.02;
         chart
             .draw_series(std::iter::once(Text::new(format!("{}", i + 1), (x + 0.004 * x_end_h, y), ("sans-serif", 14))))
-            .map_err(e)?;
+            .map_err(draw_error)?;
     }
     draw(&mut chart)
 }
 
 /// A line through `points`, broken where a value is not finite.
-fn draw_line(chart: &mut Chart<'_, '_>, points: &[(f64, f64)], color: RGBColor) -> Result<(), String> {
+fn draw_line(chart: &mut Chart<'_, '_>, points: &[(f64, f64)], color: RGBColor) -> Result<(), DrawError> {
     for segment in points.split(|p| !p.1.is_finite() || !p.0.is_finite()).filter(|s| !s.is_empty()) {
-        chart.draw_series(LineSeries::new(segment.iter().copied(), color.stroke_width(1))).map_err(e)?;
+        chart.draw_series(LineSeries::new(segment.iter().copied(), color.stroke_width(1))).map_err(draw_error)?;
     }
     Ok(())
 }
 
 /// A dashed line through `points` (thresholds), broken where a value is not finite.
-fn draw_dashed(chart: &mut Chart<'_, '_>, points: &[(f64, f64)], color: RGBColor) -> Result<(), String> {
+fn draw_dashed(chart: &mut Chart<'_, '_>, points: &[(f64, f64)], color: RGBColor) -> Result<(), DrawError> {
     for segment in points.split(|p| !p.1.is_finite()).filter(|s| !s.is_empty()) {
-        chart.draw_series(DashedLineSeries::new(segment.to_vec(), 8, 4, color.stroke_width(2))).map_err(e)?;
+        chart.draw_series(DashedLineSeries::new(segment.to_vec(), 8, 4, color.stroke_width(2))).map_err(draw_error)?;
     }
     Ok(())
 }

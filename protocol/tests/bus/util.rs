@@ -6,8 +6,10 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-/// Hard cap on anything a test waits for (a child's line, a child's exit, a message).
-pub const CAP: Duration = Duration::from_secs(60);
+/// Hard cap on anything a test waits for (a child's line, a child's exit, a message): a hang detector, not a
+/// speed limit. The stress test's publisher takes ~15 s alone on 2 vCPUs and 40–60 s beside the rest of the suite
+/// (or a parallel build), so the cap leaves it room.
+pub const CAP: Duration = Duration::from_secs(180);
 
 /// A prefix no other test (in this or any concurrent run) uses: pid, counter, clock, tag.
 pub fn unique_prefix(tag: &str) -> String {
