@@ -125,7 +125,10 @@ fn stops_under_backpressure_within_two_seconds() {
     assert!(status.success(), "consumer: {status}");
     let report = parse(&consumer.line());
     assert!(report.received > 0 && report.gaps == 0, "consumer got an unbroken prefix of the stream");
-    assert_eq!(report.tick_found_data, 0);
+    // At most the first tick after SIGCONT: the consumer was stopped with its buffer full, so that tick can
+    // come before the pending wake-up is taken and find samples older than 250 ms (not a lost wake-up; the
+    // millions test above holds tick_found_data at 0 where nothing is stopped).
+    assert!(report.tick_found_data <= 1, "tick_found_data {}", report.tick_found_data);
     drop((consumer, publisher));
     assert_no_leftovers(&prefix);
 }
