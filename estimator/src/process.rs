@@ -199,6 +199,11 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let mut sequence = SeqTracker::resume(position.map(|p| p.last_raw));
     let mut last_accepted: Option<(u64, u64)> = position.and_then(|p| p.last_accepted);
     let mut checkpoints = Checkpoints::new(checkpoint_path, last_estimate_hex);
+    if resuming {
+        // The restored state again with this resume counted, at once: a kill before the next checkpoint would
+        // otherwise forget that this instance resumed (the state itself is unchanged, so nothing else differs).
+        checkpoints.save(&runner, sequence.last(), last_accepted, &mut counters, true)?;
+    }
     if let Some(estimate) = last_estimate {
         // Published again unchanged, stamps included (see the module docs).
         estimates.send(estimate)?;
