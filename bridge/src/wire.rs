@@ -15,7 +15,7 @@
 //! | 32 | `sent_mono_ns` | u64 | sender's `CLOCK_MONOTONIC` when it took the sample from iceoryx2 |
 //! | 40 | `sent_real_ns` | u64 | sender's `CLOCK_REALTIME` at the same moment (one-way latency across machines) |
 //! | 48 | `clock_domain` | u64 | hash of the sender's boot id: equal on both ends = one monotonic clock |
-//! | 56 | `type_name` | bytes | e.g. `selforg.Estimate.v2`: the payload type and its layout version |
+//! | 56 | `type_name` | bytes | e.g. `selforg.Estimate.v3`: the payload type and its layout version |
 //! | 56 + n | `payload` | bytes | the sample |
 //!
 //! A frame whose type name or size differs from what the receiving host's protocol says for the service is
@@ -72,7 +72,7 @@ pub enum WireError {
     },
 }
 
-/// The iceoryx2 type name of `T` (e.g. `selforg.Estimate.v2`).
+/// The iceoryx2 type name of `T` (e.g. `selforg.Estimate.v3`).
 pub fn type_name_of<T: Payload>() -> &'static str {
     // SAFETY: `type_name` is unsafe to implement, not to call.
     unsafe { <T as iceoryx2::prelude::ZeroCopySend>::type_name() }
@@ -186,7 +186,7 @@ mod tests {
         let frame = decode(&bytes).unwrap();
         let err = payload::<Estimate>(&frame, "selforg/estimate").unwrap_err().to_string();
         assert!(err.contains("'selforg/estimate'") && err.contains("selforg.ModeCommand.v1"), "{err}");
-        assert!(err.contains("selforg.Estimate.v2") && err.contains("1856 bytes"), "{err}");
+        assert!(err.contains("selforg.Estimate.v3") && err.contains("1856 bytes"), "{err}");
     }
 
     #[test]

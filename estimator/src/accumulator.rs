@@ -15,6 +15,77 @@ use crate::measurement::{Measurement, MeasurementError};
 use model::{PARAM_COUNT, ParamSet, measurement_row};
 use serde::{Deserialize, Serialize};
 
+/// Rows summed into [`Accumulator`]'s open chunk before it is folded into the cycle's total.
+///
+/// Summing millions of rows one by one into N loses about √n·ε of its relative precision, and the
+/// unobservable directions of N (exact zeros of the data) then carry that roundoff times the largest
+/// eigenvalue: at 10 kHz over a day (8.6·10⁸ rows) it exceeds the prior information along them. Rows go into
+/// a chunk of at most `CHUNK_ROWS` (its roundoff relative to the chunk, which is a small part of the total),
+/// and each chunk is folded into the total with compensated (Neumaier) summation, so N, b and q keep a
+/// relative error of a few ε at any count, for one extra fold per `CHUNK_ROWS` rows.
+pub const CHUNK_ROWS: u32 = 1024;
+
+/// The information-form sums N (upper triangle, by parameter index), b and q.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+struct Sums {
+    upper: [[f64; PARAM_COUNT]; PARAM_COUNT],
+    rhs: [f64; PARAM_COUNT],
+    square: f64,
+}
+
+impl Sums {
+    const ZERO: Sums = Sums { upper: [[0.0; PARAM_COUNT]; PARAM_COUNT], rhs: [0.0; PARAM_COUNT], square: 0.0 };
+
+    /// Applies `f` to every pair of corresponding sums of `self` and `other` (upper triangle only).
+    fn zip_mut(&mut self, other: &Sums, mut f: impl FnMut(&mut f64, f64)) {
+        for i in 0..PARAM_COUNT {
+            f(&mut self.rhs[i], other.rhs[i]);
+            for j in i..PARAM_COUNT {
+                f(&mut self.upper[i][j], other.upper[i][j]);
+            }
+        }
+        f(&mut self.square, other.square);
+    }
+}
+
+/// total + carry += v, keeping in `carry` the low-order part that rounding drops from `total` (Neumaier).
+#[inline]
+fn neumaier(total: &mut f64, carry: &mut f64, v: f64) {
+    let sum = *total + v;
+    *carry += if total.abs() >= v.abs() { (*total - sum) + v } else { (v - sum) + *total };
+    *total = sum;
+}
+
+/// A compensated sum: `total + carry` with the carry holding what rounding dropped from `total`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+struct CompensatedSums {
+    total: Sums,
+    carry: Sums,
+}
+
+impl CompensatedSums {
+    const ZERO: CompensatedSums = CompensatedSums { total: Sums::ZERO, carry: Sums::ZERO };
+
+    /// total + carry += scale·x, entry by entry with Neumaier's compensated summation.
+    fn add(&mut self, x: &Sums, scale: f64) {
+        let (total, carry) = (&mut self.total, &mut self.carry);
+        for i in 0..PARAM_COUNT {
+            neumaier(&mut total.rhs[i], &mut carry.rhs[i], scale * x.rhs[i]);
+            for j in i..PARAM_COUNT {
+                neumaier(&mut total.upper[i][j], &mut carry.upper[i][j], scale * x.upper[i][j]);
+            }
+        }
+        neumaier(&mut total.square, &mut carry.square, scale * x.square);
+    }
+
+    /// The sums as one value each.
+    fn value(&self) -> Sums {
+        let mut out = self.total;
+        out.zip_mut(&self.carry, |t, c| *t += c);
+        out
+    }
+}
+
 /// Running sums of one cycle over a set of accumulated parameters. Serializable exactly (every field is
 /// finite: only validated measurements are added), so an open cycle can be checkpointed mid-cycle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -24,11 +95,11 @@ pub struct Accumulator {
     params: ParamSet,
     indices: [usize; PARAM_COUNT],
     len: usize,
-    /// Aᵀ Ψ⁻¹ A, full 8×8 by parameter index; only the upper triangle of the accumulated set is summed,
-    /// [`Accumulator::information`] mirrors it.
-    upper: [[f64; PARAM_COUNT]; PARAM_COUNT],
-    rhs: [f64; PARAM_COUNT],
-    weighted_square_sum: f64,
+    /// The open chunk: Aᵀ Ψ⁻¹ A (upper triangle of the accumulated set), Aᵀ Ψ⁻¹ L, Lᵀ Ψ⁻¹ L of its rows.
+    chunk: Sums,
+    chunk_rows: u32,
+    /// The folded chunks, compensated.
+    folded: CompensatedSums,
     count: u64,
     count_by_kind: [u64; 3],
     last_t_s: Option<f64>,
@@ -62,9 +133,9 @@ impl Accumulator {
             params,
             indices,
             len,
-            upper: [[0.0; PARAM_COUNT]; PARAM_COUNT],
-            rhs: [0.0; PARAM_COUNT],
-            weighted_square_sum: 0.0,
+            chunk: Sums::ZERO,
+            chunk_rows: 0,
+            folded: CompensatedSums::ZERO,
             count: 0,
             count_by_kind: [0; 3],
             last_t_s: None,
@@ -88,12 +159,16 @@ impl Accumulator {
             if wi == 0.0 {
                 continue;
             }
-            self.rhs[i] += wi * m.value;
+            self.chunk.rhs[i] += wi * m.value;
             for &j in &active[a..] {
-                self.upper[i][j] += wi * row[j];
+                self.chunk.upper[i][j] += wi * row[j];
             }
         }
-        self.weighted_square_sum += weight * m.value * m.value;
+        self.chunk.square += weight * m.value * m.value;
+        self.chunk_rows += 1;
+        if self.chunk_rows == CHUNK_ROWS {
+            self.fold();
+        }
         self.count += 1;
         self.count_by_kind[m.kind.index()] += 1;
         self.last_t_s = Some(m.t_s);
@@ -106,13 +181,10 @@ impl Accumulator {
     /// the same origin and parameter set.
     pub fn add_scaled(&mut self, other: &Accumulator, scale: f64) {
         debug_assert!(self.origin_s == other.origin_s && self.params == other.params);
-        for i in 0..PARAM_COUNT {
-            self.rhs[i] += scale * other.rhs[i];
-            for j in i..PARAM_COUNT {
-                self.upper[i][j] += scale * other.upper[i][j];
-            }
-        }
-        self.weighted_square_sum += scale * other.weighted_square_sum;
+        self.fold();
+        self.folded.add(&other.folded.total, scale);
+        self.folded.add(&other.folded.carry, scale);
+        self.folded.add(&other.chunk, scale);
         self.count += other.count;
         for k in 0..3 {
             self.count_by_kind[k] += other.count_by_kind[k];
@@ -150,10 +222,11 @@ impl Accumulator {
 
     /// N = Aᵀ Ψ⁻¹ A as a symmetric 8×8 matrix by parameter index (zero outside the accumulated set).
     pub fn information(&self) -> [[f64; PARAM_COUNT]; PARAM_COUNT] {
-        let mut full = self.upper;
+        let upper = self.sums().upper;
+        let mut full = upper;
         for (i, row) in full.iter_mut().enumerate() {
             for (j, cell) in row.iter_mut().enumerate().take(i) {
-                *cell = self.upper[j][i];
+                *cell = upper[j][i];
             }
         }
         full
@@ -161,11 +234,27 @@ impl Accumulator {
 
     /// b = Aᵀ Ψ⁻¹ L by parameter index.
     pub fn rhs(&self) -> [f64; PARAM_COUNT] {
-        self.rhs
+        self.sums().rhs
     }
 
     /// Lᵀ Ψ⁻¹ L.
     pub fn weighted_square_sum(&self) -> f64 {
-        self.weighted_square_sum
+        self.sums().square
+    }
+
+    /// The folded chunks plus the open one.
+    fn sums(&self) -> Sums {
+        let mut all = self.folded;
+        all.add(&self.chunk, 1.0);
+        all.value()
+    }
+
+    /// Moves the open chunk into the compensated total (see [`CHUNK_ROWS`]).
+    fn fold(&mut self) {
+        if self.chunk_rows > 0 {
+            self.folded.add(&self.chunk, 1.0);
+            self.chunk = Sums::ZERO;
+            self.chunk_rows = 0;
+        }
     }
 }

@@ -31,4 +31,6 @@ pub use accumulator::Accumulator;
 pub use measurement::{Measurement, MeasurementError};
 pub use observability::{Combination, Observability};
 pub use prior::{Prior, PriorError};
-pub use solve::{Consider, Matrix8, Solution, SolveError, solve, solve_with_consider};
+pub use solve::{
+    Consider, Matrix8, PriorConsistency, Solution, SolveError, prior_consistency, solve, solve_with_consider,
+};

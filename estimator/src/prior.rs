@@ -1,21 +1,22 @@
 //! A priori knowledge of the disturbances (`model.md`, "Observability": the full problem needs priors).
 //!
-//! In information form the prior adds P0⁻¹ to Aᵀ Ψ⁻¹ A and P0⁻¹·m to Aᵀ Ψ⁻¹ L (MAP estimate).
+//! The prior is kept as its covariance P0 over the parameters it covers and its mean m. The MAP estimate adds
+//! P0⁻¹ to Aᵀ Ψ⁻¹ A and P0⁻¹·m to Aᵀ Ψ⁻¹ L; [`crate::solve`] does so in prior-whitened coordinates, where
+//! P0 never has to be inverted.
 
-use model::{PARAM_COUNT, Param};
-use nalgebra::SMatrix;
+use model::{PARAM_COUNT, Param, ParamSet};
+use nalgebra::DMatrix;
 
-type Matrix8 = SMatrix<f64, PARAM_COUNT, PARAM_COUNT>;
-
-/// Prior information P0⁻¹ and mean m over the eight disturbances (SI, by parameter index).
-/// A parameter with zero information has no prior.
+/// Prior covariance P0 and mean m over the eight disturbances (SI, by parameter index). Parameters outside
+/// `covered` have no prior (their rows and columns of `covariance` are zero).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Prior {
-    pub information: [[f64; PARAM_COUNT]; PARAM_COUNT],
+    pub covered: ParamSet,
+    pub covariance: [[f64; PARAM_COUNT]; PARAM_COUNT],
     pub mean: [f64; PARAM_COUNT],
 }
 
-/// A prior σ that is not finite and positive.
+/// A prior σ that is not finite and positive, or a covariance that is not positive definite.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PriorError {
     #[error("prior sigma of {param} is {sigma}: it must be finite and > 0")]
@@ -33,7 +34,7 @@ impl Default for Prior {
 impl Prior {
     /// No prior on any parameter.
     pub fn none() -> Prior {
-        Prior { information: [[0.0; PARAM_COUNT]; PARAM_COUNT], mean: [0.0; PARAM_COUNT] }
+        Prior { covered: ParamSet::EMPTY, covariance: [[0.0; PARAM_COUNT]; PARAM_COUNT], mean: [0.0; PARAM_COUNT] }
     }
 
     /// Independent zero-mean priors with the given 1σ (SI); `None` leaves a parameter without prior.
@@ -44,41 +45,40 @@ impl Prior {
                 if !(sigma.is_finite() && sigma > 0.0) {
                     return Err(PriorError::BadSigma { param: Param::ALL[i], sigma });
                 }
-                prior.information[i][i] = 1.0 / (sigma * sigma);
+                prior.covariance[i][i] = sigma * sigma;
+                prior.covered = prior.covered.with(Param::ALL[i]);
             }
         }
         Ok(prior)
     }
 
-    /// A prior with mean `mean` and full covariance `covariance` restricted to `indices` (others get none).
+    /// A prior with mean `mean` and covariance `covariance` restricted to `indices` (others get none).
     pub fn from_covariance(
         indices: &[usize],
         covariance: &[[f64; PARAM_COUNT]; PARAM_COUNT],
         mean: [f64; PARAM_COUNT],
     ) -> Result<Prior, PriorError> {
         let k = indices.len();
-        let sub = nalgebra::DMatrix::from_fn(k, k, |a, b| covariance[indices[a]][indices[b]]);
-        let inverse = sub.cholesky().ok_or(PriorError::NotPositiveDefinite)?.inverse();
-        let mut prior = Prior::none();
-        prior.mean = mean;
-        for a in 0..k {
-            for b in 0..k {
-                prior.information[indices[a]][indices[b]] = inverse[(a, b)];
+        let sub = DMatrix::from_fn(k, k, |a, b| covariance[indices[a]][indices[b]]);
+        if sub.iter().any(|x| !x.is_finite()) || sub.cholesky().is_none() {
+            return Err(PriorError::NotPositiveDefinite);
+        }
+        let mut prior = Prior { mean, ..Prior::none() };
+        for &i in indices {
+            prior.covered = prior.covered.with(Param::ALL[i]);
+            for &j in indices {
+                prior.covariance[i][j] = covariance[i][j];
             }
         }
         Ok(prior)
     }
 
-    /// Whether parameter index `i` has any prior information.
+    /// Whether parameter index `i` has a prior.
     pub fn covers(&self, i: usize) -> bool {
-        self.information[i][i] > 0.0
+        self.covered.contains(Param::ALL[i])
     }
 
     pub fn is_none(&self) -> bool {
-        (0..PARAM_COUNT).all(|i| !self.covers(i))
-    }
-
-    pub(crate) fn information_matrix(&self) -> Matrix8 {
-        Matrix8::from_fn(|i, j| self.information[i][j])
+        self.covered.is_empty()
     }
 }

@@ -91,6 +91,8 @@ struct Counters {
     mode_commands_refused: u64,
     estimates_published: u64,
     cycles_without_solution: u64,
+    /// Full cycles whose data contradicted the carried prior (solved with the scenario's prior instead).
+    prior_resets: u64,
     #[serde(flatten)]
     figures: ProcessFigures,
 }

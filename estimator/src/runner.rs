@@ -10,7 +10,9 @@
 //!   can add the consider covariance of the dropped parameters.
 //! - full: all eight with a prior. The first full cycle (and the first after a new systematic error was
 //!   declared) uses the scenario's prior σ; later full cycles use the previous full cycle's posterior
-//!   covariance, propagated to the new origin (the constants stay, the initial errors become the state at t0).
+//!   covariance, propagated to the new origin (the constants stay, the initial errors become the state at t0),
+//!   unless the cycle's data contradict it ([`prior_consistency`]): then the disturbances have changed, and
+//!   the cycle is solved with the scenario's prior as after a declared systematic error.
 //! - reduced: the reduced set without prior; its σ for the supervisor includes K·P_c·Kᵀ, P_c the compensation
 //!   covariance of the dropped parameters.
 //! - A mode command is applied at the next cycle boundary: a command that arrives before the first sample of
@@ -21,7 +23,8 @@
 
 use crate::meters::{MeterCycleReport, MeterState, MeterStatus, Meters, MetersSnapshot, meter_bit, reform};
 use crate::{
-    Accumulator, Consider, Matrix8, Measurement, MeasurementError, Prior, Solution, SolveError, solve_with_consider,
+    Accumulator, Consider, Matrix8, Measurement, MeasurementError, Prior, PriorConsistency, Solution, SolveError,
+    prior_consistency, solve_with_consider,
 };
 use model::{Compensation, ErrorState, MeasurementKind, Mode, PARAM_COUNT, ParamSet, closed_form_state};
 use serde::{Deserialize, Serialize};
@@ -137,6 +140,9 @@ pub struct CycleReport {
     pub last_seq: u64,
     /// A mode command refused at this boundary, with the reason.
     pub refused: Option<(ModeRequest, String)>,
+    /// The carried prior's test against this cycle's data when it failed: the cycle was solved with the
+    /// scenario's prior instead (the full form re-learns by itself after a change of the disturbances).
+    pub prior_reset: Option<PriorConsistency>,
     /// The parameter set the mode asked for; `active` is what the meters in use could determine of it.
     pub requested: ParamSet,
     /// Meters whose rows entered the cycle (bit k = meter k).
@@ -335,8 +341,10 @@ impl Runner {
         // without one, what the remaining meters cannot determine is dropped.
         let all_in_use = meter_reports.iter().all(|m| m.status != MeterStatus::Excluded);
         let active = reform(requested, &self.accumulator, full || all_in_use);
-        let solution = if active.is_empty() && self.accumulator.count() > 0 {
-            Err(SolveError::NothingObservable { requested: requested.names(), meters: meter_names(meters_in_use) })
+        let (solution, prior_reset) = if active.is_empty() && self.accumulator.count() > 0 {
+            let error =
+                SolveError::NothingObservable { requested: requested.names(), meters: meter_names(meters_in_use) };
+            (Err(error), None)
         } else {
             self.solve(if active.is_empty() { requested } else { active }, full)
         };
@@ -360,6 +368,7 @@ impl Runner {
             mode_command_seq: self.state.last_mode_seq,
             last_seq: self.last_seq,
             refused,
+            prior_reset,
             requested,
             meters_in_use,
             meters: meter_reports,
@@ -383,18 +392,26 @@ impl Runner {
         Prior::from_sigmas(&self.config.prior_sigmas.map(Some)).unwrap_or_default()
     }
 
-    fn solve(&self, active: ParamSet, full: bool) -> Result<Solution, SolveError> {
+    /// The cycle's solution; in the full form, with the carried prior unless the cycle's data contradict it
+    /// ([`prior_consistency`]), in which case the scenario's prior is used and the test is returned.
+    fn solve(&self, active: ParamSet, full: bool) -> (Result<Solution, SolveError>, Option<PriorConsistency>) {
         if full {
             // Re-formed around fewer meters: what is left out is considered, as in the reduced form.
             let consider = (active != ParamSet::FULL).then(|| Consider {
                 params: ParamSet::FULL.minus(active),
                 covariance: self.state.compensation_covariance,
             });
-            solve_with_consider(&self.accumulator, active, &self.full_prior(), consider.as_ref())
+            let mut prior = self.full_prior();
+            let test = self.state.carried_prior.and_then(|_| prior_consistency(&self.accumulator, active, &prior));
+            let reset = test.filter(PriorConsistency::contradicted);
+            if reset.is_some() {
+                prior = self.scenario_prior();
+            }
+            (solve_with_consider(&self.accumulator, active, &prior, consider.as_ref()), reset)
         } else {
             let consider =
                 Consider { params: ParamSet::FULL.minus(active), covariance: self.state.compensation_covariance };
-            solve_with_consider(&self.accumulator, active, &Prior::none(), Some(&consider))
+            (solve_with_consider(&self.accumulator, active, &Prior::none(), Some(&consider)), None)
         }
     }
 

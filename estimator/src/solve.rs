@@ -8,9 +8,10 @@
 //! χ²  = Lᵀ Ψ⁻¹ L − 2 F̃ᵀ b + F̃ᵀ N F̃       (Σ (l − a·F̃)²/σ², the measurements' residual)
 //! ```
 //!
-//! Columns are scaled to unit diagonal before factorizing (the raw N has a condition number near 1e8).
-//! The rank of N alone (before the prior) is always reported with its null space; without a prior a
-//! rank-deficient request is refused.
+//! The solve runs in prior-whitened coordinates ([`Posterior`]), so that a prior is never lost beside the
+//! data's information however many rows a cycle has, and a solve with a prior on every parameter cannot fail.
+//! The rank of N alone (before the prior) is always reported with its null space; a parameter without a
+//! prior that the data do not determine makes the request unobservable.
 //!
 //! Consider covariance (`model.md`, "Closing the loop"): when the solved set r leaves out accumulated
 //! parameters c whose remaining error has covariance P_c, the estimate of r moves by K·δc with
@@ -48,6 +49,8 @@ pub enum SolveError {
     TooFewMeasurements { need: usize, have: u64 },
     #[error("{}", describe_unobservable(*.rank, *.need, .combinations))]
     Unobservable { rank: usize, need: usize, combinations: Vec<Combination> },
+    #[error("the prior covariance is not positive definite")]
+    PriorNotPositiveDefinite,
     #[error("consider parameters {0:?} were not all accumulated")]
     BadConsiderSet(Vec<&'static str>),
     #[error("the meters in use ({meters:?}) determine none of {requested:?}: no estimate, the compensation is kept")]
@@ -155,33 +158,9 @@ pub fn solve_with_consider(
             combinations: observability.unobservable,
         });
     }
-
-    // Posterior information M = N + P0⁻¹ and right-hand side b + P0⁻¹ m, over the chosen set.
-    let prior_info = prior.information_matrix();
-    let posterior = DMatrix::from_fn(k, k, |a, b| normal[(a, b)] + prior_info[(idx[a], idx[b])]);
-    let prior_rhs: Vec<f64> =
-        idx.iter().map(|&i| (0..PARAM_COUNT).map(|j| prior.information[i][j] * prior.mean[j]).sum()).collect();
-    let b = DVector::from_fn(k, |a, _| rhs[idx[a]] + prior_rhs[a]);
-
-    let posterior_check = analyse(&posterior, &chosen);
-    if posterior_check.rank < k {
-        return Err(SolveError::Unobservable {
-            rank: posterior_check.rank,
-            need: k,
-            combinations: posterior_check.unobservable,
-        });
-    }
-    let scale = DVector::from_fn(k, |a, _| posterior[(a, a)].sqrt());
-    let scaled = DMatrix::from_fn(k, k, |a, c| posterior[(a, c)] / (scale[a] * scale[c]));
-    let cholesky = scaled.cholesky().ok_or_else(|| SolveError::Unobservable {
-        rank: posterior_check.rank.saturating_sub(1),
-        need: k,
-        combinations: posterior_check.unobservable.clone(),
-    })?;
-    let y = cholesky.solve(&b.component_div(&scale));
-    let x = y.component_div(&scale);
-    let scaled_inverse = cholesky.inverse();
-    let cov = DMatrix::from_fn(k, k, |a, c| scaled_inverse[(a, c)] / (scale[a] * scale[c]));
+    let b = DVector::from_fn(k, |a, _| rhs[idx[a]]);
+    let posterior = Posterior::new(&normal, &b, prior, &idx, &chosen)?;
+    let (x, cov) = (posterior.estimate(), posterior.covariance());
 
     let mut estimate = [0.0; PARAM_COUNT];
     let mut covariance = [[0.0; PARAM_COUNT]; PARAM_COUNT];
@@ -213,6 +192,109 @@ pub fn solve_with_consider(
         residual_chi2,
         n_measurements: n,
     })
+}
+
+/// The MAP solve of one cycle in transformed coordinates (`model.md`, "Observability").
+///
+/// With the chosen set split into the parameters with a prior (c, prior covariance P_c = L Lᵀ) and those
+/// without (u), the coordinates z = T⁻¹ x with T = diag(L, D_u⁻¹), D_u = √diag N_uu, turn the posterior
+/// information N + P0⁻¹ into
+///
+/// ```text
+/// M_z = Tᵀ N T + diag(I_c, 0)        x̂ = T M_z⁻¹ (Tᵀ b + [L⁻¹ m_c; 0])        Ψ_x̂ = T M_z⁻¹ Tᵀ
+/// ```
+///
+/// M_z is inverted through its eigen-decomposition. With a prior on every parameter its eigenvalues are
+/// 1 + λ(Lᵀ N L) ≥ 1 whatever the data's scale (the prior is never lost beside millions of rows, as it is
+/// when P0⁻¹ is added to N in SI units), so the solve cannot fail; eigenvalues below 1 are roundoff and
+/// are raised to 1. Parameters without a prior must be determined by the data: M_z is positive definite
+/// exactly when N_uu is ([`SolveError::Unobservable`] names its null space otherwise).
+struct Posterior {
+    /// T as a matrix over the chosen set.
+    transform: DMatrix<f64>,
+    eigenvectors: DMatrix<f64>,
+    eigenvalues: DVector<f64>,
+    /// Tᵀ b + [L⁻¹ m_c; 0].
+    rhs_z: DVector<f64>,
+}
+
+impl Posterior {
+    fn new(
+        normal: &DMatrix<f64>,
+        b: &DVector<f64>,
+        prior: &Prior,
+        idx: &[usize],
+        chosen: &[Param],
+    ) -> Result<Posterior, SolveError> {
+        let k = idx.len();
+        let covered: Vec<usize> = (0..k).filter(|&a| prior.covers(idx[a])).collect();
+        let free: Vec<usize> = (0..k).filter(|&a| !prior.covers(idx[a])).collect();
+        if !free.is_empty() {
+            let n_uu = DMatrix::from_fn(free.len(), free.len(), |a, c| normal[(free[a], free[c])]);
+            let free_params: Vec<Param> = free.iter().map(|&a| chosen[a]).collect();
+            let check = analyse(&n_uu, &free_params);
+            if check.rank < free.len() {
+                return Err(SolveError::Unobservable { rank: check.rank, need: k, combinations: check.unobservable });
+            }
+        }
+        let p_cc =
+            DMatrix::from_fn(covered.len(), covered.len(), |a, c| prior.covariance[idx[covered[a]]][idx[covered[c]]]);
+        // A prior's covariance is positive definite by construction (Prior::from_sigmas / from_covariance).
+        let l = p_cc.cholesky().ok_or(SolveError::PriorNotPositiveDefinite)?.l();
+        let mut transform = DMatrix::zeros(k, k);
+        for (a, &i) in covered.iter().enumerate() {
+            for (c, &j) in covered.iter().enumerate() {
+                transform[(i, j)] = l[(a, c)];
+            }
+        }
+        for &i in &free {
+            let d = normal[(i, i)];
+            transform[(i, i)] = if d > 0.0 { 1.0 / d.sqrt() } else { 1.0 };
+        }
+        let mut m_z = transform.transpose() * normal * &transform;
+        for &i in &covered {
+            m_z[(i, i)] += 1.0;
+        }
+        let m_z = (&m_z + m_z.transpose()) * 0.5;
+        let mean_c = DVector::from_fn(covered.len(), |a, _| prior.mean[idx[covered[a]]]);
+        let whitened_mean = l.solve_lower_triangular(&mean_c).unwrap_or_else(|| DVector::zeros(covered.len()));
+        let mut rhs_z = transform.transpose() * b;
+        for (a, &i) in covered.iter().enumerate() {
+            rhs_z[i] += whitened_mean[a];
+        }
+        let eigen = m_z.symmetric_eigen();
+        let floor = if free.is_empty() { 1.0 } else { 0.0 };
+        let eigenvalues = eigen.eigenvalues.map(|v| v.max(floor));
+        if eigenvalues.iter().any(|&v| v <= 0.0) {
+            let check = analyse(normal, chosen);
+            return Err(SolveError::Unobservable {
+                rank: check.rank.min(k - 1),
+                need: k,
+                combinations: check.unobservable,
+            });
+        }
+        Ok(Posterior { transform, eigenvectors: eigen.eigenvectors, eigenvalues, rhs_z })
+    }
+
+    /// T V Λ⁻¹ Vᵀ y.
+    fn apply_inverse(&self, y: &DVector<f64>) -> DVector<f64> {
+        let vt_y = self.eigenvectors.transpose() * y;
+        let scaled = vt_y.component_div(&self.eigenvalues);
+        &self.transform * (&self.eigenvectors * scaled)
+    }
+
+    /// x̂.
+    fn estimate(&self) -> DVector<f64> {
+        self.apply_inverse(&self.rhs_z)
+    }
+
+    /// Ψ_x̂ = T V Λ⁻¹ Vᵀ Tᵀ.
+    fn covariance(&self) -> DMatrix<f64> {
+        let tv = &self.transform * &self.eigenvectors;
+        let scaled = DMatrix::from_fn(tv.nrows(), tv.ncols(), |a, c| tv[(a, c)] / self.eigenvalues[c]);
+        let cov = &scaled * tv.transpose();
+        (&cov + cov.transpose()) * 0.5
+    }
 }
 
 /// G P_c Gᵀ: the covariance that errors δc of the compensation, with covariance P_c over the consider set c,
@@ -254,4 +336,80 @@ fn consider_term(
         }
     }
     Ok(out)
+}
+
+/// Tail probability under which [`prior_consistency`] declares a prior contradicted by a cycle's data.
+pub const PRIOR_TEST_TAIL: f64 = 1e-6;
+
+/// The standard normal quantile of 1 − [`PRIOR_TEST_TAIL`].
+const PRIOR_TEST_Z: f64 = 4.753_424_308_822_899;
+
+/// The test of a prior against one cycle's data (`model.md`, "Closing the loop": a carried prior that the
+/// disturbances have left).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PriorConsistency {
+    /// χ² of the data's information vector against what the prior predicts for it.
+    pub statistic: f64,
+    /// Its degrees of freedom: the rank of N.
+    pub dof: usize,
+    /// The χ²(dof) quantile of 1 − [`PRIOR_TEST_TAIL`] (Wilson–Hilferty).
+    pub threshold: f64,
+}
+
+impl PriorConsistency {
+    /// Whether the data contradict the prior.
+    pub fn contradicted(&self) -> bool {
+        self.statistic > self.threshold
+    }
+}
+
+/// Whether the cycle's data agree with `prior` over `params` (every one of which must have a prior; `None`
+/// otherwise, or without measurements).
+///
+/// Under the prior, δx ~ N(m, P) with P = L Lᵀ, the data's information vector is b = N δx + w with
+/// w ~ N(0, N). In whitened coordinates, with S = Lᵀ N L = V Λ Vᵀ and y = Vᵀ Lᵀ (b − N m), each component
+/// y_i ~ N(0, λ_i (1 + λ_i)), so
+///
+/// ```text
+/// χ² = Σ_{i ≤ rank N} y_i² / (λ_i (1 + λ_i))  ~  χ²(rank N)
+/// ```
+///
+/// over the rank N largest λ (the others are the data's null space, where the data say nothing).
+pub fn prior_consistency(accumulator: &Accumulator, params: ParamSet, prior: &Prior) -> Option<PriorConsistency> {
+    let idx: Vec<usize> = params.iter().map(Param::index).collect();
+    let k = idx.len();
+    if k == 0 || accumulator.count() == 0 || !idx.iter().all(|&i| prior.covers(i)) {
+        return None;
+    }
+    let info = accumulator.information();
+    let rhs = accumulator.rhs();
+    let chosen: Vec<Param> = params.iter().collect();
+    let normal = DMatrix::from_fn(k, k, |a, b| info[idx[a]][idx[b]]);
+    let rank = analyse(&normal, &chosen).rank;
+    let p = DMatrix::from_fn(k, k, |a, b| prior.covariance[idx[a]][idx[b]]);
+    let l = p.cholesky()?.l();
+    let mean = DVector::from_fn(k, |a, _| prior.mean[idx[a]]);
+    let b = DVector::from_fn(k, |a, _| rhs[idx[a]]);
+    let innovation = l.transpose() * (b - &normal * mean);
+    let s = l.transpose() * &normal * &l;
+    let eigen = ((&s + s.transpose()) * 0.5).symmetric_eigen();
+    let mut order: Vec<usize> = (0..k).collect();
+    order.sort_by(|&a, &c| eigen.eigenvalues[c].total_cmp(&eigen.eigenvalues[a]));
+    let statistic = order
+        .iter()
+        .take(rank)
+        .map(|&i| {
+            let lambda = eigen.eigenvalues[i].max(f64::MIN_POSITIVE);
+            let y = eigen.eigenvectors.column(i).dot(&innovation);
+            y * y / (lambda * (1.0 + lambda))
+        })
+        .sum();
+    Some(PriorConsistency { statistic, dof: rank, threshold: chi2_upper_quantile(rank) })
+}
+
+/// The χ²(dof) quantile of 1 − [`PRIOR_TEST_TAIL`] by Wilson–Hilferty: dof·(1 − 2/(9 dof) + z·√(2/(9 dof)))³.
+fn chi2_upper_quantile(dof: usize) -> f64 {
+    let d = dof.max(1) as f64;
+    let h = 2.0 / (9.0 * d);
+    d * (1.0 - h + PRIOR_TEST_Z * h.sqrt()).powi(3)
 }

@@ -159,7 +159,7 @@ class MeterReport(ctypes.Structure):
 
 
 class Estimate(ctypes.Structure):
-    """``selforg.Estimate.v2``, 1856 bytes."""
+    """``selforg.Estimate.v3``, 1856 bytes."""
 
     _fields_ = [
         ("cycle", U64),
@@ -167,7 +167,10 @@ class Estimate(ctypes.Structure):
         ("active_mask", U8),
         ("rank", U8),
         ("n_unobservable", U8),
-        ("_pad", U8 * 4),
+        ("solve_status", U8),
+        ("mode_refused", U8),
+        ("prior_reset", U8),
+        ("_pad", U8 * 1),
         ("t0_s", F64),
         ("t1_s", F64),
         ("n_measurements", U64),
@@ -195,7 +198,7 @@ class Estimate(ctypes.Structure):
 
     @staticmethod
     def type_name():
-        return "selforg.Estimate.v2"
+        return "selforg.Estimate.v3"
 
 
 class NavSample(ctypes.Structure):

@@ -71,7 +71,7 @@
 //! |---|---|---|---|---|---|---|---|
 //! | `selforg/raw` | `selforg.RawSample.v1` | sensor-sim | estimator, compensator, recorder | 0 | 1024 | off | 8 |
 //! | `selforg/truth` | `selforg.TruthSample.v1` | sensor-sim | recorder | 0 | 1024 | off | 8 |
-//! | `selforg/estimate` | `selforg.Estimate.v2` | estimator | supervisor, compensator, recorder | 1 | 64 | on | 8 |
+//! | `selforg/estimate` | `selforg.Estimate.v3` | estimator | supervisor, compensator, recorder | 1 | 64 | on | 8 |
 //! | `selforg/mode` | `selforg.ModeCommand.v1` | supervisor | estimator, recorder | 1 | 16 | on | 8 |
 //! | `selforg/nav` | `selforg.NavSample.v2` | compensator | recorder | 0 | 1024 | off | 8 |
 //!
@@ -182,7 +182,10 @@
 //! | 9 | `active_mask` | u8 | bit i = f(i+1) estimated |
 //! | 10 | `rank` | u8 | rank of the information matrix |
 //! | 11 | `n_unobservable` | u8 | valid rows of `unobservable` (0..2) |
-//! | 12 | `_pad` | \[u8; 4\] | zero |
+//! | 12 | `solve_status` | u8 | 0 solved; 1 no measurements, 2 unobservable, 3 nothing observable with the meters in use, 4 other |
+//! | 13 | `mode_refused` | u8 | 1 = a mode command was refused at the cycle's start |
+//! | 14 | `prior_reset` | u8 | 1 = the carried prior failed its test against the cycle's data |
+//! | 15 | `_pad` | \[u8; 1\] | zero |
 //! | 16 | `t0_s` | f64 | cycle start, s |
 //! | 24 | `t1_s` | f64 | cycle end, s |
 //! | 32 | `n_measurements` | u64 | scalar measurements in the cycle |

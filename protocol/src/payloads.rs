@@ -120,7 +120,7 @@ pub struct TruthSample {
 /// (`m[row * 8 + col]`). Entries of inactive parameters are 0.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("selforg.Estimate.v2")]
+#[type_name("selforg.Estimate.v3")]
 pub struct Estimate {
     /// Cycle counter of the estimator, 0, 1, 2, … (survives estimator restarts via checkpoint).
     pub cycle: u64,
@@ -132,8 +132,17 @@ pub struct Estimate {
     pub rank: u8,
     /// Number of valid null-space combinations in `unobservable` (0, 1 or 2).
     pub n_unobservable: u8,
+    /// Why the cycle has no estimate: [`SOLVE_STATUS_SOLVED`] (it has one) or another `SOLVE_STATUS_*` code;
+    /// without an estimate the compensation is unchanged and `sigma` is ∞.
+    pub solve_status: u8,
+    /// 1 = a mode command was refused at this cycle's start (its seq and reason are in the estimator's log);
+    /// 0 = none was.
+    pub mode_refused: u8,
+    /// 1 = the carried prior failed its test against this cycle's data and the cycle was solved with the
+    /// scenario's prior (the full form re-learned by itself); 0 = it did not.
+    pub prior_reset: u8,
     /// Explicit padding to the next 8-byte boundary; always zero.
-    pub _pad: [u8; 4],
+    pub _pad: [u8; 1],
     /// Simulated start of the cycle t0 \[s\]; `delta` is relative to this origin.
     pub t0_s: f64,
     /// Simulated end of the cycle t1 \[s\].
@@ -187,6 +196,18 @@ pub struct Estimate {
     /// this cycle.
     pub meters: [MeterReport; METER_COUNT],
 }
+
+/// Value of [`Estimate::solve_status`]: the cycle has an estimate.
+pub const SOLVE_STATUS_SOLVED: u8 = 0;
+/// Value of [`Estimate::solve_status`]: no measurement was accepted in the cycle.
+pub const SOLVE_STATUS_NO_MEASUREMENTS: u8 = 1;
+/// Value of [`Estimate::solve_status`]: the requested set is not determined by the data (rank in `rank`, the
+/// combinations in `unobservable`).
+pub const SOLVE_STATUS_UNOBSERVABLE: u8 = 2;
+/// Value of [`Estimate::solve_status`]: the meters in use determine none of the requested set.
+pub const SOLVE_STATUS_NOTHING_OBSERVABLE: u8 = 3;
+/// Value of [`Estimate::solve_status`]: any other reason (the estimator's log names it).
+pub const SOLVE_STATUS_OTHER: u8 = 4;
 
 /// Number of external meters (velocity, angle, position), the order of [`Estimate::meters`].
 pub const METER_COUNT: usize = 3;
@@ -469,6 +490,7 @@ const _: () = assert!(offset_of!(TruthSample, params) == 64);
 const _: () = assert!(offset_of!(TruthSample, origin_ns) == 128);
 
 const _: () = assert!(offset_of!(Estimate, mode) == 8);
+const _: () = assert!(offset_of!(Estimate, solve_status) == 12);
 const _: () = assert!(offset_of!(Estimate, t0_s) == 16);
 const _: () = assert!(offset_of!(Estimate, delta) == 40);
 const _: () = assert!(offset_of!(Estimate, covariance) == 168);

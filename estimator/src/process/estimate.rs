@@ -1,6 +1,7 @@
 //! The `Estimate` payload of one closed cycle, from the runner's report, and its log lines.
 
 use super::{Counters, PROCESS};
+use crate::SolveError;
 use crate::meters as estimator_meters;
 use crate::runner::CycleReport;
 use model::{PARAM_COUNT, ParamSet};
@@ -52,6 +53,7 @@ pub(super) fn build_estimate(report: &CycleReport, last_origin_ns: u64, counters
         }
         Err(error) => {
             counters.cycles_without_solution += 1;
+            e.solve_status = solve_status(error);
             e.sigma = [f64::INFINITY; PARAM_COUNT];
             e.consider_sigma = [f64::INFINITY; PARAM_COUNT];
             log!(
@@ -63,12 +65,37 @@ pub(super) fn build_estimate(report: &CycleReport, last_origin_ns: u64, counters
             );
         }
     }
+    if let Some(test) = &report.prior_reset {
+        counters.prior_resets += 1;
+        e.prior_reset = 1;
+        log!(
+            PROCESS,
+            "cycle {}: the carried prior contradicts the cycle's data (χ² {:.1} for {} dof, above {:.1}, tail {:e}): solved with the scenario's prior",
+            report.cycle,
+            test.statistic,
+            test.dof,
+            test.threshold,
+            crate::solve::PRIOR_TEST_TAIL
+        );
+    }
     fill_meters(&mut e, report);
     if let Some((request, why)) = &report.refused {
         counters.mode_commands_refused += 1;
+        e.mode_refused = 1;
         log!(PROCESS, "mode command {} ({:?}) {why}", request.seq, ParamSet::from_mask(request.active_mask).names());
     }
     e
+}
+
+/// The payload's code for why a cycle has no estimate.
+fn solve_status(error: &SolveError) -> u8 {
+    use protocol::payloads as p;
+    match error {
+        SolveError::NoMeasurements => p::SOLVE_STATUS_NO_MEASUREMENTS,
+        SolveError::Unobservable { .. } | SolveError::TooFewMeasurements { .. } => p::SOLVE_STATUS_UNOBSERVABLE,
+        SolveError::NothingObservable { .. } => p::SOLVE_STATUS_NOTHING_OBSERVABLE,
+        _ => p::SOLVE_STATUS_OTHER,
+    }
 }
 
 /// The meters' part of the estimate (`Estimate::meters`, `meters_in_use`, …), and a log line per meter event.
