@@ -19,7 +19,7 @@
 #   target/release/selforg-bench --help     every option; --show RUN_DIR prints a run's hop percentiles
 #
 # bench/latency.json (µs; every percentile object is {p50, p90, p99, p999, max, count}):
-#   machine      {cpus, cpu_model, virtualized, kernel, memory_gib, load_at_start, load_at_end}
+#   machine      {commit, cpus, cpu_model, virtualized, kernel, memory_gib, load_at_start, load_at_end}
 #   settings     what was run
 #   limits       {iceoryx2|bus|uds: {blocking|busy-poll: {one_way_us (RTT/2), forward_us, back_us, rtt_us,
 #                 round_trips_per_s}}}: back to back, ping on CPU 0, pong on CPU 1

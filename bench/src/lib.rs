@@ -11,9 +11,13 @@
 //! | [`suite`] | everything in order, `latency.json` and the picture |
 //! | [`stats`] | percentiles in µs, percentile curves |
 //! | [`plot`] | `latency.svg` |
-//! | [`machine`] | what the benchmark ran on |
+//! | [`machine`] | what the benchmark ran on, and the commit it measured |
+//! | [`scale`] | the scale benchmark: the reference day from 86 400 to 8.64 M samples, `scale.json` |
+//! | [`tables`] | `docs/performance.md` generated from `scale.json`, `scale-1khz.json` and `latency.json` |
 //! | `bin/selforg-pingpong` | one limit measurement (`ping`), and the echo role (`pong`) it spawns |
 //! | `bin/selforg-bench` | the whole benchmark |
+//! | `bin/selforg-scale` | the scale benchmark (`bench/scale.sh`) |
+//! | `bin/selforg-perf-tables` | writes (or `--check`s) `docs/performance.md` |
 //!
 //! # How it measures
 //!
@@ -43,7 +47,7 @@
 //!
 //! ```text
 //! version, generated_unix_s, duration_s
-//! machine            {cpus, cpu_model, virtualized, kernel, memory_gib, load_at_start, load_at_end}
+//! machine            {commit, cpus, cpu_model, virtualized, kernel, memory_gib, load_at_start, load_at_end}
 //! settings           what was run (rates_hz, samples, max_seconds, afap_samples, waits, pingpong_samples, ...)
 //! limits             TRANSPORT (iceoryx2 | bus | uds) → WAIT (blocking | busy-poll) →
 //!                      {one_way_us, forward_us, back_us, rtt_us, round_trips_per_s}      back to back,
@@ -88,3 +92,4 @@ pub mod plot;
 pub mod scale;
 pub mod stats;
 pub mod suite;
+pub mod tables;

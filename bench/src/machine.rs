@@ -1,10 +1,15 @@
-//! What the benchmark ran on, read from /proc and uname.
+//! What the benchmark ran on, read from /proc and uname, and the commit of the code it measured.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-/// The machine of a run.
-#[derive(Debug, Clone, Serialize)]
+/// The machine of a run: the header block of `bench/latency.json` and `bench/scale.json`, written by the
+/// benchmarks and read back by [`crate::tables`].
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Machine {
+    /// `git rev-parse --short HEAD` of the source tree the benchmark was built from, or "unknown" (no git,
+    /// not a checkout). `None` in a file written before the benchmarks recorded it.
+    #[serde(default)]
+    pub commit: Option<String>,
     /// Online CPUs.
     pub cpus: usize,
     /// `model name` of /proc/cpuinfo.
@@ -41,6 +46,7 @@ impl Machine {
             .and_then(|v| v.parse().ok())
             .unwrap_or(0.0);
         Machine {
+            commit: Some(commit()),
             cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
             cpu_model: field("model name"),
             virtualized: field("flags").split_whitespace().any(|f| f == "hypervisor"),
@@ -62,6 +68,21 @@ pub fn loadavg() -> [f64; 3] {
     let text = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     let mut v = text.split_whitespace().map(|x| x.parse().unwrap_or(0.0));
     [v.next().unwrap_or(0.0), v.next().unwrap_or(0.0), v.next().unwrap_or(0.0)]
+}
+
+/// The short hash of HEAD of the tree this crate was built from, or "unknown".
+fn commit() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "--short", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stderr(std::process::Stdio::null())
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "unknown".to_string())
 }
 
 fn uname() -> String {
