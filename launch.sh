@@ -10,7 +10,7 @@
 #
 # WHEN: SECONDS (wall seconds after sensor-sim's first sample), sim=SECONDS or cycle-end=N. Exit codes: 0 done,
 # 1 failure, 2 configuration error (nothing started), 130/143 stopped by SIGINT/SIGTERM. More: --help of the
-# launcher (this script passes it on) and the README. SELFORG_BIN_DIR picks the processes' binaries (tests).
+# launcher (this script passes it on) and docs/running.md. SELFORG_BIN_DIR picks the processes' binaries (tests).
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 BUILD=1

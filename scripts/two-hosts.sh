@@ -19,7 +19,7 @@
 # what the script did (namespaces, addresses, prefixes, faults, exit codes, shared memory left). Namespaces,
 # veth pair and the per-host directories are removed on exit, whatever happens.
 #
-# Across two real machines: run on each the same pieces with real addresses (see README, "Two hosts").
+# Across two real machines: run on each the same pieces with real addresses (see docs/two-hosts.md).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)

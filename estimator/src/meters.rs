@@ -1,5 +1,5 @@
 //! The meters' self-organization: per-meter sums, the gate, the variance tests, exclusion, re-weighting and
-//! re-admission (`model.md`, "Meters: failures and unstable operation"; README, "Meters").
+//! re-admission (`model.md`, "Meters: failures and unstable operation"; `docs/estimator.md`, "Meters").
 //!
 //! **Per-meter sums.** Each meter m keeps its own information-form sums N_m, b_m, c_m, n_m at its nominal σ,
 //! split into [`BLOCKS`] equal spans of the cycle. The cycle's sums are Σ_m Σ_b w_{m,b}·(N, b, c)_{m,b} with
@@ -12,7 +12,7 @@
 //!
 //! **Per cycle, per meter** — decided at the cycle end, *before* the cycle is solved, so the estimate published
 //! for the cycle already rests on the meters' honest σ (the variance statistic does not depend on the
-//! solution, so nothing has to be solved twice; the "from the next cycle" would publish one more
+//! solution, so nothing has to be solved twice; weights applied "from the next cycle" would publish one more
 //! estimate, and one more σ for the supervisor's mean test, built on a σ known to be wrong):
 //! 1. The blocks' noise ratios ν_b locate a change inside the cycle: the split into an earlier and a current
 //!    part that maximizes the likelihood of two noise levels is taken when its log-likelihood ratio against

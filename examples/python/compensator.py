@@ -2,7 +2,7 @@
 """A drop-in compensator for the selforg pipeline, written against the documented protocol only.
 
 It speaks to the other processes through iceoryx2's Python package (PyPI ``iceoryx2==0.10.0``) with ctypes
-payloads carrying the Rust type names and layouts (``protocol/src/payloads.rs``, ``protocol/src/lib.rs``) and
+payloads carrying the Rust type names and layouts (``protocol/src/payloads.rs``, ``docs/protocol.md``) and
 does what ``compensator run`` does (``compensator/src/process.rs``, ``compensator/src/compensate.rs``):
 
 - subscribes ``selforg/raw`` (woken per sample on ``selforg/raw/event``) and ``selforg/estimate`` (history 1,

@@ -250,9 +250,10 @@ pub struct MeterReport {
     pub samples_gated: u64,
     /// Readings present in this cycle (the meter's bit set in the raw samples).
     pub samples_seen: u64,
-    /// ν = χ²_m / E\[χ²_m\] of this cycle's post-fit residuals, at the nominal σ (NaN without readings).
+    /// ν: the variance ratio of the cycle's current part, the mean of d²/6σ² over its second differences at the
+    /// nominal σ (`estimator::variance`; NaN without readings).
     pub nu: f64,
-    /// k = E\[χ²_m\] under H0, the degrees of freedom of the variance test's increment.
+    /// k = 18n/35 for n second differences, the degrees of freedom of the variance test's increment.
     pub expected_chi2: f64,
     /// Wald's log-likelihood ratio of the noise test (H1: λ_up·σ²) after this cycle.
     pub llr_noise: f64,

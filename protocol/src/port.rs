@@ -81,7 +81,7 @@ pub struct SendStats {
 ///
 /// [`Sender::send`] writes the sample straight into shared memory, delivers it to every
 /// subscriber and then wakes their listeners: the per-sample ones every time, the batch ones
-/// per batch (see [`Wake`] and the crate docs, "Sending and waking").
+/// per batch (see [`Wake`] and `docs/protocol.md`, "Sending and waking").
 pub struct Sender<T: Payload> {
     pub(crate) service: &'static str,
     pub(crate) publisher: Publisher<ipc::Service, T, ()>,

@@ -4,7 +4,7 @@
 //! its own name plus `/event`. The sender publishes a sample, then notifies the event service;
 //! a receiver blocks on the event service (through a [`Waiter`](crate::Waiter)) and, once woken,
 //! drains the publish-subscribe service until it is empty. [`Bus`](crate::Bus) does the pairing;
-//! a process written without this crate must do the same (see the crate docs).
+//! a process written without this crate must do the same (`docs/protocol.md`).
 //!
 //! | service | payload | publisher | subscribers | history | buffer | safe overflow |
 //! |---|---|---|---|---|---|---|
@@ -19,7 +19,7 @@
 //! acknowledgement service `<name>/attached` for the attach handshake ([`attach`](crate::attach))
 //! and a second event service `<name>/batch` for receivers that are woken once per batch of
 //! samples instead of once per sample ([`Wake::Batch`](crate::Wake::Batch); the rule the sender
-//! follows is in the crate docs, "Sending and waking").
+//! follows is in `docs/protocol.md`, "Sending and waking").
 
 use core::fmt;
 use core::marker::PhantomData;

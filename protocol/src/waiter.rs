@@ -45,8 +45,8 @@ const BUSY_CHECK_EVERY: u32 = 1024;
 /// A sample that an interval tick finds pending after it has waited this long since it was sent
 /// counts as a lost wake-up ([`Bus::tick_found_data`]). Far above any delay between a send and
 /// its notification in a fault-free run (at most [`BATCH_MAX_AGE`](crate::services::BATCH_MAX_AGE)
-/// plus scheduling; this VM stalls up to ~30 ms), and the longest latency issue 10 accepts on any
-/// hop.
+/// plus scheduling; a virtual machine's own stalls reach tens of milliseconds), and the longest latency
+/// the pipeline accepts on any hop.
 pub const TICK_FOUND_DATA_AGE: Duration = Duration::from_millis(250);
 
 /// Log the first few ticks that found data, then every this many.

@@ -24,7 +24,7 @@
 //!   and faults.
 //! - [`plot`]: `position_error.svg` (from the decimation) and `sprt.svg` (plotters, SVG backend only).
 //! - [`table`]: a small CSV reader for the per-cycle files (`cycles.csv`, `modes.csv`, `sprt.csv`).
-//! - [`report`]: `recorder report`, `summary.json` as a short text (launch.sh prints it).
+//! - [`report`]: `recorder report`, `summary.json` as a short text (the launcher prints it).
 //! - [`resume`]: the recorder's checkpoint; a restarted recorder streams its records back and continues them.
 //! - [`progress`]: `DIR/progress.json`, rewritten ≤ 4 times a second off the data path.
 //! - [`usage`]: peak RSS and CPU time (`getrusage`) for `DIR/stats/recorder.json`.

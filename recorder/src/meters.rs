@@ -1,6 +1,6 @@
-//! The meters' part of the records (README, "Meters"): `meter_events`, each cycle's `meters`, `samples.gated`
-//! in `summary.json`, and `meters.svg`. Everything comes from the estimates (`Estimate::meters`, one small
-//! record per meter per cycle), so memory grows with the number of cycles only.
+//! The meters' part of the records (`docs/estimator.md`, "Meters"): `meter_events`, each cycle's `meters`,
+//! `samples.gated` in `summary.json`, and `meters.svg`. Everything comes from the estimates (`Estimate::meters`,
+//! one small record per meter per cycle), so memory grows with the number of cycles only.
 //!
 //! `meters.svg` is drawn from `summary.json` (its `cycles[].meters`), so `recorder plot` can redraw it after a
 //! run: one panel per meter with the two variance tests' Λ after each cycle (clamped to three times the

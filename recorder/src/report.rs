@@ -1,4 +1,4 @@
-//! `recorder report`: `summary.json` as a short text for people (launch.sh prints it at the end of a run).
+//! `recorder report`: `summary.json` as a short text for people (the launcher prints it at the end of a run).
 //!
 //! It reads the JSON generically, so it also reports a summary written by an older recorder; a key that is
 //! missing prints as `-`.

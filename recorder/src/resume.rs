@@ -7,7 +7,7 @@
 //! died: it then reads its records back ([`restore`]) — the nav record (streamed: `nav-*.arrow`, repaired first if
 //! its recorder was killed before the footer, or `nav.csv`), `cycles.csv`, `modes.csv` and the latency histograms
 //! saved at the last cycle end — appends to the CSV files and writes a new Arrow file `nav-NNN.arrow`. Anything else (no checkpoint, a
-//! finished one, another prefix — launch.sh uses a new prefix per launch) starts the records anew.
+//! finished one, another prefix — the launcher uses a new prefix per launch) starts the records anew.
 //!
 //! What a restart cannot restore exactly: raw and truth samples are not recorded, so those of the restored nav
 //! rows count as received; latency measured after the last cycle end before the crash is lost; an Arrow record

@@ -2,12 +2,12 @@
 //! instant leaves either the previous or the new checkpoint, never a torn one.
 //!
 //! Durability is the restart contract's (architecture.md): a checkpoint survives the death of the process that
-//! wrote it — the written pages belong to the kernel once `write` returns. It is not synced to the disk: an
-//! fsync costs 1–5 ms on the VM's virtual disk and the sensor checkpoints every 100 ms on its publishing
-//! thread (measured: the fsyncs were a 1–2 ms raw → nav delay ten times a second). A machine crash can lose the
-//! last checkpoints (or, on file systems without rename ordering, leave an empty file, which
-//! [`load_checkpoint`] reports as corrupt, naming the file): a run does not survive its machine anyway, its
-//! shared memory does not.
+//! wrote it — the written pages belong to the kernel once `write` returns. It is not synced to the disk
+//! (`docs/decisions/002-no-fsync-of-checkpoints-and-records.md`): an fsync costs milliseconds on a virtual disk
+//! and the sensor checkpoints every 100 ms on its publishing thread (measured: the fsyncs were a 1–2 ms
+//! raw → nav delay ten times a second). A machine crash can lose the last checkpoints (or, on file systems
+//! without rename ordering, leave an empty file, which [`load_checkpoint`] reports as corrupt, naming the
+//! file): a run does not survive its machine anyway, its shared memory does not.
 
 use serde::{Serialize, de::DeserializeOwned};
 use std::io::Write;

@@ -112,7 +112,7 @@ mod tests {
 
 /// Saves latency histograms on a background thread, so the process's own thread never pays for it.
 ///
-/// A save serializes the histogram (V2 + deflate) and writes it: ≈ 0.5 ms per histogram on the 2-vCPU VM,
+/// A save serializes the histogram (V2 + deflate) and writes it: ≈ 0.5 ms per histogram,
 /// which on the data path's CPU delayed nav samples at every cycle end. [`save`](Self::save) only clones the
 /// histogram (≈ 10 µs) and queues it; the saver thread runs at nice 19 ([`crate::sched`]), so the data path
 /// preempts it. Of the saves of one file queued meanwhile only the newest is

@@ -1,4 +1,5 @@
-//! Log lines: `2026-12-14T02:41:07.123Z estimator: message`, on stderr (launch.sh sends it to DIR/logs/).
+//! Log lines: `YYYY-MM-DDTHH:MM:SS.mmmZ estimator: message` (UTC), on stderr (the launcher sends it to
+//! DIR/logs/NAME.log).
 
 use std::time::{SystemTime, UNIX_EPOCH};
 

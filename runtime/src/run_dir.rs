@@ -1,14 +1,17 @@
 //! The run directory's layout, in one place.
 //!
 //! ```text
-//! DIR/pids/NAME.pid              written by launch.sh while NAME runs
-//! DIR/logs/NAME.log              stderr of NAME
+//! DIR/pids/NAME.pid              written by the launcher (`selforg launch`) while NAME runs
+//! DIR/logs/NAME.log              stderr of NAME (the launcher redirects it there)
 //! DIR/checkpoints/NAME.json      state NAME restores when restarted with the same DIR
 //! DIR/latency/HOP.hdr            HDR histogram of one hop (V2 deflate serialization), written by the receiver
 //! DIR/stats/NAME.json           counters of received, rejected and lost samples of NAME
-//! DIR/records/*.csv              per-sample and per-cycle records (recorder)
+//! DIR/status/NAME.json, .beat    NAME's first publication and heartbeat (crate::status, crate::heartbeat)
+//! DIR/records/                   per-sample (Arrow IPC or CSV) and per-cycle records (recorder)
 //! DIR/summary.json               the run's summary (recorder)
 //! ```
+//!
+//! Every file of a run directory: `docs/running.md`, "The run directory".
 
 use std::path::{Path, PathBuf};
 

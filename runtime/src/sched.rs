@@ -2,7 +2,7 @@
 //!
 //! [`make_current_thread_low_priority`] gives a thread nice 19: it gets about 1.5 % of a contended CPU, and a
 //! nice-0 thread waking on its CPU preempts it. Used for the compensator's upstream-liveness listing (0.5–0.9 ms
-//! of CPU every 50 ms on the 2-vCPU VM) and for saving latency histograms (≈ 0.5 ms each).
+//! of CPU every 50 ms) and for saving latency histograms (≈ 0.5 ms each).
 //!
 //! Not `SCHED_IDLE`, though it looks like the better fit: a `SCHED_IDLE` thread runs only while its CPU is
 //! otherwise idle, so under load it can be off the CPU for a long time while holding a lock the data path needs

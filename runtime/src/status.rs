@@ -15,8 +15,8 @@
 //! first publication since it started:
 //!
 //! ```json
-//! {"process": "estimator", "pid": 4242, "started_mono_ns": 81234000000, "started_utc": "2026-12-16T06:01:02.345Z",
-//!  "first_published_mono_ns": 81262000000, "first_published_utc": "2026-12-16T06:01:02.373Z"}
+//! {"process": "estimator", "pid": 4242, "started_mono_ns": 81234000000, "started_utc": "YYYY-MM-DDT06:01:02.345Z",
+//!  "first_published_mono_ns": 81262000000, "first_published_utc": "YYYY-MM-DDT06:01:02.373Z"}
 //! ```
 //!
 //! The stamps are CLOCK_MONOTONIC, which is one clock for every process of the machine, so a launcher can time

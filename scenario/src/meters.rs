@@ -69,7 +69,7 @@ impl MeterFault {
     }
 }
 
-/// `[meters]`, validated, with the defaults documented on each field (README, "Meters").
+/// `[meters]`, validated, with the defaults documented on each field (`docs/estimator.md`, "Meters").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeterSettings {
     /// Per-sample gate: a reading whose innovation against the local predictor exceeds gate_sigma times its

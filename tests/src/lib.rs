@@ -17,7 +17,8 @@ pub fn root() -> PathBuf {
 
 /// The directory of the binaries of the profile these tests were built with; built once per test process
 /// (`cargo build --bins`, a no-op when they are up to date), so the tests never run stale binaries.
-/// `SELFORG_TESTS_PREBUILT=1` skips the build (for sessions whose tree others keep changing meanwhile).
+/// `SELFORG_TESTS_PREBUILT=1` skips the build (the binaries are already built, and the tree may change while the
+/// tests run).
 pub fn bin_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {

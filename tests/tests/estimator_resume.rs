@@ -3,7 +3,7 @@
 //! σ, compensation, mode and meter decisions exactly those of the same run without the kill, and the
 //! estimator's stats count every raw sample once and none lost.
 //!
-//! How (README "Faults"): the estimator checkpoints its whole state — runner, open cycle's per-meter sums and
+//! How (docs/architecture.md): the estimator checkpoints its whole state — runner, open cycle's per-meter sums and
 //! gates, the last raw seq it used, its counters — at every cycle end and mid-cycle (every 100 ms of wall
 //! time or 8192 samples); a restarted estimator resumes from it and takes the samples after that seq from
 //! raw's history (16384 samples), delivered when it subscribes again.

@@ -105,7 +105,7 @@ fn a_process_exiting_with_a_configuration_error_is_not_respawned_and_stops_the_r
 /// SIGKILL of the estimator mid-run: the restart policy respawns it at once (delay 0: the first failure),
 /// its status file says when the new instance published again, and that is the recovery's
 /// `publishing_again_after_s` (between the respawn and the kill's 60 s deadline). (How fast, measured over
-/// many kills: `scripts/restart_times.sh`, README.)
+/// many kills: `scripts/restart_times.sh`, docs/running.md.)
 #[test]
 fn a_killed_process_is_respawned_at_once_and_its_recovery_timed_from_its_status() {
     let run = Run::new("respawn_at_once");
@@ -125,7 +125,7 @@ fn a_killed_process_is_respawned_at_once_and_its_recovery_timed_from_its_status(
     assert!(0.0 < respawned && respawned <= publishing && publishing < 60.0, "{recovery}");
     let status = read_json(&run.dir.join("status/estimator.json"));
     assert_eq!(status["pid"], recovery["pid"], "the status is the new instance's");
-    // The run's iceoryx2 config for `iox2` (README): the prefix's file-name prefix.
+    // The run's iceoryx2 config for `iox2` (docs/running.md): the prefix's file-name prefix.
     let iox2 = std::fs::read_to_string(run.dir.join("config/iceoryx2.toml")).unwrap();
     assert!(iox2.contains(&format!("prefix = \"{}_\"", run.prefix)), "{iox2}");
     run.assert_no_leftovers();

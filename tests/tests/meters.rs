@@ -1,4 +1,4 @@
-//! Meter failures and unstable operation through the real pipeline (issue 11, README "Meters"): each shipped
+//! Meter failures and unstable operation through the real pipeline (docs/estimator.md, "Meters"): each shipped
 //! `scenarios/meter_*.toml` (and variants written here with other times and sizes) runs through `launch.sh`
 //! under its own prefix and run directory, capped at [`CAP`], and the summary's `meter_events`, `cycles[].meters`
 //! and `samples.gated` must tell the story the scenario's header promises.
