@@ -12,10 +12,11 @@ use model::Param;
 use nalgebra::{DMatrix, DVector};
 
 /// Relative eigenvalue threshold of the unit-diagonal information matrix below which a direction counts as
-/// unobservable. Measured (1 Hz, all three meters): roundoff puts the two exact null directions of the full set
-/// at 3e-16 (60 s cycle), 2e-14 (3600 s) and 9e-13 (86400 s); the weakest observable direction sits at
-/// 4e-4 (60 s), 3e-2 (600 s) and 4e-2 (3600 s). 1e-9 leaves three decades on the roundoff side and five on
-/// the other.
+/// unobservable. Measured (all three meters): roundoff puts the two exact null directions of the full set
+/// at 3e-16 (1 Hz, 60 s cycle) to 9e-13 (1 Hz, 86400 s) and at 3e-15 at 1 kHz and 10 kHz (the accumulator's
+/// compensated sums keep it there: summed row by row, a day at 10 kHz lifts one above the threshold and
+/// reports rank 7 of 6); the weakest observable direction sits at 4e-4 (60 s), 3e-2 (600 s) and 4e-2
+/// (3600 s). 1e-9 leaves three decades on the roundoff side and five on the other.
 pub const RANK_TOLERANCE: f64 = 1e-9;
 
 /// Weights below this in the unit-norm, scaled null vector are roundoff and set to zero.

@@ -8,7 +8,7 @@
 
 use serde::Serialize;
 
-use crate::{Scenario, ScenarioError};
+use crate::{RunMode, Scenario, ScenarioError};
 
 /// A key of `[run]` that takes a number.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -94,6 +94,17 @@ impl ScenarioEdit {
         match self.doc.entry("run").or_insert_with(|| toml::Value::Table(toml::Table::new())) {
             toml::Value::Table(run) => {
                 run.insert(key.as_str().into(), toml::Value::Float(value));
+                Ok(self)
+            }
+            _ => Err(self.not_editable("[run] is not a table".into())),
+        }
+    }
+
+    /// Sets `[run] mode` (the table is made when absent).
+    pub fn set_mode(&mut self, mode: RunMode) -> Result<&mut Self, EditError> {
+        match self.doc.entry("run").or_insert_with(|| toml::Value::Table(toml::Table::new())) {
+            toml::Value::Table(run) => {
+                run.insert("mode".into(), toml::Value::String(mode.name().into()));
                 Ok(self)
             }
             _ => Err(self.not_editable("[run] is not a table".into())),

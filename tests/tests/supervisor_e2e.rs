@@ -134,3 +134,40 @@ fn two_hundred_fault_free_cycles_make_no_false_switch() {
     let reduced = outcome.summary["cycles"].as_array().unwrap().iter().filter(|c| c["mode"] == "reduced").count();
     assert!(reduced >= 190, "only {reduced} reduced cycles of {}", parsed.cycle_count());
 }
+
+/// The default scenario with its form pinned to full (`mode = "full"`: no supervisor declares the gyro step at
+/// 12 h, nothing forgets the carried prior but the estimator's own test of it against each cycle's data):
+/// the full form re-learns the step by itself. It compensates about as well as `auto` (within 25 %), resets
+/// its prior in the step's cycle and nowhere else before it, and no estimate after the step's cycle + 2 lies
+/// beyond 10σ (a carried prior kept after the step leaves every later cycle at hundreds of σ).
+#[test]
+fn pinned_full_form_relearns_a_step_by_itself() {
+    let path = scenario("default.toml");
+    let parsed = scenario::Scenario::from_file(&path).unwrap();
+    let step_cycle = (parsed.faults()[0].at_s / parsed.run().cycle_s).floor() as usize;
+    let auto_run = Run::new("pinned-full-auto");
+    let auto = launch(&auto_run, &path);
+    let mut edit = scenario::ScenarioEdit::new(&std::fs::read_to_string(&path).unwrap(), "default.toml").unwrap();
+    edit.set_mode(scenario::RunMode::Fixed(model::Mode::Full)).unwrap();
+    let (text, _) = edit.finish(Some("default.toml pinned to full"), "default.toml").unwrap();
+    let full_run = Run::new("pinned-full");
+    let full = launch(&full_run, &write_scenario(&full_run.dir, "full.toml", &text));
+
+    let rms = |o: &Outcome| o.summary["nav_error"]["compensated"]["position_rms_m"].as_f64().unwrap();
+    assert!(rms(&full) <= 1.25 * rms(&auto), "pinned full {:.1} m vs auto {:.1} m", rms(&full), rms(&auto));
+    let cycles = full.summary["cycles"].as_array().unwrap();
+    for cycle in &cycles[step_cycle + 3..] {
+        assert_eq!(cycle["mode"], "full");
+        for p in model::Param::ALL {
+            let (e, sigma) =
+                (cycle["estimate"][p.name()].as_f64().unwrap(), cycle["sigma"][p.name()].as_f64().unwrap());
+            assert!(e.abs() <= 10.0 * sigma, "cycle {}: {p} = {e:e} is {:.0}σ", cycle["index"], e / sigma);
+        }
+    }
+    let log = std::fs::read_to_string(full_run.dir.join("logs/estimator.log")).unwrap();
+    let resets: Vec<&str> = log.lines().filter(|l| l.contains("the carried prior contradicts")).collect();
+    assert!(
+        resets.first().is_some_and(|l| l.contains(&format!("cycle {step_cycle}:"))),
+        "the first prior reset must be in the step's cycle {step_cycle}: {resets:?}"
+    );
+}
