@@ -420,6 +420,14 @@ fn latency_section(out: &mut String, source: &Source, r: &LatencyReport) {
         out.push('\n');
     }
 
+    pipeline_runs(out, r);
+    per_hop(out, r);
+    two_hops(out, r);
+    throughput_and_targets(out, r);
+}
+
+/// The pipeline runs, one row per wait and load.
+fn pipeline_runs(out: &mut String, r: &LatencyReport) {
     let _ = writeln!(out, "### Pipeline runs\n");
     let _ = writeln!(
         out,
@@ -452,7 +460,10 @@ fn latency_section(out: &mut String, source: &Source, r: &LatencyReport) {
         }
     }
     out.push('\n');
+}
 
+/// Every hop of every pipeline run.
+fn per_hop(out: &mut String, r: &LatencyReport) {
     for (wait, loads) in r.pipeline.iter() {
         let _ = writeln!(out, "### Per hop, {wait} [µs]\n");
         let _ = writeln!(out, "| load | hop | p50 | p99 | p99.9 | max | n | p50 / bare limit |");
@@ -475,7 +486,10 @@ fn latency_section(out: &mut String, source: &Source, r: &LatencyReport) {
         }
         out.push('\n');
     }
+}
 
+/// raw → nav against two bare hops.
+fn two_hops(out: &mut String, r: &LatencyReport) {
     let _ = writeln!(out, "### raw → nav (two hops) against two bare hops, p50 [µs]\n");
     let _ = writeln!(
         out,
@@ -505,7 +519,10 @@ fn latency_section(out: &mut String, source: &Source, r: &LatencyReport) {
         }
     }
     out.push('\n');
+}
 
+/// Throughput and the targets.
+fn throughput_and_targets(out: &mut String, r: &LatencyReport) {
     let t = &r.throughput;
     let _ = writeln!(out, "### Throughput\n");
     let _ = writeln!(out, "| measure | samples/s |\n|---|---:|");
@@ -559,7 +576,6 @@ fn latency_section(out: &mut String, source: &Source, r: &LatencyReport) {
         out.push('\n');
     }
 }
-
 fn machine_table(out: &mut String, m: &Machine) {
     let _ = writeln!(out, "| machine | |\n|---|---|");
     let _ =
