@@ -9,7 +9,8 @@
 #               [--meter-fault METER@AT_S:KIND[:FACTOR[:UNTIL_S]]]...
 #
 # WHEN: SECONDS (wall seconds after sensor-sim's first sample), sim=SECONDS or cycle-end=N. Exit codes: 0 done,
-# 1 failure, 2 configuration error (nothing started), 130/143 stopped by SIGINT/SIGTERM. More: --help of the
+# 1 failure, 2 configuration error (nothing started), 3 done but the estimation loop never closed (no cycle
+# solved), 130/143 stopped by SIGINT/SIGTERM. More: --help of the
 # launcher (this script passes it on) and the README. SELFORG_BIN_DIR picks the processes' binaries (tests).
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)

@@ -18,7 +18,11 @@
 //! - [`progress`]: the progress line.
 //!
 //! # Exit codes of `selforg launch`
-//! 0 the run ended and its summary was written; 1 a failure (no summary, or the launcher could not run);
+//! 0 the run ended and its summary was written; 3 the run ended and its summary was written, but the estimation
+//! loop never closed: estimates arrived and none of them was solved, so nothing was compensated (the launcher
+//! prints `selforg: the loop did not close: …` with the first cycle's reason; a run with some cycles solved
+//! exits 0 and prints its loop warnings as `selforg: loop warning: …`); 1 a failure (no summary, or the launcher
+//! could not run);
 //! 2 a usage or configuration error (nothing was started, or a process exited with code 2 — a configuration
 //! error the launcher never respawns — and the run was stopped; the recorder writes the summary of the
 //! incomplete run if it had begun recording); 128 + N stopped by signal N (SIGINT 130,
@@ -39,4 +43,4 @@ pub mod watch;
 pub use config::ConfigError;
 pub use pipeline::Pipeline;
 pub use plan::{LaunchArgs, Locations, Plan};
-pub use run::{Outcome, RunError, StopRequest, run};
+pub use run::{LOOP_NOT_CLOSED_CODE, Outcome, RunError, StopRequest, run};

@@ -70,13 +70,11 @@ fn main() -> ExitCode {
                     println!("{text}");
                 }
             }
-            eprintln!("{}", outcome.final_line());
-            match outcome.stopped {
-                _ if outcome.config_error.is_some() => Exit::Config.into(),
-                Some(StopRequest { signal: Some(s) }) => ExitCode::from((128 + s) as u8),
-                _ if outcome.summary_written => Exit::Ok.into(),
-                _ => Exit::Failure.into(),
+            for line in outcome.loop_lines() {
+                eprintln!("selforg: {line}");
             }
+            eprintln!("{}", outcome.final_line());
+            ExitCode::from(outcome.exit_code())
         }
         Err(e) => {
             eprintln!("selforg: {e}");

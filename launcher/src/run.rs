@@ -28,7 +28,8 @@ use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender};
 use protocol::ProcessName;
-use runtime::status::{monotonic_ns, read_status};
+use records::LoopWarnings;
+use runtime::status::{Exit, monotonic_ns, read_status};
 
 use crate::child::{self, StartSpec, signal, signal_name};
 use crate::config::run_scenario_path;
@@ -59,7 +60,13 @@ pub struct Outcome {
     pub restarts: usize,
     /// The process that exited with a configuration error (exit code 2), which ended the run early.
     pub config_error: Option<String>,
+    /// `loop_warnings` of the summary (`None` without a summary, or one without the key).
+    pub loop_warnings: Option<LoopWarnings>,
 }
+
+/// Exit code of a run whose summary was written but whose estimation loop never closed: estimates arrived and
+/// none of them was solved, so nothing was compensated (see the crate docs).
+pub const LOOP_NOT_CLOSED_CODE: u8 = 3;
 
 impl Outcome {
     /// The launcher's one final line.
@@ -76,6 +83,9 @@ impl Outcome {
                     self.wall_s
                 )
             }
+            (None, None) if self.loop_never_closed() => {
+                format!("done in {:.3} s, but the loop never closed (no cycle was solved)", self.wall_s)
+            }
             (None, None) => format!("done in {:.3} s", self.wall_s),
             (None, Some(StopRequest { signal: Some(s) })) => {
                 format!("stopped by {} after {:.3} s (an incomplete run)", signal_name(s), self.wall_s)
@@ -90,6 +100,41 @@ impl Outcome {
             self.prefix,
             self.shm_left
         )
+    }
+
+    /// Whether the summary says that estimates arrived and none was solved.
+    pub fn loop_never_closed(&self) -> bool {
+        self.loop_warnings.as_ref().is_some_and(LoopWarnings::never_closed)
+    }
+
+    /// The loop warnings as the launcher prints them (each after `selforg: `): `the loop did not close: 24 of 24
+    /// cycles without a solution, compensation unchanged (first: cycle 0: …)` when no cycle was solved, and a
+    /// `loop warning: …` line for every other kind with a count. None for a run whose loop closed every cycle.
+    pub fn loop_lines(&self) -> Vec<String> {
+        let Some(w) = &self.loop_warnings else { return Vec::new() };
+        w.lines()
+            .into_iter()
+            .enumerate()
+            .map(|(k, line)| {
+                if k == 0 && w.never_closed() {
+                    format!("the loop did not close: {line}")
+                } else {
+                    format!("loop warning: {line}")
+                }
+            })
+            .collect()
+    }
+
+    /// The exit code of `selforg launch` (crate docs): 2 a configuration error, 128 + N stopped by signal N, 0
+    /// the summary was written, [`LOOP_NOT_CLOSED_CODE`] written but no cycle solved, 1 no summary.
+    pub fn exit_code(&self) -> u8 {
+        match self.stopped {
+            _ if self.config_error.is_some() => Exit::Config.code(),
+            Some(StopRequest { signal: Some(s) }) => (128 + s) as u8,
+            _ if self.summary_written && self.loop_never_closed() => LOOP_NOT_CLOSED_CODE,
+            _ if self.summary_written => Exit::Ok.code(),
+            _ => Exit::Failure.code(),
+        }
     }
 }
 
@@ -561,15 +606,26 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
         .iter()
         .filter(|p| !p.to_string_lossy().contains("global_mgmt"))
         .count();
+    let summary_written = dir.join("summary.json").exists();
+    let loop_warnings = if summary_written { loop_warnings_of(&dir) } else { None };
     Ok(Outcome {
         run_dir: dir.clone(),
         prefix: plan.prefix.clone(),
         wall_s: started.elapsed().as_secs_f64(),
         stopped,
-        summary_written: dir.join("summary.json").exists(),
+        summary_written,
         shm_left,
         restarts: sup.records.restarts.len(),
         config_error: sup.config_error.clone(),
+        loop_warnings,
+    })
+}
+
+/// `loop_warnings` of the run's `summary.json`; `None` (with a line saying why) when it cannot be read.
+fn loop_warnings_of(dir: &Path) -> Option<LoopWarnings> {
+    records::read_loop_warnings(&dir.join("summary.json")).unwrap_or_else(|e| {
+        say(&format!("cannot read the loop warnings: {e}"));
+        None
     })
 }
 
@@ -961,5 +1017,70 @@ impl Supervisor {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outcome(loop_warnings: Option<LoopWarnings>) -> Outcome {
+        Outcome {
+            run_dir: PathBuf::from("/tmp/run"),
+            prefix: "p".into(),
+            wall_s: 1.5,
+            stopped: None,
+            summary_written: true,
+            shm_left: 0,
+            restarts: 0,
+            config_error: None,
+            loop_warnings,
+        }
+    }
+
+    fn unsolved(cycles: u64, solved: u64) -> LoopWarnings {
+        let mut w = LoopWarnings { cycles, cycles_solved: solved, ..LoopWarnings::default() };
+        for cycle in solved..cycles {
+            w.without_solution.add(cycle, || "no measurement was accepted in the cycle".into());
+        }
+        w
+    }
+
+    /// Exit 3 only when estimates arrived and none was solved; a run with some cycles solved exits 0 with its
+    /// warnings printed; a signal, a configuration error and a missing summary keep their codes.
+    #[test]
+    fn the_exit_code_fails_a_run_whose_loop_never_closed() {
+        let closed = outcome(Some(LoopWarnings { cycles: 24, cycles_solved: 24, ..LoopWarnings::default() }));
+        assert_eq!((closed.exit_code(), closed.loop_lines().len()), (0, 0));
+        assert_eq!(outcome(None).exit_code(), 0, "a summary without the section (an older recorder)");
+
+        let open = outcome(Some(unsolved(24, 0)));
+        assert_eq!(open.exit_code(), LOOP_NOT_CLOSED_CODE);
+        assert_eq!(
+            open.loop_lines(),
+            ["the loop did not close: 24 of 24 cycles without a solution, compensation unchanged (first: cycle 0: \
+              no measurement was accepted in the cycle)"]
+        );
+        assert!(
+            open.final_line().starts_with("selforg: done in 1.500 s, but the loop never closed"),
+            "{}",
+            open.final_line()
+        );
+
+        let partly = outcome(Some(unsolved(24, 20)));
+        assert_eq!(partly.exit_code(), 0);
+        assert_eq!(
+            partly.loop_lines(),
+            ["loop warning: 4 of 24 cycles without a solution, compensation unchanged (first: cycle 20: no \
+              measurement was accepted in the cycle)"]
+        );
+        assert!(partly.final_line().starts_with("selforg: done in 1.500 s;"), "{}", partly.final_line());
+
+        let signalled =
+            Outcome { stopped: Some(StopRequest { signal: Some(libc::SIGTERM) }), ..outcome(Some(unsolved(3, 0))) };
+        assert_eq!(signalled.exit_code(), 143);
+        let config = Outcome { config_error: Some("supervisor".into()), ..outcome(Some(unsolved(3, 0))) };
+        assert_eq!(config.exit_code(), 2);
+        assert_eq!(Outcome { summary_written: false, ..outcome(None) }.exit_code(), 1);
     }
 }

@@ -19,6 +19,9 @@
 //!   the per-cycle CSV columns and line formats. The per-sample record formats themselves (the nav and raw
 //!   records' Arrow files, `nav.csv`, their writers, repair and the typed reader `records::read_nav`) are crate
 //!   `records`.
+//! - [`loop_check`]: whether the estimation loop closed (`summary.loop_warnings`, `summary.prior_resets`): cycles
+//!   without a solution, refused mode commands, cycles without the supervisor's answer, from the estimates and
+//!   commands received.
 //! - [`summary`]: `summary.json` ([`Summary`]): cycles, mode switches and their reasons (from the supervisor's
 //!   `decisions.jsonl` or the commands), error, counts, latency of every hop with its expected count, restarts
 //!   and faults.
@@ -67,6 +70,7 @@
 pub mod decimate;
 pub mod error;
 pub mod join;
+pub mod loop_check;
 pub mod meters;
 pub mod plot;
 pub mod progress;

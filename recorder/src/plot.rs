@@ -762,7 +762,8 @@ mod tests {
         let mut cycles = crate::sink::cycles_header() + "\n";
         for c in 0..12u64 {
             let mode = if (6..8).contains(&c) || c == 0 { "full" } else { "reduced" };
-            let fill = vec![""; 24].join(",");
+            // Every column after the first twelve empty.
+            let fill = vec![""; crate::sink::cycles_header().split(',').count() - 12].join(",");
             cycles += &format!("{c},{},{},{mode},28,3,1800,1700,1797,{c},0,0,{fill}\n", c * 600, (c + 1) * 600);
         }
         std::fs::write(run_dir.record(CYCLES_CSV), cycles).unwrap();

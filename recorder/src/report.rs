@@ -1,11 +1,12 @@
 //! `recorder report`: `summary.json` as a short text for people (launch.sh prints it at the end of a run).
 //!
 //! It reads the JSON generically, so it also reports a summary written by an older recorder; a key that is
-//! missing prints as `-`.
+//! missing prints as `-` (the loop line, read through its type `records::LoopWarnings`, is left out).
 
 use std::fmt::Write as _;
 use std::path::Path;
 
+use records::{LoopWarnings, PriorResets};
 use serde_json::Value;
 
 use crate::error::RecorderError;
@@ -66,6 +67,9 @@ pub fn report(s: &Value) -> String {
         cycles.len() - full,
         num(&samples["mode_commands"], 0)
     );
+    if let Some(line) = loop_line(s) {
+        let _ = writeln!(out, "{line}");
+    }
     let switches = s["switches"].as_array().cloned().unwrap_or_default();
     if switches.is_empty() {
         let _ = writeln!(out, "switches: none");
@@ -138,6 +142,23 @@ pub fn report(s: &Value) -> String {
         let _ = writeln!(out, "warning: {}", text(w));
     }
     out
+}
+
+/// `loop: 12 of 12 cycles solved; loop warnings: 0; prior resets: 1 (first cycle 7)`, with `NOT CLOSED:` when no
+/// cycle was solved; `None` for a summary without `loop_warnings`. The warnings themselves are `warning:` lines.
+fn loop_line(s: &Value) -> Option<String> {
+    let w: LoopWarnings = serde_json::from_value(s.get("loop_warnings")?.clone()).ok()?;
+    let resets: PriorResets =
+        s.get("prior_resets").and_then(|v| serde_json::from_value(v.clone()).ok()).unwrap_or_default();
+    Some(format!(
+        "loop: {}{} of {} cycles solved; loop warnings: {}; prior resets: {}{}",
+        if w.never_closed() { "NOT CLOSED: " } else { "" },
+        w.cycles_solved,
+        w.cycles,
+        w.lines().len(),
+        resets.count,
+        resets.first_cycle.map_or_else(String::new, |c| format!(" (first cycle {c})"))
+    ))
 }
 
 #[cfg(test)]

@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::RecorderError;
 use crate::recorder::{Expected, Recorder};
-use crate::sink::{CYCLES_CSV, MODES_CSV, Sink};
+use crate::sink::{CYCLES_CSV, MODES_CSV, Sink, UNOBSERVABLE_PREFIXES};
 use crate::table::Table;
 
 /// Name of the recorder's checkpoint (`DIR/checkpoints/recorder.json`).
@@ -173,12 +173,16 @@ pub fn estimates(t: &Table) -> Result<Vec<Estimate>, RecorderError> {
     let (cycle, mask, rank) = (integers(t, "cycle")?, integers(t, "active_mask")?, integers(t, "rank")?);
     let (n_meas, comp_id) = (integers(t, "n_measurements")?, integers(t, "compensation_id")?);
     let (cmd, published) = (integers(t, "mode_command_seq")?, integers(t, "published_ns")?);
+    let (status, refused, reset) =
+        (integers(t, "solve_status")?, integers(t, "mode_refused")?, integers(t, "prior_reset")?);
+    let (n_unobservable, meters_in_use) = (integers(t, "n_unobservable")?, integers(t, "meters_in_use")?);
     let (t0, t1, chi2, dof) = (n("t0_s")?, n("t1_s")?, n("residual_chi2")?, n("dof")?);
     let mode = t.texts("mode")?;
     let per_param = |prefix: &str| -> Result<Vec<Vec<f64>>, RecorderError> {
         Param::ALL.iter().map(|p| n(&format!("{prefix}{}", p.name()))).collect()
     };
     let (delta, sigma, comp) = (per_param("estimate_")?, per_param("sigma_")?, per_param("compensation_")?);
+    let unobservable = [per_param(UNOBSERVABLE_PREFIXES[0])?, per_param(UNOBSERVABLE_PREFIXES[1])?];
     let zero_nan = |v: f64| if v.is_finite() { v } else { 0.0 };
     Ok((0..t.len())
         .map(|i| {
@@ -195,12 +199,20 @@ pub fn estimates(t: &Table) -> Result<Vec<Estimate>, RecorderError> {
                 compensation_id: comp_id[i],
                 mode_command_seq: cmd[i],
                 published_ns: published[i],
+                solve_status: status[i] as u8,
+                mode_refused: refused[i] as u8,
+                prior_reset: reset[i] as u8,
+                n_unobservable: n_unobservable[i] as u8,
+                meters_in_use: meters_in_use[i] as u8,
                 ..Estimate::zeroed()
             };
             for k in 0..PARAM_COUNT {
                 e.delta[k] = zero_nan(delta[k][i]);
                 e.sigma[k] = zero_nan(sigma[k][i]);
                 e.compensation[k] = zero_nan(comp[k][i]);
+                for (combination, weights) in unobservable.iter().enumerate() {
+                    e.unobservable[combination * PARAM_COUNT + k] = zero_nan(weights[k][i]);
+                }
             }
             e
         })
@@ -338,6 +350,41 @@ mod tests {
     #[test]
     fn a_restarted_recorder_continues_its_arrow_record() {
         a_restarted_recorder_continues(RecordFormat::Arrow);
+    }
+
+    /// What the loop warnings need of an estimate survives `cycles.csv`: the solve status, the refusal and
+    /// prior-reset flags, the meters in use, the rank and the valid unobservable combinations.
+    #[test]
+    fn cycles_csv_keeps_what_the_loop_warnings_need() {
+        let mut e = Estimate {
+            solve_status: protocol::payloads::SOLVE_STATUS_UNOBSERVABLE,
+            mode_refused: 1,
+            prior_reset: 1,
+            rank: 2,
+            n_unobservable: 1,
+            meters_in_use: 0b011,
+            sigma: [f64::INFINITY; PARAM_COUNT],
+            ..estimate(4, Mode::Reduced, 3)
+        };
+        e.unobservable[3] = 1.0;
+        e.unobservable[4] = 6_371_000.0;
+        e.unobservable[PARAM_COUNT] = 5.0; // beyond n_unobservable: not written
+        let text = format!("{}\n{}\n", crate::sink::cycles_header(), crate::sink::cycle_line(&e));
+        let back = estimates(&Table::parse(&text, Path::new("cycles.csv")).unwrap()).unwrap();
+        assert_eq!(back.len(), 1);
+        let b = back[0];
+        assert_eq!(
+            (b.solve_status, b.mode_refused, b.prior_reset, b.rank, b.n_unobservable, b.meters_in_use),
+            (e.solve_status, 1, 1, 2, 1, 0b011)
+        );
+        let mut expected = e.unobservable;
+        expected[PARAM_COUNT] = 0.0;
+        assert_eq!(b.unobservable, expected);
+        assert_eq!(
+            crate::loop_check::no_solution_reason(&b),
+            crate::loop_check::no_solution_reason(&e),
+            "the same reason after a restart"
+        );
     }
 
     #[test]

@@ -35,8 +35,11 @@ pub const SPRT_CSV: &str = "sprt.csv";
 
 /// The fixed columns of `cycles.csv`; they are followed by `estimate_NAME` (ΔF of the cycle, relative to t0),
 /// `sigma_NAME` (its 1σ) for each of the eight parameters (empty where inactive), then `compensation_NAME`
-/// (the cumulative compensation after the cycle), NAME being the SI name (`Param::name`).
-pub const CYCLE_COLUMNS: [&str; 12] = [
+/// (the cumulative compensation after the cycle), then `unobservable_1_NAME` and `unobservable_2_NAME` (the
+/// weights of the unobservable combinations, empty beyond `n_unobservable`), NAME being the SI name
+/// (`Param::name`). `solve_status`, `mode_refused`, `prior_reset`, `n_unobservable` and `meters_in_use` are the
+/// payload's codes, so that a restarted recorder rebuilds the summary's loop warnings.
+pub const CYCLE_COLUMNS: [&str; 17] = [
     "cycle",
     "t0_s",
     "t1_s",
@@ -49,7 +52,15 @@ pub const CYCLE_COLUMNS: [&str; 12] = [
     "compensation_id",
     "mode_command_seq",
     "published_ns",
+    "solve_status",
+    "mode_refused",
+    "prior_reset",
+    "n_unobservable",
+    "meters_in_use",
 ];
+
+/// Prefixes of the weights of the first and second unobservable combination in `cycles.csv`.
+pub const UNOBSERVABLE_PREFIXES: [&str; 2] = ["unobservable_1_", "unobservable_2_"];
 
 /// Columns of `modes.csv`. `mode` is `full`/`reduced`; `monitored_param` the SI name (empty when none).
 pub const MODE_COLUMNS: [&str; 11] = [
@@ -74,7 +85,7 @@ pub fn mode_name(mode: u8) -> String {
 /// The header line of `cycles.csv` (without the newline).
 pub fn cycles_header() -> String {
     let mut columns: Vec<String> = CYCLE_COLUMNS.iter().map(|c| c.to_string()).collect();
-    for prefix in ["estimate_", "sigma_", "compensation_"] {
+    for prefix in ["estimate_", "sigma_", "compensation_"].into_iter().chain(UNOBSERVABLE_PREFIXES) {
         columns.extend(Param::ALL.iter().map(|p| format!("{prefix}{}", p.name())));
     }
     columns.join(",")
@@ -105,11 +116,22 @@ pub fn cycle_line(e: &Estimate) -> String {
         e.compensation_id.to_string(),
         e.mode_command_seq.to_string(),
         e.published_ns.to_string(),
+        e.solve_status.to_string(),
+        e.mode_refused.to_string(),
+        e.prior_reset.to_string(),
+        e.n_unobservable.to_string(),
+        e.meters_in_use.to_string(),
     ];
     let active = |i: usize, v: f64| if e.is_active(i) { num(v) } else { String::new() };
     fields.extend((0..PARAM_COUNT).map(|i| active(i, e.delta[i])));
     fields.extend((0..PARAM_COUNT).map(|i| active(i, e.sigma[i])));
     fields.extend(e.compensation.iter().map(|&v| num(v)));
+    for k in 0..UNOBSERVABLE_PREFIXES.len() {
+        let valid = k < usize::from(e.n_unobservable);
+        fields.extend(
+            (0..PARAM_COUNT).map(|i| if valid { num(e.unobservable[k * PARAM_COUNT + i]) } else { String::new() }),
+        );
+    }
     fields.join(",")
 }
 

@@ -1,17 +1,19 @@
-//! `DIR/summary.json`: the run in one file — completeness, cycles, mode switches with their reasons, navigation
-//! error against truth, sample counts, latency per hop, wall time, restarts and faults.
+//! `DIR/summary.json`: the run in one file — completeness, whether the estimation loop closed, cycles, mode
+//! switches with their reasons, navigation error against truth, sample counts, latency per hop, wall time,
+//! restarts and faults.
 //!
 //! Built by [`build`] from a [`Recorder`] and the files other processes left in the run directory:
 //! `records/decisions.jsonl` (the supervisor's reasons), `latency/*.hdr` (every hop's histogram),
 //! `restarts.json` and `faults.json` (the launcher's). A file that is absent gives the documented default; a file
 //! that cannot be read or parsed gives the default too and a line in `warnings`, so a summary is always written.
+//! `warnings` begins with a line per kind of loop warning ([`crate::loop_check`]).
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use model::{Mode, Param};
 use protocol::payloads::{Estimate, ModeCommand, PARAM_COUNT};
-use records::{DECISIONS_JSONL, DecisionRecord};
+use records::{DECISIONS_JSONL, DecisionRecord, LoopWarnings, PriorResets};
 use runtime::{LatencyHistogram, RunDir};
 use serde::Serialize;
 use serde_json::{Map, Value};
@@ -256,6 +258,12 @@ pub struct Summary {
     /// Starts of the recorder in this run (> 1: it was restarted and continued its records, see
     /// [`resume`](crate::resume)).
     pub recorder_starts: u32,
+    /// Whether the estimation loop closed: cycles without a solution, mode commands refused, cycles the
+    /// supervisor did not answer, decisions taken on an estimate without a solution, each with its count and
+    /// first occurrence ([`crate::loop_check`]); each kind with a count is a line of `warnings` too.
+    pub loop_warnings: LoopWarnings,
+    /// Cycles solved with the scenario's prior because their data contradicted the carried one (information).
+    pub prior_resets: PriorResets,
     /// Per cycle, in cycle order.
     pub cycles: Vec<CycleSummary>,
     /// Mode switches.
@@ -282,7 +290,8 @@ pub struct Summary {
     pub injected_faults: Vec<Value>,
     /// The faults of the scenario file.
     pub scenario_faults: Vec<ScenarioFault>,
-    /// Files that could not be read or parsed (their defaults were used).
+    /// The loop warnings as lines, then files that could not be read or parsed (their defaults were used) and a
+    /// restarted recorder's limits.
     pub warnings: Vec<String>,
 }
 
@@ -309,14 +318,16 @@ pub struct SummaryContext<'a> {
 
 /// The summary of `recorder` in the context `cx` (reads the other processes' files, see the module docs).
 pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summary {
-    let mut warnings = Vec::new();
+    let loop_warnings = crate::loop_check::loop_warnings(recorder.estimates(), recorder.commands());
+    let mut warnings = loop_warnings.lines();
     let (decisions, w) = read_decisions(&cx.run_dir.record(DECISIONS_JSONL));
     warnings.extend(w);
     let latency_us = latency_section(recorder, cx.run_dir, &mut warnings);
     if cx.recorder_starts > 1 {
         warnings.push(format!(
             "the recorder was restarted ({} starts): raw and truth samples of the nav rows recorded before a restart \
-             count as received, latency after the last cycle end before a crash is lost",
+             count as received, latency after the last cycle end before a crash is lost, a mode command sent while \
+             no recorder ran counts as not received (its cycle as not answered)",
             cx.recorder_starts
         ));
     }
@@ -330,6 +341,8 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
         expected: recorder.expected(),
         wall_s: cx.wall_s,
         recorder_starts: cx.recorder_starts,
+        loop_warnings,
+        prior_resets: crate::loop_check::prior_resets(recorder.estimates()),
         cycles: recorder.estimates().values().map(CycleSummary::of).collect(),
         switches: switches(recorder.estimates(), recorder.commands(), &decisions),
         meter_events: crate::meters::meter_events(recorder.estimates()),
@@ -690,6 +703,8 @@ mod tests {
                 "expected",
                 "wall_s",
                 "recorder_starts",
+                "loop_warnings",
+                "prior_resets",
                 "cycles",
                 "switches",
                 "meter_events",
@@ -781,6 +796,56 @@ mod tests {
         assert_eq!(json["scenario_faults"][0]["param"], "gyro_drift_radps");
         assert_eq!(json["wall_s"], 1.25);
         assert_eq!(json["warnings"], serde_json::json!([]));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A run whose estimator solved no cycle: `loop_warnings` counts them with the first one's reason, the
+    /// lines open `warnings`, and the terminal report says the loop did not close and prints each line.
+    #[test]
+    fn a_run_without_solutions_has_loop_warnings_and_warning_lines() {
+        let dir = temp_dir("loop-warnings");
+        let run_dir = RunDir::new(&dir);
+        let mut r = Recorder::new(Expected { samples: 1, cycles: 3, duration_s: 30.0 }, NullSink);
+        for cycle in 0..3 {
+            let e = Estimate {
+                solve_status: protocol::payloads::SOLVE_STATUS_NO_MEASUREMENTS,
+                sigma: [f64::INFINITY; PARAM_COUNT],
+                prior_reset: u8::from(cycle == 1),
+                ..estimate(cycle, Mode::Full, cycle)
+            };
+            r.on_estimate(&e).unwrap();
+            if cycle != 1 {
+                r.on_mode(&ModeCommand { seq: cycle + 1, decided_at_cycle: cycle, ..ModeCommand::default() }).unwrap();
+            }
+        }
+        let cx = SummaryContext {
+            scenario_path: Path::new("s.toml"),
+            scenario_faults: &[],
+            run_dir: &run_dir,
+            wall_s: 0.5,
+            end: EndReason::Complete,
+            recorder_starts: 1,
+        };
+        let summary = build(&r, &cx);
+        assert!(summary.loop_warnings.never_closed());
+        let json = serde_json::to_value(&summary).unwrap();
+        let w = &json["loop_warnings"];
+        assert_eq!((w["cycles"].as_u64(), w["cycles_solved"].as_u64()), (Some(3), Some(0)));
+        assert_eq!(w["without_solution"]["count"], 3);
+        assert_eq!(w["without_solution"]["first"]["cycle"], 0);
+        assert_eq!(w["without_solution"]["first"]["reason"], "no measurement was accepted in the cycle");
+        assert_eq!((w["unanswered"]["count"].as_u64(), w["unanswered"]["first"]["cycle"].as_u64()), (Some(1), Some(1)));
+        assert_eq!(w["decided_without_solution"]["count"], 2);
+        assert_eq!((w["mode_refused"]["count"].as_u64(), w["mode_refused"]["first"].is_null()), (Some(0), true));
+        assert_eq!(json["prior_resets"], serde_json::json!({"count": 1, "first_cycle": 1}));
+        let warnings: Vec<&str> = json["warnings"].as_array().unwrap().iter().filter_map(Value::as_str).collect();
+        assert_eq!(warnings.len(), 3, "{warnings:?}");
+        assert!(warnings[0].starts_with("3 of 3 cycles without a solution, compensation unchanged (first: cycle 0: "));
+        let report = crate::report::report(&json);
+        assert!(report.contains("warnings: 3"), "{report}");
+        assert!(report.contains("loop: NOT CLOSED: 0 of 3 cycles solved"), "{report}");
+        assert!(report.contains("warning: 3 of 3 cycles without a solution"), "{report}");
+        assert!(report.contains("prior resets: 1 (first cycle 1)"), "{report}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -27,6 +27,15 @@ pub enum RecordError {
         /// What is wrong there.
         message: String,
     },
+    /// A JSON file (`summary.json`) is not JSON or lacks what its reader expects.
+    #[error("{path}: {source}")]
+    Json {
+        /// The JSON file.
+        path: PathBuf,
+        /// What serde_json said (with line and column).
+        #[source]
+        source: serde_json::Error,
+    },
     /// An Arrow IPC record could not be written or read (also: not an Arrow file, or not this record's schema).
     #[error("{path}: {source}")]
     Arrow {

@@ -1,5 +1,5 @@
 //! The record formats of selforg, with no IPC and no process logic: what the recorder writes into
-//! `DIR/records/`, what `sensor-sim replay` reads back, the supervisor's decision log, and the one typed reader
+//! `DIR/records/`, what `sensor-sim replay` reads back, the supervisor's decision log, the loop section of `summary.json`, and the one typed reader
 //! the recorder's restart, the tests and the benchmarks read the nav record with. When and where to write (the run directory's layout, the
 //! `[record]` selection, the restart) is the recorder's (crate `recorder`).
 //!
@@ -20,6 +20,8 @@
 //! - [`nav_reader`]: the one typed reader of the nav record, whichever its format ([`read_nav`], [`nav_rows`]).
 //! - [`decision`]: `decisions.jsonl`, the supervisor's [`DecisionRecord`] per cycle (written by the supervisor,
 //!   read by the recorder's summary).
+//! - [`loop_warnings`]: `loop_warnings` and `prior_resets` of `summary.json` ([`LoopWarnings`], [`PriorResets`]):
+//!   whether the estimation loop closed (written by the recorder, read by the launcher).
 //! - `fixtures` (tests, feature `fixtures`): rows with known errors for unit tests of the crates using records.
 //! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
 //!
@@ -37,6 +39,7 @@ pub mod decision;
 pub mod error;
 #[cfg(any(test, feature = "fixtures"))]
 pub mod fixtures;
+pub mod loop_warnings;
 pub mod nav_csv;
 pub mod nav_reader;
 pub mod nav_row;
@@ -44,5 +47,6 @@ pub mod nav_row;
 pub use arrow_file::FileRead;
 pub use decision::{DECISIONS_JSONL, Decision, DecisionRecord};
 pub use error::RecordError;
+pub use loop_warnings::{LoopWarning, LoopWarnings, Occurrence, PriorResets, read_loop_warnings};
 pub use nav_reader::{NavRead, nav_rows, read_nav};
 pub use nav_row::NavRow;

@@ -94,6 +94,23 @@ impl Run {
         serde_json::from_str(&text).expect("summary.json is JSON")
     }
 
+    /// `loop_warnings` of the run's `summary.json`, read through its type (`records::read_loop_warnings`).
+    pub fn loop_warnings(&self) -> records::LoopWarnings {
+        let path = self.dir.join("summary.json");
+        records::read_loop_warnings(&path)
+            .unwrap_or_else(|e| panic!("{e}\n{}", self.logs()))
+            .unwrap_or_else(|| panic!("{}: no loop_warnings", path.display()))
+    }
+
+    /// Fails the test unless every one of the run's `cycles` estimates was solved and answered: the loop closed
+    /// in every cycle (no loop warning at all).
+    #[track_caller]
+    pub fn assert_loop_closed(&self, cycles: u64) {
+        let w = self.loop_warnings();
+        assert_eq!((w.cycles, w.cycles_solved), (cycles, cycles), "{w:#?}\n{}", self.logs());
+        assert!(!w.any(), "loop warnings in a normal run: {:?}\n{}", w.lines(), self.logs());
+    }
+
     /// All process logs, for failure messages.
     pub fn logs(&self) -> String {
         let mut out = String::new();

@@ -14,7 +14,8 @@ fn assert_clean(run: &Run) {
 }
 
 /// Every raw sample produces a nav sample, none is lost, each cycle's estimate is published, the first (full)
-/// cycle's estimates agree with the scenario's truth within 4σ, and nothing is left in /dev/shm.
+/// cycle's estimates agree with the scenario's truth within 4σ, every cycle is solved and answered (no loop
+/// warning), and nothing is left in /dev/shm.
 #[test]
 fn short_run_delivers_every_sample_and_estimates_the_truth() {
     let run = Run::new("short_run");
@@ -43,11 +44,13 @@ fn short_run_delivers_every_sample_and_estimates_the_truth() {
         assert_eq!(rank, if c["mode"] == "full" { 6 } else { 3 }, "cycle {}", c["index"]);
     }
     assert!(run.dir.join("position_error.svg").exists() && run.dir.join("sprt.svg").exists());
+    run.assert_loop_closed(parsed.cycle_count());
     assert_clean(&run);
 }
 
 /// The main job: the default scenario (24 h at 1 Hz, 1 h cycles, a gyro drift step at 12 h) compensates the
-/// position error at least ten times below the uncompensated one. (Its wall time is reported, not asserted.)
+/// position error at least ten times below the uncompensated one, with every cycle solved and answered (no loop
+/// warning, `warnings: 0` in the report). (Its wall time is reported, not asserted.)
 #[test]
 fn default_scenario_compensates_ten_times_better() {
     let run = Run::new("default_run");
@@ -63,6 +66,8 @@ fn default_scenario_compensates_ten_times_better() {
     assert!(comp * 10.0 <= un, "compensated {comp} m vs uncompensated {un} m");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("compensated"), "the launcher prints a summary: {stdout}");
+    run.assert_loop_closed(24);
+    assert!(stdout.lines().any(|l| l.starts_with("restarts: ") && l.ends_with("; warnings: 0")), "{stdout}");
     assert_clean(&run);
 }
 

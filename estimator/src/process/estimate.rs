@@ -3,6 +3,7 @@
 use super::{Counters, PROCESS};
 use crate::SolveError;
 use crate::meters as estimator_meters;
+use crate::observability::Combination;
 use crate::runner::CycleReport;
 use model::{PARAM_COUNT, ParamSet};
 use protocol::payloads::Estimate;
@@ -33,12 +34,7 @@ pub(super) fn build_estimate(report: &CycleReport, last_origin_ns: u64, counters
             e.covariance = flatten(&s.covariance);
             e.residual_chi2 = s.residual_chi2;
             e.dof = s.dof;
-            e.n_unobservable = s.observability.unobservable.len().min(2) as u8;
-            for (k, combination) in s.observability.unobservable.iter().take(2).enumerate() {
-                for (param, weight) in &combination.weights {
-                    e.unobservable[k * PARAM_COUNT + param.index()] = *weight;
-                }
-            }
+            fill_unobservable(&mut e, &s.observability.unobservable);
             log!(
                 PROCESS,
                 "cycle {} [{}, {}) s {}: rank {}, χ²/dof {:.3}, compensation id {}",
@@ -56,6 +52,14 @@ pub(super) fn build_estimate(report: &CycleReport, last_origin_ns: u64, counters
             e.solve_status = solve_status(error);
             e.sigma = [f64::INFINITY; PARAM_COUNT];
             e.consider_sigma = [f64::INFINITY; PARAM_COUNT];
+            match error {
+                SolveError::Unobservable { rank, combinations, .. } => {
+                    e.rank = *rank as u8;
+                    fill_unobservable(&mut e, combinations);
+                }
+                SolveError::TooFewMeasurements { have, .. } => e.n_measurements = *have,
+                _ => {}
+            }
             log!(
                 PROCESS,
                 "cycle {} [{}, {}) s: no estimate, compensation unchanged: {error}",
@@ -85,6 +89,16 @@ pub(super) fn build_estimate(report: &CycleReport, last_origin_ns: u64, counters
         log!(PROCESS, "mode command {} ({:?}) {why}", request.seq, ParamSet::from_mask(request.active_mask).names());
     }
     e
+}
+
+/// `n_unobservable` and the weights of the first two of `combinations` (`Estimate::unobservable`).
+fn fill_unobservable(e: &mut Estimate, combinations: &[Combination]) {
+    e.n_unobservable = combinations.len().min(2) as u8;
+    for (k, combination) in combinations.iter().take(2).enumerate() {
+        for (param, weight) in &combination.weights {
+            e.unobservable[k * PARAM_COUNT + param.index()] = *weight;
+        }
+    }
 }
 
 /// The payload's code for why a cycle has no estimate.
