@@ -1,34 +1,15 @@
 //! The benchmark runs end to end on a tiny setting and writes a well-formed `latency.json` and a picture.
 //!
 //! This is not a benchmark and asserts nothing about time: a few hundred samples per run, every number only
-//! checked for presence and type. It builds the pipeline's binaries of its own profile first (a no-op when
-//! they are up to date) and runs under a hard cap so a hung pipeline fails the test instead of hanging it.
+//! checked for presence and type. It builds the pipeline's binaries of its own profile first, as the
+//! integration tests do (`tests::bin_dir`: the same build, a no-op when they are up to date), and runs under a
+//! hard cap so a hung pipeline fails the test instead of hanging it.
 
-use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
 use serde_json::Value;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf()
-}
-
-/// `cargo build --bins` in this test's profile; the directory of those binaries.
-fn bin_dir() -> PathBuf {
-    let release = !cfg!(debug_assertions);
-    let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
-    cargo.current_dir(root()).args(["build", "--quiet", "--bins"]);
-    if release {
-        cargo.arg("--release");
-    }
-    assert!(cargo.status().expect("run cargo build").success(), "cargo build --bins failed");
-    std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| root().join("target")).join(if release {
-        "release"
-    } else {
-        "debug"
-    })
-}
+use tests::{bin_dir, root};
 
 #[test]
 fn tiny_benchmark_writes_well_formed_json_and_svg() {

@@ -546,7 +546,7 @@ pub(crate) mod tests {
 
     /// The nav and truth samples of the records' unit tests (compensated position error 3 m, the first two
     /// degraded with 50 m; INS position error 100 m·(−1)^seq).
-    pub(crate) use records::fixtures::{nav, truth};
+    pub(crate) use records_fixtures::{nav, truth};
 
     pub(crate) fn estimate(cycle: u64, mode: Mode, command_seq: u64) -> Estimate {
         Estimate {

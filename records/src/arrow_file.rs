@@ -358,7 +358,7 @@ mod tests {
     use crate::NavRow;
     use crate::arrow_nav::ArrowNavWriter;
     use crate::arrow_raw::ArrowRawWriter;
-    use crate::fixtures::raw;
+    use records_fixtures::raw;
 
     use super::*;
 

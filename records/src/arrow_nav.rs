@@ -219,7 +219,7 @@ mod tests {
     use arrow_ipc::reader::FileReader;
 
     use super::*;
-    use crate::fixtures::{nav, truth};
+    use records_fixtures::{nav, truth};
 
     fn row(seq: u64) -> NavRow {
         NavRow { nav: nav(seq), truth: (seq % 5 != 3).then(|| truth(seq)), latency_us: seq as f64 }

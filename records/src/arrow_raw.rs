@@ -213,7 +213,7 @@ mod tests {
 
     use super::*;
     use crate::arrow_nav;
-    use crate::fixtures::raw;
+    use records_fixtures::raw;
 
     /// Every field comes back bit for bit; a torn file is read up to its last batch and repaired; a file of
     /// another record is refused with its name.
@@ -248,7 +248,7 @@ mod tests {
         // A nav record is not a raw record.
         let nav = dir.join("nav-000.arrow");
         let mut w = arrow_nav::ArrowNavWriter::create(&nav).unwrap();
-        let row = crate::NavRow { nav: crate::fixtures::nav(1), truth: None, latency_us: 1.0 };
+        let row = crate::NavRow { nav: records_fixtures::nav(1), truth: None, latency_us: 1.0 };
         w.push(&row).unwrap();
         w.finish().unwrap();
         drop(w);

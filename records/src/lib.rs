@@ -20,8 +20,10 @@
 //! - [`nav_reader`]: the one typed reader of the nav record, whichever its format ([`read_nav`], [`nav_rows`]).
 //! - [`decision`]: `decisions.jsonl`, the supervisor's [`DecisionRecord`] per cycle (written by the supervisor,
 //!   read by the recorder's summary).
-//! - `fixtures` (tests, feature `fixtures`): rows with known errors for unit tests of the crates using records.
 //! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
+//!
+//! The unit tests here and in the crates using records share their rows with known errors through crate
+//! `records-fixtures` (`records/fixtures/`, a dev-dependency only).
 //!
 //! The rows are the payload types of crate `protocol` (`RawSample`, `NavSample`, `TruthSample`); nothing of
 //! its bus is used here.
@@ -35,8 +37,6 @@ pub mod arrow_nav;
 pub mod arrow_raw;
 pub mod decision;
 pub mod error;
-#[cfg(any(test, feature = "fixtures"))]
-pub mod fixtures;
 pub mod nav_csv;
 pub mod nav_reader;
 pub mod nav_row;

@@ -149,8 +149,8 @@ fn read_csv(path: &Path, f: &mut impl FnMut(NavRow)) -> Result<u64, RecordError>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fixtures::{nav, truth};
     use crate::nav_csv::write_nav_line;
+    use records_fixtures::{nav, truth};
 
     #[test]
     fn reads_csv_rows_and_names_bad_lines() {

@@ -16,8 +16,14 @@ pub fn root() -> PathBuf {
 }
 
 /// The directory of the binaries of the profile these tests were built with; built once per test process
-/// (`cargo build --bins`, a no-op when they are up to date), so the tests never run stale binaries.
-/// `SELFORG_TESTS_PREBUILT=1` skips the build (for sessions whose tree others keep changing meanwhile).
+/// (`cargo build --workspace --bins --examples`, a no-op when they are up to date), so the tests never run
+/// stale binaries. `SELFORG_TESTS_PREBUILT=1` skips the build (for sessions whose tree others keep changing
+/// meanwhile).
+///
+/// `--examples` is there for the features, not for the examples: examples may use dev-dependencies, so cargo
+/// resolves the features with them, as it does for the test binaries. A plain `--bins` resolves them without
+/// (criterion's regex is missing then) and compiles a second zenoh and bridge beside the test build's. With it,
+/// this build is a subset of `.ci/run`'s (`--bins --tests --examples`): a no-op there.
 pub fn bin_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
@@ -27,12 +33,12 @@ pub fn bin_dir() -> &'static Path {
             return target.join(if release { "release" } else { "debug" });
         }
         let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
-        cargo.current_dir(root()).args(["build", "--quiet", "--bins"]);
+        cargo.current_dir(root()).args(["build", "--quiet", "--workspace", "--bins", "--examples"]);
         if release {
             cargo.arg("--release");
         }
         let status = cargo.status().expect("run cargo build");
-        assert!(status.success(), "cargo build --bins failed");
+        assert!(status.success(), "cargo build --workspace --bins --examples failed");
         std::env::var_os("CARGO_TARGET_DIR")
             .map(PathBuf::from)
             .unwrap_or_else(|| root().join("target"))
