@@ -22,8 +22,10 @@
 //!   read by the recorder's summary).
 //! - [`loop_warnings`]: `loop_warnings` and `prior_resets` of `summary.json` ([`LoopWarnings`], [`PriorResets`]):
 //!   whether the estimation loop closed (written by the recorder, read by the launcher).
-//! - `fixtures` (tests, feature `fixtures`): rows with known errors for unit tests of the crates using records.
 //! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
+//!
+//! The unit tests here and in the crates using records share their rows with known errors through crate
+//! `records-fixtures` (`records/fixtures/`, a dev-dependency only).
 //!
 //! The rows are the payload types of crate `protocol` (`RawSample`, `NavSample`, `TruthSample`); nothing of
 //! its bus is used here.
@@ -37,8 +39,6 @@ pub mod arrow_nav;
 pub mod arrow_raw;
 pub mod decision;
 pub mod error;
-#[cfg(any(test, feature = "fixtures"))]
-pub mod fixtures;
 pub mod loop_warnings;
 pub mod nav_csv;
 pub mod nav_reader;
