@@ -12,6 +12,8 @@
 //! | [`stats`] | percentiles in µs, percentile curves |
 //! | [`plot`] | `latency.svg` |
 //! | [`machine`] | what the benchmark ran on |
+//! | [`scale`] | the scale benchmark: the reference day at 1 to 100 Hz (1 kHz on request), `scale.json` |
+//! | [`loop_check`] | whether a run closed the loop (solutions, compensation, switches against the 1 Hz run), for the scale benchmark and the tests |
 //! | `bin/selforg-pingpong` | one limit measurement (`ping`), and the echo role (`pong`) it spawns |
 //! | `bin/selforg-bench` | the whole benchmark |
 //!
@@ -81,6 +83,7 @@
 //! targets            [{target, setting, measured, bound, met}]
 //! ```
 
+pub mod loop_check;
 pub mod machine;
 pub mod pingpong;
 pub mod pipeline;

@@ -1,9 +1,9 @@
 //! What the benchmark ran on, read from /proc and uname.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The machine of a run.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Machine {
     /// Online CPUs.
     pub cpus: usize,

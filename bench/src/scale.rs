@@ -5,16 +5,23 @@
 //! sample, zero loss, the hops' worst latency, every process's max RSS (`max_rss_kib` in `DIR/stats/NAME.json`,
 //! written by each process at exit from `getrusage`), and the bytes per sample the records take on disk.
 //!
+//! Each run also says whether the loop closed ([`crate::loop_check`]): every cycle solved, the compensated
+//! position RMS far below the uncompensated one, the fault declared, the switches as in the 1 Hz run of the same
+//! day (1 Hz always runs, first, as the reference). A fast run that compensates nothing is a failed run.
+//!
 //! The flat-cost check: the cost per sample (publishing wall time / samples) of the largest run over that of
-//! the 864 000-sample run, which issue 10 wants within ±20 %.
+//! the 864 000-sample run, which should stay within ±20 %.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use scenario::{RunKey, ScenarioEdit};
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
 
+use crate::loop_check::{self, LoopExpectation, LoopOutcome, SwitchAt};
+use crate::machine::Machine;
 use crate::pipeline::{Env, PROCESSES, load_hops, published, run_capped};
 
 /// One run of the scale benchmark: the reference day at `rate_hz`.
@@ -72,6 +79,8 @@ pub struct ScaleResult {
     pub max_rss_kib: Vec<(String, Option<u64>)>,
     /// Bytes of `DIR/records` on disk.
     pub record_bytes: u64,
+    /// Whether and how the loop closed.
+    pub outcome: LoopOutcome,
 }
 
 impl ScaleResult {
@@ -84,32 +93,97 @@ impl ScaleResult {
         self.publish_wall_s * 1e9 / self.spec.samples().max(1) as f64
     }
 
-    pub fn to_json(&self) -> Value {
-        let rss: serde_json::Map<String, Value> = self
-            .max_rss_kib
-            .iter()
-            .map(|(name, kib)| (name.clone(), json!(kib.map(|k| (k as f64 / 1024.0 * 10.0).round() / 10.0))))
-            .collect();
-        json!({
-            "rate_hz": self.spec.rate_hz,
-            "samples": self.spec.samples(),
-            "complete": self.complete,
-            "lost": self.lost,
-            "launch_wall_s": round3(self.launch_wall_s),
-            "publish_wall_s": round3(self.publish_wall_s),
-            "samples_per_s": self.samples_per_s().round(),
-            "ns_per_sample": round3(self.ns_per_sample()),
-            "worst_hop": { "hop": self.worst_hop.0, "max_us": round3(self.worst_hop.1) },
-            "max_rss_mib": rss,
-            "record_bytes": self.record_bytes,
-            "record_bytes_per_sample": round3(self.record_bytes as f64 / self.spec.samples().max(1) as f64),
-            "run_dir": self.dir.display().to_string(),
-        })
+    /// The run as written to `scale.json`.
+    pub fn to_run(&self) -> ScaleRun {
+        let rss = self.max_rss_kib.iter().map(|(name, kib)| (name.clone(), kib.map(|k| round1(k as f64 / 1024.0))));
+        ScaleRun {
+            rate_hz: self.spec.rate_hz,
+            samples: self.spec.samples(),
+            complete: self.complete,
+            lost: self.lost,
+            launch_wall_s: round3(self.launch_wall_s),
+            publish_wall_s: round3(self.publish_wall_s),
+            samples_per_s: self.samples_per_s().round(),
+            ns_per_sample: round3(self.ns_per_sample()),
+            worst_hop: WorstHop { hop: self.worst_hop.0.clone(), max_us: round3(self.worst_hop.1) },
+            max_rss_mib: rss.collect(),
+            record_bytes: self.record_bytes,
+            record_bytes_per_sample: round3(self.record_bytes as f64 / self.spec.samples().max(1) as f64),
+            run_dir: self.dir.display().to_string(),
+            closed_loop: Some(LoopOutcome {
+                compensated_rms_m: round3(self.outcome.compensated_rms_m),
+                uncompensated_rms_m: round3(self.outcome.uncompensated_rms_m),
+                ..self.outcome.clone()
+            }),
+        }
+    }
+}
+
+/// One run of `scale.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScaleRun {
+    pub rate_hz: f64,
+    pub samples: u64,
+    pub complete: bool,
+    /// Samples lost or without nav.
+    pub lost: u64,
+    pub launch_wall_s: f64,
+    pub publish_wall_s: f64,
+    pub samples_per_s: f64,
+    pub ns_per_sample: f64,
+    pub worst_hop: WorstHop,
+    /// Max RSS per process [MiB]; `null`: the process did not report it.
+    pub max_rss_mib: BTreeMap<String, Option<f64>>,
+    pub record_bytes: u64,
+    pub record_bytes_per_sample: f64,
+    pub run_dir: String,
+    /// `loop_closed`, `compensated_rms_m`, `uncompensated_rms_m`, `switches`, `cycles_without_solution`,
+    /// `problems` beside the other keys of the run; `None` when reading a file written before they were
+    /// measured.
+    #[serde(flatten)]
+    pub closed_loop: Option<LoopOutcome>,
+}
+
+/// The slowest hop of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorstHop {
+    pub hop: String,
+    pub max_us: f64,
+}
+
+/// The cost per sample of the largest run over that of the 864 000-sample run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CostRatio {
+    /// Samples of the largest run.
+    pub of: u64,
+    /// Samples of the run it is compared with (864 000).
+    pub over: u64,
+    pub ratio: f64,
+    pub within_20_pct: bool,
+}
+
+/// `scale.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScaleReport {
+    pub machine: Machine,
+    pub runs: Vec<ScaleRun>,
+    /// `null` unless both the 864 000-sample run and a larger one ran.
+    pub cost_per_sample_ratio: Option<CostRatio>,
+}
+
+impl ScaleReport {
+    /// The runs whose loop did not close (a run without a verdict counts as closed: an older file).
+    pub fn open_loops(&self) -> impl Iterator<Item = (&ScaleRun, &LoopOutcome)> {
+        self.runs.iter().filter_map(|r| r.closed_loop.as_ref().filter(|o| !o.loop_closed).map(|o| (r, o)))
     }
 }
 
 fn round3(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
+}
+
+fn round1(x: f64) -> f64 {
+    (x * 10.0).round() / 10.0
 }
 
 /// Bytes of every file under `dir` (0 when it does not exist).
@@ -125,15 +199,38 @@ pub fn dir_bytes(dir: &Path) -> u64 {
         .sum()
 }
 
-/// Runs `spec` through `launch.sh` into `env.work/runs/NAME`, capped at `cap`.
-pub fn run(env: &Env, spec: &ScaleSpec, prefix: &str, cap: Duration) -> anyhow::Result<ScaleResult> {
+/// `max_rss_kib` of `DIR/stats/NAME.json` (written by each process at exit).
+#[derive(Debug, Clone, Copy, Deserialize)]
+struct ProcessStats {
+    max_rss_kib: Option<u64>,
+}
+
+/// Max RSS of each pipeline process of the run in `dir`.
+fn max_rss_kib(dir: &Path) -> Vec<(String, Option<u64>)> {
+    let read = |p: &str| -> Option<u64> {
+        let text = std::fs::read_to_string(dir.join("stats").join(format!("{p}.json"))).ok()?;
+        serde_json::from_str::<ProcessStats>(&text).ok()?.max_rss_kib
+    };
+    PROCESSES.iter().map(|p| (p.to_string(), read(p))).collect()
+}
+
+/// Runs `spec` through `launch.sh` into `env.work/runs/NAME`, capped at `cap`, and judges its loop against
+/// `reference` (the 1 Hz run's switches; `None` for the 1 Hz run itself).
+pub fn run(
+    env: &Env,
+    spec: &ScaleSpec,
+    prefix: &str,
+    cap: Duration,
+    reference: Option<&[SwitchAt]>,
+) -> anyhow::Result<ScaleResult> {
     let name = spec.name();
     let base_path = env.root.join("scenarios/default.toml");
     let base = std::fs::read_to_string(&base_path).with_context(|| format!("cannot read {}", base_path.display()))?;
+    let text = scenario_toml(&base, spec)?;
+    let scenario = scenario::Scenario::from_str(&text, &name)?;
     let scenario_path = env.work.join("scenarios").join(format!("{name}.toml"));
     std::fs::create_dir_all(scenario_path.parent().expect("has a parent"))?;
-    std::fs::write(&scenario_path, scenario_toml(&base, spec)?)
-        .with_context(|| format!("cannot write {}", scenario_path.display()))?;
+    std::fs::write(&scenario_path, &text).with_context(|| format!("cannot write {}", scenario_path.display()))?;
     let dir = env.work.join("runs").join(&name);
     let _ = std::fs::remove_dir_all(&dir);
     let mut cmd = std::process::Command::new(env.root.join("launch.sh"));
@@ -142,57 +239,47 @@ pub fn run(env: &Env, spec: &ScaleSpec, prefix: &str, cap: Duration) -> anyhow::
     let started = Instant::now();
     let output = run_capped(cmd, cap).with_context(|| format!("launch.sh for {name}"))?;
     let launch_wall_s = started.elapsed().as_secs_f64();
-    let summary_path = dir.join("summary.json");
-    let summary: Value = match std::fs::read_to_string(&summary_path) {
-        Ok(text) => serde_json::from_str(&text).with_context(|| format!("{} is not JSON", summary_path.display()))?,
-        Err(e) => bail!(
-            "{name}: no {} ({e}); launch.sh said:\n{}",
-            summary_path.display(),
-            String::from_utf8_lossy(&output.stderr)
-        ),
+    let summary = match loop_check::SummaryView::read(&dir) {
+        Ok(summary) => summary,
+        Err(e) => bail!("{name}: {e:#}; launch.sh said:\n{}", String::from_utf8_lossy(&output.stderr)),
     };
+    let faults = loop_check::fault_cycles(&scenario);
+    let expect = LoopExpectation { cycles: scenario.cycle_count(), fault_cycles: &faults, reference };
+    let outcome = loop_check::judge_run(&dir, &expect)?;
     let (_, publish_wall_s) = published(&dir.join("logs/sensor-sim.log")).unwrap_or((0, 0.0));
     let worst_hop = load_hops(&dir.join("latency"))?
         .into_iter()
         .map(|(hop, h)| (hop, h.histogram().max() as f64 / 1000.0))
         .fold((String::new(), 0.0), |a, b| if b.1 > a.1 { b } else { a });
-    let max_rss_kib = PROCESSES
-        .iter()
-        .map(|p| {
-            let kib = std::fs::read_to_string(dir.join("stats").join(format!("{p}.json")))
-                .ok()
-                .and_then(|t| serde_json::from_str::<Value>(&t).ok())
-                .and_then(|v| v["max_rss_kib"].as_u64());
-            (p.to_string(), kib)
-        })
-        .collect();
     Ok(ScaleResult {
         spec: *spec,
-        complete: summary["complete"].as_bool().unwrap_or(false),
-        lost: summary["samples"]["lost"].as_u64().unwrap_or(0)
-            + summary["samples"]["nav_missing"].as_u64().unwrap_or(0),
+        complete: summary.complete,
+        lost: summary.samples.lost + summary.samples.nav_missing,
         launch_wall_s,
         publish_wall_s,
         worst_hop,
-        max_rss_kib,
+        max_rss_kib: max_rss_kib(&dir),
         record_bytes: dir_bytes(&dir.join("records")),
+        outcome,
         dir,
     })
 }
 
-/// The whole benchmark's JSON: the machine, every run, and the flat-cost ratio (largest run's ns per sample
+/// The whole benchmark's report: the machine, every run, and the flat-cost ratio (largest run's ns per sample
 /// over the 864 000-sample run's, when both ran).
-pub fn report(machine: Value, results: &[ScaleResult]) -> Value {
+pub fn report(machine: Machine, results: &[ScaleResult]) -> ScaleReport {
     let per = |samples: u64| results.iter().find(|r| r.spec.samples() == samples).map(ScaleResult::ns_per_sample);
     let largest = results.iter().max_by_key(|r| r.spec.samples());
-    let flat = match (per(864_000), largest) {
-        (Some(base), Some(big)) if big.spec.samples() > 864_000 && base > 0.0 => json!({
-            "of": big.spec.samples(), "over": 864_000, "ratio": round3(big.ns_per_sample() / base),
-            "within_20_pct": (big.ns_per_sample() / base - 1.0).abs() <= 0.2,
+    let cost_per_sample_ratio = match (per(864_000), largest) {
+        (Some(base), Some(big)) if big.spec.samples() > 864_000 && base > 0.0 => Some(CostRatio {
+            of: big.spec.samples(),
+            over: 864_000,
+            ratio: round3(big.ns_per_sample() / base),
+            within_20_pct: (big.ns_per_sample() / base - 1.0).abs() <= 0.2,
         }),
-        _ => Value::Null,
+        _ => None,
     };
-    json!({ "machine": machine, "runs": results.iter().map(ScaleResult::to_json).collect::<Vec<_>>(), "cost_per_sample_ratio": flat })
+    ScaleReport { machine, runs: results.iter().map(ScaleResult::to_run).collect(), cost_per_sample_ratio }
 }
 
 #[cfg(test)]
@@ -213,5 +300,36 @@ mod tests {
         let doc: toml::Table = short.parse().unwrap();
         assert!(doc["fault"].as_array().unwrap().is_empty());
         assert_eq!(doc["run"]["cycle_s"].as_float(), Some(1800.0));
+    }
+
+    /// One run as the benchmark wrote it before it judged the loop.
+    const OLD_RUN: &str = r#"{"rate_hz": 1.0, "samples": 86400, "complete": true, "lost": 0, "launch_wall_s": 0.818,
+        "publish_wall_s": 0.448, "samples_per_s": 192857.0, "ns_per_sample": 5185.185,
+        "worst_hop": {"hop": "raw_to_nav", "max_us": 14221.311}, "max_rss_mib": {"recorder": 30.3, "estimator": null},
+        "record_bytes": 13084321, "record_bytes_per_sample": 151.439, "run_dir": "runs/1hz-86400"}"#;
+
+    /// A file written before the loop was judged still reads (its runs without a verdict); a new run writes its
+    /// verdict beside the other keys and reads back the same.
+    #[test]
+    fn scale_json_reads_with_and_without_the_loop_verdict() {
+        let old: ScaleRun = serde_json::from_str(OLD_RUN).unwrap();
+        assert_eq!((old.samples, old.closed_loop.as_ref()), (86_400, None));
+        assert_eq!(old.max_rss_mib["estimator"], None);
+        let outcome = LoopOutcome {
+            loop_closed: false,
+            compensated_rms_m: 229.797,
+            uncompensated_rms_m: 17804.328,
+            switches: vec![SwitchAt { cycle: 3, direction: crate::loop_check::Direction::FullToReduced }],
+            cycles_without_solution: 2,
+            problems: vec!["2 of 24 cycles without a solution: [5, 6]".into()],
+        };
+        let new = ScaleRun { closed_loop: Some(outcome), ..old };
+        let text = serde_json::to_string(&new).unwrap();
+        assert!(text.contains(r#""loop_closed":false,"compensated_rms_m":229.797"#), "{text}");
+        assert!(text.contains(r#""switches":[{"cycle":3,"direction":"full_to_reduced"}]"#), "{text}");
+        assert_eq!(serde_json::from_str::<ScaleRun>(&text).unwrap(), new);
+        let machine = Machine::read();
+        let report = ScaleReport { machine, runs: vec![new], cost_per_sample_ratio: None };
+        assert_eq!(report.open_loops().count(), 1);
     }
 }

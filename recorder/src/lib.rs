@@ -15,7 +15,8 @@
 //! - [`decimate`]: [`Decimation`], per column of the time axis the extremes of each series the position picture
 //!   draws; saved as `records/decimation.json`.
 //! - [`sink`]: the recorder's output side, the [`Sink`] trait, [`RecordSink`] (when and where the records are written: the
-//!   nav record by `[record]`: all / every N-th / none, Arrow or CSV; the raw record; `cycles.csv`, `modes.csv`),
+//!   nav record by `[record]`: all / every N-th / none, Arrow or CSV; the raw record; `cycles.csv`,
+//!   `estimates.jsonl`, `modes.csv`),
 //!   the per-cycle CSV columns and line formats. The per-sample record formats themselves (the nav and raw
 //!   records' Arrow files, `nav.csv`, their writers, repair and the typed reader `records::read_nav`) are crate
 //!   `records`.
@@ -38,6 +39,7 @@
 //!   or DIR/records/nav.csv   the same as CSV ([record] format = "csv")                            (written)
 //! DIR/records/raw-NNN.arrow  one row per raw sample, every field ([record] raw = "all"), per start (written)
 //! DIR/records/cycles.csv     one row per distinct estimate                                       (written)
+//! DIR/records/estimates.jsonl  the same estimates in full, covariances included                  (written)
 //! DIR/records/modes.csv      one row per mode command                                            (written)
 //! DIR/records/decimation.json  the position picture's data (≈ 0.57 MB)                           (written)
 //! DIR/records/decisions.jsonl, sprt.csv                                                          (read; the supervisor's)

@@ -1,10 +1,11 @@
 //! The records of a run under `DIR/records/`: the per-sample nav record (Arrow IPC files `nav-NNN.arrow`, see
 //! [`records::arrow_nav`], or `nav.csv`, [`records::nav_csv`]; all samples, every N-th or none, by the scenario's
-//! `[record]` table), the raw record ([`records::arrow_raw`], `raw = "all"`), `cycles.csv` (one row per distinct estimate) and `modes.csv` (one row per mode command), each CSV
-//! with a header line.
+//! `[record]` table), the raw record ([`records::arrow_raw`], `raw = "all"`), `cycles.csv` (one row per distinct
+//! estimate) and `modes.csv` (one row per mode command), each CSV with a header line, and `estimates.jsonl`
+//! (the same estimates in full, covariances included: [`records::estimate`]).
 //!
-//! `cycles.csv` gets a row per distinct estimate: an estimate received again unchanged (the service history after
-//! a restart) is not written twice; a changed one for the same cycle (a re-run cycle) is.
+//! `cycles.csv` and `estimates.jsonl` get a line per distinct estimate: an estimate received again unchanged (the
+//! service history after a restart) is not written twice; a changed one for the same cycle (a re-run cycle) is.
 //!
 //! CSV numbers are written in Rust's shortest round-trip form, SI units as in the column names; a value that does
 //! not exist (an inactive parameter) is an empty field. [`Sink`] is what the
@@ -19,6 +20,7 @@ use protocol::payloads::{Estimate, ModeCommand, PARAM_COUNT, RawSample};
 use scenario::{NavSelection, RawSelection, Record, RecordFormat};
 
 use records::NavRow;
+use records::estimate::{ESTIMATES_JSONL, EstimateRecord};
 use records::arrow_nav::{self, ArrowNavWriter};
 use records::arrow_raw::{self, ArrowRawWriter};
 use records::nav_csv::{NAV_CSV, nav_header, write_nav_line};
@@ -180,37 +182,39 @@ impl Sink for NullSink {
     }
 }
 
-/// One buffered CSV file.
-struct CsvFile {
+/// One buffered file of lines: a CSV file (with its header line) or a JSON-lines file (`header` `None`).
+struct LineFile {
     path: PathBuf,
     out: BufWriter<File>,
 }
 
-impl CsvFile {
-    fn create(path: PathBuf, header: &str) -> Result<CsvFile, RecorderError> {
+impl LineFile {
+    fn create(path: PathBuf, header: Option<&str>) -> Result<LineFile, RecorderError> {
         let file = File::create(&path).map_err(RecorderError::io(&path))?;
-        let mut csv = CsvFile { path, out: BufWriter::with_capacity(1 << 16, file) };
-        csv.line(header)?;
+        let mut csv = LineFile { path, out: BufWriter::with_capacity(1 << 16, file) };
+        if let Some(header) = header {
+            csv.line(header)?;
+        }
         Ok(csv)
     }
 
     /// Opens `path` to append to it: a torn last line (the writer was killed mid-line) is cut off first; a file
-    /// that is absent, empty or has another header is started anew with `header`.
-    fn append(path: PathBuf, header: &str) -> Result<CsvFile, RecorderError> {
+    /// that is absent, or (with a header) empty or with another header, is started anew.
+    fn append(path: PathBuf, header: Option<&str>) -> Result<LineFile, RecorderError> {
         let text = match std::fs::read_to_string(&path) {
             Ok(text) => text,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return CsvFile::create(path, header),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return LineFile::create(path, header),
             Err(e) => return Err(RecorderError::io(path)(e)),
         };
-        if text.lines().next() != Some(header) {
-            return CsvFile::create(path, header);
+        if header.is_some_and(|header| text.lines().next() != Some(header)) {
+            return LineFile::create(path, header);
         }
         let keep = text.rfind('\n').map_or(0, |i| i + 1);
         let file = std::fs::OpenOptions::new().write(true).open(&path).map_err(RecorderError::io(&path))?;
         file.set_len(keep as u64).map_err(RecorderError::io(&path))?;
         drop(file);
         let file = std::fs::OpenOptions::new().append(true).open(&path).map_err(RecorderError::io(&path))?;
-        Ok(CsvFile { path, out: BufWriter::with_capacity(1 << 16, file) })
+        Ok(LineFile { path, out: BufWriter::with_capacity(1 << 16, file) })
     }
 
     fn line(&mut self, line: &str) -> Result<(), RecorderError> {
@@ -224,19 +228,21 @@ impl CsvFile {
 
 /// Where the nav rows go.
 enum NavOut {
-    Csv { file: CsvFile, line: String },
+    Csv { file: LineFile, line: String },
     Arrow(Box<ArrowNavWriter<BufWriter<File>>>),
     None,
 }
 
-/// Writes the nav record, `cycles.csv` and `modes.csv` in a records directory (see the module docs).
+/// Writes the nav record, `cycles.csv`, `estimates.jsonl` and `modes.csv` in a records directory (see the
+/// module docs).
 pub struct RecordSink {
     selection: NavSelection,
     nav: NavOut,
     /// The raw record (`[record] raw = "all"`).
     raw: Option<Box<ArrowRawWriter<BufWriter<File>>>>,
-    cycles: CsvFile,
-    modes: CsvFile,
+    cycles: LineFile,
+    estimates: LineFile,
+    modes: LineFile,
     nav_rows: u64,
 }
 
@@ -261,7 +267,7 @@ impl RecordSink {
         let nav = match (record.nav, record.format) {
             (NavSelection::None, _) => NavOut::None,
             (_, RecordFormat::Csv) => NavOut::Csv {
-                file: CsvFile::create(dir.join(NAV_CSV), &nav_header())?,
+                file: LineFile::create(dir.join(NAV_CSV), Some(&nav_header()))?,
                 line: String::with_capacity(512),
             },
             (_, RecordFormat::Arrow) => {
@@ -276,8 +282,9 @@ impl RecordSink {
             selection: record.nav,
             nav,
             raw,
-            cycles: CsvFile::create(dir.join(CYCLES_CSV), &cycles_header())?,
-            modes: CsvFile::create(dir.join(MODES_CSV), &modes_header())?,
+            cycles: LineFile::create(dir.join(CYCLES_CSV), Some(&cycles_header()))?,
+            estimates: LineFile::create(dir.join(ESTIMATES_JSONL), None)?,
+            modes: LineFile::create(dir.join(MODES_CSV), Some(&modes_header()))?,
             nav_rows: 0,
         })
     }
@@ -291,7 +298,7 @@ impl RecordSink {
         let nav = match (record.nav, record.format) {
             (NavSelection::None, _) => NavOut::None,
             (_, RecordFormat::Csv) => NavOut::Csv {
-                file: CsvFile::append(dir.join(NAV_CSV), &nav_header())?,
+                file: LineFile::append(dir.join(NAV_CSV), Some(&nav_header()))?,
                 line: String::with_capacity(512),
             },
             (_, RecordFormat::Arrow) => {
@@ -310,8 +317,9 @@ impl RecordSink {
             selection: record.nav,
             nav,
             raw,
-            cycles: CsvFile::append(dir.join(CYCLES_CSV), &cycles_header())?,
-            modes: CsvFile::append(dir.join(MODES_CSV), &modes_header())?,
+            cycles: LineFile::append(dir.join(CYCLES_CSV), Some(&cycles_header()))?,
+            estimates: LineFile::append(dir.join(ESTIMATES_JSONL), None)?,
+            modes: LineFile::append(dir.join(MODES_CSV), Some(&modes_header()))?,
             nav_rows: 0,
         })
     }
@@ -366,7 +374,8 @@ impl Sink for RecordSink {
     }
 
     fn cycle(&mut self, estimate: &Estimate) -> Result<(), RecorderError> {
-        self.cycles.line(&cycle_line(estimate))
+        self.cycles.line(&cycle_line(estimate))?;
+        self.estimates.line(&EstimateRecord::of(estimate).to_line())
     }
 
     fn mode(&mut self, command: &ModeCommand) -> Result<(), RecorderError> {
@@ -390,6 +399,7 @@ impl Sink for RecordSink {
             w.flush()?;
         }
         self.cycles.flush()?;
+        self.estimates.flush()?;
         self.modes.flush()
     }
 

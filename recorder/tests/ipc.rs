@@ -310,6 +310,8 @@ fn complete_run_ends_by_itself_with_a_full_summary() {
     assert!(stats["max_rss_kib"].as_u64().unwrap() > 1000, "{stats}");
     assert_eq!(stats["nav_rows_written"], 100);
     assert_eq!(fx.lines("cycles.csv").len(), 3);
+    let estimates = records::read_estimates(&fx.dir.join("records/estimates.jsonl")).unwrap();
+    assert_eq!(estimates.iter().map(|e| e.cycle).collect::<Vec<_>>(), [0, 1], "the same estimates as cycles.csv");
     assert_eq!(fx.lines("modes.csv").len(), 2);
     assert!(exists(&fx.dir, "latency/raw_to_nav.hdr"));
     assert!(exists(&fx.dir, "latency/raw_to_recorder.hdr"));
@@ -438,6 +440,7 @@ fn a_killed_recorder_continues_its_run_when_restarted(format: &str) {
         assert!(exists(&fx.dir, "records/nav-001.arrow"), "one file per recorder start");
     }
     assert_eq!(fx.lines("cycles.csv").len(), 3);
+    assert_eq!(fx.lines("estimates.jsonl").len(), 2, "the estimate delivered again by the history is not written twice");
     assert_eq!(fx.lines("modes.csv").len(), 2, "the command delivered again by the history is not written twice");
 }
 

@@ -20,11 +20,14 @@
 //! - [`nav_reader`]: the one typed reader of the nav record, whichever its format ([`read_nav`], [`nav_rows`]).
 //! - [`decision`]: `decisions.jsonl`, the supervisor's [`DecisionRecord`] per cycle (written by the supervisor,
 //!   read by the recorder's summary).
+//! - [`estimate`]: `estimates.jsonl`, every estimate as an [`EstimateRecord`] (solve status, covariances, the
+//!   compensation and its covariance; written by the recorder, read by tests and benchmarks,
+//!   [`read_estimates`]).
 //! - `fixtures` (tests, feature `fixtures`): rows with known errors for unit tests of the crates using records.
 //! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
 //!
-//! The rows are the payload types of crate `protocol` (`RawSample`, `NavSample`, `TruthSample`); nothing of
-//! its bus is used here.
+//! The rows are the payload types of crate `protocol` (`RawSample`, `NavSample`, `TruthSample`, `Estimate`);
+//! nothing of its bus is used here.
 //!
 //! # Units
 //! SI throughout, as in the column names: `_s` simulated seconds, `_m` metres, `_mps` m/s, `_rad` radians,
@@ -35,6 +38,7 @@ pub mod arrow_nav;
 pub mod arrow_raw;
 pub mod decision;
 pub mod error;
+pub mod estimate;
 #[cfg(any(test, feature = "fixtures"))]
 pub mod fixtures;
 pub mod nav_csv;
@@ -44,5 +48,6 @@ pub mod nav_row;
 pub use arrow_file::FileRead;
 pub use decision::{DECISIONS_JSONL, Decision, DecisionRecord};
 pub use error::RecordError;
+pub use estimate::{ESTIMATES_JSONL, EstimateRecord, read_estimates};
 pub use nav_reader::{NavRead, nav_rows, read_nav};
 pub use nav_row::NavRow;

@@ -100,6 +100,18 @@ impl ScenarioEdit {
         }
     }
 
+    /// Sets `[run] seed = seed` (an integer, as the format wants; the table is made when absent).
+    pub fn set_seed(&mut self, seed: u64) -> Result<&mut Self, EditError> {
+        let value = i64::try_from(seed).map_err(|_| self.not_editable(format!("seed {seed} does not fit TOML")))?;
+        match self.doc.entry("run").or_insert_with(|| toml::Value::Table(toml::Table::new())) {
+            toml::Value::Table(run) => {
+                run.insert("seed".into(), toml::Value::Integer(value));
+                Ok(self)
+            }
+            _ => Err(self.not_editable("[run] is not a table".into())),
+        }
+    }
+
     /// The number at `[run] key`, as written (an integer or a float), if there is one.
     pub fn run_value(&self, key: RunKey) -> Option<f64> {
         let value = self.doc.get("run")?.get(key.as_str())?;
@@ -170,7 +182,7 @@ mod tests {
     fn run_keys_and_faults_land_in_the_scenario() {
         let mut edit = ScenarioEdit::new(&short(), "short.toml").unwrap();
         assert_eq!(edit.run_value(RunKey::RateHz), Some(1.0));
-        edit.set_run(RunKey::RateHz, 10.0).unwrap().set_run(RunKey::Speed, 300.0).unwrap();
+        edit.set_run(RunKey::RateHz, 10.0).unwrap().set_run(RunKey::Speed, 300.0).unwrap().set_seed(7).unwrap();
         edit.push_fault(&FaultRow { param: "f1".into(), at_s: 1800.0, step: 1e-4, ramp_per_s: None, until_s: None })
             .unwrap();
         edit.push_meter_fault(&MeterFaultRow {
@@ -187,7 +199,7 @@ mod tests {
         without.retain_faults(|at_s| at_s < 3600.0);
         assert_eq!(without.finish(None, "edited.toml").unwrap().1.faults().len(), 1, "the one at 1800 s kept");
         assert!(text.starts_with("# short.toml, edited\n"));
-        assert_eq!((scenario.run().rate_hz, scenario.run().speed), (10.0, 300.0));
+        assert_eq!((scenario.run().rate_hz, scenario.run().speed, scenario.run().seed), (10.0, 300.0, 7));
         assert_eq!(scenario.sample_count(), 72_000);
         assert_eq!(scenario.faults().len(), 2, "the file's own fault and the one pushed");
         assert_eq!(scenario.meter_faults().len(), 1);

@@ -1,0 +1,103 @@
+//! The loop in one process, without IPC: sensor-sim's simulator → the estimator's runner → the supervisor's
+//! policy, in the pipeline's lockstep (the decision on cycle j governs cycle j + 1), and the compensated
+//! position error the compensator would produce. For scenarios without meter faults it gives the pipeline's
+//! numbers bit for bit (`lockstep.rs` checks the lockstep itself), in milliseconds per simulated day at 1 Hz:
+//! cheap enough to run one scenario over hundreds of seeds.
+
+use estimator::process::runner_config;
+use estimator::runner::{CycleReport, Epoch, ModeRequest, Runner};
+use model::{Mode, ParamSet};
+use records::DecisionRecord;
+use scenario::Scenario;
+use sensor_sim::simulate::SimSample;
+use supervisor::policy::{CycleResult, ParamEstimate, Policy};
+
+/// The runner and the policy, joined as the pipeline joins them.
+pub struct InProcessLoop {
+    runner: Runner,
+    policy: Policy,
+    /// The last mode command's seq.
+    seq: u64,
+}
+
+impl InProcessLoop {
+    pub fn new(scenario: &Scenario) -> anyhow::Result<InProcessLoop> {
+        let runner = Runner::new(runner_config(scenario));
+        let policy =
+            Policy::new(supervisor::process::sprt_config(scenario)?, ParamSet::REDUCED_DEFAULT, Mode::Full)?;
+        Ok(InProcessLoop { runner, policy, seq: 0 })
+    }
+
+    /// The compensation in force: what the compensator applies to the next sample.
+    pub fn compensation(&self) -> model::Compensation {
+        self.runner.compensation()
+    }
+
+    /// Feeds one sample to the runner; each cycle it closes goes to the policy, whose command is queued for
+    /// the next cycle boundary. Returns the closed cycles with the policy's decision on each (`None` for a
+    /// cycle without a solution, which the supervisor does not judge).
+    pub fn on_sample(&mut self, sample: &SimSample) -> anyhow::Result<Vec<(CycleReport, Option<DecisionRecord>)>> {
+        let epoch = Epoch {
+            seq: sample.seq,
+            t_s: sample.t_s,
+            ins: sample.ins,
+            meter: sample.meter,
+            sigma: sample.sigma,
+            present: sample.present,
+        };
+        let (reports, _) = self.runner.on_epoch(&epoch);
+        let mut out = Vec::with_capacity(reports.len());
+        for report in reports {
+            let record = match &report.solution {
+                Ok(solution) => {
+                    let estimates = report
+                        .active
+                        .iter()
+                        .map(|p| ParamEstimate {
+                            param: p,
+                            estimate: solution.estimate_of(p),
+                            sigma: report.test_covariance[p.index()][p.index()].sqrt(),
+                        })
+                        .collect();
+                    let record = self.policy.step(&CycleResult { cycle: report.cycle, mode: report.mode, estimates })?;
+                    self.seq += 1;
+                    let full = record.command == Mode::Full;
+                    self.runner.request_mode(ModeRequest {
+                        seq: self.seq,
+                        active_mask: if full { ParamSet::FULL.mask() } else { ParamSet::REDUCED_DEFAULT.mask() },
+                        forget_prior: record.forget_carried_prior,
+                    });
+                    Some(record)
+                }
+                Err(_) => None,
+            };
+            out.push((report, record));
+        }
+        Ok(out)
+    }
+}
+
+/// What one in-process run of a scenario gave.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InProcessRun {
+    /// RMS over every sample of the compensated position error (true INS error − the compensation's prediction,
+    /// as `nav_error.compensated.position_rms_m` of a pipeline run) \[m\].
+    pub compensated_rms_m: f64,
+    /// The mode of each cycle.
+    pub modes: Vec<Mode>,
+}
+
+/// Runs `scenario` through the in-process loop.
+pub fn run_loop(scenario: &Scenario) -> anyhow::Result<InProcessRun> {
+    let mut lp = InProcessLoop::new(scenario)?;
+    let (mut sum_sq, mut n) = (0.0, 0u64);
+    let mut modes = Vec::new();
+    for sample in sensor_sim::Simulator::new(scenario) {
+        let predicted = lp.compensation().predicted_error(sample.t_s).position_m;
+        let error = sample.truth_error.position_m - predicted;
+        sum_sq += error * error;
+        n += 1;
+        modes.extend(lp.on_sample(&sample)?.into_iter().map(|(report, _)| report.mode));
+    }
+    Ok(InProcessRun { compensated_rms_m: (sum_sq / n.max(1) as f64).sqrt(), modes })
+}
