@@ -14,6 +14,7 @@
 //! | [`machine`] | what the benchmark ran on, and the commit it measured |
 //! | [`scale`] | the scale benchmark: the reference day from 86 400 to 8.64 M samples, `scale.json` |
 //! | [`tables`] | `docs/performance.md` generated from `scale.json`, `scale-1khz.json` and `latency.json` |
+//! | [`loop_check`] | whether a run closed the loop (solutions, compensation, switches against the 1 Hz run), for the scale benchmark and the tests |
 //! | `bin/selforg-pingpong` | one limit measurement (`ping`), and the echo role (`pong`) it spawns |
 //! | `bin/selforg-bench` | the whole benchmark |
 //! | `bin/selforg-scale` | the scale benchmark (`bench/scale.sh`) |
@@ -85,6 +86,7 @@
 //! targets            [{target, setting, measured, bound, met}]
 //! ```
 
+pub mod loop_check;
 pub mod machine;
 pub mod pingpong;
 pub mod pipeline;

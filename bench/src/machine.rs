@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 /// The machine of a run: the header block of `bench/latency.json` and `bench/scale.json`, written by the
 /// benchmarks and read back by [`crate::tables`].
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Machine {
     /// `git rev-parse --short HEAD` of the source tree the benchmark was built from, or "unknown" (no git,
     /// not a checkout). `None` in a file written before the benchmarks recorded it.

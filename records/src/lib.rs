@@ -22,13 +22,16 @@
 //!   read by the recorder's summary).
 //! - [`loop_warnings`]: `loop_warnings` and `prior_resets` of `summary.json` ([`LoopWarnings`], [`PriorResets`]):
 //!   whether the estimation loop closed (written by the recorder, read by the launcher).
+//! - [`estimate`]: `estimates.jsonl`, every estimate as an [`EstimateRecord`] (solve status, covariances, the
+//!   compensation and its covariance; written by the recorder, read by tests and benchmarks,
+//!   [`read_estimates`]).
 //! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
 //!
 //! The unit tests here and in the crates using records share their rows with known errors through crate
 //! `records-fixtures` (`records/fixtures/`, a dev-dependency only).
 //!
-//! The rows are the payload types of crate `protocol` (`RawSample`, `NavSample`, `TruthSample`); nothing of
-//! its bus is used here.
+//! The rows are the payload types of crate `protocol` (`RawSample`, `NavSample`, `TruthSample`, `Estimate`);
+//! nothing of its bus is used here.
 //!
 //! # Units
 //! SI throughout, as in the column names: `_s` simulated seconds, `_m` metres, `_mps` m/s, `_rad` radians,
@@ -39,6 +42,7 @@ pub mod arrow_nav;
 pub mod arrow_raw;
 pub mod decision;
 pub mod error;
+pub mod estimate;
 pub mod loop_warnings;
 pub mod nav_csv;
 pub mod nav_reader;
@@ -47,6 +51,7 @@ pub mod nav_row;
 pub use arrow_file::FileRead;
 pub use decision::{DECISIONS_JSONL, Decision, DecisionRecord};
 pub use error::RecordError;
+pub use estimate::{ESTIMATES_JSONL, EstimateRecord, read_estimates};
 pub use loop_warnings::{LoopWarning, LoopWarnings, Occurrence, PriorResets, read_loop_warnings};
 pub use nav_reader::{NavRead, nav_rows, read_nav};
 pub use nav_row::NavRow;

@@ -1,4 +1,5 @@
-//! The benchmark runs end to end on a tiny setting and writes a well-formed `latency.json` and a picture.
+//! The latency benchmark (`selforg-bench`, crate `bench`) runs end to end on a tiny setting and writes a
+//! well-formed `latency.json` and a picture.
 //!
 //! This is not a benchmark and asserts nothing about time: a few hundred samples per run, every number only
 //! checked for presence and type. It builds the pipeline's binaries of its own profile first, as the
