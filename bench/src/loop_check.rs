@@ -168,7 +168,8 @@ pub fn judge(summary: &SummaryView, estimates: Option<&[EstimateRecord]>, expect
     let (compensated, uncompensated) = summary
         .nav_error
         .map_or((f64::NAN, f64::NAN), |n| (n.compensated.position_rms_m, n.uncompensated.position_rms_m));
-    let compensates = compensated.is_finite() && uncompensated.is_finite() && compensated * MIN_RMS_RATIO <= uncompensated;
+    let compensates =
+        compensated.is_finite() && uncompensated.is_finite() && compensated * MIN_RMS_RATIO <= uncompensated;
     if !compensates {
         problems.push(format!(
             "compensated position RMS {compensated:.2} m is not {MIN_RMS_RATIO} times below the uncompensated \
@@ -193,8 +194,12 @@ pub fn judge(summary: &SummaryView, estimates: Option<&[EstimateRecord]>, expect
 /// The cycles 0..count that are missing from the summary, have a σ that is not finite there, or whose estimate
 /// record has no solution.
 pub fn cycles_without_solution(summary: &SummaryView, estimates: Option<&[EstimateRecord]>, count: u64) -> Vec<u64> {
-    let solved_in_summary: BTreeSet<u64> =
-        summary.cycles.iter().filter(|c| c.sigma.values().all(|s| s.is_some_and(f64::is_finite))).map(|c| c.index).collect();
+    let solved_in_summary: BTreeSet<u64> = summary
+        .cycles
+        .iter()
+        .filter(|c| c.sigma.values().all(|s| s.is_some_and(f64::is_finite)))
+        .map(|c| c.index)
+        .collect();
     let unsolved_records: BTreeSet<u64> =
         estimates.unwrap_or_default().iter().filter(|e| !e.solved()).map(|e| e.cycle).collect();
     (0..count).filter(|c| !solved_in_summary.contains(c) || unsolved_records.contains(c)).collect()
@@ -206,7 +211,9 @@ fn undetected_faults(summary: &SummaryView, switches: &[SwitchAt], fault_cycles:
         .iter()
         .filter(|&&f| summary.cycles.iter().any(|c| c.index == f && c.mode == Mode::Reduced))
         .filter(|&&f| !switches.iter().any(|s| s.direction == Direction::ReducedToFull && s.cycle > f))
-        .map(|f| format!("the fault in cycle {f} (a reduced cycle) is never declared: no reduced → full switch after it"))
+        .map(|f| {
+            format!("the fault in cycle {f} (a reduced cycle) is never declared: no reduced → full switch after it")
+        })
         .collect()
 }
 
@@ -227,7 +234,8 @@ pub fn switch_problems(switches: &[SwitchAt], reference: &[SwitchAt], fault_cycl
                 let fault = fault_cycles.get(detections).copied();
                 detections += 1;
                 if s.cycle > r.cycle {
-                    problems.push(format!("reduced → full in cycle {}, later than at 1 Hz (cycle {})", s.cycle, r.cycle));
+                    problems
+                        .push(format!("reduced → full in cycle {}, later than at 1 Hz (cycle {})", s.cycle, r.cycle));
                 }
                 if let Some(f) = fault.filter(|&f| s.cycle <= f) {
                     problems.push(format!("reduced → full in cycle {}, before the fault of cycle {f} acted", s.cycle));
@@ -310,7 +318,8 @@ mod tests {
         assert_eq!(missing.cycles_without_solution, 1);
         let uncompensated = judge(&summary(Some(0.1), (1000.0, 900.0)), None, &expect);
         assert!(uncompensated.problems[0].contains("not 10 times below"), "{:?}", uncompensated.problems);
-        let undetected = judge(&summary(Some(0.1), (1000.0, 30.0)), None, &LoopExpectation { fault_cycles: &[2], ..expect });
+        let undetected =
+            judge(&summary(Some(0.1), (1000.0, 30.0)), None, &LoopExpectation { fault_cycles: &[2], ..expect });
         assert!(undetected.loop_closed, "a fault in a full cycle needs no declaration");
         let mut no_switch = summary(Some(0.1), (1000.0, 30.0));
         no_switch.switches.pop();

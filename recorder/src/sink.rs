@@ -20,9 +20,9 @@ use protocol::payloads::{Estimate, ModeCommand, PARAM_COUNT, RawSample};
 use scenario::{NavSelection, RawSelection, Record, RecordFormat};
 
 use records::NavRow;
-use records::estimate::{ESTIMATES_JSONL, EstimateRecord};
 use records::arrow_nav::{self, ArrowNavWriter};
 use records::arrow_raw::{self, ArrowRawWriter};
+use records::estimate::{ESTIMATES_JSONL, EstimateRecord};
 use records::nav_csv::{NAV_CSV, nav_header, write_nav_line};
 
 use crate::decimate::DECIMATION_JSON;

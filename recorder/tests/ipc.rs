@@ -440,7 +440,11 @@ fn a_killed_recorder_continues_its_run_when_restarted(format: &str) {
         assert!(exists(&fx.dir, "records/nav-001.arrow"), "one file per recorder start");
     }
     assert_eq!(fx.lines("cycles.csv").len(), 3);
-    assert_eq!(fx.lines("estimates.jsonl").len(), 2, "the estimate delivered again by the history is not written twice");
+    assert_eq!(
+        fx.lines("estimates.jsonl").len(),
+        2,
+        "the estimate delivered again by the history is not written twice"
+    );
     assert_eq!(fx.lines("modes.csv").len(), 2, "the command delivered again by the history is not written twice");
 }
 

@@ -23,8 +23,7 @@ pub struct InProcessLoop {
 impl InProcessLoop {
     pub fn new(scenario: &Scenario) -> anyhow::Result<InProcessLoop> {
         let runner = Runner::new(runner_config(scenario));
-        let policy =
-            Policy::new(supervisor::process::sprt_config(scenario)?, ParamSet::REDUCED_DEFAULT, Mode::Full)?;
+        let policy = Policy::new(supervisor::process::sprt_config(scenario)?, ParamSet::REDUCED_DEFAULT, Mode::Full)?;
         Ok(InProcessLoop { runner, policy, seq: 0 })
     }
 
@@ -59,7 +58,8 @@ impl InProcessLoop {
                             sigma: report.test_covariance[p.index()][p.index()].sqrt(),
                         })
                         .collect();
-                    let record = self.policy.step(&CycleResult { cycle: report.cycle, mode: report.mode, estimates })?;
+                    let record =
+                        self.policy.step(&CycleResult { cycle: report.cycle, mode: report.mode, estimates })?;
                     self.seq += 1;
                     let full = record.command == Mode::Full;
                     self.runner.request_mode(ModeRequest {

@@ -22,7 +22,7 @@ fn tiny_benchmark_writes_well_formed_json_and_svg() {
     let svg_path = dir.join("latency.svg");
 
     let mut cmd = Command::new(bins.join("selforg-bench"));
-    cmd.arg("--root").arg(root()).arg("--bin-dir").arg(&bins);
+    cmd.arg("--root").arg(root()).arg("--bin-dir").arg(bins);
     cmd.arg("--work").arg(dir.join("work")).arg("--json").arg(&json_path).arg("--svg").arg(&svg_path);
     cmd.args(["--rates-hz", "1000", "--samples", "300", "--min-samples", "300", "--afap-samples", "400"]);
     let pinned = std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2;

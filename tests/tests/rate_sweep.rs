@@ -97,13 +97,8 @@ fn the_judged_functionals_are_what_the_data_determine() {
 /// integrated with sensor-sim's own integrator.
 fn truth_at(scenario: &Scenario, t1_s: f64) -> [f64; PARAM_COUNT] {
     let mut truth = scenario.true_params_at(t1_s - 1e-9 * t1_s.max(1.0));
-    let state = sensor_sim::integrate::propagate(
-        scenario,
-        &scenario.breakpoints_s(),
-        &scenario.initial_state(),
-        0.0,
-        t1_s,
-    );
+    let state =
+        sensor_sim::integrate::propagate(scenario, &scenario.breakpoints_s(), &scenario.initial_state(), 0.0, t1_s);
     truth[2] = state.velocity_mps;
     truth[3] = state.tilt_rad;
     truth[4] = state.position_m;
@@ -130,9 +125,8 @@ fn z_values(scenario: &Scenario, estimates: &[EstimateRecord]) -> (Vec<CycleZ>, 
     let faults: Vec<f64> = scenario.faults().iter().map(|f| f.at_s).collect();
     let (mut judged, mut left_out) = (Vec::new(), Vec::new());
     for e in estimates {
-        let relearned = |at_s: f64| {
-            estimates.iter().any(|k| k.cycle <= e.cycle && k.mode == Some(Mode::Full) && k.t0_s >= at_s)
-        };
+        let relearned =
+            |at_s: f64| estimates.iter().any(|k| k.cycle <= e.cycle && k.mode == Some(Mode::Full) && k.t0_s >= at_s);
         if faults.iter().any(|&at_s| at_s < e.t1_s && !relearned(at_s)) {
             left_out.push(e.cycle);
             continue;
@@ -296,7 +290,8 @@ fn table(runs: &[RateRun]) -> String {
     for r in runs {
         let zs: Vec<f64> = r.judged.iter().flat_map(|c| c.functional).collect();
         let mean_z2 = zs.iter().map(|z| z * z).sum::<f64>() / zs.len().max(1) as f64;
-        let max_z = r.judged.iter().flat_map(|c| c.functional.iter().chain(&c.param)).fold(0.0_f64, |m, z| m.max(z.abs()));
+        let max_z =
+            r.judged.iter().flat_map(|c| c.functional.iter().chain(&c.param)).fold(0.0_f64, |m, z| m.max(z.abs()));
         let mean_chi2 = r.judged.iter().map(|c| c.chi2 / 6.0).sum::<f64>() / r.judged.len().max(1) as f64;
         let switches: Vec<String> = r
             .outcome
@@ -332,7 +327,10 @@ fn reference_problems(first: &RateRun, fault_cycle: u64) -> Vec<String> {
     if purpose {
         Vec::new()
     } else {
-        vec![format!("the 1 Hz run does not show the scenario's loop (full → reduced, step declared in cycle {}, back to reduced): {s:?}", fault_cycle + 1)]
+        vec![format!(
+            "the 1 Hz run does not show the scenario's loop (full → reduced, step declared in cycle {}, back to reduced): {s:?}",
+            fault_cycle + 1
+        )]
     }
 }
 
