@@ -1,5 +1,5 @@
 //! Per-measurement update cost and per-cycle solve (with the rank analysis), full and reduced sets.
-//! Targets (DEVELOPERS' issue 2): update ≤ 50 ns per measurement, full solve with rank analysis ≤ 20 µs.
+//! Targets: update ≤ 50 ns per measurement, full solve with rank analysis ≤ 20 µs.
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use estimator::{Accumulator, Consider, Measurement, Prior, solve, solve_with_consider};

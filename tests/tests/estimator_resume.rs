@@ -1,4 +1,4 @@
-//! A killed estimator loses no sample of its open cycle (issue 12, item 4b): SIGKILL of the estimator
+//! A killed estimator loses no sample of its open cycle: SIGKILL of the estimator
 //! mid-cycle, twice in one cycle, right after a cycle end, and in an as-fast run leaves every cycle's estimate,
 //! σ, compensation, mode and meter decisions exactly those of the same run without the kill, and the
 //! estimator's stats count every raw sample once and none lost.

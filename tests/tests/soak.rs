@@ -7,14 +7,15 @@
 //! without a wake-up (`tick_found_data` 0 in every `stats/NAME.json`); every latency histogram counts
 //! exactly what crossed its hop (samples, estimates, commands) once the processes have stopped; the
 //! histograms the recorder's summary can rely on (those saved before the run's last sample or estimate)
-//! count the same in `summary.json`; each process's peak memory stays ≤ 100 MB.
+//! count the same in `summary.json`; each process's peak memory stays ≤ 100 MB; and the loop closed (every
+//! cycle solved, no loop warning): fast and lossless is not enough.
 
 use std::time::Duration;
 use tests::*;
 
 const CAP: Duration = Duration::from_secs(300);
 
-/// Peak resident memory allowed to any process [KiB] (issue 10: ≤ 100 MB at any run length).
+/// Peak resident memory allowed to any process [KiB] (≤ 100 MB at any run length).
 const MAX_RSS_KIB: u64 = 100 * 1024;
 
 const PROCESSES: [&str; 5] = ["sensor-sim", "estimator", "compensator", "supervisor", "recorder"];
@@ -53,6 +54,7 @@ fn millions_of_samples_without_a_lost_wake_up_in_bounded_memory() {
     assert_eq!(s["samples"]["nav"].as_u64(), Some(samples));
     assert_eq!(s["samples"]["lost"].as_u64(), Some(0));
     assert_eq!(s["cycles"].as_array().unwrap().len() as u64, cycles);
+    run.assert_loop_closed(cycles);
 
     for name in PROCESSES {
         let path = run.dir.join("stats").join(format!("{name}.json"));
