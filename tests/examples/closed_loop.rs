@@ -6,8 +6,8 @@
 //!     cargo run --release -p tests --example closed_loop -- scenarios/default.toml
 
 use model::Param;
+use montecarlo::InProcessLoop;
 use sensor_sim::Simulator;
-use tests::in_process::InProcessLoop;
 
 fn main() -> anyhow::Result<()> {
     let path = std::env::args().nth(1).unwrap_or_else(|| "scenarios/default.toml".into());

@@ -3,9 +3,6 @@
 //!
 //! Every test gets its own iceoryx2 prefix (pid + counter + test name) and its own temporary run directory,
 //! so tests run in parallel; [`Run`] checks on drop that nothing is left in /dev/shm for its prefix.
-//! [`in_process`] runs the same loop without processes (a scenario over many seeds in seconds).
-
-pub mod in_process;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

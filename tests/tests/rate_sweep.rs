@@ -216,7 +216,7 @@ fn reference_rms_1hz(text: &str) -> (f64, f64) {
             let mut edit = scenario::ScenarioEdit::new(text, "rate_sweep.toml").unwrap();
             edit.set_seed(seed).unwrap();
             let (_, scenario) = edit.finish(None, "rate_sweep.toml, seed changed").unwrap();
-            in_process::run_loop(&scenario).unwrap().compensated_rms_m
+            montecarlo::run_loop(&scenario).unwrap().compensated_rms_m
         })
         .collect();
     let n = values.len() as f64;
@@ -339,7 +339,7 @@ fn the_loop_closes_the_same_way_at_every_rate() {
     let text = std::fs::read_to_string(scenario("rate_sweep.toml")).unwrap();
     let scenario_1hz = Scenario::from_str(&with_run(&text, "rate_sweep.toml", &[(RunKey::RateHz, 1.0)]), "x").unwrap();
     let fault_cycle = loop_check::fault_cycles(&scenario_1hz)[0];
-    let own_seed = in_process::run_loop(&scenario_1hz).unwrap();
+    let own_seed = montecarlo::run_loop(&scenario_1hz).unwrap();
     let reference_rms = reference_rms_1hz(&text);
     let mut runs: Vec<RateRun> = Vec::new();
     for rate_hz in RATES_HZ {

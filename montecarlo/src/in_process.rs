@@ -1,8 +1,9 @@
 //! The loop in one process, without IPC: sensor-sim's simulator → the estimator's runner → the supervisor's
 //! policy, in the pipeline's lockstep (the decision on cycle j governs cycle j + 1), and the compensated
-//! position error the compensator would produce. For scenarios without meter faults it gives the pipeline's
-//! numbers bit for bit (`lockstep.rs` checks the lockstep itself), in milliseconds per simulated day at 1 Hz:
-//! cheap enough to run one scenario over hundreds of seeds.
+//! position error the compensator would produce. It gives the pipeline's numbers (modes, estimates, covariances,
+//! compensations, switches, meter events) to 1e-12 relative, meter faults included (`tests/tests/montecarlo.rs`
+//! compares it with `./launch.sh` runs; `lockstep.rs` checks the lockstep itself), in about 0.1 s of CPU per
+//! simulated day at 1 Hz: cheap enough to run one scenario over thousands of seeds.
 
 use estimator::process::runner_config;
 use estimator::runner::{CycleReport, Epoch, ModeRequest, Runner};
@@ -58,8 +59,11 @@ impl InProcessLoop {
                             sigma: report.test_covariance[p.index()][p.index()].sqrt(),
                         })
                         .collect();
-                    let record =
-                        self.policy.step(&CycleResult { cycle: report.cycle, mode: report.mode, estimates })?;
+                    // As the supervisor: parameters the meters in use cannot determine are not tested.
+                    let not_estimable =
+                        if report.meters_degraded() { ParamSet::FULL } else { report.reformed_dropped() };
+                    let result = CycleResult { cycle: report.cycle, mode: report.mode, estimates };
+                    let record = self.policy.step_reformed(&result, not_estimable)?;
                     self.seq += 1;
                     let full = record.command == Mode::Full;
                     self.runner.request_mode(ModeRequest {
@@ -83,21 +87,32 @@ pub struct InProcessRun {
     /// RMS over every sample of the compensated position error (true INS error − the compensation's prediction,
     /// as `nav_error.compensated.position_rms_m` of a pipeline run) \[m\].
     pub compensated_rms_m: f64,
+    /// RMS over every sample of the true INS position error \[m\].
+    pub uncompensated_rms_m: f64,
+    /// Every closed cycle with the policy's decision on it (`None` without a solution).
+    pub cycles: Vec<(CycleReport, Option<DecisionRecord>)>,
+}
+
+impl InProcessRun {
     /// The mode of each cycle.
-    pub modes: Vec<Mode>,
+    pub fn modes(&self) -> Vec<Mode> {
+        self.cycles.iter().map(|(report, _)| report.mode).collect()
+    }
 }
 
 /// Runs `scenario` through the in-process loop.
 pub fn run_loop(scenario: &Scenario) -> anyhow::Result<InProcessRun> {
     let mut lp = InProcessLoop::new(scenario)?;
-    let (mut sum_sq, mut n) = (0.0, 0u64);
-    let mut modes = Vec::new();
+    let (mut compensated_sq, mut uncompensated_sq, mut n) = (0.0, 0.0, 0u64);
+    let mut cycles = Vec::new();
     for sample in sensor_sim::Simulator::new(scenario) {
         let predicted = lp.compensation().predicted_error(sample.t_s).position_m;
         let error = sample.truth_error.position_m - predicted;
-        sum_sq += error * error;
+        compensated_sq += error * error;
+        uncompensated_sq += sample.truth_error.position_m * sample.truth_error.position_m;
         n += 1;
-        modes.extend(lp.on_sample(&sample)?.into_iter().map(|(report, _)| report.mode));
+        cycles.extend(lp.on_sample(&sample)?);
     }
-    Ok(InProcessRun { compensated_rms_m: (sum_sq / n.max(1) as f64).sqrt(), modes })
+    let rms = |sum_sq: f64| (sum_sq / n.max(1) as f64).sqrt();
+    Ok(InProcessRun { compensated_rms_m: rms(compensated_sq), uncompensated_rms_m: rms(uncompensated_sq), cycles })
 }

@@ -1,0 +1,24 @@
+//! Integrity figures of the self-organizing loop by Monte Carlo: many independent days of a scenario, each
+//! through the pipeline's own numerical code (sensor-sim's simulator, the estimator's runner with its meter
+//! tests, the supervisor's policy, the compensation), in-process and in the pipeline's lock-step, without
+//! iceoryx2. What a user qualifying the system states: false switches per hour, detection probability, time to
+//! detect, missed detections, with exact confidence intervals.
+//!
+//! # Layout
+//! - [`in_process`]: the loop in one thread ([`InProcessLoop`], [`run_loop`]).
+//! - [`record`]: what a day keeps ([`RunRecord`]: switches, meter events, position RMS).
+//! - [`figures`]: the figures of a study and their definitions ([`Figures`]).
+//! - [`interval`]: Clopper–Pearson intervals and percentiles.
+//! - [`study`]: seeds, shards, worker threads, `montecarlo.json` ([`StudyFile`]) and the merge of shards.
+//! - `bin/selforg-montecarlo`: the command (`selforg montecarlo` runs it).
+
+pub mod figures;
+pub mod in_process;
+pub mod interval;
+pub mod record;
+pub mod study;
+
+pub use figures::Figures;
+pub use in_process::{InProcessLoop, InProcessRun, run_loop};
+pub use record::RunRecord;
+pub use study::{MONTECARLO_JSON, Shard, StudyFile, StudySpec, merge, run_days};
