@@ -1,5 +1,5 @@
 //! The whole configuration of a run, checked before anything starts: the scenario (every table, `[sprt]`
-//! included, which only the supervisor reads), the scenario with the command line's overrides, and the
+//! included, which only the supervisor uses), the scenario with the command line's overrides, and the
 //! pipeline file. Every error is a [`ConfigError`]: one line naming the file, line, column and key (or the
 //! option), exit code 2, and nothing written or started.
 //!
@@ -8,12 +8,9 @@
 //! this crate does not repeat the scenario's rules; the run's processes read that document as
 //! `DIR/scenario.toml` (the user's file copied unchanged when there is no override).
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use scenario::{FaultRow, Location, MeterFaultRow, RunKey, Scenario, ScenarioEdit, ScenarioError};
-use serde::Deserialize;
-use toml::Spanned;
+use scenario::{FaultRow, MeterFaultRow, RunKey, Scenario, ScenarioEdit, ScenarioError};
 
 use crate::pipeline::PipelineError;
 use crate::spec::{DriftSpec, MeterFaultSpec};
@@ -23,9 +20,6 @@ use crate::spec::{DriftSpec, MeterFaultSpec};
 pub enum ConfigError {
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    /// `[sprt]`: an unknown key, a bad type or a value the supervisor would refuse.
-    #[error("{origin}:{location}: {message}")]
-    Sprt { origin: String, location: Location, message: String },
     /// The scenario with the overrides applied is refused (e.g. `--fault` names a parameter that has no drift).
     #[error("the scenario with the {options} options: {source}")]
     Overridden {
@@ -79,7 +73,7 @@ pub struct CheckedScenario {
     pub scenario: Scenario,
 }
 
-/// Reads and checks a scenario file: the scenario crate's rules, then `[sprt]` as the supervisor reads it.
+/// Reads and checks a scenario file (the scenario crate's rules, `[sprt]` included).
 pub fn check_scenario_file(path: &Path) -> Result<CheckedScenario, ConfigError> {
     let origin = path.display().to_string();
     let text =
@@ -90,44 +84,7 @@ pub fn check_scenario_file(path: &Path) -> Result<CheckedScenario, ConfigError> 
 /// As [`check_scenario_file`], for a text named `origin` in messages.
 pub fn check_scenario_text(text: String, origin: &str) -> Result<CheckedScenario, ConfigError> {
     let scenario = Scenario::from_str(&text, origin)?;
-    check_sprt(&text, origin)?;
     Ok(CheckedScenario { text, scenario })
-}
-
-/// The `[sprt]` table through the supervisor's own parser and rules (`supervisor::config`), with the line and
-/// column of the key at fault.
-fn check_sprt(text: &str, origin: &str) -> Result<(), ConfigError> {
-    #[derive(Deserialize)]
-    struct Typed {
-        sprt: Option<supervisor::SprtConfig>,
-    }
-    #[derive(Deserialize)]
-    struct Spans {
-        sprt: Option<Spanned<BTreeMap<String, Spanned<toml::Value>>>>,
-    }
-    let err = |offset: usize, message: String| ConfigError::Sprt {
-        origin: origin.to_string(),
-        location: Location::of_offset(text, offset),
-        message,
-    };
-    let typed: Typed =
-        toml::from_str(text).map_err(|e| err(e.span().map_or(0, |s| s.start), format!("[sprt]: {}", e.message())))?;
-    let Some(config) = typed.sprt else { return Ok(()) };
-    let initial = supervisor::Mode::Full;
-    if let Err(e) = supervisor::Policy::new(config, model::ParamSet::REDUCED_DEFAULT, initial) {
-        let message = e.to_string();
-        // "[sprt] alpha = 2: …", "[sprt] d.f3: …", "[sprt] monitored: …": the key is the first word.
-        let key: String = message
-            .trim_start_matches("[sprt] ")
-            .chars()
-            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-            .collect();
-        let spans: Spans = toml::from_str(text).map_err(|e| err(0, e.message().to_string()))?;
-        let table = spans.sprt.expect("[sprt] parsed above");
-        let offset = table.get_ref().get(&key).map_or(table.span().start, |v| v.span().start);
-        return Err(err(offset, message));
-    }
-    Ok(())
 }
 
 /// The run's scenario: the user's checked text with `overrides` written into its TOML document, checked

@@ -10,7 +10,7 @@
 //! [truth]               # true values of f1..f8 at t = 0
 //! [prior]               # 1σ a priori of f1..f8 (full mode)
 //! [[fault]]             # zero or more changes of a true value during the run
-//! [sprt]                # sequential-test settings, passed to the supervisor as they are
+//! [sprt]                # optional sequential-test settings (crate::sprt)
 //! [vehicle]             # optional true motion
 //! [[meter_fault]]       # zero or more meter failures (crate::meters)
 //! [meters]              # optional gate and variance-test settings (crate::meters)
@@ -39,10 +39,9 @@ pub struct ScenarioFile {
     /// Changes of a true disturbance during the run (`[[fault]]`, zero or more).
     #[serde(default)]
     pub fault: Vec<Spanned<FaultTable>>,
-    /// Settings of the sequential test, kept as written and validated by the supervisor
-    /// (e.g. `alpha = 1e-3`, `beta = 1e-2`, `d_sigma = 3`). Optional: an absent table is empty.
+    /// Settings of the supervisor's sequential test (`crate::sprt`). Optional: defaults.
     #[serde(default)]
-    pub sprt: toml::Table,
+    pub sprt: Option<Spanned<SprtTable>>,
     /// The vehicle's true motion. Optional: an absent table means the vehicle stands still.
     #[serde(default)]
     pub vehicle: Option<Spanned<VehicleTable>>,
@@ -146,4 +145,25 @@ pub struct MetersTable {
     pub dead_timeout_s: Option<Spanned<f64>>,
     pub rejected_fraction_limit: Option<Spanned<f64>>,
     pub probation_cycles: Option<Spanned<i64>>,
+}
+
+/// `[sprt]`: the sequential test's constants and the mode policy's return rule (every key optional; rules and
+/// defaults in `crate::sprt`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SprtTable {
+    /// Error of the first kind of each parameter's test, in (0, 1) (default 1e-3).
+    pub alpha: Option<Spanned<f64>>,
+    /// Error of the second kind, in (0, 1), alpha + beta < 1 (default 1e-2).
+    pub beta: Option<Spanned<f64>>,
+    /// The parameters tested in reduced mode, by SI name or alias f1..f8 (default f3, f4, f5).
+    pub monitored: Option<Spanned<Vec<Spanned<String>>>>,
+    /// d in SI for some monitored parameters, e.g. `d = { initial_velocity_mps = 0.01 }`.
+    pub d: Option<Spanned<BTreeMap<Spanned<String>, Spanned<f64>>>>,
+    /// d as a multiple of each cycle's σ, for the monitored parameters not in `d` (default 3).
+    pub d_sigma: Option<Spanned<f64>>,
+    /// k of the full → reduced rule: every dropped estimate within k·σ of zero (default 3).
+    pub return_k_sigma: Option<Spanned<f64>>,
+    /// `true`: the seed's test for positive bias only (default false).
+    pub one_sided: Option<Spanned<bool>>,
 }

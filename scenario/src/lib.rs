@@ -11,6 +11,7 @@
 //! - [`fault`]: [`Fault`] and the true parameters at a time t (steps and ramps).
 //! - [`meters`]: [`MeterFault`] (dead, stuck, noisy, outliers) and the `[meters]` settings of the gate and the
 //!   variance tests.
+//! - [`sprt`]: [`SprtSettings`], the `[sprt]` table of the supervisor's sequential test (rules and defaults).
 //! - [`edit`]: [`ScenarioEdit`], a scenario's text changed through its typed form (run keys, fault rows) and
 //!   checked again.
 //! - [`error`]: [`ScenarioError`], one line naming the file, line, column, table, key and value.
@@ -56,6 +57,7 @@ mod locate;
 pub mod meters;
 pub mod record;
 pub mod scenario;
+pub mod sprt;
 
 pub use edit::{EditError, FaultRow, MeterFaultRow, RunKey, ScenarioEdit};
 pub use error::{Location, ScenarioError};
@@ -63,3 +65,4 @@ pub use fault::Fault;
 pub use meters::{MeterCondition, MeterFault, MeterFaultKind, MeterSettings, condition_at};
 pub use record::{NavSelection, RawSelection, Record, RecordFormat};
 pub use scenario::{Noise, Run, RunMode, Scenario, Vehicle};
+pub use sprt::SprtSettings;

@@ -17,6 +17,7 @@
 //! - `[meters]`: gate_sigma > 0; 0 < alpha, beta < 0.5; lambda_noise > 1; 0 < lambda_collapse < 1;
 //!   exclude_sigma_ratio > √lambda_noise; dead_timeout_s > 0; 0 < rejected_fraction_limit ≤ 1;
 //!   probation_cycles an integer ≥ 1; all finite.
+//! - `[sprt]`: see [`crate::sprt`].
 //! - `[record]`: `nav` is "all", "every:N" (N ≥ 1) or "none"; `format` is "arrow" or "csv"; `raw` is "none" or
 //!   "all" (`crate::record`).
 //! - Anywhere: unknown keys and tables are errors; a missing required key is an error.
@@ -26,6 +27,7 @@ use crate::fault::Fault;
 use crate::file::{FaultTable, MeterFaultTable, MetersTable, ScenarioFile};
 use crate::locate::{array_entry_name, from_toml_error};
 use crate::meters::{MeterFault, MeterFaultKind, MeterSettings};
+use crate::sprt::SprtSettings;
 use model::{ErrorState, Mode, PARAM_COUNT, Param};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -122,7 +124,7 @@ pub struct Scenario {
     truth: [f64; PARAM_COUNT],
     prior_sigma: [f64; PARAM_COUNT],
     faults: Vec<Fault>,
-    sprt: toml::Table,
+    sprt: SprtSettings,
     vehicle: Vehicle,
     record: crate::record::Record,
     meter_faults: Vec<MeterFault>,
@@ -181,8 +183,8 @@ impl Scenario {
         &self.record
     }
 
-    /// The `[sprt]` table as written (empty if absent); the supervisor validates it.
-    pub fn sprt(&self) -> &toml::Table {
+    /// `[sprt]`: the supervisor's sequential-test settings (defaults where absent).
+    pub fn sprt(&self) -> &SprtSettings {
         &self.sprt
     }
 
@@ -255,7 +257,7 @@ fn sample_count(duration_s: f64, rate_hz: f64) -> u64 {
 type Entry<'t> = (&'t str, &'t Spanned<f64>);
 
 /// Validation of a parsed file, with what is needed to name places in it.
-struct Checker<'a> {
+pub(crate) struct Checker<'a> {
     origin: &'a str,
     text: &'a str,
 }
@@ -266,11 +268,18 @@ impl Checker<'_> {
     }
 
     /// `Ok(value)` if `ok(value)`, else an `Invalid` error quoting the value as written.
-    fn check(&self, table: &str, key: &str, value: &Spanned<f64>, ok: bool, rule: &str) -> Result<f64, ScenarioError> {
+    pub(crate) fn check(
+        &self,
+        table: &str,
+        key: &str,
+        value: &Spanned<f64>,
+        ok: bool,
+        rule: &str,
+    ) -> Result<f64, ScenarioError> {
         if ok { Ok(*value.get_ref()) } else { Err(self.invalid(table, key, value, rule)) }
     }
 
-    fn invalid<T>(&self, table: &str, key: &str, value: &Spanned<T>, rule: &str) -> ScenarioError {
+    pub(crate) fn invalid<T>(&self, table: &str, key: &str, value: &Spanned<T>, rule: &str) -> ScenarioError {
         ScenarioError::Invalid {
             origin: self.origin.to_string(),
             location: self.location(value),
@@ -336,6 +345,7 @@ impl Checker<'_> {
             Some(m) => self.meters(m.get_ref())?,
             None => MeterSettings::default(),
         };
+        let sprt = file.sprt.as_ref().map_or_else(|| Ok(SprtSettings::default()), |t| self.sprt(t))?;
         Ok(Scenario {
             meter_faults,
             meters,
@@ -345,7 +355,7 @@ impl Checker<'_> {
             truth,
             prior_sigma: prior,
             faults,
-            sprt: file.sprt,
+            sprt,
             vehicle,
             record,
         })

@@ -15,9 +15,13 @@ fn every_shipped_scenario_parses() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
             let s = Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+            // Each states the test's constants rather than leaning on the defaults.
+            let text: toml::Table = std::fs::read_to_string(&path).unwrap().parse().unwrap();
+            let sprt = text.get("sprt").and_then(toml::Value::as_table);
             for key in ["alpha", "beta", "d_sigma"] {
-                assert!(s.sprt().contains_key(key), "{}: [sprt] has no {key}", path.display());
+                assert!(sprt.is_some_and(|t| t.contains_key(key)), "{}: [sprt] has no {key}", path.display());
             }
+            assert!(s.sprt().alpha > 0.0);
             names.push(path.file_stem().unwrap().to_string_lossy().into_owned());
         }
     }

@@ -3,7 +3,7 @@
 
 use model::Mode;
 use model::Param;
-use scenario::{RunMode, Scenario, ScenarioError};
+use scenario::{RunMode, Scenario, ScenarioError, SprtSettings};
 
 const ORIGIN: &str = "scenarios/x.toml";
 
@@ -76,7 +76,7 @@ fn base_and_fault_parse() {
     assert_eq!(s.faults().len(), 1);
     assert_eq!(s.true_params_at(3599.0)[1], 4.8e-8);
     assert_eq!(s.true_params_at(3600.0)[1], 4.8e-8 + 2.4e-8);
-    assert!(s.sprt().is_empty());
+    assert_eq!(*s.sprt(), SprtSettings::default());
     assert_eq!(s.vehicle().velocity_mps, 0.0);
 }
 
@@ -263,14 +263,64 @@ fn ramps_and_steps_add_up_and_stop_at_until() {
     assert_eq!(s.breakpoints_s(), [0.0, 1000.0, 2000.0, 3600.0]);
 }
 
+/// An empty `[sprt]` is the documented defaults: α = 1e-3, β = 1e-2, f3..f5, d = 3σ, k = 3, two-sided.
 #[test]
-fn sprt_table_is_kept_as_written() {
-    let s =
-        Scenario::from_str(&plus("\n[sprt]\nalpha = 1e-3\nbeta = 1e-2\nd_sigma = 3\nanything = \"else\"\n"), ORIGIN)
-            .unwrap();
-    assert_eq!(s.sprt()["alpha"].as_float(), Some(1e-3));
-    assert_eq!(s.sprt()["d_sigma"].as_integer(), Some(3));
-    assert_eq!(s.sprt()["anything"].as_str(), Some("else"));
+fn empty_sprt_table_gives_the_documented_defaults() {
+    let s = Scenario::from_str(&plus("\n[sprt]\n"), ORIGIN).unwrap();
+    let sprt = s.sprt();
+    assert_eq!(*sprt, SprtSettings::default());
+    assert_eq!((sprt.alpha, sprt.beta, sprt.d_sigma, sprt.return_k_sigma), (1e-3, 1e-2, 3.0, 3.0));
+    assert_eq!(sprt.monitored, [Param::InitialVelocity, Param::InitialTilt, Param::InitialPosition]);
+    assert!(!sprt.one_sided && sprt.d_si.is_empty());
+}
+
+/// Names and aliases both work; `d` in SI is kept for the parameters it names; integers are numbers.
+#[test]
+fn sprt_table_parses_with_aliases_and_si_d() {
+    let table = "\n[sprt]\nalpha = 0.001\nbeta = 0.01\nmonitored = [\"f3\", \"initial_tilt_rad\"]\n\
+                 d = { initial_velocity_mps = 0.01 }\nd_sigma = 2\nreturn_k_sigma = 4\none_sided = true\n";
+    let s = Scenario::from_str(&plus(table), ORIGIN).unwrap();
+    let sprt = s.sprt();
+    assert_eq!(sprt.monitored, [Param::InitialVelocity, Param::InitialTilt]);
+    assert_eq!(sprt.d_si_of(Param::InitialVelocity), Some(0.01));
+    assert_eq!(sprt.d_si_of(Param::InitialTilt), None);
+    assert_eq!((sprt.d_sigma, sprt.return_k_sigma, sprt.one_sided), (2.0, 4.0, true));
+    let aliased = Scenario::from_str(&plus("\n[sprt]\nmonitored = [\"f3\"]\nd = { f3 = 0.02 }\n"), ORIGIN).unwrap();
+    assert_eq!(aliased.sprt().d_si_of(Param::InitialVelocity), Some(0.02));
+}
+
+/// Each `[sprt]` rule names the place, the key and the value as written; unknown keys and bad types too.
+#[test]
+fn sprt_errors_name_the_place_key_and_value() {
+    let at = |line: usize, col: usize| format!("{}:{col}", BASE.lines().count() + 3 + line);
+    let cases = [
+        ("alfa = 0.01", at(0, 1), "unknown key 'alfa' in [sprt] (expected alpha, beta"),
+        ("alpha = \"x\"", at(0, 9), "[sprt] alpha: invalid type"),
+        ("alpha = 0.0", at(0, 9), "[sprt] alpha = 0.0: must satisfy 0 < alpha < 1"),
+        ("alpha = 1", at(0, 9), "[sprt] alpha = 1: must satisfy 0 < alpha < 1"),
+        ("beta = 1.5", at(0, 8), "[sprt] beta = 1.5: must satisfy 0 < beta < 1"),
+        ("alpha = 0.6\nbeta = 0.5", at(1, 8), "[sprt] beta = 0.5: must satisfy alpha + beta < 1 (alpha + beta = 1.1)"),
+        ("d_sigma = -1.0", at(0, 11), "[sprt] d_sigma = -1.0: must satisfy a finite value > 0"),
+        ("d_sigma = 0", at(0, 11), "[sprt] d_sigma = 0"),
+        ("return_k_sigma = 0.0", at(0, 18), "[sprt] return_k_sigma = 0.0"),
+        ("d = { f3 = 0.0 }", at(0, 12), "[sprt] d.f3 = 0.0: must satisfy a finite value > 0"),
+        ("d = { f9 = 1.0 }", at(0, 12), "[sprt] d.f9 = 1.0: unknown parameter 'f9'"),
+        ("d = { f2 = 1.0 }", at(0, 12), "[sprt] d.f2 = 1.0: gyro_drift_radps is not in monitored"),
+        ("d = { f3 = 1.0, initial_velocity_mps = 2.0 }", at(0, 40), "initial_velocity_mps is given twice"),
+        ("monitored = [\"f3\", \"f9\"]", at(0, 20), "[sprt] monitored = \"f9\": unknown parameter 'f9'"),
+        (
+            "monitored = [\"f3\", \"initial_velocity_mps\"]",
+            at(0, 20),
+            "[sprt] monitored = \"initial_velocity_mps\": initial_velocity_mps is given twice",
+        ),
+        ("monitored = []", at(0, 13), "[sprt] monitored = []: must name at least one parameter"),
+        ("monitored = [\"f2\"]", at(0, 14), "gyro_drift_radps is not estimated by the reduced form"),
+    ];
+    for (table, place, expected) in cases {
+        let (_, line) = error(&plus(&format!("\n[sprt]\n{table}\n")));
+        assert!(line.starts_with(&format!("{ORIGIN}:{place}: ")), "{table}: '{line}' is not at {place}");
+        assert!(line.contains(expected), "{table}: got '{line}', expected '{expected}'");
+    }
 }
 
 #[test]

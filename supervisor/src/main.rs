@@ -58,7 +58,6 @@ fn main() -> ExitCode {
     match Cli::parse() {
         Cli::Run { common } => runtime::entry::run("supervisor", &common, || {
             let scenario = common.load_scenario()?;
-            supervisor::process::sprt_config(&scenario).map_err(|e| ConfigError::Invalid(e.into()))?;
             supervisor::process::run(&scenario, common.bus(), &common.run_directory())
         }),
         Cli::Oc(a) => runtime::entry::finish("supervisor", run_oc(&a)),

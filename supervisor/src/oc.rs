@@ -158,7 +158,7 @@ pub fn spec_from_cli(alpha: f64, beta: f64, d: Option<f64>, d_sigma: Option<f64>
     let separation = match (d, d_sigma) {
         (Some(d), _) => Separation::Si(d),
         (None, Some(k)) => Separation::Sigma(k),
-        (None, None) => Separation::Sigma(crate::config::DEFAULT_D_SIGMA),
+        (None, None) => Separation::Sigma(scenario::sprt::DEFAULT_D_SIGMA),
     };
     let form = if one_sided { Form::OneSided } else { Form::TwoSided };
     SprtSpec { alpha, beta, separation, form }

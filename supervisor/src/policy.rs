@@ -44,8 +44,10 @@ use model::{Param, ParamSet};
 pub use records::{Decision, DecisionRecord};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigError, SprtConfig};
-use crate::sprt::{Sprt, Verdict};
+use scenario::SprtSettings;
+
+use crate::config::ConfigError;
+use crate::sprt::{Sprt, SprtSpec, Verdict};
 
 /// One parameter's estimate f̃ (relative to the cycle's compensation) and its σ, both SI.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -93,7 +95,7 @@ struct Command {
 /// The policy's whole state (serde, for checkpoints).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Policy {
-    config: SprtConfig,
+    config: SprtSettings,
     /// Parameters the full form estimates and the reduced form drops.
     dropped: Vec<Param>,
     tests: Vec<MonitoredTest>,
@@ -106,16 +108,16 @@ pub struct Policy {
 }
 
 impl Policy {
-    /// A policy with validated `config`, the reduced form's parameter set, and the mode the estimator starts in.
-    pub fn new(config: SprtConfig, reduced: ParamSet, initial_mode: Mode) -> Result<Policy, ConfigError> {
-        config.validate()?;
+    /// A policy with `config` (validated by crate `scenario`), the reduced form's parameter set, and the mode the
+    /// estimator starts in.
+    pub fn new(config: SprtSettings, reduced: ParamSet, initial_mode: Mode) -> Result<Policy, ConfigError> {
         if let Some(&param) = config.monitored.iter().find(|p| !reduced.contains(**p)) {
             return Err(ConfigError::NotInReduced { param, reduced: reduced.names().join(", ") });
         }
         let tests = config
             .monitored
             .iter()
-            .map(|&param| Ok(MonitoredTest { param, sprt: Sprt::new(config.spec(param))? }))
+            .map(|&param| Ok(MonitoredTest { param, sprt: Sprt::new(SprtSpec::for_param(&config, param))? }))
             .collect::<Result<_, ConfigError>>()?;
         Ok(Policy {
             dropped: ParamSet::FULL.minus(reduced).iter().collect(),
@@ -128,7 +130,7 @@ impl Policy {
         })
     }
 
-    pub fn config(&self) -> &SprtConfig {
+    pub fn config(&self) -> &SprtSettings {
         &self.config
     }
 
@@ -387,7 +389,7 @@ mod reformed_tests {
     /// tested; the others still decide. Without `not_estimable` its absence is an error, as before.
     #[test]
     fn monitored_set_follows_the_estimated_set() {
-        let mut policy = Policy::new(SprtConfig::default(), ParamSet::REDUCED_DEFAULT, Mode::Reduced).unwrap();
+        let mut policy = Policy::new(SprtSettings::default(), ParamSet::REDUCED_DEFAULT, Mode::Reduced).unwrap();
         let est = |param, estimate| ParamEstimate { param, estimate, sigma: 1.0 };
         let without_f5 = CycleResult {
             cycle: 0,

@@ -19,7 +19,6 @@
 //! only restates the pinned mode.
 
 use crate::policy::{CycleResult, DecisionRecord, Mode, ParamEstimate, Policy, PolicyError};
-use crate::{ConfigError, SprtConfig};
 use model::{Param, ParamSet};
 use protocol::payloads::{Estimate, ModeCommand, NO_MONITORED_PARAM};
 use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
@@ -70,15 +69,6 @@ struct SupervisorCheckpoint {
     last_command: Option<String>,
 }
 
-/// The `[sprt]` table of the scenario, validated; errors name the scenario file and the key.
-pub fn sprt_config(scenario: &Scenario) -> anyhow::Result<SprtConfig> {
-    let config: SprtConfig = toml::Value::Table(scenario.sprt().clone())
-        .try_into()
-        .map_err(|e: toml::de::Error| anyhow::anyhow!("{}: [sprt]: {}", scenario.origin(), e.message()))?;
-    config.validate().map_err(|e: ConfigError| anyhow::anyhow!("{}: {e}", scenario.origin()))?;
-    Ok(config)
-}
-
 pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyhow::Result<()> {
     run_dir.create()?;
     let pinned = scenario.run().mode.fixed().is_some();
@@ -96,7 +86,7 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
             state
         }
         None => SupervisorCheckpoint {
-            policy: Policy::new(sprt_config(scenario)?, ParamSet::REDUCED_DEFAULT, initial)?,
+            policy: Policy::new(scenario.sprt().clone(), ParamSet::REDUCED_DEFAULT, initial)?,
             last_command_seq: 0,
             last_command: None,
         },

@@ -23,7 +23,7 @@ pub struct InProcessLoop {
 impl InProcessLoop {
     pub fn new(scenario: &Scenario) -> anyhow::Result<InProcessLoop> {
         let runner = Runner::new(runner_config(scenario));
-        let policy = Policy::new(supervisor::process::sprt_config(scenario)?, ParamSet::REDUCED_DEFAULT, Mode::Full)?;
+        let policy = Policy::new(scenario.sprt().clone(), ParamSet::REDUCED_DEFAULT, Mode::Full)?;
         Ok(InProcessLoop { runner, policy, seq: 0 })
     }
 

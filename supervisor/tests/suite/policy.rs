@@ -1,8 +1,8 @@
 //! The mode policy as a state machine (`supervisor::policy`): what it must do cycle by cycle.
 
 use model::{Param, ParamSet};
+use scenario::SprtSettings;
 use supervisor::ConfigError;
-use supervisor::config::SprtConfig;
 use supervisor::policy::{CycleResult, Decision, Mode, ParamEstimate, Policy, PolicyError};
 use supervisor::sprt::Verdict;
 
@@ -35,7 +35,7 @@ fn full(cycle: u64, ratios: [f64; 8]) -> CycleResult {
 }
 
 fn policy(mode: Mode) -> Policy {
-    Policy::new(SprtConfig::default(), ParamSet::REDUCED_DEFAULT, mode).unwrap()
+    Policy::new(SprtSettings::default(), ParamSet::REDUCED_DEFAULT, mode).unwrap()
 }
 
 /// A large bias in one monitored parameter switches reduced → full in its cycle; the record names the
@@ -72,7 +72,7 @@ fn negative_bias_switches_to_full() {
 /// The one-sided (seed's) test does not see a negative bias: it accepts H0 and stays.
 #[test]
 fn one_sided_config_ignores_negative_bias() {
-    let config = SprtConfig { one_sided: true, ..SprtConfig::default() };
+    let config = SprtSettings { one_sided: true, ..SprtSettings::default() };
     let mut p = Policy::new(config, ParamSet::REDUCED_DEFAULT, Mode::Reduced).unwrap();
     let r = p.step(&reduced(0, -9.0, 0.0, 0.0)).unwrap();
     assert_eq!(r.decision, Decision::Stay, "{r:?}");
@@ -165,7 +165,7 @@ fn bad_results_are_refused_without_changing_the_state() {
 /// The policy's state is a checkpoint: restored from JSON it decides exactly as the original.
 #[test]
 fn policy_round_trips_through_a_checkpoint() {
-    let config = SprtConfig { d_sigma: 0.5, ..SprtConfig::default() };
+    let config = SprtSettings { d_sigma: 0.5, ..SprtSettings::default() };
     let mut p = Policy::new(config, ParamSet::REDUCED_DEFAULT, Mode::Reduced).unwrap();
     p.step(&reduced(0, 0.4, -0.3, 0.2)).unwrap();
     let text = serde_json::to_string(&p).unwrap();
@@ -181,7 +181,7 @@ fn policy_round_trips_through_a_checkpoint() {
 /// A monitored parameter the reduced form does not estimate is a configuration error naming the key.
 #[test]
 fn monitored_parameters_must_be_in_the_reduced_set() {
-    let config = SprtConfig { monitored: vec![Param::GyroDrift], ..SprtConfig::default() };
+    let config = SprtSettings { monitored: vec![Param::GyroDrift], ..SprtSettings::default() };
     let err = Policy::new(config, ParamSet::REDUCED_DEFAULT, Mode::Full).unwrap_err();
     assert!(matches!(err, ConfigError::NotInReduced { param: Param::GyroDrift, .. }));
     assert!(err.to_string().contains("monitored") && err.to_string().contains("gyro_drift_radps"), "{err}");
