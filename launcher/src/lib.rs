@@ -11,7 +11,13 @@
 //! - [`policy`]: the restart policy (first restart at once, back-off on repeated failure) and the heartbeat
 //!   policy (timeout, start-up grace, `on_stall`).
 //! - [`liveness`]: stall detection from each instance's heartbeat (`DIR/status/NAME.beat`).
-//! - [`run`]: one run ([`run()`], its stop signal passed in), [`Outcome`].
+//! - [`run`]: one run ([`run()`], its stop signal passed in): the loop's steps, [`Outcome`].
+//! - [`processes`]: the pipeline's processes during a run (slots, starting an instance, the restart policy
+//!   applied to its end).
+//! - [`injection`]: the injected faults (kill and stall triggers, SIGCONTs) and the recoveries watched.
+//! - [`stalls`]: the heartbeats read when due, stalls reported and acted on.
+//! - [`shutdown`]: the end of a run (SIGINT, SIGTERM, SIGKILL).
+//! - [`timers`]: the loop's timers in one min-heap.
 //! - [`records`]: restarts, injected faults and recoveries as serde types (`restarts.json`, `faults.json`).
 //! - [`child`]: starting one process (default signal dispositions, `sched_setaffinity`).
 //! - [`watch`]: inotify on the checkpoints and status files.
@@ -30,14 +36,19 @@
 
 pub mod child;
 pub mod config;
+pub mod injection;
 pub mod liveness;
 pub mod pipeline;
 pub mod plan;
 pub mod policy;
+pub mod processes;
 pub mod progress;
 pub mod records;
 pub mod run;
+pub mod shutdown;
 pub mod spec;
+pub mod stalls;
+pub mod timers;
 pub mod watch;
 
 pub use config::ConfigError;

@@ -8,7 +8,7 @@ use protocol::ProcessName;
 
 use crate::child::{cpu_count, resolve_program};
 use crate::config::{self, CheckedScenario, ConfigError, Overrides};
-use crate::pipeline::{PinGroup, Pipeline};
+use crate::pipeline::{PinGroup, Pipeline, ProcessSpec};
 use crate::policy::OnStall;
 use crate::spec::{DriftSpec, KillSpec, MeterFaultSpec, StallSpec};
 
@@ -137,112 +137,21 @@ impl Plan {
     pub fn new(args: &LaunchArgs, at: &Locations) -> Result<Plan, ConfigError> {
         let scenario_file = args.scenario.clone().unwrap_or_else(|| at.root.join("scenarios/default.toml"));
         let user = config::check_scenario_file(&scenario_file)?;
-        let run_dir = args.out.clone().unwrap_or_else(|| {
-            let stem = scenario_file.file_stem().map_or("run".into(), |s| s.to_string_lossy().to_string());
-            let stamp: String = runtime::log::utc_now().chars().filter(|c| c.is_ascii_digit()).take(14).collect();
-            at.root.join("runs").join(format!("{stem}-{}-{}", &stamp[..8], &stamp[8..]))
-        });
+        let run_dir = args.out.clone().unwrap_or_else(|| default_run_dir(&at.root, &scenario_file));
         let prefix = args.prefix.clone().unwrap_or_else(|| format!("selforg-{}", std::process::id()));
         protocol::validate_prefix(&prefix).map_err(|e| ConfigError::Option(format!("--prefix: {e}")))?;
-        if let Some(s) = args.stable_s
-            && !(s.is_finite() && s >= 0.0)
-        {
-            return Err(ConfigError::Option(format!("--stable-s {s}: must be finite and >= 0")));
-        }
-        let min = runtime::heartbeat::MIN_TIMEOUT.as_secs_f64();
-        if let Some(s) = args.heartbeat_timeout_s
-            && !(s.is_finite() && s >= min)
-        {
-            return Err(ConfigError::Option(format!(
-                "--heartbeat-timeout-s {s}: must be finite and >= {min} (a waiting loop beats up to 0.2 s apart and its heartbeat writer looks every timeout/16)"
-            )));
-        }
-        let on_stall = args
-            .on_stall
-            .as_deref()
-            .map(str::parse::<OnStall>)
-            .transpose()
-            .map_err(|e| ConfigError::Option(format!("--on-stall: {e}")))?;
+        let policy = PolicyOptions::check(args)?;
         let overrides =
             Overrides { speed: args.speed, drifts: args.fault.clone(), meter_faults: args.meter_fault.clone() };
         let run_scenario_path = config::run_scenario_path(&run_dir);
         let scenario = config::apply_overrides(&user, &overrides, &run_scenario_path.display().to_string())?;
-
         let pipeline = match &args.pipeline {
             Some(path) => Pipeline::from_file(path)?,
             None => Pipeline::default_pipeline(),
         };
-        for (option, spec, name) in args
-            .kill
-            .iter()
-            .map(|k| ("--kill", k.to_string(), &k.process))
-            .chain(args.stall.iter().map(|s| ("--stall", s.to_string(), &s.process)))
-        {
-            if pipeline.process(name).is_none() {
-                return Err(ConfigError::UnknownProcess {
-                    option,
-                    spec,
-                    name: name.clone(),
-                    pipeline: pipeline.origin.clone(),
-                    known: pipeline.names(),
-                });
-            }
-        }
-        let cpus = cpu_count();
-        if args.pin && cpus < 2 {
-            return Err(ConfigError::Option(format!("--pin needs 2 or more CPUs; this machine offers {cpus}")));
-        }
-        let mut processes = Vec::new();
-        for spec in &pipeline.processes {
-            let mut spec = spec.clone();
-            spec.restart.respawn &= !args.no_respawn;
-            if let Some(n) = args.max_restarts {
-                spec.restart.max_restarts = n;
-            }
-            if let Some(s) = args.stable_s {
-                spec.restart.stable = Duration::from_secs_f64(s);
-            }
-            if let Some(s) = args.heartbeat_timeout_s {
-                spec.heartbeat.timeout = Duration::from_secs_f64(s);
-            }
-            if let Some(o) = on_stall {
-                spec.heartbeat.on_stall = o;
-            }
-            let program = resolve_program(&spec.program, &at.bin_dir);
-            if !is_executable(&program) {
-                return Err(ConfigError::Option(format!(
-                    "{}: process '{}': program '{}' not found (looked in {} and PATH); build with 'cargo build --release' or drop --no-build",
-                    pipeline.origin,
-                    spec.name,
-                    spec.program,
-                    at.bin_dir.display()
-                )));
-            }
-            let chosen = match (&spec.cpus, args.pin) {
-                (Some(list), _) => Some(list.clone()),
-                (None, true) => Some(match spec.pin {
-                    PinGroup::Path => vec![0],
-                    PinGroup::Other => (1..cpus).collect(),
-                }),
-                (None, false) => None,
-            };
-            if let Some(bad) = chosen.iter().flatten().find(|&&c| c >= cpus) {
-                return Err(ConfigError::Option(format!(
-                    "{}: process '{}': CPU {bad} does not exist (this machine has {cpus})",
-                    pipeline.origin, spec.name
-                )));
-            }
-            processes.push(ProcessPlan { spec, program, cpus: chosen });
-        }
-        if let Ok(entries) = std::fs::read_dir(run_dir.join("pids"))
-            && entries.count() > 0
-        {
-            return Err(ConfigError::Option(format!(
-                "'{}' has pid files in {}: another launch may be running there (remove them if not)",
-                run_dir.display(),
-                run_dir.join("pids").display()
-            )));
-        }
+        check_fault_targets(args, &pipeline)?;
+        let processes = process_plans(args, &pipeline, &policy, &at.bin_dir)?;
+        check_no_other_launch(&run_dir)?;
         let report = Some(at.bin_dir.join(ProcessName::Recorder.as_str())).filter(|p| is_executable(p));
         Ok(Plan {
             run_dir,
@@ -263,6 +172,152 @@ impl Plan {
             report,
         })
     }
+}
+
+/// `runs/SCENARIO-YYYYMMDD-HHMMSS` under the repository root.
+fn default_run_dir(root: &Path, scenario_file: &Path) -> PathBuf {
+    let stem = scenario_file.file_stem().map_or("run".into(), |s| s.to_string_lossy().to_string());
+    let stamp: String = runtime::log::utc_now().chars().filter(|c| c.is_ascii_digit()).take(14).collect();
+    root.join("runs").join(format!("{stem}-{}-{}", &stamp[..8], &stamp[8..]))
+}
+
+/// The command line's overrides of every process's restart and heartbeat policy, checked.
+struct PolicyOptions {
+    no_respawn: bool,
+    max_restarts: Option<u32>,
+    stable: Option<Duration>,
+    heartbeat_timeout: Option<Duration>,
+    on_stall: Option<OnStall>,
+}
+
+impl PolicyOptions {
+    /// `--stable-s` finite and ≥ 0, `--heartbeat-timeout-s` finite and ≥ the heartbeat's minimum, `--on-stall`
+    /// restart or report.
+    fn check(args: &LaunchArgs) -> Result<PolicyOptions, ConfigError> {
+        if let Some(s) = args.stable_s
+            && !(s.is_finite() && s >= 0.0)
+        {
+            return Err(ConfigError::Option(format!("--stable-s {s}: must be finite and >= 0")));
+        }
+        let min = runtime::heartbeat::MIN_TIMEOUT.as_secs_f64();
+        if let Some(s) = args.heartbeat_timeout_s
+            && !(s.is_finite() && s >= min)
+        {
+            return Err(ConfigError::Option(format!(
+                "--heartbeat-timeout-s {s}: must be finite and >= {min} (a waiting loop beats up to 0.2 s apart and its heartbeat writer looks every timeout/16)"
+            )));
+        }
+        let on_stall = args
+            .on_stall
+            .as_deref()
+            .map(str::parse::<OnStall>)
+            .transpose()
+            .map_err(|e| ConfigError::Option(format!("--on-stall: {e}")))?;
+        Ok(PolicyOptions {
+            no_respawn: args.no_respawn,
+            max_restarts: args.max_restarts,
+            stable: args.stable_s.map(Duration::from_secs_f64),
+            heartbeat_timeout: args.heartbeat_timeout_s.map(Duration::from_secs_f64),
+            on_stall,
+        })
+    }
+
+    /// `spec` with these overrides.
+    fn apply(&self, spec: &mut ProcessSpec) {
+        spec.restart.respawn &= !self.no_respawn;
+        if let Some(n) = self.max_restarts {
+            spec.restart.max_restarts = n;
+        }
+        if let Some(s) = self.stable {
+            spec.restart.stable = s;
+        }
+        if let Some(t) = self.heartbeat_timeout {
+            spec.heartbeat.timeout = t;
+        }
+        if let Some(o) = self.on_stall {
+            spec.heartbeat.on_stall = o;
+        }
+    }
+}
+
+/// Every `--kill` and `--stall` names a process of the pipeline.
+fn check_fault_targets(args: &LaunchArgs, pipeline: &Pipeline) -> Result<(), ConfigError> {
+    let targets = args
+        .kill
+        .iter()
+        .map(|k| ("--kill", k.to_string(), &k.process))
+        .chain(args.stall.iter().map(|s| ("--stall", s.to_string(), &s.process)));
+    for (option, spec, name) in targets {
+        if pipeline.process(name).is_none() {
+            return Err(ConfigError::UnknownProcess {
+                option,
+                spec,
+                name: name.clone(),
+                pipeline: pipeline.origin.clone(),
+                known: pipeline.names(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The pipeline's processes with the command line's policy overrides, their programs found and their CPUs
+/// chosen (the pipeline's list, else `--pin`'s layout) and checked against the machine.
+fn process_plans(
+    args: &LaunchArgs,
+    pipeline: &Pipeline,
+    policy: &PolicyOptions,
+    bin_dir: &Path,
+) -> Result<Vec<ProcessPlan>, ConfigError> {
+    let cpus = cpu_count();
+    if args.pin && cpus < 2 {
+        return Err(ConfigError::Option(format!("--pin needs 2 or more CPUs; this machine offers {cpus}")));
+    }
+    let mut processes = Vec::new();
+    for spec in &pipeline.processes {
+        let mut spec = spec.clone();
+        policy.apply(&mut spec);
+        let program = resolve_program(&spec.program, bin_dir);
+        if !is_executable(&program) {
+            return Err(ConfigError::Option(format!(
+                "{}: process '{}': program '{}' not found (looked in {} and PATH); build with 'cargo build --release' or drop --no-build",
+                pipeline.origin,
+                spec.name,
+                spec.program,
+                bin_dir.display()
+            )));
+        }
+        let chosen = match (&spec.cpus, args.pin) {
+            (Some(list), _) => Some(list.clone()),
+            (None, true) => Some(match spec.pin {
+                PinGroup::Path => vec![0],
+                PinGroup::Other => (1..cpus).collect(),
+            }),
+            (None, false) => None,
+        };
+        if let Some(bad) = chosen.iter().flatten().find(|&&c| c >= cpus) {
+            return Err(ConfigError::Option(format!(
+                "{}: process '{}': CPU {bad} does not exist (this machine has {cpus})",
+                pipeline.origin, spec.name
+            )));
+        }
+        processes.push(ProcessPlan { spec, program, cpus: chosen });
+    }
+    Ok(processes)
+}
+
+/// No pid files in the run directory: another launch may be running there.
+fn check_no_other_launch(run_dir: &Path) -> Result<(), ConfigError> {
+    if let Ok(entries) = std::fs::read_dir(run_dir.join("pids"))
+        && entries.count() > 0
+    {
+        return Err(ConfigError::Option(format!(
+            "'{}' has pid files in {}: another launch may be running there (remove them if not)",
+            run_dir.display(),
+            run_dir.join("pids").display()
+        )));
+    }
+    Ok(())
 }
 
 /// An executable file at `program`, or (a bare name) in PATH.
