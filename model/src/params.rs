@@ -140,10 +140,6 @@ impl ParamSet {
         self.mask
     }
 
-    pub fn from_params(params: &[Param]) -> ParamSet {
-        params.iter().fold(ParamSet::EMPTY, |set, p| set.with(*p))
-    }
-
     pub fn with(self, param: Param) -> ParamSet {
         ParamSet { mask: self.mask | (1 << param.index()) }
     }

@@ -38,10 +38,6 @@ impl ErrorState {
     pub fn to_array(self) -> [f64; 3] {
         [self.velocity_mps, self.tilt_rad, self.position_m]
     }
-
-    pub fn from_array(x: [f64; 3]) -> ErrorState {
-        ErrorState { velocity_mps: x[0], tilt_rad: x[1], position_m: x[2] }
-    }
 }
 
 /// The right-hand side of the error dynamics: d(δv, φ, δs)/dt for accelerometer bias `accel_bias_mps2` and

@@ -467,11 +467,6 @@ impl Estimate {
         param < PARAM_COUNT && self.active_mask & (1 << param) != 0
     }
 
-    /// Element (`row`, `col`) of the row-major ΔF covariance.
-    pub fn covariance_at(&self, row: usize, col: usize) -> f64 {
-        self.covariance[row * PARAM_COUNT + col]
-    }
-
     /// The valid null-space combinations (0, 1 or 2 slices of 8 weights).
     pub fn unobservable_combinations(&self) -> impl Iterator<Item = &[f64]> {
         self.unobservable.chunks_exact(PARAM_COUNT).take(usize::from(self.n_unobservable.min(2)))

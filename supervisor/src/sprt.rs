@@ -113,12 +113,6 @@ impl Separation {
             Separation::Sigma(k) => k * sigma,
         }
     }
-
-    fn value(self) -> f64 {
-        match self {
-            Separation::Si(v) | Separation::Sigma(v) => v,
-        }
-    }
 }
 
 /// The two decision thresholds of one side, on Λ (natural log of the likelihood ratio).
@@ -204,11 +198,6 @@ impl SprtSpec {
     /// The thresholds every side uses.
     pub fn thresholds(&self) -> Thresholds {
         Thresholds::from_error_rates(self.side_alpha(), self.beta)
-    }
-
-    /// d as given (SI, or the multiple of σ).
-    pub fn d_value(&self) -> f64 {
-        self.separation.value()
     }
 }
 
