@@ -211,19 +211,19 @@ impl Publishing {
         first_publication();
     }
 
+    /// The process it speaks for.
+    pub fn process(&self) -> &'static str {
+        self.process
+    }
+
     /// Whether anything has been published since this instance started.
     pub fn has_published(&self) -> bool {
         self.published
     }
 }
 
-/// CLOCK_MONOTONIC [ns] (the clock of the samples' stamps too).
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: clock_gettime writes the timespec we pass; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
+/// CLOCK_MONOTONIC [ns] (the clock of the samples' stamps too): protocol's, the one reader of the clock.
+pub use protocol::monotonic_ns;
 
 #[cfg(test)]
 mod tests {
