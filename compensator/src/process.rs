@@ -12,7 +12,7 @@
 //!
 //! # Faults
 //! - Restart: a (re)started compensator gets the latest estimate from the service's history. When an estimate
-//!   was published in this run before (the estimator's checkpoint holds one) and the estimator is running, it
+//!   was published in this run before (the estimator's status file says so, [`EstimatorStatus`]) and the estimator is running, it
 //!   waits up to [`HISTORY_WAIT`] for it before compensating the first sample (raw samples wait in the
 //!   subscriber's buffer meanwhile), so it does not publish uncompensated nav for want of waiting a moment.
 //! - Estimator or supervisor down or stalled (its heartbeat older than its timeout; [`upstream`](crate::upstream)):
@@ -27,16 +27,19 @@
 
 use crate::compensate::{ActiveCompensation, Compensations, compensate};
 use crate::upstream::{Liveness, Upstream};
-use protocol::payloads::RawSample;
+use protocol::payloads::{Estimate, RawSample};
 use protocol::screen::Rejection;
-use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
+use protocol::{Backpressure, Bus, BusConfig, ProcessName, Receiver, WaitOutcome, monotonic_ns, services};
 use runtime::latency::{HistogramSaver, ImmediateSaves};
-use runtime::{HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, StatsFile, log};
+use runtime::{
+    EstimatorStatus, HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, StatsFile, Waited, log,
+    wait_until,
+};
 use scenario::Scenario;
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
-const PROCESS: &str = "compensator";
+const PROCESS: &str = ProcessName::Compensator.as_str();
 
 /// How long a restarted compensator waits for the latest estimate from the history (see the module docs).
 pub const HISTORY_WAIT: Duration = Duration::from_secs(1);
@@ -186,148 +189,236 @@ impl Handler {
     }
 }
 
-/// Whether the estimator has published an estimate in this run: its checkpoint holds the last one it published
-/// (write-ahead). Its mere existence says nothing since it also checkpoints mid-cycle, before any estimate.
+/// Whether the estimator has published an estimate in this run ([`EstimatorStatus`], written before the
+/// estimate goes out). That the estimator has written anything says nothing: it also checkpoints mid-cycle,
+/// before any estimate.
 fn estimate_published_before(run_dir: &RunDir) -> bool {
-    std::fs::read(run_dir.checkpoint("estimator"))
-        .ok()
-        .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(&bytes).ok())
-        .is_some_and(|checkpoint| checkpoint.get("last_estimate").is_some_and(|e| !e.is_null()))
+    EstimatorStatus::read(run_dir).ok().flatten().is_some_and(|status| status.last_estimate_cycle.is_some())
 }
 
+/// Runs until a stop is requested: after a restart the latest estimate from the history first, then
+/// compensating every raw sample, in an as-fast run waiting at each cycle boundary for that cycle's estimate
+/// (module docs).
 pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyhow::Result<()> {
     let started_ns = monotonic_ns();
     run_dir.create()?;
-    let backpressure = if scenario.run().speed > 0.0 { Backpressure::Discard } else { Backpressure::Block };
     let upstream = Upstream::start(&bus_config.prefix, run_dir.root())?;
     let bus = Bus::open(bus_config, PROCESS)?;
     let raw = bus.subscriber(services::RAW)?;
     let estimates = bus.subscriber(services::ESTIMATE)?;
-    let nav = bus.publisher(services::NAV, backpressure)?;
-    let mut compensations = Compensations::default();
-    let mut counters = Counters::default();
-    // A restarted compensator continues its histograms.
-    let mut raw_latency = HopLatency::load(run_dir.latency("raw_to_compensator"))?;
-    // Saves every second off this thread (≈ 0.5 ms each); the last ones below are written synchronously.
-    let saver = HistogramSaver::start(PROCESS);
-    let mut estimate_hop = EstimateHop {
-        latency: HopLatency::load(run_dir.latency("estimate_to_compensator"))?,
-        last_cycle: scenario.cycle_count() - 1,
-        started_ns,
-        saves: saver.immediate(),
-    };
-
+    let mut compensator = Compensator::start(scenario, run_dir, &bus, started_ns)?;
     if estimate_published_before(run_dir) && upstream.liveness().estimator {
-        let deadline = Instant::now() + HISTORY_WAIT;
-        let mut waiter = bus.waiter(&[&estimates])?;
-        loop {
-            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_hop))?;
-            let left = deadline.saturating_duration_since(Instant::now());
-            if compensations.newest.is_some() || left.is_zero() || waiter.wait_timeout(left)? == WaitOutcome::Stop {
-                break;
-            }
+        compensator.await_history(&bus, &estimates)?;
+    }
+    while let Some(due_boundary_s) = compensator.compensate(&bus, &raw, &estimates, &upstream)? {
+        if compensator.await_estimate(&bus, &estimates, &upstream, due_boundary_s)? == Waited::Stopped {
+            break;
         }
-        if compensations.newest.is_none() {
+    }
+    compensator.stop(&bus)
+}
+
+/// The compensator process's state between wake-ups (the receivers are the caller's: waiters borrow them).
+struct Compensator<'a> {
+    nav: protocol::Sender<protocol::payloads::NavSample>,
+    compensations: Compensations,
+    counters: Counters,
+    /// Sample origin → received here: `DIR/latency/raw_to_compensator.hdr` (a restarted compensator
+    /// continues it).
+    raw_latency: HopLatency,
+    estimate_hop: EstimateHop,
+    handler: Handler,
+    /// Saves every second off this thread (≈ 0.5 ms each); the last ones are written synchronously.
+    saver: HistogramSaver,
+    /// The upstream liveness last logged.
+    reported: Liveness,
+    /// A sample that waits for an estimate (as-fast runs).
+    held: Option<RawSample>,
+    /// After a wait that timed out, samples are compensated with what there is until an estimate arrives
+    /// again.
+    hold_for_estimates: bool,
+    as_fast: bool,
+    cycle_s: f64,
+    run_dir: &'a RunDir,
+}
+
+impl<'a> Compensator<'a> {
+    fn start(scenario: &Scenario, run_dir: &'a RunDir, bus: &Bus, started_ns: u64) -> anyhow::Result<Compensator<'a>> {
+        let backpressure = if scenario.run().speed > 0.0 { Backpressure::Discard } else { Backpressure::Block };
+        let nav = bus.publisher(services::NAV, backpressure)?;
+        let raw_latency = HopLatency::load(run_dir.latency("raw_to_compensator"))?;
+        let saver = HistogramSaver::start(PROCESS);
+        let estimate_hop = EstimateHop {
+            latency: HopLatency::load(run_dir.latency("estimate_to_compensator"))?,
+            last_cycle: scenario.cycle_count() - 1,
+            started_ns,
+            saves: saver.immediate(),
+        };
+        let handler = Handler {
+            last: None,
+            sequence: SeqTracker::default(),
+            error: None,
+            run_last_seq: scenario.sample_count() - 1,
+            saves: saver.immediate(),
+            publishing: Publishing::new(PROCESS),
+        };
+        Ok(Compensator {
+            nav,
+            compensations: Compensations::default(),
+            counters: Counters::default(),
+            raw_latency,
+            estimate_hop,
+            handler,
+            saver,
+            reported: Liveness::ALL_UP,
+            held: None,
+            hold_for_estimates: true,
+            as_fast: scenario.run().speed == 0.0,
+            cycle_s: scenario.run().cycle_s,
+            run_dir,
+        })
+    }
+
+    /// Takes every estimate waiting; whether any arrived.
+    fn take_estimates(&mut self, estimates: &Receiver<Estimate>) -> Result<bool, protocol::BusError> {
+        let Compensator { counters, compensations, estimate_hop, .. } = self;
+        let arrived = estimates.drain(|e| take_estimate(e, counters, compensations, estimate_hop))?;
+        Ok(arrived > 0)
+    }
+
+    /// A restarted compensator in a run with estimates: waits up to [`HISTORY_WAIT`] for the latest from the
+    /// history before the first sample (raw samples wait in the subscriber's buffer meanwhile).
+    fn await_history(&mut self, bus: &Bus, estimates: &Receiver<Estimate>) -> anyhow::Result<()> {
+        let mut waiter = bus.waiter(&[estimates])?;
+        wait_until(&mut waiter, Instant::now() + HISTORY_WAIT, || -> anyhow::Result<bool> {
+            self.take_estimates(estimates)?;
+            Ok(self.compensations.newest.is_some())
+        })?;
+        if self.compensations.newest.is_none() {
             log!(
                 PROCESS,
                 "no estimate from the history within {HISTORY_WAIT:?}: nav is uncompensated (degraded) until one arrives"
             );
         }
+        Ok(())
     }
 
-    let as_fast = scenario.run().speed == 0.0;
-    let cycle_s = scenario.run().cycle_s;
-    let mut handler = Handler {
-        last: None,
-        sequence: SeqTracker::default(),
-        error: None,
-        run_last_seq: scenario.sample_count() - 1,
-        saves: saver.immediate(),
-        publishing: Publishing::new(PROCESS),
-    };
-    let mut reported = Liveness::ALL_UP;
-    let mut held: Option<RawSample> = None;
-    // After a wait that timed out, samples are compensated with what there is until an estimate arrives again.
-    let mut hold_for_estimates = true;
-    'run: loop {
-        // Compensate until a sample needs an estimate that has not arrived (one WaitSet per process: the waiter
-        // is rebuilt after each such wait).
-        let mut waiter = bus.waiter(&[&raw, &estimates])?.with_interval(Duration::from_secs(1))?;
-        let due_boundary_s = 'compensate: loop {
+    /// Compensates until a sample needs an estimate that has not arrived: returns that cycle boundary [s], or
+    /// `None` on a stop (one WaitSet per process: the waiter is rebuilt after each such wait).
+    fn compensate(
+        &mut self,
+        bus: &Bus,
+        raw: &Receiver<RawSample>,
+        estimates: &Receiver<Estimate>,
+        upstream: &Upstream,
+    ) -> anyhow::Result<Option<f64>> {
+        let mut waiter = bus.waiter(&[raw, estimates])?.with_interval(Duration::from_secs(1))?;
+        loop {
             match waiter.wait()? {
-                WaitOutcome::Stop => break 'run,
-                WaitOutcome::Tick => {
-                    nav.update_connections()?;
-                    counters.save(run_dir, PROCESS, bus.tick_found_data())?;
-                    raw_latency.queue(&saver);
-                    estimate_hop.latency.queue(&saver);
-                }
+                WaitOutcome::Stop => return Ok(None),
+                WaitOutcome::Tick => self.on_tick(bus)?,
                 WaitOutcome::Ready | WaitOutcome::Timeout => {}
             }
-            let before = counters.estimates_received;
-            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_hop))?;
-            hold_for_estimates |= counters.estimates_received > before;
+            self.hold_for_estimates |= self.take_estimates(estimates)?;
             let liveness = upstream.liveness();
-            if liveness != reported {
-                match liveness.down() {
-                    down if down.is_empty() => {
-                        log!(PROCESS, "estimator and supervisor running again: nav no longer flagged degraded for that")
-                    }
-                    down => log!(
-                        PROCESS,
-                        "{} down: nav goes on with compensation id {}, flagged degraded",
-                        down.join(" and "),
-                        compensations.newest.map_or(0, |a| a.id)
-                    ),
-                }
-                reported = liveness;
+            self.report(liveness);
+            if let Some(boundary) = self.compensate_pending(raw, liveness)? {
+                return Ok(Some(boundary));
             }
-            while let Some(sample) = held.take().map_or_else(|| raw.try_recv(), |s| Ok(Some(s)))? {
-                if as_fast
-                    && hold_for_estimates
-                    && liveness.estimator
-                    && let Some(boundary) = estimate_due(&sample, compensations.newest.as_ref(), cycle_s)
-                {
-                    held = Some(sample);
-                    break 'compensate boundary;
-                }
-                handler.take(
-                    &sample,
-                    compensations.for_sample(sample.t_s),
-                    liveness,
-                    &nav,
-                    &mut counters,
-                    &mut raw_latency,
-                );
-                if let Some(e) = handler.error.take() {
-                    return Err(e.into());
-                }
-            }
-        };
-        drop(waiter);
-        // In simulated time the estimate of the cycle that ended at the boundary exists before the next sample.
-        let mut waiter = bus.waiter(&[&estimates])?;
-        let deadline = Instant::now() + ESTIMATE_WAIT;
-        while compensations.newest.is_none_or(|a| a.cycle_end_s < due_boundary_s) {
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() || !upstream.liveness().estimator {
-                hold_for_estimates = false;
-                log!(
-                    PROCESS,
-                    "no estimate for the cycle ending at {due_boundary_s} s within {ESTIMATE_WAIT:?}: compensating with what there is until one arrives"
-                );
-                break;
-            }
-            if waiter.wait_timeout(left.min(Duration::from_millis(50)))? == WaitOutcome::Stop {
-                break 'run;
-            }
-            estimates.drain(|e| take_estimate(e, &mut counters, &mut compensations, &mut estimate_hop))?;
         }
     }
-    saver.finish_hops(&[&raw_latency, &estimate_hop.latency])?;
-    counters.save(run_dir, PROCESS, bus.tick_found_data())?;
-    log!(PROCESS, "stopped: {}", serde_json::to_string(&counters)?);
-    Ok(())
+
+    /// Every second: new nav subscribers, the stats file, the histograms (queued for the saver).
+    fn on_tick(&mut self, bus: &Bus) -> anyhow::Result<()> {
+        self.nav.update_connections()?;
+        self.counters.save(self.run_dir, PROCESS, bus.tick_found_data())?;
+        self.raw_latency.queue(&self.saver);
+        self.estimate_hop.latency.queue(&self.saver);
+        Ok(())
+    }
+
+    /// Logs a change of the upstream liveness (nav is flagged degraded while the estimator or the supervisor
+    /// is down).
+    fn report(&mut self, liveness: Liveness) {
+        if liveness == self.reported {
+            return;
+        }
+        match liveness.down() {
+            down if down.is_empty() => {
+                log!(PROCESS, "estimator and supervisor running again: nav no longer flagged degraded for that")
+            }
+            down => log!(
+                PROCESS,
+                "{} down: nav goes on with compensation id {}, flagged degraded",
+                down.join(" and "),
+                self.compensations.newest.map_or(0, |a| a.id)
+            ),
+        }
+        self.reported = liveness;
+    }
+
+    /// Compensates the held sample and every one pending on `raw`; in an as-fast run a sample whose cycle's
+    /// estimate is due ([`estimate_due`]) is held and its boundary returned.
+    fn compensate_pending(&mut self, raw: &Receiver<RawSample>, liveness: Liveness) -> anyhow::Result<Option<f64>> {
+        while let Some(sample) = self.held.take().map_or_else(|| raw.try_recv(), |s| Ok(Some(s)))? {
+            if self.as_fast
+                && self.hold_for_estimates
+                && liveness.estimator
+                && let Some(boundary) = estimate_due(&sample, self.compensations.newest.as_ref(), self.cycle_s)
+            {
+                self.held = Some(sample);
+                return Ok(Some(boundary));
+            }
+            self.handler.take(
+                &sample,
+                self.compensations.for_sample(sample.t_s),
+                liveness,
+                &self.nav,
+                &mut self.counters,
+                &mut self.raw_latency,
+            );
+            if let Some(e) = self.handler.error.take() {
+                return Err(e.into());
+            }
+        }
+        Ok(None)
+    }
+
+    /// In simulated time the estimate of the cycle that ended at `due_boundary_s` exists before the next
+    /// sample: waits up to [`ESTIMATE_WAIT`] for it while the estimator runs (the waiter's interval looks at
+    /// its liveness every 50 ms). Without it, samples are compensated with what there is until an estimate
+    /// arrives again.
+    fn await_estimate(
+        &mut self,
+        bus: &Bus,
+        estimates: &Receiver<Estimate>,
+        upstream: &Upstream,
+        due_boundary_s: f64,
+    ) -> anyhow::Result<Waited> {
+        let mut waiter = bus.waiter(&[estimates])?.with_interval(Duration::from_millis(50))?;
+        let arrived =
+            |compensations: &Compensations| compensations.newest.is_some_and(|a| a.cycle_end_s >= due_boundary_s);
+        let waited = wait_until(&mut waiter, Instant::now() + ESTIMATE_WAIT, || -> anyhow::Result<bool> {
+            self.take_estimates(estimates)?;
+            Ok(arrived(&self.compensations) || !upstream.liveness().estimator)
+        })?;
+        if waited != Waited::Stopped && !arrived(&self.compensations) {
+            self.hold_for_estimates = false;
+            log!(
+                PROCESS,
+                "no estimate for the cycle ending at {due_boundary_s} s within {ESTIMATE_WAIT:?}: compensating with what there is until one arrives"
+            );
+        }
+        Ok(waited)
+    }
+
+    /// After the loop: the histograms and the stats file.
+    fn stop(mut self, bus: &Bus) -> anyhow::Result<()> {
+        self.saver.finish_hops(&[&self.raw_latency, &self.estimate_hop.latency])?;
+        self.counters.save(self.run_dir, PROCESS, bus.tick_found_data())?;
+        log!(PROCESS, "stopped: {}", serde_json::to_string(&self.counters)?);
+        Ok(())
+    }
 }
 
 #[cfg(test)]

@@ -13,7 +13,9 @@
 //! - [`solve`]: the once-per-cycle solve: F̃, Ψ_F̃, χ², consider covariance.
 //! - [`runner`]: the estimator process's logic without IPC: cycles, modes, compensation, carried prior.
 //! - [`offline`]: the `estimator offline` command (CSV in, JSON out).
-//! - [`process`]: `estimator run`, the pipeline process (IPC glue around the runner).
+//! - [`process`]: `estimator run`, the pipeline process (IPC glue around the runner): its loop
+//!   (accumulate a cycle, lockstep at the boundary), the raw intake (history, handoff, queue: `process/intake.rs`),
+//!   the mode commands, the checkpoint and the status file beside it, the screen, the published estimate.
 
 pub mod accumulator;
 pub mod gate;

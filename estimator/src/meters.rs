@@ -326,15 +326,31 @@ impl Meters {
         (combined, reports)
     }
 
+    /// Meter `k` at the cycle end: what the cycle showed, the state it leads to (module doc, steps 1–4), its
+    /// rows into `combined` with the weights just decided, and its report.
     fn close_meter(&mut self, k: usize, end_s: f64, combined: &mut Accumulator) -> MeterCycleReport {
+        let before = self.states[k].status;
+        let evidence = self.evidence(k, end_s);
+        let settings = &self.settings;
+        let state = &mut self.states[k];
+        let change = match before {
+            MeterStatus::Nominal | MeterStatus::Reweighted => decide_in_use(state, before, &evidence, settings),
+            MeterStatus::Excluded => probation(state, evidence.passes, settings),
+        };
+        let open = &self.open[k];
+        let rows_used = add_rows(open, state, before, &evidence, combined);
+        evidence.report(k, state, open, change, rows_used)
+    }
+
+    /// Steps 1–3 of the module doc for meter `k`: the change point, the current part's noise ratio, whether the
+    /// meter was dead or gated, and the variance tests' verdicts (the tests take the current part).
+    fn evidence(&mut self, k: usize, end_s: f64) -> CycleEvidence {
         let settings = self.settings;
         let open = &self.open[k];
         let state = &mut self.states[k];
-        let before = state.status;
         if open.sigma_nominal.is_finite() {
             state.sigma_nominal = Some(open.sigma_nominal);
         }
-        let sigma_nominal = state.sigma_nominal.unwrap_or(f64::NAN);
         let split = change_point(&open.squares, &open.terms, state.noise.ln_upper);
         let part = |range: std::ops::Range<usize>| {
             let n: u64 = open.terms[range.clone()].iter().sum();
@@ -347,107 +363,181 @@ impl Meters {
         let dead = open.seen == 0 || silent_s > self.dead_timeout_s;
         let fraction = if open.seen > 0 { open.gated as f64 / open.seen as f64 } else { 0.0 };
         let enough = open.seen >= 10;
-        let (vn, vc) = if dead {
+        let (noise, collapse) = if dead {
             (Verdict::Continue, Verdict::Continue)
         } else {
             (state.noise.update(dof, nu), state.collapse.update(dof, nu))
         };
         let passes = !(dead || (enough && fraction > 0.5 * settings.rejected_fraction_limit))
-            && vn == Verdict::AcceptH0
-            && vc == Verdict::AcceptH0;
-        let estimated_ratio = nu.sqrt();
-        let mut event = None;
-        let mut statistic = f64::NAN;
-        let exclude = |reason, statistic_value: f64, event: &mut Option<_>, statistic: &mut f64| {
-            *event = Some((MeterEvent::Excluded, reason));
-            *statistic = statistic_value;
-        };
-        match before {
-            MeterStatus::Nominal | MeterStatus::Reweighted => {
-                if dead {
-                    exclude(MeterReason::Dead, silent_s, &mut event, &mut statistic);
-                } else if enough && fraction > settings.rejected_fraction_limit {
-                    exclude(MeterReason::Gated, fraction, &mut event, &mut statistic);
-                } else if vc == Verdict::AcceptH1 {
-                    exclude(MeterReason::Collapse, state.collapse.llr, &mut event, &mut statistic);
-                } else if vn == Verdict::AcceptH1 && estimated_ratio >= settings.exclude_sigma_ratio {
-                    exclude(MeterReason::NoiseExcessive, state.noise.llr, &mut event, &mut statistic);
-                } else if vn == Verdict::AcceptH1 {
-                    state.passing_cycles = 0;
-                    state.sigma_ratio = estimated_ratio.max(1.0);
-                    if before == MeterStatus::Nominal {
-                        state.status = MeterStatus::Reweighted;
-                        event = Some((MeterEvent::Reweighted, MeterReason::Noise));
-                        statistic = state.noise.llr;
-                    }
-                } else if before == MeterStatus::Reweighted {
-                    if nu.is_finite() {
-                        state.sigma_ratio = estimated_ratio.max(1.0);
-                    }
-                    state.passing_cycles = if passes { state.passing_cycles + 1 } else { 0 };
-                    if state.passing_cycles >= settings.probation_cycles {
-                        state.status = MeterStatus::Nominal;
-                        state.sigma_ratio = 1.0;
-                        state.passing_cycles = 0;
-                        event = Some((MeterEvent::Readmitted, MeterReason::Passed));
-                        statistic = state.noise.llr;
-                    }
-                }
-                if matches!(event, Some((MeterEvent::Excluded, _))) {
-                    state.status = MeterStatus::Excluded;
-                    state.passing_cycles = 0;
-                }
-            }
-            MeterStatus::Excluded => {
-                state.passing_cycles = if passes { state.passing_cycles + 1 } else { 0 };
-                if state.passing_cycles >= settings.probation_cycles {
-                    state.status = MeterStatus::Nominal;
-                    state.sigma_ratio = 1.0;
-                    state.passing_cycles = 0;
-                    event = Some((MeterEvent::Readmitted, MeterReason::Passed));
-                    statistic = state.noise.llr;
-                }
-            }
+            && noise == Verdict::AcceptH0
+            && collapse == Verdict::AcceptH0;
+        CycleEvidence {
+            sigma_nominal: state.sigma_nominal.unwrap_or(f64::NAN),
+            split,
+            dof,
+            nu,
+            nu_earlier,
+            estimated_ratio: nu.sqrt(),
+            silent_s,
+            dead,
+            fraction,
+            enough,
+            noise,
+            collapse,
+            passes,
         }
-        // The rows, with the weights just decided: the current part with the meter's σ now, an earlier part
-        // (before a change inside the cycle) with the σ it showed then.
-        let mut rows_used = 0;
-        if state.status != MeterStatus::Excluded {
-            let current = 1.0 / (state.sigma_ratio * state.sigma_ratio);
-            let earlier = match before {
-                MeterStatus::Nominal => 1.0,
-                _ => 1.0 / nu_earlier.max(1.0),
-            };
-            for (b, block) in open.blocks.iter().enumerate() {
-                let w = if b < split { if nu_earlier.is_finite() { earlier } else { current } } else { current };
-                combined.add_scaled(block, w);
-                rows_used += block.count();
-            }
+    }
+}
+
+/// What one closed cycle showed of one meter (module doc, steps 1–3).
+struct CycleEvidence {
+    sigma_nominal: f64,
+    /// The first block of the current part (0: no change inside the cycle).
+    split: usize,
+    /// Degrees of freedom and noise ratio ν of the current part …
+    dof: f64,
+    nu: f64,
+    /// … and ν of the earlier part (NaN without one).
+    nu_earlier: f64,
+    /// σ̂ / σ_nominal = √ν.
+    estimated_ratio: f64,
+    /// Time from its last reading to the cycle's last sample.
+    silent_s: f64,
+    dead: bool,
+    /// Fraction of its readings the gate rejected, judged only with `enough` readings.
+    fraction: f64,
+    enough: bool,
+    /// The noise and collapse tests' verdicts (`Continue` when dead: not tested).
+    noise: Verdict,
+    collapse: Verdict,
+    /// A passing cycle for probation: alive, at most half the gated-fraction limit, both tests at H0.
+    passes: bool,
+}
+
+/// The event a cycle end brings a meter, with the statistic that decided it (NaN without an event).
+#[derive(Debug, Clone, Copy)]
+struct StateChange {
+    event: Option<(MeterEvent, MeterReason)>,
+    statistic: f64,
+}
+
+impl StateChange {
+    const NONE: StateChange = StateChange { event: None, statistic: f64::NAN };
+
+    fn new(event: MeterEvent, reason: MeterReason, statistic: f64) -> StateChange {
+        StateChange { event: Some((event, reason)), statistic }
+    }
+}
+
+/// Step 4 for a meter in use (nominal or re-weighted): excluded when dead, gated, collapsed or far too noisy;
+/// re-weighted when the noise test accepts H1; a re-weighted meter follows its σ̂ and is on probation.
+fn decide_in_use(
+    state: &mut MeterState,
+    before: MeterStatus,
+    evidence: &CycleEvidence,
+    settings: &MeterSettings,
+) -> StateChange {
+    let excluded = |reason, statistic| StateChange::new(MeterEvent::Excluded, reason, statistic);
+    let change = if evidence.dead {
+        excluded(MeterReason::Dead, evidence.silent_s)
+    } else if evidence.enough && evidence.fraction > settings.rejected_fraction_limit {
+        excluded(MeterReason::Gated, evidence.fraction)
+    } else if evidence.collapse == Verdict::AcceptH1 {
+        excluded(MeterReason::Collapse, state.collapse.llr)
+    } else if evidence.noise == Verdict::AcceptH1 && evidence.estimated_ratio >= settings.exclude_sigma_ratio {
+        excluded(MeterReason::NoiseExcessive, state.noise.llr)
+    } else if evidence.noise == Verdict::AcceptH1 {
+        state.passing_cycles = 0;
+        state.sigma_ratio = evidence.estimated_ratio.max(1.0);
+        if before != MeterStatus::Nominal {
+            return StateChange::NONE;
         }
+        state.status = MeterStatus::Reweighted;
+        return StateChange::new(MeterEvent::Reweighted, MeterReason::Noise, state.noise.llr);
+    } else if before == MeterStatus::Reweighted {
+        if evidence.nu.is_finite() {
+            state.sigma_ratio = evidence.estimated_ratio.max(1.0);
+        }
+        return probation(state, evidence.passes, settings);
+    } else {
+        return StateChange::NONE;
+    };
+    state.status = MeterStatus::Excluded;
+    state.passing_cycles = 0;
+    change
+}
+
+/// A re-weighted or excluded meter's probation: readmitted (nominal) after `probation_cycles` passing cycles
+/// in a row; any other cycle resets the count.
+fn probation(state: &mut MeterState, passes: bool, settings: &MeterSettings) -> StateChange {
+    state.passing_cycles = if passes { state.passing_cycles + 1 } else { 0 };
+    if state.passing_cycles < settings.probation_cycles {
+        return StateChange::NONE;
+    }
+    state.status = MeterStatus::Nominal;
+    state.sigma_ratio = 1.0;
+    state.passing_cycles = 0;
+    StateChange::new(MeterEvent::Readmitted, MeterReason::Passed, state.noise.llr)
+}
+
+/// The meter's rows into `combined`, with the weights just decided: the current part with the meter's σ now,
+/// an earlier part (before a change inside the cycle) with the σ it showed then; none when excluded. Returns
+/// the rows added.
+fn add_rows(
+    open: &MeterCycle,
+    state: &MeterState,
+    before: MeterStatus,
+    evidence: &CycleEvidence,
+    combined: &mut Accumulator,
+) -> u64 {
+    if state.status == MeterStatus::Excluded {
+        return 0;
+    }
+    let current = 1.0 / (state.sigma_ratio * state.sigma_ratio);
+    let earlier = match before {
+        MeterStatus::Nominal => 1.0,
+        _ => 1.0 / evidence.nu_earlier.max(1.0),
+    };
+    let mut rows_used = 0;
+    for (b, block) in open.blocks.iter().enumerate() {
+        let w = if b < evidence.split && evidence.nu_earlier.is_finite() { earlier } else { current };
+        combined.add_scaled(block, w);
+        rows_used += block.count();
+    }
+    rows_used
+}
+
+impl CycleEvidence {
+    /// Meter `k`'s report of the cycle, in the state it is left in.
+    fn report(
+        &self,
+        k: usize,
+        state: &MeterState,
+        open: &MeterCycle,
+        change: StateChange,
+        rows_used: u64,
+    ) -> MeterCycleReport {
+        let excluded = state.status == MeterStatus::Excluded;
         MeterCycleReport {
             kind: MeasurementKind::ALL[k],
             status: state.status,
-            event,
-            statistic,
-            sigma_nominal,
-            sigma_used: if state.status == MeterStatus::Excluded {
-                f64::INFINITY
-            } else {
-                sigma_nominal * state.sigma_ratio
-            },
-            sigma_estimated: sigma_nominal * estimated_ratio,
+            event: change.event,
+            statistic: change.statistic,
+            sigma_nominal: self.sigma_nominal,
+            sigma_used: if excluded { f64::INFINITY } else { self.sigma_nominal * state.sigma_ratio },
+            sigma_estimated: self.sigma_nominal * self.estimated_ratio,
             rows_used,
             samples_gated: open.gated,
             samples_seen: open.seen,
-            nu,
-            dof,
+            nu: self.nu,
+            dof: self.dof,
             llr_noise: state.noise.llr,
             llr_collapse: state.collapse.llr,
             ln_lower: state.noise.ln_lower,
             ln_upper: state.noise.ln_upper,
             passing_cycles: state.passing_cycles,
             last_reading_t_s: state.last_reading_t_s,
-            change_block: split,
+            change_block: self.split,
         }
     }
 }

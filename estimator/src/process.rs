@@ -31,26 +31,28 @@
 mod checkpoint;
 mod commands;
 mod estimate;
+mod intake;
 mod screen;
 
-use crate::runner::{Epoch, Runner, RunnerConfig};
+use crate::runner::{CycleReport, Epoch, Runner, RunnerConfig};
 use checkpoint::{Checkpoints, EstimatorCheckpoint, RawPosition};
 use commands::ModeInput;
 use estimate::build_estimate;
+use intake::{Intake, RawIntake};
 use model::{Mode, ParamSet};
-use protocol::payloads::{Estimate, RawSample};
-use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
-use runtime::latency::HistogramSaver;
+use protocol::payloads::{Estimate, ModeCommand, RawSample};
+use protocol::{Backpressure, Bus, BusConfig, ProcessName, Receiver, WaitOutcome, monotonic_ns, services};
+use runtime::latency::{HistogramSaver, ImmediateSaves};
 use runtime::{
-    HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, StatsFile, load_checkpoint, log,
+    HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, StatsFile, Waited, last_payload,
+    load_checkpoint, log, republish_last, wait_until,
 };
 use scenario::Scenario;
 use screen::{epoch_reason, screen};
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-const PROCESS: &str = "estimator";
+const PROCESS: &str = ProcessName::Estimator.as_str();
 
 /// A mid-cycle checkpoint is written after this many raw samples handled since the last checkpoint …
 /// (with [`protocol::services::RAW_HISTORY`] = 16384: the samples after a checkpoint, plus a dead
@@ -123,368 +125,345 @@ pub fn runner_config(scenario: &Scenario) -> RunnerConfig {
 /// supervisor answers again.
 pub const DECISION_WAIT: Duration = Duration::from_secs(2);
 
-/// Runs until a stop is requested.
+/// Runs until a stop is requested: restores what a checkpoint holds, publishes its estimate again, then
+/// alternates between accumulating a cycle and the lockstep at its boundary (module docs).
 pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyhow::Result<()> {
     run_dir.create()?;
-    let config = runner_config(scenario);
-    let checkpoint_path = run_dir.checkpoint(PROCESS);
-    let mut last_estimate = None;
-    let mut last_estimate_hex: Option<String> = None;
-    let mut counters = Counters::default();
-    let mut position: Option<RawPosition> = None;
-    let mut runner = match load_checkpoint::<EstimatorCheckpoint>(&checkpoint_path)? {
-        Some(checkpoint) => {
-            let state = checkpoint.runner;
-            let restored = format!(
-                "restored from {}: cycle {}, mode {:?}, compensation id {}",
-                checkpoint_path.display(),
-                state.cycle,
-                ParamSet::from_mask(state.active_mask).names(),
-                state.compensation_id
-            );
-            last_estimate = checkpoint
-                .last_estimate
-                .as_deref()
-                .map(protocol::payloads::from_hex::<Estimate>)
-                .transpose()
-                .map_err(|why| anyhow::anyhow!("{}: last_estimate: {why}", checkpoint_path.display()))?;
-            last_estimate_hex = checkpoint.last_estimate;
-            counters = checkpoint.counters.unwrap_or_default();
-            match (checkpoint.open, checkpoint.position) {
-                (Some(open), Some(p)) => {
-                    position = Some(p);
-                    counters.resumes += 1;
-                    let runner = Runner::resume(config, state, open);
-                    log!(
-                        PROCESS,
-                        "{restored}; resuming after raw seq {} with the open cycle's {} readings so far (the rest from raw's history)",
-                        p.last_raw.1,
-                        runner.open_readings()
-                    );
-                    runner
-                }
-                _ => {
-                    log!(PROCESS, "{restored} (no open-cycle state in the checkpoint: the open cycle restarts empty)");
-                    Runner::restore(config, state)
-                }
-            }
-        }
-        None => Runner::new(config),
-    };
-    // Mode commands up to this seq were seen before (a restart's history replay is no latency sample).
-    let mode_seq_seen = runner.state().last_mode_seq.max(runner.state().pending.map_or(0, |p| p.seq));
-    let pinned = Some(scenario.run().mode).filter(|mode| mode.fixed().is_some());
-    let mut latency = HopLatency::load(run_dir.latency("raw_to_estimator"))?;
-    let mode_latency = HopLatency::load(run_dir.latency("mode_to_estimator"))?;
-    // Saves at every cycle end off this thread (≈ 0.5 ms each, which would delay the wait for the supervisor's
-    // answer); the last ones below are written synchronously.
-    let saver = HistogramSaver::start(PROCESS);
-    let saves = saver.immediate();
-
+    let restored = Restored::load(runner_config(scenario), &run_dir.checkpoint(PROCESS))?;
+    let resuming = restored.position.is_some();
     let bus = Bus::open(bus_config, PROCESS)?;
-    // Off the latency path: woken once per batch of raw samples (`protocol::Wake`), per command on `mode`.
-    // Resuming, first with a buffer that holds raw's history, which delivers the samples published since the
-    // checkpoint; once caught up, back to a normal buffer ([`Handoff`]).
-    let resuming = position.is_some();
-    let mut raw =
-        bus.subscriber_with(if resuming { services::RAW_RESUME } else { services::RAW }, protocol::Wake::Batch)?;
-    let mut handoff: Option<Handoff> = None;
-    let mut needs_handoff = resuming;
-    let mut skip = position.map(|p| Skip { through: p.last_raw.1, kind: SkipKind::History });
+    let mut raw = RawIntake::subscribe(&bus, resuming)?;
     let mode_receiver = bus.subscriber(services::MODE)?;
-    let mut modes = ModeInput::new(mode_latency, mode_seq_seen, scenario.cycle_count() - 1, pinned);
-    let run_last_seq = scenario.sample_count() - 1;
-    let estimates = bus.publisher(services::ESTIMATE, Backpressure::Block)?;
-    let mut publishing = Publishing::new(PROCESS);
-    let mut supervisor_answers = true;
-    // The last raw sample handled (sensor instance, seq) and the last accepted by the screen.
-    let mut sequence = SeqTracker::resume(position.map(|p| p.last_raw));
-    let mut last_accepted: Option<(u64, u64)> = position.and_then(|p| p.last_accepted);
-    let mut checkpoints = Checkpoints::new(checkpoint_path, last_estimate_hex);
+    let (mut estimator, last_estimate) = Estimator::start(scenario, run_dir, &bus, restored)?;
     if resuming {
         // The restored state again with this resume counted, at once: a kill before the next checkpoint would
         // otherwise forget that this instance resumed (the state itself is unchanged, so nothing else differs).
-        checkpoints.save(&runner, sequence.last(), last_accepted, &mut counters, true)?;
+        estimator.checkpoint(true)?;
     }
-    if let Some(estimate) = last_estimate {
-        // Published again unchanged, stamps included (see the module docs).
-        estimates.send(estimate)?;
-        log!(
-            PROCESS,
-            "published the estimate of cycle {} (compensation id {}) again after the restart",
-            estimate.cycle,
-            estimate.compensation_id
-        );
-        publishing.published();
-    }
-    // Raw samples received while waiting for a decision at a boundary from a paced sensor: taken out of the
-    // subscriber's buffer (which the sensor would overflow, losing samples, while the supervisor is slow or
-    // down) but used only after the decision. From an as-fast-as-possible sensor (`intended_ns` = `origin_ns`,
-    // see `RawSample`) they stay in the buffer: the sensor waits for room, nothing is lost, and the other
-    // consumers do not run further ahead of the estimator.
-    let mut queued: VecDeque<RawSample> = VecDeque::new();
-    #[allow(unused_assignments)] // every sample sets it before a boundary is reached
-    let mut paced = false;
+    republish_last(&estimator.estimates, last_estimate, &mut estimator.publishing, |e| {
+        format!("the estimate of cycle {} (compensation id {})", e.cycle, e.compensation_id)
+    })?;
     // Resumed from the checkpoint of a cycle end (nothing of the next cycle in it yet): the decision on the
     // closed cycle is waited for first, as at every boundary, so it governs the next cycle as it would have.
+    let state = estimator.runner.state();
     let mut boundary_first =
-        (resuming && runner.open_readings() == 0 && runner.state().cycle > 0).then(|| runner.state().cycle - 1);
-    'run: loop {
-        let closed_cycle = if let Some(closed) = boundary_first.take() {
-            closed
-        } else {
-            // Accumulate until a cycle closes (one WaitSet per process: the waiter is rebuilt after each boundary
-            // and after a handoff).
-            let mut waiter = bus.waiter(&[&raw, &mode_receiver])?.with_interval(Duration::from_secs(1))?;
-            let mut switch = false;
-            let closed_cycle = 'cycle: loop {
-                if !queued.is_empty() {
-                    if bus.stop_requested() {
-                        break 'run;
-                    }
-                } else if waiter.wait()? == WaitOutcome::Stop {
-                    break 'run;
+        (resuming && estimator.runner.open_readings() == 0 && state.cycle > 0).then(|| state.cycle - 1);
+    loop {
+        let closed_cycle = match boundary_first.take() {
+            Some(closed) => closed,
+            None => match estimator.accumulate(&bus, &raw, &mode_receiver)? {
+                Accumulated::Closed(cycle) => cycle,
+                Accumulated::CaughtUp => {
+                    let through = estimator.position.sequence.last().map_or(0, |(_, seq)| seq);
+                    estimator.intake.finish_handoff(&mut raw, through);
+                    continue;
                 }
-                // A (re)started subscriber gets the latest estimate from the history now, not at the next tick.
-                estimates.update_connections()?;
-                modes.drain(&mode_receiver, &mut runner, &mut counters, &saves)?;
-                // Drain raw (the queued samples first), but stop at a cycle boundary: the next cycle's samples wait
-                // for the decision.
-                loop {
-                    let (sample, fresh) = match queued.pop_front() {
-                        Some(sample) => (sample, false),
-                        None => match raw.try_recv()? {
-                            Some(sample) => (sample, true),
-                            None => {
-                                // raw is drained: the handoff's steps and the checkpoint by wall time.
-                                if needs_handoff && skip.is_none() {
-                                    match &mut handoff {
-                                        None => handoff = Some(Handoff::start(&bus)?),
-                                        Some(h) => {
-                                            if h.poll()? {
-                                                if h.observed {
-                                                    switch = true;
-                                                } else {
-                                                    // Everything sent before the normal subscriber's first sample
-                                                    // is in the resume subscriber once it is drained again.
-                                                    h.observed = true;
-                                                    continue;
-                                                }
-                                            }
-                                        }
-                                    }
-                                }
-                                if checkpoints.due_by_time() {
-                                    checkpoints.save(&runner, sequence.last(), last_accepted, &mut counters, true)?;
-                                }
-                                break;
-                            }
-                        },
-                    };
-                    if let Some(s) = skip {
-                        if sample.seq <= s.through {
-                            match s.kind {
-                                SkipKind::History => counters.raw_history_skipped += 1,
-                                SkipKind::Handoff => counters.raw_handoff_duplicates += 1,
-                            }
-                            continue;
-                        }
-                        skip = None;
-                        if s.kind == SkipKind::History {
-                            resumed_at(&mut counters, s.through, sequence.last(), &sample);
-                        }
-                    }
-                    if fresh {
-                        latency.record_since(sample.origin_ns, monotonic_ns());
-                    }
-                    counters.raw_received += 1;
-                    paced = sample.intended_ns != sample.origin_ns;
-                    let seen = sequence.next(sample.sensor_instance, sample.seq);
-                    counters.raw_gaps += seen.missed;
-                    counters.sensor_instances += u64::from(seen.new_instance);
-                    checkpoints.handled();
-                    if let Err(rejection) = screen(&sample, last_accepted) {
-                        counters.rejected.reject_sample(PROCESS, rejection.reason().as_str(), rejection);
-                        continue;
-                    }
-                    last_accepted = Some((sample.sensor_instance, sample.seq));
-                    let (reports, rejections) = runner.on_epoch(&epoch(&sample));
-                    if rejections.is_empty() {
-                        counters.epochs_accepted += 1;
-                    }
-                    for rejection in rejections {
-                        if let Some(count) = counters.rejected.count(epoch_reason(&rejection).as_str()) {
-                            log!(PROCESS, "rejected ({} so far of this kind): {rejection}", count);
-                        }
-                    }
-                    if !reports.is_empty() {
-                        // Write-ahead: the checkpoint holds the (last) estimate before it is published (module docs).
-                        let published: Vec<Estimate> = reports
-                            .iter()
-                            .map(|report| Estimate {
-                                published_ns: monotonic_ns(),
-                                ..build_estimate(report, sample.origin_ns, &mut counters)
-                            })
-                            .collect();
-                        checkpoints.last_estimate_hex = published.last().map(protocol::payloads::to_hex);
-                        counters.estimates_published += published.len() as u64;
-                        checkpoints.save(&runner, sequence.last(), last_accepted, &mut counters, false)?;
-                        if sample.seq == run_last_seq {
-                            // The run's last estimate: its hop's file is complete before a recorder can complete on it.
-                            latency.save_now(&saves, PROCESS);
-                        }
-                        for estimate in published {
-                            estimates.send(estimate)?;
-                        }
-                        publishing.published();
-                        latency.queue(&saver);
-                        modes.latency.queue(&saver);
-                        counters.save(run_dir, PROCESS, bus.tick_found_data())?;
-                    } else if checkpoints.due_by_samples() {
-                        checkpoints.save(&runner, sequence.last(), last_accepted, &mut counters, true)?;
-                    }
-                    if let Some(report) = reports.last() {
-                        if !supervisor_answers && modes.last_decided_cycle.is_some_and(|c| c + 1 >= report.cycle) {
-                            supervisor_answers = true;
-                        }
-                        if supervisor_answers {
-                            break 'cycle Some(report.cycle);
-                        }
-                    }
-                }
-                if switch {
-                    break 'cycle None;
-                }
-            };
-            drop(waiter);
-            let Some(closed_cycle) = closed_cycle else {
-                // Caught up from the history: on with the normal subscriber; what it holds that the resume
-                // subscriber delivered already is skipped.
-                let h = handoff.take().expect("a handoff in progress");
-                let through = sequence.last().map_or(0, |(_, seq)| seq);
-                log!(
-                    PROCESS,
-                    "caught up after the restart at raw seq {through}: back to raw's normal buffer of {} (its first {} samples were already used)",
-                    services::RAW.subscriber_buffer_size,
-                    h.queue.iter().filter(|s| s.seq <= through).count()
-                );
-                queued.extend(h.queue);
-                raw = h.next;
-                needs_handoff = false;
-                skip = Some(Skip { through, kind: SkipKind::Handoff });
-                continue 'run;
-            };
-            closed_cycle
+                Accumulated::Stopped => break,
+            },
         };
-        // A handoff not finished by a boundary starts again after it (the wait below drains only `raw`).
-        handoff = None;
-        // Lockstep at the boundary: wait for the decision on the cycle just closed before the next sample is
-        // used. Meanwhile raw samples of a paced sensor are queued, and new subscribers of `estimate` (a
-        // restarted supervisor) get the history.
-        let inputs: Vec<&dyn protocol::Wakeable> =
-            if paced { vec![&mode_receiver, &raw] } else { vec![&mode_receiver] };
-        let mut mode_waiter = bus.waiter(&inputs)?.with_interval(Duration::from_millis(50))?;
-        let deadline = Instant::now() + DECISION_WAIT;
-        while modes.last_decided_cycle.is_none_or(|c| c < closed_cycle) {
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                supervisor_answers = false;
+        estimator.intake.restart_handoff();
+        if estimator.await_decision(&bus, &raw, &mode_receiver, closed_cycle)? == Waited::Stopped {
+            break;
+        }
+    }
+    estimator.stop(&bus)
+}
+
+/// What a checkpoint restores (or a fresh start).
+struct Restored {
+    runner: Runner,
+    counters: Counters,
+    /// Where in raw the open cycle's state stands, when the checkpoint holds it (the estimator resumes).
+    position: Option<RawPosition>,
+    /// The estimate of the last closed cycle, published again at the start.
+    last_estimate: Option<Estimate>,
+}
+
+impl Restored {
+    /// From the checkpoint at `path`, if there is one.
+    fn load(config: RunnerConfig, path: &std::path::Path) -> anyhow::Result<Restored> {
+        let Some(checkpoint) = load_checkpoint::<EstimatorCheckpoint>(path)? else {
+            return Ok(Restored {
+                runner: Runner::new(config),
+                counters: Counters::default(),
+                position: None,
+                last_estimate: None,
+            });
+        };
+        let state = checkpoint.runner;
+        let restored = format!(
+            "restored from {}: cycle {}, mode {:?}, compensation id {}",
+            path.display(),
+            state.cycle,
+            ParamSet::from_mask(state.active_mask).names(),
+            state.compensation_id
+        );
+        let last_estimate = last_payload::<Estimate>(checkpoint.last_estimate.as_deref(), path, "last_estimate")?;
+        let mut counters = checkpoint.counters.unwrap_or_default();
+        let (runner, position) = match (checkpoint.open, checkpoint.position) {
+            (Some(open), Some(p)) => {
+                counters.resumes += 1;
+                let runner = Runner::resume(config, state, open);
                 log!(
                     PROCESS,
-                    "no decision on cycle {closed_cycle} from the supervisor within {DECISION_WAIT:?}: going on without waiting until it answers again"
+                    "{restored}; resuming after raw seq {} with the open cycle's {} readings so far (the rest from raw's history)",
+                    p.last_raw.1,
+                    runner.open_readings()
                 );
-                break;
+                (runner, Some(p))
             }
-            if mode_waiter.wait_timeout(left)? == WaitOutcome::Stop {
-                break 'run;
+            _ => {
+                log!(PROCESS, "{restored} (no open-cycle state in the checkpoint: the open cycle restarts empty)");
+                (Runner::restore(config, state), None)
             }
-            estimates.update_connections()?;
+        };
+        Ok(Restored { runner, counters, position, last_estimate })
+    }
+}
+
+/// Where the estimator stands in the raw stream: the last sample handled (sensor instance, seq) and the last
+/// the screen accepted.
+struct StreamPosition {
+    sequence: SeqTracker,
+    last_accepted: Option<(u64, u64)>,
+}
+
+/// How accumulating a cycle ended.
+enum Accumulated {
+    /// A cycle closed and its estimate is out: the lockstep waits for the decision on it.
+    Closed(u64),
+    /// A resumed estimator caught up from raw's history: the handoff to the normal subscriber is due.
+    CaughtUp,
+    Stopped,
+}
+
+/// The estimator process's state between wake-ups (the receivers are the caller's: waiters borrow them).
+struct Estimator<'a> {
+    runner: Runner,
+    counters: Counters,
+    position: StreamPosition,
+    checkpoints: Checkpoints,
+    intake: RawIntake,
+    modes: ModeInput,
+    estimates: protocol::Sender<Estimate>,
+    publishing: Publishing,
+    /// False after a lockstep timed out: until the supervisor answers again, boundaries do not wait.
+    supervisor_answers: bool,
+    /// `seq` of the run's last raw sample (its estimate's hop file is saved at once).
+    run_last_seq: u64,
+    /// Saves the histograms at every cycle end off this thread (≈ 0.5 ms each, which would delay the wait
+    /// for the supervisor's answer); the last ones are written synchronously.
+    saver: HistogramSaver,
+    saves: ImmediateSaves,
+    run_dir: &'a RunDir,
+}
+
+impl<'a> Estimator<'a> {
+    /// The process's state from what was restored; the restored last estimate is handed back for publication.
+    fn start(
+        scenario: &Scenario,
+        run_dir: &'a RunDir,
+        bus: &Bus,
+        restored: Restored,
+    ) -> anyhow::Result<(Estimator<'a>, Option<Estimate>)> {
+        let Restored { runner, counters, position, last_estimate } = restored;
+        // Mode commands up to this seq were seen before (a restart's history replay is no latency sample).
+        let mode_seq_seen = runner.state().last_mode_seq.max(runner.state().pending.map_or(0, |p| p.seq));
+        let pinned = Some(scenario.run().mode).filter(|mode| mode.fixed().is_some());
+        let latency = HopLatency::load(run_dir.latency("raw_to_estimator"))?;
+        let mode_latency = HopLatency::load(run_dir.latency("mode_to_estimator"))?;
+        let saver = HistogramSaver::start(PROCESS);
+        let saves = saver.immediate();
+        let estimator = Estimator {
+            modes: ModeInput::new(mode_latency, mode_seq_seen, scenario.cycle_count() - 1, pinned),
+            intake: RawIntake::new(latency, position.map(|p| p.last_raw.1)),
+            estimates: bus.publisher(services::ESTIMATE, Backpressure::Block)?,
+            publishing: Publishing::new(PROCESS),
+            position: StreamPosition {
+                sequence: SeqTracker::resume(position.map(|p| p.last_raw)),
+                last_accepted: position.and_then(|p| p.last_accepted),
+            },
+            checkpoints: Checkpoints::new(run_dir, last_estimate.as_ref()),
+            supervisor_answers: true,
+            run_last_seq: scenario.sample_count() - 1,
+            runner,
+            counters,
+            saver,
+            saves,
+            run_dir,
+        };
+        Ok((estimator, last_estimate))
+    }
+
+    /// Accumulates until a cycle closes (one WaitSet per process: the waiter is rebuilt after each boundary and
+    /// after a handoff), taking mode commands as they come. Off the latency path: woken once per batch of raw
+    /// samples (`protocol::Wake`), per command on `mode`.
+    fn accumulate(
+        &mut self,
+        bus: &Bus,
+        raw: &Receiver<RawSample>,
+        mode_receiver: &Receiver<ModeCommand>,
+    ) -> anyhow::Result<Accumulated> {
+        let mut waiter = bus.waiter(&[raw, mode_receiver])?.with_interval(Duration::from_secs(1))?;
+        loop {
+            if self.intake.has_queued() {
+                if bus.stop_requested() {
+                    return Ok(Accumulated::Stopped);
+                }
+            } else if waiter.wait()? == WaitOutcome::Stop {
+                return Ok(Accumulated::Stopped);
+            }
+            // A (re)started subscriber gets the latest estimate from the history now, not at the next tick.
+            self.estimates.update_connections()?;
+            self.modes.drain(mode_receiver, &mut self.runner, &mut self.counters, &self.saves)?;
+            // Drain raw (the queued samples first), but stop at a cycle boundary: the next cycle's samples wait
+            // for the decision.
+            loop {
+                match self.intake.next(raw, bus, &mut self.counters, self.position.sequence.last())? {
+                    Intake::Sample(sample) => {
+                        if let Some(closed) = self.handle(&sample, bus)? {
+                            return Ok(Accumulated::Closed(closed));
+                        }
+                    }
+                    Intake::Drained => {
+                        self.checkpoint_if_due_by_time()?;
+                        break;
+                    }
+                    Intake::CaughtUp => {
+                        self.checkpoint_if_due_by_time()?;
+                        return Ok(Accumulated::CaughtUp);
+                    }
+                }
+            }
+        }
+    }
+
+    /// One raw sample: counted, screened, given to the runner; a cycle it closes is published. Returns the
+    /// cycle whose decision the lockstep must wait for, if it closed one and the supervisor answers.
+    fn handle(&mut self, sample: &RawSample, bus: &Bus) -> anyhow::Result<Option<u64>> {
+        let counters = &mut self.counters;
+        counters.raw_received += 1;
+        let seen = self.position.sequence.next(sample.sensor_instance, sample.seq);
+        counters.raw_gaps += seen.missed;
+        counters.sensor_instances += u64::from(seen.new_instance);
+        self.checkpoints.handled();
+        if let Err(rejection) = screen(sample, self.position.last_accepted) {
+            counters.rejected.reject_sample(PROCESS, rejection.reason().as_str(), rejection);
+            return Ok(None);
+        }
+        self.position.last_accepted = Some((sample.sensor_instance, sample.seq));
+        let (reports, rejections) = self.runner.on_epoch(&epoch(sample));
+        if rejections.is_empty() {
+            counters.epochs_accepted += 1;
+        }
+        for rejection in rejections {
+            if let Some(count) = counters.rejected.count(epoch_reason(&rejection).as_str()) {
+                log!(PROCESS, "rejected ({} so far of this kind): {rejection}", count);
+            }
+        }
+        let Some(last) = reports.last() else {
+            if self.checkpoints.due_by_samples() {
+                self.checkpoint(true)?;
+            }
+            return Ok(None);
+        };
+        let closed = last.cycle;
+        self.publish(&reports, sample, bus)?;
+        if !self.supervisor_answers && self.modes.last_decided_cycle.is_some_and(|c| c + 1 >= closed) {
+            self.supervisor_answers = true;
+        }
+        Ok(self.supervisor_answers.then_some(closed))
+    }
+
+    /// The estimates of the cycles `sample` closed: checkpointed first (write-ahead, module docs), then
+    /// published; the stats file and the histograms follow.
+    fn publish(&mut self, reports: &[CycleReport], sample: &RawSample, bus: &Bus) -> anyhow::Result<()> {
+        let published: Vec<Estimate> = reports
+            .iter()
+            .map(|report| Estimate {
+                published_ns: monotonic_ns(),
+                ..build_estimate(report, sample.origin_ns, &mut self.counters)
+            })
+            .collect();
+        self.checkpoints.published(published.last());
+        self.counters.estimates_published += published.len() as u64;
+        self.checkpoint(false)?;
+        if sample.seq == self.run_last_seq {
+            // The run's last estimate: its hop's file is complete before a recorder can complete on it.
+            self.intake.latency.save_now(&self.saves, PROCESS);
+        }
+        for estimate in published {
+            self.estimates.send(estimate)?;
+        }
+        self.publishing.published();
+        self.intake.latency.queue(&self.saver);
+        self.modes.latency.queue(&self.saver);
+        self.counters.save(self.run_dir, PROCESS, bus.tick_found_data())?;
+        Ok(())
+    }
+
+    /// Lockstep at the boundary: waits up to [`DECISION_WAIT`] for the decision on `closed_cycle` before the
+    /// next sample is used. Meanwhile raw samples of a paced sensor are queued, and new subscribers of
+    /// `estimate` (a restarted supervisor) get the history. Without an answer in time, the next boundaries do
+    /// not wait until the supervisor answers again.
+    fn await_decision(
+        &mut self,
+        bus: &Bus,
+        raw: &Receiver<RawSample>,
+        mode_receiver: &Receiver<ModeCommand>,
+        closed_cycle: u64,
+    ) -> anyhow::Result<Waited> {
+        let paced = self.intake.paced;
+        let inputs: Vec<&dyn protocol::Wakeable> = if paced { vec![mode_receiver, raw] } else { vec![mode_receiver] };
+        let mut waiter = bus.waiter(&inputs)?.with_interval(Duration::from_millis(50))?;
+        let waited = wait_until(&mut waiter, Instant::now() + DECISION_WAIT, || -> anyhow::Result<bool> {
+            self.estimates.update_connections()?;
             if paced {
-                raw.drain(|sample| {
-                    latency.record_since(sample.origin_ns, monotonic_ns());
-                    queued.push_back(sample);
-                })?;
+                self.intake.queue_from(raw)?;
             }
-            modes.drain(&mode_receiver, &mut runner, &mut counters, &saves)?;
+            self.modes.drain(mode_receiver, &mut self.runner, &mut self.counters, &self.saves)?;
+            Ok(self.modes.last_decided_cycle.is_some_and(|c| c >= closed_cycle))
+        })?;
+        if waited == Waited::TimedOut {
+            self.supervisor_answers = false;
+            log!(
+                PROCESS,
+                "no decision on cycle {closed_cycle} from the supervisor within {DECISION_WAIT:?}: going on without waiting until it answers again"
+            );
         }
-    }
-    // The state of the last sample handled, so that a later `--resume` goes on from there.
-    if checkpoints.pending() {
-        checkpoints.save(&runner, sequence.last(), last_accepted, &mut counters, true)?;
-    }
-    saver.finish_hops(&[&latency, &modes.latency])?;
-    counters.save(run_dir, PROCESS, bus.tick_found_data())?;
-    log!(PROCESS, "stopped at cycle {}: {}", runner.state().cycle, serde_json::to_string(&counters)?);
-    Ok(())
-}
-
-/// Samples a (re)subscribed raw receiver delivers that the state already holds: from raw's history after a
-/// restart (up to the checkpoint's last seq) or twice during the handoff (up to the last seq used).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Skip {
-    through: u64,
-    kind: SkipKind,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum SkipKind {
-    History,
-    Handoff,
-}
-
-/// A resumed estimator's move from its history-sized raw subscriber ([`services::RAW_RESUME`]: its buffer
-/// would otherwise let an as-fast sensor run 16384 samples ahead, all lost to a second kill) back to a normal
-/// one ([`services::RAW`]), without a gap: the normal subscriber is opened once the resume subscriber is
-/// drained; its samples are queued; when it has delivered one and the resume subscriber has been drained
-/// again after that (so everything sent before that sample has been used), the resume subscriber is dropped
-/// and the queue is used, without what was already used.
-struct Handoff {
-    next: protocol::Receiver<RawSample>,
-    queue: VecDeque<RawSample>,
-    observed: bool,
-}
-
-impl Handoff {
-    fn start(bus: &Bus) -> anyhow::Result<Handoff> {
-        Ok(Handoff {
-            next: bus.subscriber_with(services::RAW, protocol::Wake::Batch)?,
-            queue: VecDeque::new(),
-            observed: false,
-        })
+        Ok(waited)
     }
 
-    /// Queues what the normal subscriber holds; whether it has delivered anything yet.
-    fn poll(&mut self) -> anyhow::Result<bool> {
-        self.next.drain(|s| self.queue.push_back(s))?;
-        Ok(!self.queue.is_empty())
+    /// Writes the checkpoint of now (and the status file beside it).
+    fn checkpoint(&mut self, mid_cycle: bool) -> anyhow::Result<()> {
+        let position = &self.position;
+        self.checkpoints.save(
+            &self.runner,
+            position.sequence.last(),
+            position.last_accepted,
+            &mut self.counters,
+            mid_cycle,
+        )
     }
-}
 
-/// The first sample after a restart that the checkpoint does not hold: a hole before it is the samples
-/// raw's history no longer had (counted and logged; `raw_gaps` too when the sensor instance changed
-/// meanwhile, which [`track_gaps`] does not count as a gap).
-fn resumed_at(counters: &mut Counters, through: u64, last_raw: Option<(u64, u64)>, sample: &RawSample) {
-    if sample.seq > through + 1 {
-        let lost = sample.seq - through - 1;
-        counters.raw_lost_at_restart += lost;
-        if last_raw.is_none_or(|(instance, _)| instance != sample.sensor_instance) {
-            counters.raw_gaps += lost;
+    /// raw is drained: the checkpoint by wall time, if due.
+    fn checkpoint_if_due_by_time(&mut self) -> anyhow::Result<()> {
+        if self.checkpoints.due_by_time() {
+            self.checkpoint(true)?;
         }
-        log!(
-            PROCESS,
-            "resumed at raw seq {}: {lost} samples published after the checkpoint (seq {}..={}) were no longer in raw's history of {}: lost to the open cycle (raw_lost_at_restart, raw_gaps)",
-            sample.seq,
-            through + 1,
-            sample.seq - 1,
-            services::RAW_HISTORY
-        );
-    } else {
-        log!(
-            PROCESS,
-            "resumed at raw seq {} from raw's history: no sample lost ({} samples the checkpoint held skipped)",
-            sample.seq,
-            counters.raw_history_skipped
-        );
+        Ok(())
+    }
+
+    /// After the loop: the state of the last sample handled, so that a later `--resume` goes on from there; the
+    /// histograms and the stats file.
+    fn stop(mut self, bus: &Bus) -> anyhow::Result<()> {
+        if self.checkpoints.pending() {
+            self.checkpoint(true)?;
+        }
+        self.saver.finish_hops(&[&self.intake.latency, &self.modes.latency])?;
+        self.counters.save(self.run_dir, PROCESS, bus.tick_found_data())?;
+        log!(PROCESS, "stopped at cycle {}: {}", self.runner.state().cycle, serde_json::to_string(&self.counters)?);
+        Ok(())
     }
 }
 
@@ -527,8 +506,6 @@ mod tests {
             counters: None,
         };
         let text = serde_json::to_string(&checkpoint).unwrap();
-        let top: serde_json::Value = serde_json::from_str(&text).unwrap();
-        assert_eq!(top["cycle"], 0, "the launcher reads the top-level cycle: {text}");
         let back: EstimatorCheckpoint = serde_json::from_str(&text).unwrap();
         assert_eq!(back.runner, state);
         let restored = protocol::payloads::from_hex::<Estimate>(back.last_estimate.as_deref().unwrap()).unwrap();

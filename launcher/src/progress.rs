@@ -1,12 +1,13 @@
 //! Progress while a run goes on: simulated time, samples per second, cycle, mode and the time left.
 //!
 //! Read from what the processes write anyway: sensor-sim's checkpoint (`next_seq`, `next_t_s`, every 100 ms of
-//! wall time) and the estimator's (`cycle`, `active_mask`, at every cycle end); the recorder's
+//! wall time) and the estimator's status ([`EstimatorStatus`]: `cycle`, `active_mask`); the recorder's
 //! `DIR/progress.json`, if there is one, is preferred (its keys `samples`, `sim_t_s`, `cycles`, `mode`: what
 //! has been recorded). Samples per second is the rate since the previous line; the time left is
 //! (samples left) / (that rate). On a terminal the line is rewritten in place a few times a second; otherwise
 //! a line is printed every few seconds.
 
+use runtime::{EstimatorStatus, RunDir};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -34,10 +35,10 @@ pub fn sensor_progress(run_dir: &Path) -> Option<(u64, f64)> {
     Some((v["next_seq"].as_u64()?, v["next_t_s"].as_f64()?))
 }
 
-/// The estimator's open cycle and whether its active set is the full one.
+/// The estimator's open cycle and whether its active set is the full one ([`EstimatorStatus`]).
 pub fn estimator_cycle(run_dir: &Path) -> Option<(u64, bool)> {
-    let v = read_json(&run_dir.join("checkpoints/estimator.json"))?;
-    Some((v["cycle"].as_u64()?, v["active_mask"].as_u64().is_some_and(|m| m == 0xFF)))
+    let status = EstimatorStatus::read(&RunDir::new(run_dir)).ok()??;
+    Some((status.cycle, status.full()))
 }
 
 impl Snapshot {

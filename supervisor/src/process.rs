@@ -22,15 +22,19 @@ use crate::policy::{CycleResult, DecisionRecord, Mode, ParamEstimate, Policy, Po
 use crate::{ConfigError, SprtConfig};
 use model::{Param, ParamSet};
 use protocol::payloads::{Estimate, ModeCommand, NO_MONITORED_PARAM};
-use protocol::{Backpressure, Bus, BusConfig, WaitOutcome, monotonic_ns, services};
-use runtime::latency::HistogramSaver;
-use runtime::{HopLatency, ProcessFigures, Publishing, RunDir, StatsFile, load_checkpoint, log, save_checkpoint};
+use protocol::{Backpressure, Bus, BusConfig, ProcessName, Sender, WaitOutcome, monotonic_ns, services};
+use runtime::latency::{HistogramSaver, ImmediateSaves};
+use runtime::{
+    HopLatency, ProcessFigures, Publishing, RunDir, StatsFile, last_payload, load_checkpoint, log, republish_last,
+    save_checkpoint,
+};
 use scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
+use std::path::PathBuf;
 use std::time::Duration;
 
-const PROCESS: &str = "supervisor";
+const PROCESS: &str = ProcessName::Supervisor.as_str();
 
 /// `ModeCommand::reason_code`: the current mode restated (no switch).
 pub const REASON_RESTATED: u32 = 0;
@@ -79,137 +83,216 @@ pub fn sprt_config(scenario: &Scenario) -> anyhow::Result<SprtConfig> {
     Ok(config)
 }
 
+/// Runs until a stop is requested: restores the checkpoint, publishes its last command again, then answers
+/// every estimate (module docs).
 pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyhow::Result<()> {
     run_dir.create()?;
-    let pinned = scenario.run().mode.fixed().is_some();
-    let initial = scenario.run().mode.initial();
-    let checkpoint_path = run_dir.checkpoint(PROCESS);
-    let mut state = match load_checkpoint::<SupervisorCheckpoint>(&checkpoint_path)? {
-        Some(state) => {
-            log!(
-                PROCESS,
-                "restored from {}: mode {}, last command {}",
-                checkpoint_path.display(),
-                state.policy.mode(),
-                state.last_command_seq
-            );
-            state
-        }
-        None => SupervisorCheckpoint {
-            policy: Policy::new(sprt_config(scenario)?, ParamSet::REDUCED_DEFAULT, initial)?,
-            last_command_seq: 0,
-            last_command: None,
-        },
-    };
-    let mut decisions = append(&run_dir.record(records::DECISIONS_JSONL))?;
-    let sprt_csv_path = run_dir.record("sprt.csv");
-    let new_csv = !sprt_csv_path.exists();
-    let mut sprt_csv = append(&sprt_csv_path)?;
-    if new_csv {
-        writeln!(sprt_csv, "cycle,t1_s,param,statistic,threshold_low,threshold_high,decision")?;
-    }
-    let mut latency = HopLatency::load(run_dir.latency("estimate_to_supervisor"))?;
-    // Saves after every answer off this thread (≈ 0.5 ms, which would delay the estimator waiting for the
-    // answer when both share a CPU); the last one below is written synchronously.
-    let saver = HistogramSaver::start(PROCESS);
-    let saves = saver.immediate();
-    let mut publishing = Publishing::new(PROCESS);
-
+    let mut supervisor = Supervisor::start(scenario, run_dir)?;
     let bus = Bus::open(bus_config, PROCESS)?;
     let estimates = bus.subscriber(services::ESTIMATE)?;
     let modes = bus.publisher(services::MODE, Backpressure::Block)?;
-    if let Some(hex) = &state.last_command {
-        let command = protocol::payloads::from_hex::<ModeCommand>(hex)
-            .map_err(|why| anyhow::anyhow!("{}: last_command: {why}", checkpoint_path.display()))?;
-        modes.send(command)?;
-        log!(
-            PROCESS,
-            "published command {} (decided at cycle {}) again after the restart",
-            command.seq,
-            command.decided_at_cycle
-        );
-        publishing.published();
-    }
+    let last =
+        last_payload::<ModeCommand>(supervisor.state.last_command.as_deref(), &supervisor.checkpoint, "last_command")?;
+    republish_last(&modes, last, &mut supervisor.publishing, |command| {
+        format!("command {} (decided at cycle {})", command.seq, command.decided_at_cycle)
+    })?;
     let mut waiter = bus.waiter(&[&estimates])?.with_interval(CONNECTION_CHECK)?;
     let mut pending = Vec::new();
-    let mut stats = Stats::default();
-    let last_cycle = scenario.cycle_count() - 1;
-    loop {
-        if waiter.wait()? == WaitOutcome::Stop {
-            break;
-        }
+    while waiter.wait()? != WaitOutcome::Stop {
         modes.update_connections()?;
         estimates.drain(|e| pending.push((e, monotonic_ns())))?;
-        stats.estimates_received += pending.len() as u64;
+        supervisor.stats.estimates_received += pending.len() as u64;
         for (estimate, received_ns) in pending.drain(..) {
-            // The tests as this cycle's estimates leave them, before a decision restarts them (for sprt.csv).
-            let statistics = updated_statistics(&state.policy, &cycle_result(&estimate));
-            let record = match state.policy.step_reformed(&cycle_result(&estimate), not_estimable(&estimate)) {
-                Ok(record) => {
-                    latency.record_since(estimate.published_ns, received_ns);
-                    record
-                }
-                Err(PolicyError::Stale { cycle, last }) => {
-                    stats.estimates_stale += 1;
-                    log!(PROCESS, "estimate of cycle {cycle} already seen (last {last}): ignored");
-                    continue;
-                }
-                Err(error) => {
-                    // Still an answer (the estimator waits for one): the commanded mode, restated.
-                    let commanded = if pinned { initial } else { state.policy.command() };
-                    log!(PROCESS, "cycle {}: no decision: {error}; {commanded} mode restated", estimate.cycle);
-                    state.last_command_seq += 1;
-                    let command = restatement(state.last_command_seq, estimate.cycle, commanded);
-                    state.last_command = Some(protocol::payloads::to_hex(&command));
-                    save_checkpoint(&checkpoint_path, &state)?;
-                    modes.send(command)?;
-                    stats.commands_published += 1;
-                    continue;
-                }
-            };
-            write_log(&mut decisions, &mut sprt_csv, &statistics, &record, &estimate)?;
-            let switch = record.decision.is_switch();
-            if switch && pinned {
-                log!(
-                    PROCESS,
-                    "cycle {}: the test says {:?}, but the scenario pins the mode to {}: no switch ({})",
-                    record.cycle,
-                    record.decision,
-                    scenario.run().mode.name(),
-                    record.reason
-                );
-            } else if switch {
-                log!(
-                    PROCESS,
-                    "cycle {}: {:?} (command {}): {}",
-                    record.cycle,
-                    record.decision,
-                    state.last_command_seq + 1,
-                    record.reason
-                );
-            }
-            // Every cycle gets an answer (the estimator waits for it at the boundary); a pinned mode is restated.
-            state.last_command_seq += 1;
-            let commanded = if pinned { initial } else { record.command };
-            let command = build_command(state.last_command_seq, &record, commanded, switch && !pinned);
-            // Write-ahead (module docs).
-            state.last_command = Some(protocol::payloads::to_hex(&command));
-            save_checkpoint(&checkpoint_path, &state)?;
-            if estimate.cycle == last_cycle {
-                // The run's last answer: the hop's file is complete before the command goes out.
-                latency.save_now(&saves, PROCESS);
-            }
-            modes.send(command)?;
-            stats.commands_published += 1;
-            publishing.published();
-            latency.queue(&saver);
-            stats.save(run_dir, PROCESS, bus.tick_found_data())?;
+            supervisor.answer(&estimate, received_ns, &modes, &bus)?;
         }
     }
-    saver.finish_hops(&[&latency])?;
-    stats.save(run_dir, PROCESS, bus.tick_found_data())?;
-    log!(PROCESS, "stopped in {} mode after command {}", state.policy.mode(), state.last_command_seq);
-    Ok(())
+    supervisor.stop(&bus)
+}
+
+/// The supervisor process's state between estimates.
+struct Supervisor<'a> {
+    state: SupervisorCheckpoint,
+    checkpoint: PathBuf,
+    log: DecisionLog,
+    /// The scenario pins the mode: the tests run, the pinned mode is restated.
+    pinned: bool,
+    /// The scenario's initial mode (the pinned one when pinned).
+    initial: Mode,
+    /// The run's last cycle: the hop's file is saved at once before its answer goes out.
+    last_cycle: u64,
+    /// Estimate published → received here: `DIR/latency/estimate_to_supervisor.hdr`.
+    latency: HopLatency,
+    /// Saves after every answer off this thread (≈ 0.5 ms, which would delay the estimator waiting for the
+    /// answer when both share a CPU); the last one is written synchronously.
+    saver: HistogramSaver,
+    saves: ImmediateSaves,
+    publishing: Publishing,
+    stats: Stats,
+    scenario: &'a Scenario,
+    run_dir: &'a RunDir,
+}
+
+impl<'a> Supervisor<'a> {
+    /// From the checkpoint, if there is one, else a new policy from the scenario's `[sprt]`.
+    fn start(scenario: &'a Scenario, run_dir: &'a RunDir) -> anyhow::Result<Supervisor<'a>> {
+        let initial = scenario.run().mode.initial();
+        let checkpoint = run_dir.checkpoint(PROCESS);
+        let state = match load_checkpoint::<SupervisorCheckpoint>(&checkpoint)? {
+            Some(state) => {
+                log!(
+                    PROCESS,
+                    "restored from {}: mode {}, last command {}",
+                    checkpoint.display(),
+                    state.policy.mode(),
+                    state.last_command_seq
+                );
+                state
+            }
+            None => SupervisorCheckpoint {
+                policy: Policy::new(sprt_config(scenario)?, ParamSet::REDUCED_DEFAULT, initial)?,
+                last_command_seq: 0,
+                last_command: None,
+            },
+        };
+        let log = DecisionLog::open(run_dir)?;
+        let latency = HopLatency::load(run_dir.latency("estimate_to_supervisor"))?;
+        let saver = HistogramSaver::start(PROCESS);
+        Ok(Supervisor {
+            state,
+            checkpoint,
+            log,
+            pinned: scenario.run().mode.fixed().is_some(),
+            initial,
+            last_cycle: scenario.cycle_count() - 1,
+            latency,
+            saves: saver.immediate(),
+            saver,
+            publishing: Publishing::new(PROCESS),
+            stats: Stats::default(),
+            scenario,
+            run_dir,
+        })
+    }
+
+    /// The answer to one estimate (every cycle gets one: the estimator waits for it at the boundary), logged,
+    /// checkpointed and published; a stale estimate (already answered) is counted and ignored.
+    fn answer(
+        &mut self,
+        estimate: &Estimate,
+        received_ns: u64,
+        modes: &Sender<ModeCommand>,
+        bus: &Bus,
+    ) -> anyhow::Result<()> {
+        // The tests as this cycle's estimates leave them, before a decision restarts them (for sprt.csv).
+        let statistics = updated_statistics(&self.state.policy, &cycle_result(estimate));
+        let record = match self.state.policy.step_reformed(&cycle_result(estimate), not_estimable(estimate)) {
+            Ok(record) => record,
+            Err(PolicyError::Stale { cycle, last }) => {
+                self.stats.estimates_stale += 1;
+                log!(PROCESS, "estimate of cycle {cycle} already seen (last {last}): ignored");
+                return Ok(());
+            }
+            Err(error) => return self.restate(estimate, &error, modes),
+        };
+        self.latency.record_since(estimate.published_ns, received_ns);
+        self.log.write(&statistics, &record, estimate)?;
+        let switch = record.decision.is_switch();
+        self.log_switch(&record, switch);
+        let commanded = if self.pinned { self.initial } else { record.command };
+        self.state.last_command_seq += 1;
+        let command = build_command(self.state.last_command_seq, &record, commanded, switch && !self.pinned);
+        self.commit(command)?;
+        if estimate.cycle == self.last_cycle {
+            // The run's last answer: the hop's file is complete before the command goes out.
+            self.latency.save_now(&self.saves, PROCESS);
+        }
+        modes.send(command)?;
+        self.stats.commands_published += 1;
+        self.publishing.published();
+        self.latency.queue(&self.saver);
+        self.stats.save(self.run_dir, PROCESS, bus.tick_found_data())?;
+        Ok(())
+    }
+
+    /// Still an answer when the estimate gave nothing to decide on (the estimator waits for one): the commanded
+    /// mode, restated.
+    fn restate(&mut self, estimate: &Estimate, error: &PolicyError, modes: &Sender<ModeCommand>) -> anyhow::Result<()> {
+        let commanded = if self.pinned { self.initial } else { self.state.policy.command() };
+        log!(PROCESS, "cycle {}: no decision: {error}; {commanded} mode restated", estimate.cycle);
+        self.state.last_command_seq += 1;
+        let command = restatement(self.state.last_command_seq, estimate.cycle, commanded);
+        self.commit(command)?;
+        modes.send(command)?;
+        self.stats.commands_published += 1;
+        Ok(())
+    }
+
+    /// Write-ahead (module docs): the checkpoint holds `command` before it is published.
+    fn commit(&mut self, command: ModeCommand) -> anyhow::Result<()> {
+        self.state.last_command = Some(protocol::payloads::to_hex(&command));
+        save_checkpoint(&self.checkpoint, &self.state)?;
+        Ok(())
+    }
+
+    /// A switch is logged (or, when the scenario pins the mode, that it is not made).
+    fn log_switch(&self, record: &DecisionRecord, switch: bool) {
+        if switch && self.pinned {
+            log!(
+                PROCESS,
+                "cycle {}: the test says {:?}, but the scenario pins the mode to {}: no switch ({})",
+                record.cycle,
+                record.decision,
+                self.scenario.run().mode.name(),
+                record.reason
+            );
+        } else if switch {
+            log!(
+                PROCESS,
+                "cycle {}: {:?} (command {}): {}",
+                record.cycle,
+                record.decision,
+                self.state.last_command_seq + 1,
+                record.reason
+            );
+        }
+    }
+
+    /// After the loop: the histogram and the stats file.
+    fn stop(mut self, bus: &Bus) -> anyhow::Result<()> {
+        self.saver.finish_hops(&[&self.latency])?;
+        self.stats.save(self.run_dir, PROCESS, bus.tick_found_data())?;
+        log!(PROCESS, "stopped in {} mode after command {}", self.state.policy.mode(), self.state.last_command_seq);
+        Ok(())
+    }
+}
+
+/// The decision log: `DIR/records/decisions.jsonl` (one JSON object per cycle) and `DIR/records/sprt.csv` (one
+/// row per cycle and monitored parameter), appended to across restarts.
+struct DecisionLog {
+    decisions: std::fs::File,
+    sprt_csv: std::fs::File,
+}
+
+impl DecisionLog {
+    fn open(run_dir: &RunDir) -> anyhow::Result<DecisionLog> {
+        let decisions = append(&run_dir.record(records::DECISIONS_JSONL))?;
+        let sprt_csv_path = run_dir.record("sprt.csv");
+        let new_csv = !sprt_csv_path.exists();
+        let mut sprt_csv = append(&sprt_csv_path)?;
+        if new_csv {
+            writeln!(sprt_csv, "cycle,t1_s,param,statistic,threshold_low,threshold_high,decision")?;
+        }
+        Ok(DecisionLog { decisions, sprt_csv })
+    }
+
+    fn write(
+        &mut self,
+        statistics: &[(Param, f64, f64, f64)],
+        record: &DecisionRecord,
+        estimate: &Estimate,
+    ) -> anyhow::Result<()> {
+        write_log(&mut self.decisions, &mut self.sprt_csv, statistics, record, estimate)
+    }
 }
 
 fn append(path: &std::path::Path) -> anyhow::Result<std::fs::File> {

@@ -3,6 +3,8 @@
 
 use super::{CHECKPOINT_EVERY, CHECKPOINT_EVERY_SAMPLES, Counters};
 use crate::runner::{OpenCycle, Runner, RunnerState};
+use protocol::payloads::Estimate;
+use runtime::{EstimatorStatus, RunDir};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -41,11 +43,17 @@ pub(super) struct RawPosition {
 }
 
 /// Where and when the estimator checkpoints: at every cycle end, after [`CHECKPOINT_EVERY_SAMPLES`] raw
-/// samples handled, or after [`CHECKPOINT_EVERY`] of wall time with at least one handled.
+/// samples handled, or after [`CHECKPOINT_EVERY`] of wall time with at least one handled. With every
+/// checkpoint whose figures changed it writes [`EstimatorStatus`] beside it, for the other processes.
 pub(super) struct Checkpoints {
     path: PathBuf,
-    /// The last estimate published (its payload's hex), part of every checkpoint.
-    pub(super) last_estimate_hex: Option<String>,
+    run_dir: RunDir,
+    /// The last estimate published (its payload's hex), part of every checkpoint …
+    last_estimate_hex: Option<String>,
+    /// … and its cycle, part of the status.
+    last_estimate_cycle: Option<u64>,
+    /// The status last written (`None`: none yet by this instance).
+    status: Option<EstimatorStatus>,
     /// Raw samples handled since the last checkpoint …
     since: u64,
     /// … which was written then.
@@ -53,8 +61,23 @@ pub(super) struct Checkpoints {
 }
 
 impl Checkpoints {
-    pub(super) fn new(path: PathBuf, last_estimate_hex: Option<String>) -> Checkpoints {
-        Checkpoints { path, last_estimate_hex, since: 0, at: Instant::now() }
+    /// The checkpoints of `run_dir`'s estimator; `last_estimate`: the one a restored checkpoint holds.
+    pub(super) fn new(run_dir: &RunDir, last_estimate: Option<&Estimate>) -> Checkpoints {
+        Checkpoints {
+            path: run_dir.checkpoint(super::PROCESS),
+            run_dir: run_dir.clone(),
+            last_estimate_hex: last_estimate.map(protocol::payloads::to_hex),
+            last_estimate_cycle: last_estimate.map(|e| e.cycle),
+            status: None,
+            since: 0,
+            at: Instant::now(),
+        }
+    }
+
+    /// The estimate about to be published (the last of a cycle end's): part of every checkpoint from now on.
+    pub(super) fn published(&mut self, last: Option<&Estimate>) {
+        self.last_estimate_hex = last.map(protocol::payloads::to_hex);
+        self.last_estimate_cycle = last.map(|e| e.cycle);
     }
 
     /// One more raw sample handled (used or rejected).
@@ -97,12 +120,28 @@ impl Checkpoints {
             counters: Some(counters.clone()),
         };
         runtime::checkpoint::save_checkpoint_compact(&self.path, &checkpoint)?;
+        self.write_status(runner)?;
         let ns = started.elapsed().as_nanos() as u64;
         counters.checkpoints += 1;
         counters.checkpoints_mid_cycle += u64::from(mid_cycle);
         counters.checkpoint_ns_total += ns;
         counters.checkpoint_ns_max = counters.checkpoint_ns_max.max(ns);
         (self.since, self.at) = (0, Instant::now());
+        Ok(())
+    }
+
+    /// The status beside the checkpoint, when its figures changed.
+    fn write_status(&mut self, runner: &Runner) -> anyhow::Result<()> {
+        let state = runner.state();
+        let status = EstimatorStatus {
+            cycle: state.cycle,
+            active_mask: state.active_mask,
+            last_estimate_cycle: self.last_estimate_cycle,
+        };
+        if self.status != Some(status) {
+            status.write(&self.run_dir)?;
+            self.status = Some(status);
+        }
         Ok(())
     }
 }
