@@ -14,7 +14,6 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use anyhow::Context;
 use model::Mode;
 use records::estimate::{ESTIMATES_JSONL, EstimateRecord, read_estimates};
 use serde::{Deserialize, Serialize};
@@ -30,7 +29,7 @@ pub const MIN_RMS_RATIO: f64 = 10.0;
 /// two 49 %, three 48 %, four to six 2 %). An extra full cycle costs precision, not the loop.
 pub const RETURN_LATE_CYCLES: u64 = 2;
 
-/// The keys of `summary.json` the verdict and the benchmarks read (the recorder writes many more).
+/// The keys of `summary.json` the verdict and the benchmarks read ([`records::Summary`] has many more).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct SummaryView {
     pub complete: bool,
@@ -81,11 +80,35 @@ pub struct PositionRms {
 }
 
 impl SummaryView {
-    /// Reads `dir/summary.json`.
+    /// Reads `dir/summary.json` (through its type, [`records::read_summary`]).
     pub fn read(dir: &Path) -> anyhow::Result<SummaryView> {
-        let path = dir.join("summary.json");
-        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("{} is not a run summary", path.display()))
+        SummaryView::of(&records::read_summary(dir)?)
+    }
+
+    /// The keys of `s` the verdict reads; an error for a mode that is not `full` / `reduced`.
+    pub fn of(s: &records::Summary) -> anyhow::Result<SummaryView> {
+        let mode = |name: &str| name.parse::<Mode>().map_err(|e| anyhow::anyhow!("summary.json: {e}"));
+        let cycles = s
+            .cycles
+            .iter()
+            .map(|c| Ok(CycleView { index: c.index, mode: mode(&c.mode)?, sigma: c.sigma.0.iter().cloned().collect() }))
+            .collect::<anyhow::Result<_>>()?;
+        let switches = s
+            .switches
+            .iter()
+            .map(|w| Ok(SwitchView { cycle: w.cycle, from: mode(&w.from)?, to: mode(&w.to)? }))
+            .collect::<anyhow::Result<_>>()?;
+        let rms = |e: &records::summary::NavErrorReport| PositionRms { position_rms_m: e.position_rms_m };
+        Ok(SummaryView {
+            complete: s.complete,
+            samples: SampleView { nav: s.samples.nav, lost: s.samples.lost, nav_missing: s.samples.nav_missing },
+            cycles,
+            switches,
+            nav_error: s
+                .nav_error
+                .as_ref()
+                .map(|e| NavErrorView { uncompensated: rms(&e.uncompensated), compensated: rms(&e.compensated) }),
+        })
     }
 }
 

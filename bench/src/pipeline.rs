@@ -260,28 +260,16 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
     stop_leftovers(&dir, prefix);
     let output = output?;
     let wall_s = started.elapsed().as_secs_f64();
-    let summary_path = dir.join("summary.json");
-    let summary: serde_json::Value = match std::fs::read_to_string(&summary_path) {
-        Ok(text) => serde_json::from_str(&text).with_context(|| format!("{} is not JSON", summary_path.display()))?,
-        Err(e) => bail!(
-            "{name}: no {} ({e}); launch.sh said:\n{}",
-            summary_path.display(),
-            String::from_utf8_lossy(&output.stderr)
-        ),
-    };
-    let samples = &summary["samples"];
-    let stat = |process: &str, key: &str| -> u64 {
-        std::fs::read_to_string(dir.join("stats").join(format!("{process}.json")))
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-            .and_then(|v| v[key].as_u64())
-            .unwrap_or(0)
-    };
+    let summary_path = records::summary::summary_path(&dir);
+    if !summary_path.exists() {
+        bail!("{name}: no {}; launch.sh said:\n{}", summary_path.display(), String::from_utf8_lossy(&output.stderr));
+    }
+    let summary = records::read_summary(&dir)?;
     let loss = Loss {
-        recorder_lost: samples["lost"].as_u64().unwrap_or(0),
-        nav_missing: samples["nav_missing"].as_u64().unwrap_or(0),
-        estimator_raw_gaps: stat("estimator", "raw_gaps"),
-        compensator_raw_gaps: stat("compensator", "raw_gaps"),
+        recorder_lost: summary.samples.lost,
+        nav_missing: summary.samples.nav_missing,
+        estimator_raw_gaps: raw_gaps(&dir, "estimator"),
+        compensator_raw_gaps: raw_gaps(&dir, "compensator"),
     };
     let (published, published_s) = published(&dir.join("logs/sensor-sim.log")).unwrap_or((0, 0.0));
     let mut hops = load_hops(&dir.join("latency"))?;
@@ -290,7 +278,7 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
     }
     Ok(RunResult {
         spec: spec.clone(),
-        complete: summary["complete"].as_bool().unwrap_or(false),
+        complete: summary.complete,
         loss,
         published,
         published_s,
@@ -333,6 +321,18 @@ fn stop_leftovers(dir: &Path, prefix: &str) {
     }
 }
 
+/// `raw_gaps` of `DIR/stats/PROCESS.json`; 0 when absent or unreadable.
+fn raw_gaps(dir: &Path, process: &str) -> u64 {
+    #[derive(serde::Deserialize)]
+    struct RawGaps {
+        #[serde(default)]
+        raw_gaps: u64,
+    }
+    std::fs::read(dir.join("stats").join(format!("{process}.json")))
+        .ok()
+        .and_then(|bytes| serde_json::from_slice::<RawGaps>(&bytes).ok())
+        .map_or(0, |s| s.raw_gaps)
+}
 /// `(samples, seconds)` of sensor-sim's last "finished after N samples in X s" log line. X is printed with
 /// 10 ms resolution, so the time is taken from the millisecond stamps of that line and of the "publishing …"
 /// line before it when both are there (X otherwise).

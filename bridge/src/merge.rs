@@ -13,8 +13,9 @@
 
 use std::path::{Path, PathBuf};
 
+use records::summary::{BridgeLatency, BridgeSection, HopLatency, Quantiles, Summary, summary_path};
+use records::{Hop, Keyed, RecordError};
 use runtime::latency::LatencyHistogram;
-use serde_json::{Value, json};
 
 use crate::kind::ALL;
 use crate::stats;
@@ -27,26 +28,13 @@ pub enum MergeError {
         #[source]
         source: std::io::Error,
     },
-    #[error("{path}: not JSON: {source}")]
-    Json {
-        path: PathBuf,
-        #[source]
-        source: serde_json::Error,
-    },
+    /// `summary.json` or a `stats/bridge.json` could not be read.
+    #[error(transparent)]
+    Record(#[from] RecordError),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> MergeError + '_ {
     move |source| MergeError::Io { path: path.to_path_buf(), source }
-}
-
-fn read_json(path: &Path) -> Result<Option<Value>, MergeError> {
-    match std::fs::read(path) {
-        Ok(bytes) => serde_json::from_slice(&bytes)
-            .map(Some)
-            .map_err(|source| MergeError::Json { path: path.to_path_buf(), source }),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(io(path)(e)),
-    }
 }
 
 fn load_hdr(path: &Path) -> Result<Option<LatencyHistogram>, MergeError> {
@@ -55,84 +43,93 @@ fn load_hdr(path: &Path) -> Result<Option<LatencyHistogram>, MergeError> {
 
 /// Merges and rewrites `run_dir/summary.json`; returns its path.
 pub fn merge(run_dir: &Path, host: &str, peers: &[(String, PathBuf)]) -> Result<PathBuf, MergeError> {
-    let summary_path = run_dir.join("summary.json");
-    let mut summary = read_json(&summary_path)?.ok_or_else(|| {
-        io(&summary_path)(std::io::Error::new(
+    let path = summary_path(run_dir);
+    if !path.exists() {
+        return Err(io(&path)(std::io::Error::new(
             std::io::ErrorKind::NotFound,
             "no summary.json (did the recorder run here?)",
-        ))
-    })?;
-    let mut hosts = serde_json::Map::new();
-    let mut latency = serde_json::Map::new();
-    let (mut lost, mut refused) = (0u64, 0u64);
+        )));
+    }
+    let mut summary = records::read_summary(run_dir)?;
     let all: Vec<(String, PathBuf)> =
         std::iter::once((host.to_string(), run_dir.to_path_buf())).chain(peers.iter().cloned()).collect();
-    for (name, dir) in &all {
-        let stats_json = read_json(&dir.join("stats").join("bridge.json"))?.unwrap_or(Value::Null);
-        if let Some(services) = stats_json["services"].as_object() {
-            for counters in services.values() {
-                lost += counters["lost"].as_u64().unwrap_or(0);
-                refused += counters["refused"].as_u64().unwrap_or(0);
-            }
+    let bridge = bridge_section(&all)?;
+    add_peer_hops(&mut summary, peers)?;
+    copy_peer_records(run_dir, peers)?;
+    summary.bridge = Some(bridge);
+    // As before the merge: pretty JSON without a final newline.
+    let text = serde_json::to_string_pretty(&summary).expect("json");
+    runtime::checkpoint::write_atomic(&path, text.as_bytes())
+        .map_err(|e| io(&path)(std::io::Error::other(e.to_string())))?;
+    Ok(path)
+}
+
+/// `bridge`: every host's counters, the bridges' latency per service and direction, `lost` and `refused` summed.
+fn bridge_section(all: &[(String, PathBuf)]) -> Result<BridgeSection, MergeError> {
+    let mut section = BridgeSection { hosts: Keyed::default(), latency_us: Keyed::default(), lost: 0, refused: 0 };
+    for (name, dir) in all {
+        let stats = records::summary::read_bridge_stats(dir)?;
+        for counters in stats.iter().flat_map(|s| s.services.iter().map(|(_, c)| c)) {
+            section.lost += counters.lost;
+            section.refused += counters.refused;
         }
-        let from = stats_json["peer"].as_str().unwrap_or("?").to_string();
-        hosts.insert(name.clone(), stats_json);
+        let from = stats.as_ref().map_or("?", |s| s.identity.peer.as_str()).to_string();
+        section.hosts.insert(name.clone(), stats);
         for kind in ALL {
-            let mut entry = serde_json::Map::new();
-            for (label, path) in [("link", stats::link_hdr(dir, kind)), ("origin", stats::origin_hdr(dir, kind))] {
-                if let Some(h) = load_hdr(&path)? {
-                    entry.insert(label.to_string(), h.summary_us());
-                }
-            }
-            if !entry.is_empty() {
-                latency.insert(format!("{} {from}->{name}", kind.short()), Value::Object(entry));
-            }
-        }
-    }
-    let expected = summary["expected"].clone();
-    if let Value::Object(hops) = &mut summary["latency_us"] {
-        for (name, dir) in peers {
-            let latency_dir = dir.join("latency");
-            let Ok(entries) = std::fs::read_dir(&latency_dir) else { continue };
-            let mut files: Vec<PathBuf> =
-                entries.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "hdr")).collect();
-            files.sort();
-            for path in files {
-                let Some(stem) = path.file_stem().and_then(|s| s.to_str()).map(str::to_string) else { continue };
-                if hops.contains_key(&stem) {
-                    continue;
-                }
-                if let Some(h) = load_hdr(&path)? {
-                    let mut hop = h.summary_us();
-                    let expected_count = if stem.starts_with("estimate_to_") {
-                        expected["cycles"].clone()
-                    } else if stem.starts_with("raw_to_") || stem.starts_with("nav_to_") {
-                        expected["samples"].clone()
-                    } else {
-                        Value::Null
-                    };
-                    if let Value::Object(o) = &mut hop {
-                        o.insert("expected_count".into(), expected_count);
-                        o.insert("host".into(), json!(name));
-                    }
-                    hops.insert(stem, hop);
-                }
+            let quantiles = |path: PathBuf| -> Result<Option<Quantiles>, MergeError> {
+                Ok(load_hdr(&path)?.map(|h| Quantiles::of(h.histogram())))
+            };
+            let entry = BridgeLatency {
+                link: quantiles(stats::link_hdr(dir, kind))?,
+                origin: quantiles(stats::origin_hdr(dir, kind))?,
+            };
+            if entry.link.is_some() || entry.origin.is_some() {
+                section.latency_us.insert(format!("{} {from}->{name}", kind.short()), entry);
             }
         }
     }
+    Ok(section)
+}
+
+/// The other hosts' hops the recorder could not read (`DIR/latency/*.hdr` of each peer), each with `host`.
+fn add_peer_hops(summary: &mut Summary, peers: &[(String, PathBuf)]) -> Result<(), MergeError> {
+    let (expected, mode_commands) = (summary.expected, summary.samples.mode_commands);
+    for (name, dir) in peers {
+        let Ok(entries) = std::fs::read_dir(dir.join("latency")) else { continue };
+        let mut files: Vec<PathBuf> =
+            entries.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "hdr")).collect();
+        files.sort();
+        for path in files {
+            let Some(stem) = path.file_stem().and_then(|s| s.to_str()).map(str::to_string) else { continue };
+            if summary.latency_us.contains_key(&stem) {
+                continue;
+            }
+            if let Some(h) = load_hdr(&path)? {
+                let expected_count = Hop::from_stem(&stem)
+                    .map(|hop| hop.expected_count(expected.samples, expected.cycles, mode_commands));
+                let hop = HopLatency {
+                    quantiles: Quantiles::of(h.histogram()),
+                    expected_count,
+                    negative: None,
+                    host: Some(name.clone()),
+                };
+                summary.latency_us.insert(stem, hop);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The other hosts' `records/decisions.jsonl` and `records/sprt.csv`, copied into this run's `records/` when it
+/// has none.
+fn copy_peer_records(run_dir: &Path, peers: &[(String, PathBuf)]) -> Result<(), MergeError> {
     for (_, dir) in peers {
-        for file in ["decisions.jsonl", "sprt.csv"] {
+        for file in [records::DECISIONS_JSONL, "sprt.csv"] {
             let (from, to) = (dir.join("records").join(file), run_dir.join("records").join(file));
             if from.exists() && !to.exists() {
                 std::fs::copy(&from, &to).map_err(io(&to))?;
             }
         }
     }
-    if let Value::Object(o) = &mut summary {
-        o.insert("bridge".into(), json!({ "hosts": hosts, "latency_us": latency, "lost": lost, "refused": refused }));
-    }
-    let text = serde_json::to_string_pretty(&summary).expect("json");
-    runtime::checkpoint::write_atomic(&summary_path, text.as_bytes())
-        .map_err(|e| io(&summary_path)(std::io::Error::other(e.to_string())))?;
-    Ok(summary_path)
+    Ok(())
 }

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use serde_json::{Value, json};
+use records::summary::{BridgeIdentity, BridgeStats, ServiceCounts};
+use serde_json::Value;
 
 use crate::kind::{ALL, Kind};
 
@@ -37,6 +38,25 @@ pub struct ServiceCounters {
     pub refused: AtomicU64,
 }
 
+impl ServiceCounters {
+    /// The counts now.
+    pub fn snapshot(&self) -> ServiceCounts {
+        let get = |v: &AtomicU64| v.load(Ordering::Relaxed);
+        ServiceCounts {
+            sent: get(&self.sent),
+            replayed_to_peer: get(&self.replayed_to_peer),
+            held_back: get(&self.held_back),
+            received: get(&self.received),
+            replayed_from_peer: get(&self.replayed_from_peer),
+            published: get(&self.published),
+            duplicates: get(&self.duplicates),
+            lost: get(&self.lost),
+            skipped_at_join: get(&self.skipped_at_join),
+            refused: get(&self.refused),
+        }
+    }
+}
+
 /// All counters of a bridge, shared by its threads.
 #[derive(Debug, Default)]
 pub struct Stats {
@@ -59,40 +79,30 @@ impl Stats {
         &self.services[&kind]
     }
 
-    /// The JSON of `stats/bridge.json` (services with any traffic only) plus `extra`.
-    pub fn to_json(&self, extra: Value) -> Value {
-        let mut services = serde_json::Map::new();
-        for (kind, c) in &self.services {
-            let fields = [
-                ("sent", &c.sent),
-                ("replayed_to_peer", &c.replayed_to_peer),
-                ("held_back", &c.held_back),
-                ("received", &c.received),
-                ("replayed_from_peer", &c.replayed_from_peer),
-                ("published", &c.published),
-                ("duplicates", &c.duplicates),
-                ("lost", &c.lost),
-                ("skipped_at_join", &c.skipped_at_join),
-                ("refused", &c.refused),
-            ];
-            let values: serde_json::Map<String, Value> =
-                fields.iter().map(|(name, v)| (name.to_string(), json!(v.load(Ordering::Relaxed)))).collect();
-            if values.values().any(|v| v.as_u64() != Some(0)) {
-                services.insert(kind.short().to_string(), Value::Object(values));
-            }
+    /// `stats/bridge.json` now (services with any traffic only), written by the bridge `identity`.
+    pub fn file(&self, identity: BridgeIdentity) -> BridgeStats {
+        let services = self
+            .services
+            .iter()
+            .map(|(kind, c)| (kind.short().to_string(), c.snapshot()))
+            .filter(|(_, counts)| *counts != ServiceCounts::default())
+            .collect();
+        BridgeStats {
+            services,
+            peer_up: self.peer_up.load(Ordering::Relaxed),
+            peer_down: self.peer_down.load(Ordering::Relaxed),
+            peer_absent_s: self.peer_absent_ns.load(Ordering::Relaxed) as f64 / 1e9,
+            first_refusal: self.first_refusal.lock().expect("stats lock").clone(),
+            max_rss_kib: runtime::resources::max_rss_kib(),
+            identity,
         }
-        let mut out = json!({
-            "services": services,
-            "peer_up": self.peer_up.load(Ordering::Relaxed),
-            "peer_down": self.peer_down.load(Ordering::Relaxed),
-            "peer_absent_s": self.peer_absent_ns.load(Ordering::Relaxed) as f64 / 1e9,
-            "first_refusal": *self.first_refusal.lock().expect("stats lock"),
-            "max_rss_kib": runtime::resources::max_rss_kib(),
-        });
-        if let (Value::Object(o), Value::Object(e)) = (&mut out, extra) {
-            o.extend(e);
-        }
-        out
+    }
+
+    /// [`file`](Self::file) as JSON, with the identity given as JSON (`host`, `peer`, `instance`,
+    /// `tick_found_data`).
+    pub fn to_json(&self, identity: Value) -> Value {
+        let identity: BridgeIdentity = serde_json::from_value(identity).expect("the bridge's identity");
+        serde_json::to_value(self.file(identity)).expect("json")
     }
 
     pub fn refused(&self, kind: Kind, message: String) {

@@ -23,12 +23,13 @@
 //! - [`loop_check`]: whether the estimation loop closed (`summary.loop_warnings`, `summary.prior_resets`): cycles
 //!   without a solution, refused mode commands, cycles without the supervisor's answer, from the estimates and
 //!   commands received.
-//! - [`summary`]: `summary.json` ([`Summary`]): cycles, mode switches and their reasons (from the supervisor's
-//!   `decisions.jsonl` or the commands), error, counts, latency of every hop with its expected count, restarts
-//!   and faults.
+//! - [`summary`]: builds and writes `summary.json` (its type [`Summary`] and reader are crate `records`'):
+//!   cycles, mode switches and their reasons (from the supervisor's `decisions.jsonl` or the commands), error,
+//!   counts, latency of every hop with its expected count (`records::Hop`), restarts and faults.
 //! - [`plot`]: `position_error.svg` (from the decimation) and `sprt.svg` (plotters, SVG backend only).
 //! - [`table`]: a small CSV reader for the per-cycle files (`cycles.csv`, `modes.csv`, `sprt.csv`).
-//! - [`report`]: `recorder report`, `summary.json` as a short text (the launcher prints it).
+//! - [`report`]: `recorder report`, `summary.json` (read through `records::read_summary`) as a short text (the
+//!   launcher prints it).
 //! - [`resume`]: the recorder's checkpoint; a restarted recorder streams its records back and continues them.
 //! - [`progress`]: `DIR/progress.json`, rewritten ≤ 4 times a second off the data path.
 //! - [`usage`]: peak RSS and CPU time (`getrusage`) for `DIR/stats/recorder.json`.

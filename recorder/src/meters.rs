@@ -12,8 +12,9 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 use protocol::payloads::{self as p, Estimate, MeterReport};
-use serde::Serialize;
-use serde_json::{Map, Value};
+use records::summary::CycleSummary;
+pub use records::summary::{CycleMeters, Gated, MeterCycle, MeterEventRecord};
+use records::{Summary, read_summary_file};
 
 use crate::error::RecorderError;
 use crate::plot::{DrawError, draw_error};
@@ -22,47 +23,6 @@ use crate::plot::{DrawError, draw_error};
 pub const METERS_SVG: &str = "meters.svg";
 
 const NAMES: [&str; 3] = ["velocity", "angle", "position"];
-
-/// One entry of `meter_events`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct MeterEventRecord {
-    pub cycle: u64,
-    /// End of the cycle the event was decided at \[s\].
-    pub t_s: f64,
-    pub meter: String,
-    /// "excluded", "reweighted" or "readmitted".
-    pub event: String,
-    /// "noise", "noise_excessive", "collapse", "dead", "gated" or "passed".
-    pub reason: String,
-    /// Λ of the deciding variance test (noise, collapse; passed: the noise test's); dead: seconds from the last
-    /// reading to the cycle end (∞ never read: JSON null); gated: the rejected fraction.
-    pub statistic: f64,
-    pub sigma_nominal: f64,
-    pub sigma_estimated: f64,
-}
-
-/// `samples.gated`: readings rejected by the per-sample gate over the run, per meter.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
-pub struct Gated {
-    pub velocity: u64,
-    pub angle: u64,
-    pub position: u64,
-}
-
-/// `samples` in `summary.json`: the recorder's counts with `gated` added (the counts' keys stay at the top).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SamplesWithGated<C: Serialize> {
-    #[serde(flatten)]
-    pub counts: C,
-    pub gated: Gated,
-}
-
-impl<C: Serialize> std::ops::Deref for SamplesWithGated<C> {
-    type Target = C;
-    fn deref(&self) -> &C {
-        &self.counts
-    }
-}
 
 fn state_name(state: u8) -> &'static str {
     match state {
@@ -94,50 +54,38 @@ fn reason_name(reason: u8) -> &'static str {
     }
 }
 
-fn number(v: f64) -> Value {
-    serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number)
-}
-
 /// `cycles[].meters` of one estimate: `in_use` (names), `reformed_dropped` (parameter names), `degraded`, and
 /// per meter its state, σ used, σ nominal, σ estimated, ν, k, both Λ and their thresholds, rows, gated, seen.
-pub fn cycle_meters(e: &Estimate) -> Value {
-    let mut out = Map::new();
-    let in_use: Vec<Value> =
-        (0..3).filter(|k| e.meters_in_use & (1 << k) != 0).map(|k| Value::from(NAMES[k])).collect();
-    out.insert("in_use".into(), Value::Array(in_use));
-    let dropped: Vec<Value> = model::Param::ALL
+pub fn cycle_meters(e: &Estimate) -> CycleMeters {
+    let in_use = (0..3).filter(|k| e.meters_in_use & (1 << k) != 0).map(|k| NAMES[k].to_string()).collect();
+    let reformed_dropped = model::Param::ALL
         .iter()
         .filter(|q| e.reformed_dropped_mask & (1 << q.index()) != 0)
-        .map(|q| Value::from(q.name()))
+        .map(|q| q.name().to_string())
         .collect();
-    out.insert("reformed_dropped".into(), Value::Array(dropped));
-    out.insert("degraded".into(), Value::Bool(e.meters_degraded != 0));
-    for (k, m) in e.meters.iter().enumerate() {
-        out.insert(NAMES[k].into(), meter_value(m));
-    }
-    Value::Object(out)
+    let [velocity, angle, position] = e.meters.each_ref().map(meter_cycle);
+    CycleMeters { in_use, reformed_dropped, degraded: e.meters_degraded != 0, velocity, angle, position }
 }
 
-fn meter_value(m: &MeterReport) -> Value {
-    let mut o = Map::new();
-    o.insert("state".into(), Value::from(state_name(m.state)));
-    o.insert("sigma_used".into(), number(m.sigma_used_si));
-    o.insert("sigma_nominal".into(), number(m.sigma_nominal_si));
-    o.insert("sigma_estimated".into(), number(m.sigma_estimated_si));
-    o.insert("nu".into(), number(m.nu));
-    o.insert("dof".into(), number(m.expected_chi2));
-    o.insert("llr_noise".into(), number(m.llr_noise));
-    o.insert("llr_collapse".into(), number(m.llr_collapse));
-    o.insert("threshold_low".into(), number(m.threshold_low));
-    o.insert("threshold_high".into(), number(m.threshold_high));
-    o.insert("rows_used".into(), Value::from(m.rows_used));
-    o.insert("samples_gated".into(), Value::from(m.samples_gated));
-    o.insert("samples_seen".into(), Value::from(m.samples_seen));
-    if let Some(event) = event_name(m.event) {
-        o.insert("event".into(), Value::from(event));
-        o.insert("reason".into(), Value::from(reason_name(m.reason)));
+fn meter_cycle(m: &MeterReport) -> MeterCycle {
+    let event = event_name(m.event);
+    MeterCycle {
+        state: state_name(m.state).to_string(),
+        sigma_used: m.sigma_used_si,
+        sigma_nominal: m.sigma_nominal_si,
+        sigma_estimated: m.sigma_estimated_si,
+        nu: m.nu,
+        dof: m.expected_chi2,
+        llr_noise: m.llr_noise,
+        llr_collapse: m.llr_collapse,
+        threshold_low: m.threshold_low,
+        threshold_high: m.threshold_high,
+        rows_used: m.rows_used,
+        samples_gated: m.samples_gated,
+        samples_seen: m.samples_seen,
+        event: event.map(str::to_string),
+        reason: event.map(|_| reason_name(m.reason).to_string()),
     }
-    Value::Object(o)
 }
 
 /// `meter_events`, in cycle order (within a cycle: velocity, angle, position).
@@ -173,33 +121,37 @@ pub fn gated(estimates: &BTreeMap<u64, Estimate>) -> Gated {
     Gated { velocity: sum(0), angle: sum(1), position: sum(2) }
 }
 
-/// Draws `meters.svg` from `summary` (the written `summary.json`); `None` when no cycle has meter data.
+/// Draws `meters.svg` from `summary` (the written `summary.json`); `None` when there is no summary or no cycle.
 pub fn plot(run_dir_file: &Path, summary_path: &Path) -> Result<Option<PathBuf>, RecorderError> {
-    let text = match std::fs::read_to_string(summary_path) {
-        Ok(t) => t,
-        Err(_) => return Ok(None),
-    };
-    let summary: Value = serde_json::from_str(&text)
-        .map_err(|e| RecorderError::Plot { path: summary_path.to_path_buf(), source: Box::new(e) })?;
-    let cycles = summary["cycles"].as_array().cloned().unwrap_or_default();
-    if cycles.iter().all(|c| c.get("meters").is_none()) {
+    if !summary_path.exists() {
         return Ok(None);
     }
-    draw(run_dir_file, &cycles).map_err(|source| RecorderError::Plot { path: run_dir_file.to_path_buf(), source })?;
+    let summary: Summary = read_summary_file(summary_path)
+        .map_err(|e| RecorderError::Plot { path: summary_path.to_path_buf(), source: Box::new(e) })?;
+    if summary.cycles.is_empty() {
+        return Ok(None);
+    }
+    draw(run_dir_file, &summary.cycles)
+        .map_err(|source| RecorderError::Plot { path: run_dir_file.to_path_buf(), source })?;
     Ok(Some(run_dir_file.to_path_buf()))
 }
 
-fn draw(path: &Path, cycles: &[Value]) -> Result<(), DrawError> {
+/// Meter `k` (velocity, angle, position) of cycle `c`.
+fn meter_of(c: &CycleSummary, k: usize) -> &MeterCycle {
+    c.meters.by_name()[k].1
+}
+
+fn draw(path: &Path, cycles: &[CycleSummary]) -> Result<(), DrawError> {
     let root = SVGBackend::new(path, (1200, 40 + 3 * 300)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_error)?;
     let root = root
         .titled("Meters: variance tests per cycle (Λ noise blue, Λ collapse green) and state", ("sans-serif", 22))
         .map_err(draw_error)?;
-    let end_h = cycles.iter().filter_map(|c| c["t1_s"].as_f64()).fold(1.0_f64, f64::max) / 3600.0;
+    let end_h = cycles.iter().map(|c| c.t1_s).filter(|t| t.is_finite()).fold(1.0_f64, f64::max) / 3600.0;
     for (k, area) in root.split_evenly((3, 1)).iter().enumerate() {
-        let meter = |c: &Value, key: &str| c["meters"][NAMES[k]][key].as_f64();
-        let high = cycles.iter().find_map(|c| meter(c, "threshold_high")).unwrap_or(6.9);
-        let low = cycles.iter().find_map(|c| meter(c, "threshold_low")).unwrap_or(-4.6);
+        let finite = |x: f64| Some(x).filter(|x| x.is_finite());
+        let high = cycles.iter().find_map(|c| finite(meter_of(c, k).threshold_high)).unwrap_or(6.9);
+        let low = cycles.iter().find_map(|c| finite(meter_of(c, k).threshold_low)).unwrap_or(-4.6);
         let (lo, hi) = (3.0 * low, 3.0 * high);
         let mut chart = ChartBuilder::on(area)
             .caption(format!("{} meter", NAMES[k]), ("sans-serif", 16))
@@ -213,10 +165,10 @@ fn draw(path: &Path, cycles: &[Value]) -> Result<(), DrawError> {
         let band_top = lo - 0.02 * (hi - lo);
         let band_bottom = lo - 0.13 * (hi - lo);
         for c in cycles {
-            let (Some(t0), Some(t1)) = (c["t0_s"].as_f64(), c["t1_s"].as_f64()) else { continue };
-            let color = match c["meters"][NAMES[k]]["state"].as_str() {
-                Some("reweighted") => RGBColor(240, 160, 40),
-                Some("excluded") => RGBColor(210, 40, 40),
+            let (Some(t0), Some(t1)) = (finite(c.t0_s), finite(c.t1_s)) else { continue };
+            let color = match meter_of(c, k).state.as_str() {
+                "reweighted" => RGBColor(240, 160, 40),
+                "excluded" => RGBColor(210, 40, 40),
                 _ => RGBColor(200, 200, 200),
             };
             chart
@@ -231,10 +183,12 @@ fn draw(path: &Path, cycles: &[Value]) -> Result<(), DrawError> {
                 .draw_series(DashedLineSeries::new(vec![(0.0, y), (end_h, y)], 6, 4, color.stroke_width(1)))
                 .map_err(draw_error)?;
         }
-        for (key, color) in [("llr_noise", BLUE), ("llr_collapse", GREEN)] {
+        let noise = |m: &MeterCycle| m.llr_noise;
+        let collapse = |m: &MeterCycle| m.llr_collapse;
+        for (llr, color) in [(&noise as &dyn Fn(&MeterCycle) -> f64, BLUE), (&collapse, GREEN)] {
             let points: Vec<(f64, f64)> = cycles
                 .iter()
-                .filter_map(|c| Some((c["t1_s"].as_f64()? / 3600.0, meter(c, key)?.clamp(lo, hi))))
+                .filter_map(|c| Some((finite(c.t1_s)? / 3600.0, finite(llr(meter_of(c, k)))?.clamp(lo, hi))))
                 .collect();
             chart.draw_series(LineSeries::new(points.clone(), color.stroke_width(2))).map_err(draw_error)?;
             chart.draw_series(points.iter().map(|&pt| Circle::new(pt, 3, color.filled()))).map_err(draw_error)?;
@@ -242,8 +196,8 @@ fn draw(path: &Path, cycles: &[Value]) -> Result<(), DrawError> {
         // Events as triangles on the upper edge.
         let marks: Vec<(f64, f64)> = cycles
             .iter()
-            .filter(|c| c["meters"][NAMES[k]].get("event").is_some())
-            .filter_map(|c| Some((c["t1_s"].as_f64()? / 3600.0, hi * 0.92)))
+            .filter(|c| meter_of(c, k).event.is_some())
+            .filter_map(|c| Some((finite(c.t1_s)? / 3600.0, hi * 0.92)))
             .collect();
         chart.draw_series(marks.iter().map(|&pt| TriangleMarker::new(pt, 7, BLACK.filled()))).map_err(draw_error)?;
     }
@@ -276,7 +230,7 @@ mod tests {
         assert_eq!((events[0].statistic, events[0].sigma_estimated), (99.0, 0.25));
         assert_eq!(gated(&estimates), Gated { velocity: 30, angle: 0, position: 0 });
         let meters = cycle_meters(&estimates[&1]);
-        assert_eq!(meters["velocity"]["state"], "reweighted");
-        assert_eq!(meters["in_use"].as_array().unwrap().len(), 3);
+        assert_eq!(meters.velocity.state, "reweighted");
+        assert_eq!(meters.in_use.len(), 3);
     }
 }

@@ -8,75 +8,45 @@ use std::collections::BTreeMap;
 use protocol::payloads::{Estimate, ModeCommand, NavSample, RawSample, TruthSample};
 use runtime::LatencyHistogram;
 use scenario::Scenario;
-use serde::Serialize;
 
 use crate::decimate::Decimation;
 use crate::error::RecorderError;
-use records::NavRow;
+pub use records::summary::{Expected, SampleCounts};
+use records::{Hop, NavRow};
 
 use crate::join::Join;
 use crate::sink::{Sink, cycle_line};
 use crate::stats::{NavErrorStats, SeqSet};
 
-/// What a complete run delivers: nav for every sample `0..samples` and an estimate for every cycle
-/// `0..cycles`, over `duration_s` of simulated time (the pictures' time axis).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Expected {
-    /// `Scenario::sample_count()`.
-    pub samples: u64,
-    /// `Scenario::cycle_count()`.
-    pub cycles: u64,
-    /// The scenario's `duration_s` \[s\].
-    #[serde(skip)]
-    pub duration_s: f64,
+/// What a complete run of `scenario` delivers.
+pub fn expected_of(scenario: &Scenario) -> Expected {
+    Expected { samples: scenario.sample_count(), cycles: scenario.cycle_count(), duration_s: scenario.run().duration_s }
 }
-
-impl Expected {
-    /// The expectation of `scenario`.
-    pub fn of(scenario: &Scenario) -> Expected {
-        Expected {
-            samples: scenario.sample_count(),
-            cycles: scenario.cycle_count(),
-            duration_s: scenario.run().duration_s,
-        }
-    }
-}
-
-/// Latency file stem of raw → nav, end to end (`nav.origin_ns` to the recorder's reception).
-pub const RAW_TO_NAV: &str = "raw_to_nav";
-/// Latency file stem of raw → nav open loop: from the raw sample's intended send time (`raw.intended_ns`, set by a
-/// paced sensor-sim) to the recorder's reception of its nav sample, so a late sender counts too (no coordinated
-/// omission). A nav sample may arrive before its own raw sample (the compensator was served first): its reception
-/// time waits for the raw sample then. Nav samples whose raw sample never arrives are left out.
-pub const RAW_TO_NAV_INTENDED: &str = "raw_to_nav_intended";
-/// Latency file stem of raw → recorder (`raw.origin_ns` to the recorder's reception of the raw sample).
-pub const RAW_TO_RECORDER: &str = "raw_to_recorder";
-/// Latency file stem of nav → recorder (`nav.published_ns` to the recorder's reception).
-pub const NAV_TO_RECORDER: &str = "nav_to_recorder";
-/// Latency file stem of raw → estimator, measured and saved by the estimator.
-pub const RAW_TO_ESTIMATOR: &str = "raw_to_estimator";
 
 /// The histograms the recorder measures itself (ns inside, reported in µs).
 #[derive(Default)]
 pub struct Latencies {
-    /// See [`RAW_TO_NAV`].
+    /// [`Hop::RawToNav`]: `nav.origin_ns` to the recorder's reception.
     pub raw_to_nav: LatencyHistogram,
-    /// See [`RAW_TO_NAV_INTENDED`].
+    /// [`Hop::RawToNavIntended`]: from the raw sample's intended send time (`raw.intended_ns`, set by a paced
+    /// sensor-sim) to the recorder's reception of its nav sample, so a late sender counts too (no coordinated
+    /// omission). A nav sample may arrive before its own raw sample (the compensator was served first): its
+    /// reception time waits for the raw sample then. Nav samples whose raw sample never arrives are left out.
     pub raw_to_nav_intended: LatencyHistogram,
-    /// See [`RAW_TO_RECORDER`].
+    /// [`Hop::RawToRecorder`]: `raw.origin_ns` to the recorder's reception of the raw sample.
     pub raw_to_recorder: LatencyHistogram,
-    /// See [`NAV_TO_RECORDER`].
+    /// [`Hop::NavToRecorder`]: `nav.published_ns` to the recorder's reception.
     pub nav_to_recorder: LatencyHistogram,
 }
 
 impl Latencies {
-    /// (file stem, histogram) of each.
-    pub fn named(&self) -> [(&'static str, &LatencyHistogram); 4] {
+    /// (hop, histogram) of each.
+    pub fn named(&self) -> [(Hop, &LatencyHistogram); 4] {
         [
-            (RAW_TO_NAV, &self.raw_to_nav),
-            (RAW_TO_NAV_INTENDED, &self.raw_to_nav_intended),
-            (RAW_TO_RECORDER, &self.raw_to_recorder),
-            (NAV_TO_RECORDER, &self.nav_to_recorder),
+            (Hop::RawToNav, &self.raw_to_nav),
+            (Hop::RawToNavIntended, &self.raw_to_nav_intended),
+            (Hop::RawToRecorder, &self.raw_to_recorder),
+            (Hop::NavToRecorder, &self.nav_to_recorder),
         ]
     }
 }
@@ -90,43 +60,6 @@ impl std::fmt::Debug for Latencies {
             .field("nav_to_recorder", &self.nav_to_recorder.count())
             .finish()
     }
-}
-
-/// The `samples` object of `summary.json`: what arrived and what was lost.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub struct SampleCounts {
-    /// Raw samples received (duplicates included).
-    pub raw: u64,
-    /// Truth samples received.
-    pub truth: u64,
-    /// Nav samples received (duplicates included).
-    pub nav: u64,
-    /// Estimates received (duplicates included).
-    pub estimates: u64,
-    /// Mode commands received (duplicates included).
-    pub mode_commands: u64,
-    /// `raw_gaps + raw_without_nav`.
-    pub lost: u64,
-    /// Sequence numbers below the largest raw `seq` never received as raw.
-    pub raw_gaps: u64,
-    /// Raw samples received for which no nav sample arrived.
-    pub raw_without_nav: u64,
-    /// Samples `0..expected.samples` without a nav sample.
-    pub nav_missing: u64,
-    /// Nav samples flagged degraded (duplicates not counted).
-    pub degraded: u64,
-    /// Nav samples recorded without a matching truth sample.
-    pub nav_without_truth: u64,
-    /// Truth samples that matched no nav sample.
-    pub truth_without_nav: u64,
-    /// Raw samples received again with a `seq` already seen.
-    pub raw_duplicates: u64,
-    /// Nav samples received again with a `seq` already seen (ignored).
-    pub nav_duplicates: u64,
-    /// Estimates received again for a cycle already seen (the later one is kept).
-    pub estimate_duplicates: u64,
-    /// Latency stamps in the future of the recorder's clock (counted, not recorded).
-    pub negative_latency: u64,
 }
 
 /// The recorder's state (see the module docs). `S` is where the records go.
@@ -151,7 +84,7 @@ pub struct Recorder<S: Sink> {
     commands: BTreeMap<u64, ModeCommand>,
     commands_received: u64,
     latency: Latencies,
-    /// For [`RAW_TO_NAV_INTENDED`], at `seq % INTENDED_SLOTS`: whichever of a sample's raw and nav arrived first.
+    /// For [`Hop::RawToNavIntended`], at `seq % INTENDED_SLOTS`: whichever of a sample's raw and nav arrived first.
     intended: Box<[(u64, FirstStamp)]>,
     restored_without_truth: u64,
     newest_t_s: Option<f64>,

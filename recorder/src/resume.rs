@@ -140,13 +140,13 @@ pub fn restore<S: Sink>(
         }
     }
     let latencies = recorder.latencies_mut();
-    for (stem, histogram) in [
-        (crate::recorder::RAW_TO_NAV, &mut latencies.raw_to_nav),
-        (crate::recorder::RAW_TO_NAV_INTENDED, &mut latencies.raw_to_nav_intended),
-        (crate::recorder::RAW_TO_RECORDER, &mut latencies.raw_to_recorder),
-        (crate::recorder::NAV_TO_RECORDER, &mut latencies.nav_to_recorder),
+    for (hop, histogram) in [
+        (records::Hop::RawToNav, &mut latencies.raw_to_nav),
+        (records::Hop::RawToNavIntended, &mut latencies.raw_to_nav_intended),
+        (records::Hop::RawToRecorder, &mut latencies.raw_to_recorder),
+        (records::Hop::NavToRecorder, &mut latencies.nav_to_recorder),
     ] {
-        let path = run_dir.latency(stem);
+        let path = run_dir.latency(hop.stem());
         if let Some(saved) = LatencyHistogram::load(&path).map_err(RecorderError::io(&path))? {
             histogram.add(&saved);
         }

@@ -34,7 +34,7 @@ use crate::decimate::DECIMATION_JSON;
 use crate::error::RecorderError;
 use crate::plot::{self, FaultMark};
 use crate::progress::{PROGRESS_EVERY, PROGRESS_JSON, Progress, ProgressWriter};
-use crate::recorder::{Expected, Recorder};
+use crate::recorder::Recorder;
 use crate::resume::{self, RecorderCheckpoint};
 use crate::sink::{RecordSink, Sink, mode_name};
 use crate::summary::{self, EndReason, Summary, SummaryContext};
@@ -105,7 +105,7 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
     let scenario = Scenario::from_file(&args.scenario)?;
     let run_dir = RunDir::new(&args.run_dir);
     run_dir.create().map_err(RecorderError::io(run_dir.root()))?;
-    let expected = Expected::of(&scenario);
+    let expected = crate::recorder::expected_of(&scenario);
     let scenario_name = args.scenario.display().to_string();
     let previous = resume::load(&run_dir).unwrap_or_else(|e| {
         runtime::log!(PROCESS, "warning: {e}; starting the records anew");
@@ -453,8 +453,8 @@ impl Ports {
         }
         n.more = n.truth == DRAIN_MAX || n.raw == DRAIN_MAX || n.nav == DRAIN_MAX;
         if n.estimate > 0 {
-            for (stem, histogram) in recorder.latencies().named() {
-                self.saver.save(&run_dir.latency(stem), histogram);
+            for (hop, histogram) in recorder.latencies().named() {
+                self.saver.save(&run_dir.latency(hop.stem()), histogram);
             }
         }
         Ok(n)
@@ -464,8 +464,8 @@ impl Ports {
 /// Saves the recorder's histograms to `DIR/latency/STEM.hdr`; a failure is logged (latency files are
 /// measurements, not state: the run goes on).
 pub fn save_latencies<S: Sink>(recorder: &Recorder<S>, run_dir: &RunDir) {
-    for (stem, histogram) in recorder.latencies().named() {
-        let path = run_dir.latency(stem);
+    for (hop, histogram) in recorder.latencies().named() {
+        let path = run_dir.latency(hop.stem());
         if let Err(e) = histogram.save(&path) {
             runtime::log!(PROCESS, "warning: {}: {e}", path.display());
         }

@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
+pub use records::summary::NavErrorReport;
 
 /// The set of sample sequence numbers seen on one stream, as disjoint ranges `[start, end)` (a stream in order
 /// is one range whatever its length; memory grows only with the number of gaps), with the counts the summary
@@ -171,21 +171,6 @@ impl NavErrorStats {
             samples: self.position_m.count(),
         }
     }
-}
-
-/// RMS and max of the position and velocity error over a run, as written to `summary.json`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct NavErrorReport {
-    /// √(mean of the squared position error) \[m\].
-    pub position_rms_m: f64,
-    /// Largest |position error| \[m\].
-    pub position_max_m: f64,
-    /// √(mean of the squared velocity error) \[m/s\].
-    pub velocity_rms_mps: f64,
-    /// Largest |velocity error| \[m/s\].
-    pub velocity_max_mps: f64,
-    /// Samples these are computed over (nav samples with a matching truth sample).
-    pub samples: u64,
 }
 
 #[cfg(test)]

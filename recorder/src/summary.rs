@@ -13,29 +13,16 @@ use std::path::Path;
 
 use model::{Mode, Param};
 use protocol::payloads::{Estimate, ModeCommand, PARAM_COUNT};
-use records::{DECISIONS_JSONL, DecisionRecord, LoopWarnings, PriorResets};
+pub use records::summary::{
+    CycleSummary, EndReason, HopLatency, NavErrorSection, Quantiles, Samples, ScenarioFault, Summary, Switch,
+};
+use records::{DECISIONS_JSONL, DecisionRecord, Hop, Keyed};
 use runtime::{LatencyHistogram, RunDir};
-use serde::Serialize;
-use serde_json::{Map, Value};
+use serde_json::Value;
 
 use crate::error::RecorderError;
-use crate::recorder::{Expected, RAW_TO_ESTIMATOR, RAW_TO_NAV, Recorder, SampleCounts};
+use crate::recorder::Recorder;
 use crate::sink::{Sink, mode_name, monitored_param_name};
-use crate::stats::NavErrorReport;
-
-/// Why the recorder stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EndReason {
-    /// Nav for every sample and an estimate for every cycle arrived.
-    Complete,
-    /// The last sample had arrived, then nothing new for the grace period.
-    GraceTimeout,
-    /// Before the last sample, nothing at all arrived for the idle timeout.
-    IdleTimeout,
-    /// SIGINT / SIGTERM (or `protocol::request_stop`).
-    Stopped,
-}
 
 /// Reads `decisions.jsonl`: one [`DecisionRecord`] per line (keys the record does not have are ignored). Returns
 /// the records and a warning per line that is not such a record. An absent file gives no records.
@@ -57,26 +44,6 @@ pub fn read_decisions(path: &Path) -> (Vec<DecisionRecord>, Vec<String>) {
         }
     }
     (records, warnings)
-}
-
-/// A mode switch seen in the estimates: cycle `cycle` was the first one estimated in mode `to`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Switch {
-    /// The first cycle in the new mode.
-    pub cycle: u64,
-    /// Its start t0 \[s\] (simulated): the switch takes effect there.
-    pub t_s: f64,
-    /// Mode of the cycle before (`full` / `reduced`).
-    pub from: String,
-    /// Mode of this cycle.
-    pub to: String,
-    /// `seq` of the mode command the estimator says it applied (`Estimate::mode_command_seq`), if any.
-    pub command_seq: Option<u64>,
-    /// Cycle whose estimate triggered the command, if the command was received.
-    pub decided_at_cycle: Option<u64>,
-    /// Why: the supervisor's `reason` from `decisions.jsonl` if it is there, else a text made of the command's
-    /// fields, else a note that no command is known.
-    pub reason: String,
 }
 
 /// The switches of a run: every pair of consecutive estimates (by cycle) whose mode differs, with the command
@@ -149,150 +116,31 @@ pub fn command_reason(c: &ModeCommand) -> String {
     )
 }
 
-/// One entry of `cycles` in `summary.json`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CycleSummary {
-    /// `Estimate::cycle`.
-    pub index: u64,
-    /// Cycle start \[s\].
-    pub t0_s: f64,
-    /// Cycle end \[s\].
-    pub t1_s: f64,
-    /// `full` or `reduced`.
-    pub mode: String,
-    /// ΔF of the active parameters, relative to t0, by SI name (SI units of each parameter).
-    pub estimate: Map<String, Value>,
-    /// 1σ of ΔF of the active parameters, by SI name.
-    pub sigma: Map<String, Value>,
-    /// The cumulative compensation after the cycle, all eight parameters by SI name.
-    pub compensation: Map<String, Value>,
-    /// Rank of the information matrix.
-    pub rank: u8,
-    /// Scalar measurements in the cycle.
-    pub n_measurements: u64,
-    /// Weighted residual sum of squares (dimensionless).
-    pub residual_chi2: f64,
-    /// Its degrees of freedom.
-    pub dof: f64,
-    /// Id of the compensation state after the cycle.
-    pub compensation_id: u64,
-    /// Last mode command applied (0 = none).
-    pub mode_command_seq: u64,
-    /// The meters: in use, re-formed parameters, and per meter its state, σ used and tests
-    /// ([`crate::meters::cycle_meters`]).
-    pub meters: Value,
-}
-
-impl CycleSummary {
-    /// The summary entry of one estimate.
-    pub fn of(e: &Estimate) -> CycleSummary {
-        let by_name = |values: &[f64; PARAM_COUNT], only_active: bool| -> Map<String, Value> {
-            Param::ALL
-                .iter()
-                .filter(|p| !only_active || e.is_active(p.index()))
-                .map(|p| (p.name().to_string(), json_number(values[p.index()])))
-                .collect()
-        };
-        CycleSummary {
-            index: e.cycle,
-            t0_s: e.t0_s,
-            t1_s: e.t1_s,
-            mode: mode_name(e.mode),
-            estimate: by_name(&e.delta, true),
-            sigma: by_name(&e.sigma, true),
-            compensation: by_name(&e.compensation, false),
-            rank: e.rank,
-            n_measurements: e.n_measurements,
-            residual_chi2: e.residual_chi2,
-            dof: e.dof,
-            compensation_id: e.compensation_id,
-            mode_command_seq: e.mode_command_seq,
-            meters: crate::meters::cycle_meters(e),
-        }
+/// The summary entry of one estimate.
+pub fn cycle_summary(e: &Estimate) -> CycleSummary {
+    let by_name = |values: &[f64; PARAM_COUNT], only_active: bool| -> Keyed<Option<f64>> {
+        Param::ALL
+            .iter()
+            .filter(|p| !only_active || e.is_active(p.index()))
+            .map(|p| (p.name().to_string(), Some(values[p.index()]).filter(|v| v.is_finite())))
+            .collect()
+    };
+    CycleSummary {
+        index: e.cycle,
+        t0_s: e.t0_s,
+        t1_s: e.t1_s,
+        mode: mode_name(e.mode),
+        estimate: by_name(&e.delta, true),
+        sigma: by_name(&e.sigma, true),
+        compensation: by_name(&e.compensation, false),
+        rank: e.rank,
+        n_measurements: e.n_measurements,
+        residual_chi2: e.residual_chi2,
+        dof: e.dof,
+        compensation_id: e.compensation_id,
+        mode_command_seq: e.mode_command_seq,
+        meters: crate::meters::cycle_meters(e),
     }
-}
-
-fn json_number(v: f64) -> Value {
-    serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number)
-}
-
-/// `nav_error` in `summary.json`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct NavErrorSection {
-    /// The INS alone: truth `error_position_m` / `error_velocity_mps`.
-    pub uncompensated: NavErrorReport,
-    /// The compensated solution: nav − true vehicle motion, all samples.
-    pub compensated: NavErrorReport,
-    /// The compensated solution over the samples not flagged degraded.
-    pub compensated_nominal: NavErrorReport,
-}
-
-/// A fault of the scenario, as written to `scenario_faults`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ScenarioFault {
-    /// Start \[s\].
-    pub at_s: f64,
-    /// SI name of the parameter.
-    pub param: String,
-    /// Step \[SI unit of the parameter\].
-    pub step: f64,
-    /// Ramp \[SI unit per s\].
-    pub ramp_per_s: f64,
-    /// End of the ramp \[s\], null if none.
-    pub until_s: Option<f64>,
-}
-
-/// The whole `summary.json` (key order as written).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Summary {
-    /// The scenario file.
-    pub scenario: String,
-    /// Nav for every sample and an estimate for every cycle arrived.
-    pub complete: bool,
-    /// Why the recorder stopped.
-    pub end: EndReason,
-    /// What a complete run delivers.
-    pub expected: Expected,
-    /// Wall time from the recorder's (latest) start to the summary \[s\].
-    pub wall_s: f64,
-    /// Starts of the recorder in this run (> 1: it was restarted and continued its records, see
-    /// [`resume`](crate::resume)).
-    pub recorder_starts: u32,
-    /// Whether the estimation loop closed: cycles without a solution, mode commands refused, cycles the
-    /// supervisor did not answer, decisions taken on an estimate without a solution, each with its count and
-    /// first occurrence ([`crate::loop_check`]); each kind with a count is a line of `warnings` too.
-    pub loop_warnings: LoopWarnings,
-    /// Cycles solved with the scenario's prior because their data contradicted the carried one (information).
-    pub prior_resets: PriorResets,
-    /// Per cycle, in cycle order.
-    pub cycles: Vec<CycleSummary>,
-    /// Mode switches.
-    pub switches: Vec<Switch>,
-    /// The meters' exclusions, re-weightings and re-admissions ([`crate::meters::meter_events`]).
-    pub meter_events: Vec<crate::meters::MeterEventRecord>,
-    /// Navigation error against truth; `null` in a run without truth (a replayed record or real data), with
-    /// the reason in `nav_error_absent`.
-    pub nav_error: Option<NavErrorSection>,
-    /// Why `nav_error` is `null` (absent from the file when there is truth).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub nav_error_absent: Option<String>,
-    /// Counts, with the readings the meters' gate rejected (`gated`).
-    pub samples: crate::meters::SamplesWithGated<SampleCounts>,
-    /// Latency per hop \[µs\] by file stem: `p50`, `p90`, `p99`, `p999`, `max`, `count`, and `expected_count`
-    /// (see [`expected_count`]).
-    pub latency_us: Map<String, Value>,
-    /// `DIR/restarts.json` as written by the launcher, else `[]`.
-    pub restarts: Value,
-    /// `DIR/faults.json` as written by the launcher, else `{}`.
-    pub faults: Value,
-    /// The lines of `DIR/faults.jsonl` (the launcher's injected kills and stalls, one JSON object each), else
-    /// `[]`.
-    pub injected_faults: Vec<Value>,
-    /// The faults of the scenario file.
-    pub scenario_faults: Vec<ScenarioFault>,
-    /// The loop warnings as lines, then files that could not be read or parsed (their defaults were used) and a
-    /// restarted recorder's limits.
-    pub warnings: Vec<String>,
 }
 
 /// `nav_error_absent` of a run without truth.
@@ -332,7 +180,7 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
         ));
     }
     let restarts = read_json_or(&cx.run_dir.file("restarts.json"), Value::Array(Vec::new()), &mut warnings);
-    let faults = read_json_or(&cx.run_dir.file("faults.json"), Value::Object(Map::new()), &mut warnings);
+    let faults = read_json_or(&cx.run_dir.file("faults.json"), Value::Object(serde_json::Map::new()), &mut warnings);
     let injected_faults = read_json_lines(&cx.run_dir.file("faults.jsonl"), &mut warnings);
     Summary {
         scenario: cx.scenario_path.display().to_string(),
@@ -343,7 +191,7 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
         recorder_starts: cx.recorder_starts,
         loop_warnings,
         prior_resets: crate::loop_check::prior_resets(recorder.estimates()),
-        cycles: recorder.estimates().values().map(CycleSummary::of).collect(),
+        cycles: recorder.estimates().values().map(cycle_summary).collect(),
         switches: switches(recorder.estimates(), recorder.commands(), &decisions),
         meter_events: crate::meters::meter_events(recorder.estimates()),
         nav_error: recorder.has_truth().then(|| NavErrorSection {
@@ -352,10 +200,7 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
             compensated_nominal: recorder.compensated_nominal().report(),
         }),
         nav_error_absent: (!recorder.has_truth()).then(|| NO_TRUTH.to_string()),
-        samples: crate::meters::SamplesWithGated {
-            counts: recorder.counts(),
-            gated: crate::meters::gated(recorder.estimates()),
-        },
+        samples: Samples { counts: recorder.counts(), gated: crate::meters::gated(recorder.estimates()) },
         latency_us,
         restarts,
         faults,
@@ -372,23 +217,60 @@ pub fn build<S: Sink>(recorder: &Recorder<S>, cx: &SummaryContext<'_>) -> Summar
             })
             .collect(),
         warnings,
+        bridge: None,
     }
 }
 
 /// `latency_us`: the recorder's own histograms from memory, then `raw_to_estimator` (count 0 if its file is
 /// absent), then every other `DIR/latency/*.hdr` by file stem, in name order.
-fn latency_section<S: Sink>(
-    recorder: &Recorder<S>,
-    run_dir: &RunDir,
-    warnings: &mut Vec<String>,
-) -> Map<String, Value> {
-    let mut out = Map::new();
+fn latency_section<S: Sink>(recorder: &Recorder<S>, run_dir: &RunDir, warnings: &mut Vec<String>) -> Keyed<HopLatency> {
+    let hop = |stem: &str, h: &LatencyHistogram| HopLatency {
+        quantiles: Quantiles::of(h.histogram()),
+        expected_count: expected_count(stem, recorder),
+        negative: None,
+        host: None,
+    };
+    let mut out = Keyed::default();
     let own = recorder.latencies().named();
-    for (stem, histogram) in own {
-        out.insert(stem.to_string(), histogram.summary_us());
+    for (own_hop, histogram) in own {
+        let stem = own_hop.stem();
+        out.insert(stem, HopLatency { negative: Some(histogram.negative), ..hop(stem, histogram) });
     }
+    let estimator = Hop::RawToEstimator.stem();
+    let mut files = peer_histogram_files(run_dir, warnings);
+    // raw_to_estimator first among the others, so it is always next to raw_to_nav.
+    files.sort_by(|a, b| (a.0 != estimator, &a.0).cmp(&(b.0 != estimator, &b.0)));
+    if !files.iter().any(|(stem, _)| stem == estimator) {
+        out.insert(estimator, hop(estimator, &LatencyHistogram::new()));
+    }
+    // Only a complete run waits for the others' last saves (one deadline for all files); a stopped run's hops are
+    // short by nature and its summary must not delay the stop.
+    let wait_until = std::time::Instant::now()
+        + if recorder.is_complete() { PEER_HISTOGRAM_WAIT } else { std::time::Duration::ZERO };
+    for (stem, path) in files {
+        if own.iter().any(|(h, _)| h.stem() == stem) {
+            continue;
+        }
+        match load_peer_histogram(&path, expected_count(&stem, recorder), wait_until) {
+            Ok(Some(h)) => out.insert(stem.clone(), hop(&stem, &h)),
+            Ok(None) => {}
+            Err(e) => {
+                warnings.push(format!("{}: {e}", path.display()));
+                if stem == estimator {
+                    out.insert(stem.clone(), hop(&stem, &LatencyHistogram::new()));
+                }
+            }
+        }
+    }
+    debug_assert!(out.contains_key(Hop::RawToNav.stem()));
+    out
+}
+
+/// (file stem, path) of every `DIR/latency/*.hdr`, unordered; none (and a warning) when the directory cannot
+/// be listed.
+fn peer_histogram_files(run_dir: &RunDir, warnings: &mut Vec<String>) -> Vec<(String, std::path::PathBuf)> {
     let dir = run_dir.root().join("latency");
-    let mut files: Vec<(String, std::path::PathBuf)> = match std::fs::read_dir(&dir) {
+    match std::fs::read_dir(&dir) {
         Ok(entries) => entries
             .filter_map(Result::ok)
             .map(|e| e.path())
@@ -400,44 +282,7 @@ fn latency_section<S: Sink>(
             warnings.push(format!("{}: {e}", dir.display()));
             Vec::new()
         }
-    };
-    // raw_to_estimator first among the others, so it is always next to raw_to_nav.
-    files.sort_by(|a, b| (a.0 != RAW_TO_ESTIMATOR, &a.0).cmp(&(b.0 != RAW_TO_ESTIMATOR, &b.0)));
-    if !files.iter().any(|(stem, _)| stem == RAW_TO_ESTIMATOR) {
-        out.insert(RAW_TO_ESTIMATOR.to_string(), LatencyHistogram::new().summary_us());
     }
-    // Only a complete run waits for the others' last saves (one deadline for all files); a stopped run's hops are
-    // short by nature and its summary must not delay the stop.
-    let wait_until = std::time::Instant::now()
-        + if recorder.is_complete() { PEER_HISTOGRAM_WAIT } else { std::time::Duration::ZERO };
-    for (stem, path) in files {
-        if own.iter().any(|(s, _)| *s == stem) {
-            continue;
-        }
-        match load_peer_histogram(&path, expected_count(&stem, recorder), wait_until) {
-            Ok(Some(h)) => {
-                out.insert(stem, h.summary_us());
-            }
-            Ok(None) => {}
-            Err(e) => {
-                warnings.push(format!("{}: {e}", path.display()));
-                if stem == RAW_TO_ESTIMATOR {
-                    out.insert(stem, LatencyHistogram::new().summary_us());
-                }
-            }
-        }
-    }
-    debug_assert!(out.contains_key(RAW_TO_NAV));
-    for (stem, value) in out.iter_mut() {
-        if let Value::Object(hop) = value {
-            let expected = expected_count(stem, recorder);
-            hop.insert("expected_count".into(), expected.map_or(Value::Null, Value::from));
-            if let Some((_, h)) = own.iter().find(|(s, _)| s == stem) {
-                hop.insert("negative".into(), Value::from(h.negative));
-            }
-        }
-    }
-    out
 }
 
 /// How long the summary waits for another process's histogram file to count what crossed its hop: each process
@@ -467,20 +312,12 @@ fn load_peer_histogram(
 
 /// How many samples, estimates or commands cross hop `stem` in a complete run, for `latency_us.STEM.
 /// expected_count` beside its `count` (the recorder's own hops also give `negative`: stamps after the reception
-/// time, counted, not recorded, so `count + negative` is what crossed): every sample for the `raw_*` and `nav_*`
-/// hops, every cycle for `estimate_*`, every mode command the recorder received for `mode_*`; `None` for a hop
-/// it does not know.
+/// time, counted, not recorded, so `count + negative` is what crossed): what [`Hop::expected_count`] says, with
+/// the mode commands the recorder received; `None` for a stem that is no [`Hop`].
 pub fn expected_count<S: Sink>(stem: &str, recorder: &Recorder<S>) -> Option<u64> {
     let expected = recorder.expected();
-    if stem.starts_with("raw_to_") || stem.starts_with("nav_to_") {
-        Some(expected.samples)
-    } else if stem.starts_with("estimate_to_") {
-        Some(expected.cycles)
-    } else if stem.starts_with("mode_to_") {
-        Some(recorder.commands().len() as u64)
-    } else {
-        None
-    }
+    let hop = Hop::from_stem(stem)?;
+    Some(hop.expected_count(expected.samples, expected.cycles, recorder.commands().len() as u64))
 }
 
 /// The JSON in `path`, or `default` when the file is absent (or unreadable: then with a warning).
@@ -520,14 +357,14 @@ fn read_json_lines(path: &Path, warnings: &mut Vec<String>) -> Vec<Value> {
 
 /// Writes `summary` as pretty JSON to `path` atomically (temporary file, then rename).
 pub fn write(summary: &Summary, path: &Path) -> Result<(), RecorderError> {
-    let mut bytes = serde_json::to_vec_pretty(summary).expect("the summary serializes");
-    bytes.push(b'\n');
+    let bytes = records::summary::summary_bytes(summary);
     runtime::write_atomic(path, &bytes).map_err(RecorderError::checkpoint(path, std::io::ErrorKind::Other))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::recorder::Expected;
     use crate::recorder::tests::{estimate, nav, raw, truth};
     use crate::sink::NullSink;
     use records::Decision;
@@ -660,7 +497,7 @@ mod tests {
         let run_dir = RunDir::new(&dir);
         let mut estimator = LatencyHistogram::new();
         estimator.record_since(0, 250_000);
-        estimator.save(&run_dir.latency(RAW_TO_ESTIMATOR)).unwrap();
+        estimator.save(&run_dir.latency(Hop::RawToEstimator.stem())).unwrap();
         let mut other = LatencyHistogram::new();
         other.record_since(0, 1_000);
         other.save(&run_dir.latency("estimate_to_compensator")).unwrap();
@@ -841,7 +678,7 @@ mod tests {
         let warnings: Vec<&str> = json["warnings"].as_array().unwrap().iter().filter_map(Value::as_str).collect();
         assert_eq!(warnings.len(), 3, "{warnings:?}");
         assert!(warnings[0].starts_with("3 of 3 cycles without a solution, compensation unchanged (first: cycle 0: "));
-        let report = crate::report::report(&json);
+        let report = crate::report::report(&summary);
         assert!(report.contains("warnings: 3"), "{report}");
         assert!(report.contains("loop: NOT CLOSED: 0 of 3 cycles solved"), "{report}");
         assert!(report.contains("warning: 3 of 3 cycles without a solution"), "{report}");
@@ -864,7 +701,7 @@ mod tests {
             recorder_starts: 1,
         };
         let s = build(&r, &cx);
-        assert_eq!(s.latency_us[RAW_TO_ESTIMATOR]["count"], 0);
+        assert_eq!(s.latency_us.get(Hop::RawToEstimator.stem()).unwrap().quantiles.count, 0);
         assert!(!s.complete);
         assert_eq!(s.faults, serde_json::json!({}));
         assert_eq!(s.restarts, serde_json::json!([]));

@@ -25,6 +25,11 @@
 //! - [`estimate`]: `estimates.jsonl`, every estimate as an [`EstimateRecord`] (solve status, covariances, the
 //!   compensation and its covariance; written by the recorder, read by tests and benchmarks,
 //!   [`read_estimates`]).
+//! - [`summary`]: `summary.json`, the whole run in one [`Summary`] (written by the recorder, read by `recorder
+//!   report`, `bridge merge`, the benchmarks and the tests through [`read_summary`]); `stats/bridge.json`'s
+//!   [`BridgeStats`](summary::BridgeStats), which a merged summary embeds.
+//! - [`hop`]: the latency hops ([`Hop`]): their file stems and what crosses each, hence their expected counts.
+//! - [`keyed`]: [`Keyed`], a JSON object whose key order is part of the format.
 //! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
 //!
 //! The unit tests here and in the crates using records share their rows with known errors through crate
@@ -43,15 +48,21 @@ pub mod arrow_raw;
 pub mod decision;
 pub mod error;
 pub mod estimate;
+pub mod hop;
+pub mod keyed;
 pub mod loop_warnings;
 pub mod nav_csv;
 pub mod nav_reader;
 pub mod nav_row;
+pub mod summary;
 
 pub use arrow_file::FileRead;
 pub use decision::{DECISIONS_JSONL, Decision, DecisionRecord};
 pub use error::RecordError;
 pub use estimate::{ESTIMATES_JSONL, EstimateRecord, read_estimates};
+pub use hop::{Crossing, Hop};
+pub use keyed::Keyed;
 pub use loop_warnings::{LoopWarning, LoopWarnings, Occurrence, PriorResets, read_loop_warnings};
 pub use nav_reader::{NavRead, nav_rows, read_nav};
 pub use nav_row::NavRow;
+pub use summary::{SUMMARY_JSON, Summary, read_summary, read_summary_file};

@@ -96,19 +96,24 @@ impl Run {
         run_capped(cmd, cap)
     }
 
+    /// The run's `summary.json`, read through its type (`records::read_summary`).
+    pub fn typed_summary(&self) -> records::Summary {
+        records::read_summary(&self.dir).unwrap_or_else(|e| panic!("{e}\n{}", self.logs()))
+    }
+
+    /// The run's `summary.json` as JSON, for tests that look at single keys; it is read through its type first,
+    /// so every test that reads it checks that it is a [`records::Summary`].
     pub fn summary(&self) -> serde_json::Value {
+        let _ = self.typed_summary();
         let path = self.dir.join("summary.json");
         let text =
             std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}\n{}", path.display(), self.logs()));
         serde_json::from_str(&text).expect("summary.json is JSON")
     }
 
-    /// `loop_warnings` of the run's `summary.json`, read through its type (`records::read_loop_warnings`).
+    /// `loop_warnings` of the run's `summary.json`.
     pub fn loop_warnings(&self) -> records::LoopWarnings {
-        let path = self.dir.join("summary.json");
-        records::read_loop_warnings(&path)
-            .unwrap_or_else(|e| panic!("{e}\n{}", self.logs()))
-            .unwrap_or_else(|| panic!("{}: no loop_warnings", path.display()))
+        self.typed_summary().loop_warnings
     }
 
     /// Fails the test unless every one of the run's `cycles` estimates was solved and answered: the loop closed
