@@ -20,7 +20,8 @@
 //! | `prefix` | prefix validation, [`prefix_from_env_or`], dead-node cleanup, [`shm_entries_for_prefix`] |
 //! | `clock` | [`monotonic_ns`] |
 //! | `error` | [`BusError`] |
-//! | `bin/selforg-bus` | a tool: `cleanup`, `entries`, `release`, and probe roles used by the tests |
+//! | `bin/selforg-bus` | a tool: `cleanup`, `entries`, `release` |
+//! | `bin/selforg-bus-probe` | the probe roles the cross-process tests spawn (not part of the pipeline) |
 //!
 //! # Using it from a process
 //!

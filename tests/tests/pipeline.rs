@@ -104,7 +104,7 @@ fn bad_scenarios_are_refused_with_a_clear_error() {
 #[test]
 fn a_second_raw_publisher_is_refused() {
     let run = Run::new("second_sensor");
-    let holder = Command::new(bin("selforg-bus"))
+    let holder = Command::new(bin("selforg-bus-probe"))
         .args(["hold-raw", "--prefix", &run.prefix])
         .stdout(std::process::Stdio::piped())
         .spawn()

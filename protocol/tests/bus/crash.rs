@@ -45,7 +45,7 @@ fn cleanup_command_removes_a_dead_nodes_resources() {
     holder.wait_exit();
     assert!(!protocol::shm_entries_for_prefix(&prefix).is_empty());
 
-    let mut cleanup = Probe::spawn(&["cleanup", "--prefix", &prefix]);
+    let mut cleanup = Probe::tool(&["cleanup", "--prefix", &prefix]);
     assert!(cleanup.wait_exit().success());
     assert!(cleanup.line().contains("removed 1 dead node(s)"));
     assert_no_leftovers(&prefix);

@@ -1,4 +1,4 @@
-//! Across processes: a child `selforg-bus publish-raw` publishes as fast as it can with
+//! Across processes: a child `selforg-bus-probe publish-raw` publishes as fast as it can with
 //! backpressure while this process receives through a Waiter.
 
 use std::time::Duration;

@@ -1,4 +1,4 @@
-//! Stress of the bus and the waiter across processes: one `selforg-bus stress-publish` sends
+//! Stress of the bus and the waiter across processes: one `selforg-bus-probe stress-publish` sends
 //! millions of samples, blocking on full subscribers, to three `stress-consume` processes with
 //! small buffers (16) and small batches (4) — one woken per sample, two per batch — that rebuild
 //! their waiters every few thousand samples (cycle boundaries) and pause now and then without

@@ -38,23 +38,32 @@ fn global_mgmt_exists(prefix: &str) -> bool {
     })
 }
 
-/// A child process of the `selforg-bus` tool, killed when dropped, with its stdout lines
-/// delivered through a channel so that reading never blocks past [`CAP`].
+/// A child process of the `selforg-bus-probe` test tool (or of the `selforg-bus` tool), killed when
+/// dropped, with its stdout lines delivered through a channel so that reading never blocks past [`CAP`].
 pub struct Probe {
     child: Child,
     lines: mpsc::Receiver<String>,
 }
 
 impl Probe {
-    /// Starts `selforg-bus <args>`.
+    /// Starts `selforg-bus-probe <args>` (a probe role).
     pub fn spawn(args: &[&str]) -> Probe {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_selforg-bus"))
+        Probe::start(env!("CARGO_BIN_EXE_selforg-bus-probe"), args)
+    }
+
+    /// Starts `selforg-bus <args>` (the tool: `cleanup`, `entries`, `release`).
+    pub fn tool(args: &[&str]) -> Probe {
+        Probe::start(env!("CARGO_BIN_EXE_selforg-bus"), args)
+    }
+
+    fn start(exe: &str, args: &[&str]) -> Probe {
+        let mut child = Command::new(exe)
             .args(args)
             .env("IOX2_LOG_LEVEL", "error")
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
-            .expect("spawn selforg-bus");
+            .unwrap_or_else(|e| panic!("spawn {exe}: {e}"));
         let stdout = child.stdout.take().expect("piped stdout");
         let (tx, lines) = mpsc::channel();
         std::thread::spawn(move || {
@@ -73,7 +82,7 @@ impl Probe {
 
     /// The next line of stdout; panics after [`CAP`] or when stdout closed.
     pub fn line(&self) -> String {
-        self.lines.recv_timeout(CAP).unwrap_or_else(|e| panic!("no line from selforg-bus within {CAP:?}: {e}"))
+        self.lines.recv_timeout(CAP).unwrap_or_else(|e| panic!("no line from the probe within {CAP:?}: {e}"))
     }
 
     /// Waits for the child to print `ready`.
@@ -102,7 +111,7 @@ impl Probe {
             }
             if start.elapsed() > CAP {
                 let _ = self.child.kill();
-                panic!("selforg-bus did not exit within {CAP:?}");
+                panic!("the probe did not exit within {CAP:?}");
             }
             std::thread::sleep(Duration::from_millis(5));
         }
