@@ -9,6 +9,7 @@
 //! | [`pingpong`] | the bare limits: a cross-process ping-pong over raw iceoryx2, over the `protocol` crate, over a Unix socket; blocking or busy-poll |
 //! | [`pipeline`] | scenario files per load, `launch.sh` runs per wait setting, the hops, losses and rate of a run |
 //! | [`suite`] | everything in order, `latency.json` and the picture |
+//! | [`latency_json`] | `latency.json`'s one type, written by [`suite`] and read by [`tables`] |
 //! | [`stats`] | percentiles in µs, percentile curves |
 //! | [`plot`] | `latency.svg` |
 //! | [`machine`] | what the benchmark ran on, and the commit it measured |
@@ -86,6 +87,7 @@
 //! targets            [{target, setting, measured, bound, met}]
 //! ```
 
+pub mod latency_json;
 pub mod loop_check;
 pub mod machine;
 pub mod pingpong;

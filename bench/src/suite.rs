@@ -1,12 +1,18 @@
 //! The whole benchmark in one run: the bare limits, the pipeline at every load and wait setting, the
-//! throughput, then `latency.json` (layout in [`crate`] docs) and `latency.svg`.
+//! throughput, then `latency.json` (layout in [`crate`] docs, type [`LatencyReport`]) and `latency.svg`.
+//!
+//! [`run`] reads as its steps: `Limits::measure` (the bare ping-pongs), [`pipeline_specs`] and
+//! `run_pipelines` (the pipeline at every wait setting and load), `throughput_ladder`, then `build_report`
+//! and `draw`.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use serde_json::{Map, Value, json};
-
+use crate::latency_json::{
+    Comparison, Fanout, LatencyReport, LatencySettings, Limit, OpenLoop, OpenLoopEntry, Ordered, PipelineEntry,
+    PipelineRun, Target, Throughput, UdsComparison, VsLimit,
+};
 use crate::machine::Machine;
 use crate::pingpong::{self, PingConfig, PingResult, Placement, Transport, Wait};
 use crate::pipeline::{self, Env, RunResult, RunSpec, WaitSetting};
@@ -50,6 +56,25 @@ pub struct SuiteConfig {
 impl SuiteConfig {
     fn samples_at(&self, rate_hz: f64) -> u64 {
         ((rate_hz * self.max_seconds) as u64).clamp(self.min_samples.min(self.samples), self.samples)
+    }
+
+    /// The ping-pong of `limit`: `pingpong_samples` round trips back to back; paced, `paced_limit_seconds`
+    /// worth (between 50 and `pingpong_samples`).
+    fn ping(&self, limit: &LimitSpec) -> PingConfig {
+        let samples = match limit.rate_hz {
+            Some(rate) => ((rate * self.paced_limit_seconds) as u64).clamp(50, self.pingpong_samples.max(50)),
+            None => self.pingpong_samples,
+        };
+        PingConfig {
+            transport: limit.transport,
+            wait: limit.wait,
+            samples,
+            warmup: self.pingpong_warmup.min(samples),
+            rate_hz: limit.rate_hz,
+            fanout: limit.fanout,
+            placement: limit.placement,
+            pong_exe: self.pingpong_exe.clone(),
+        }
     }
 
     /// The open-loop run of `wait` at `rate_hz`.
@@ -101,116 +126,258 @@ pub const PATH_ORDER: [&str; 10] = [
     "mode_to_estimator",
 ];
 
-/// Runs everything, writes the JSON and the picture, returns the JSON.
-pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
+/// Runs everything, writes the JSON and the picture, returns the report.
+pub fn run(config: &SuiteConfig) -> anyhow::Result<LatencyReport> {
     let started = Instant::now();
     let mut machine = Machine::read();
-    let limits_dir = config.env.work.join("limits");
     std::fs::create_dir_all(&config.env.work)?;
+    let limits = Limits::measure(config);
+    let runs = run_pipelines(config, pipeline_specs(config));
+    let ladder = throughput_ladder(config);
+    machine.finish();
+    let report = build_report(config, &machine, &limits, &runs, &ladder, started.elapsed());
+    if let Some(parent) = config.json_path.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    std::fs::write(&config.json_path, serde_json::to_string_pretty(&report)? + "\n")?;
+    draw(config, &machine, &limits, &runs)?;
+    Ok(report)
+}
 
-    // One ping-pong, saved under limits/NAME; a failure is noted, not fatal.
-    let mut limit_errors = Map::new();
-    let primary = primary_placement();
-    let mut measure =
-        |name: String, transport: Transport, wait: Wait, rate_hz: Option<f64>, fanout: usize, placement| {
-            let samples = match rate_hz {
-                Some(rate) => ((rate * config.paced_limit_seconds) as u64).clamp(50, config.pingpong_samples.max(50)),
-                None => config.pingpong_samples,
-            };
-            progress(&format!("limit {name}: {samples} round trips"));
-            let ping = PingConfig {
-                transport,
-                wait,
-                samples,
-                warmup: config.pingpong_warmup.min(samples),
-                rate_hz,
-                fanout,
-                placement,
-                pong_exe: config.pingpong_exe.clone(),
-            };
-            match pingpong::ping(&ping).and_then(|r| r.save(&limits_dir.join(&name)).map(|()| r)) {
-                Ok(result) => {
-                    progress(&format!("  one-way p50 {:.2} µs", Percentiles::of(&result.one_way).p50));
-                    Some(result)
-                }
-                Err(e) => {
-                    progress(&format!("  failed: {e:#}"));
-                    limit_errors.insert(name, json!(format!("{e:#}")));
-                    None
-                }
-            }
+/// One bare ping-pong to measure, saved under `limits/NAME`.
+struct LimitSpec {
+    name: String,
+    transport: Transport,
+    wait: Wait,
+    /// Paced at this rate; `None`: back to back.
+    rate_hz: Option<f64>,
+    /// Subscribers of the ping (1: a plain ping-pong).
+    fanout: usize,
+    placement: Placement,
+}
+
+/// Every limit measured, and why some could not be.
+struct Limits {
+    back_to_back: BTreeMap<(Transport, Wait), PingResult>,
+    /// Blocking, ping and pong on one CPU.
+    same_core: BTreeMap<Transport, PingResult>,
+    /// Blocking, one round trip per period, by load \[Hz\].
+    paced: BTreeMap<(Transport, u64), PingResult>,
+    /// Raw iceoryx2, blocking, FANOUT_SUBSCRIBERS subscribers: back to back (`None`) and by load.
+    fanout: BTreeMap<Option<u64>, PingResult>,
+    /// Limit name → why it could not be measured, in the order measured.
+    errors: Ordered<String>,
+}
+
+impl Limits {
+    /// Measures every limit in order: back to back, on one CPU, then raw's fan-out back to back and, per load,
+    /// paced (iceoryx2 and the socket) and fanned out. A failure is noted, not fatal.
+    fn measure(config: &SuiteConfig) -> Limits {
+        let mut limits = Limits {
+            back_to_back: BTreeMap::new(),
+            same_core: BTreeMap::new(),
+            paced: BTreeMap::new(),
+            fanout: BTreeMap::new(),
+            errors: Ordered::default(),
         };
-
-    // 1. The bare limits, back to back.
-    let mut limits: BTreeMap<(Transport, Wait), PingResult> = BTreeMap::new();
-    for transport in Transport::ALL {
-        for wait in Wait::ALL {
-            let name = format!("{}-{}", transport.name(), wait.name());
-            if let Some(r) = measure(name, transport, wait, None, 1, primary) {
-                limits.insert((transport, wait), r);
-            }
-        }
-    }
-    // 1b. Blocking with ping and pong on one CPU: the best case (a local context switch instead of a wake-up of
-    //     another CPU).
-    let mut same_core: BTreeMap<Transport, PingResult> = BTreeMap::new();
-    if primary != Placement::Free {
+        let primary = primary_placement();
+        let dir = config.env.work.join("limits");
+        let measure = |spec: LimitSpec, errors: &mut Ordered<String>| measure_limit(config, &dir, spec, errors);
+        let plain = |name: String, transport, wait, placement| LimitSpec {
+            name,
+            transport,
+            wait,
+            rate_hz: None,
+            fanout: 1,
+            placement,
+        };
+        // 1. The bare limits, back to back.
         for transport in Transport::ALL {
-            let name = format!("{}-blocking-samecore", transport.name());
-            if let Some(r) = measure(name, transport, Wait::Blocking, None, 1, Placement::SameCore(0)) {
-                same_core.insert(transport, r);
-            }
-        }
-    }
-    // 2. The same, blocking, paced at the pipeline's rates (waking an idle process costs more than back to
-    //    back), and raw iceoryx2 with the fan-out of `raw` (the last of FANOUT_SUBSCRIBERS receivers).
-    let mut paced: BTreeMap<(Transport, u64), PingResult> = BTreeMap::new();
-    let mut fanout: BTreeMap<Option<u64>, PingResult> = BTreeMap::new();
-    let fanout_name = |rate: Option<f64>| {
-        format!(
-            "iceoryx2-blocking-fanout{FANOUT_SUBSCRIBERS}{}",
-            rate.map_or(String::new(), |r| format!("-{}hz", r as u64))
-        )
-    };
-    if let Some(r) = measure(fanout_name(None), Transport::Iceoryx2, Wait::Blocking, None, FANOUT_SUBSCRIBERS, primary)
-    {
-        fanout.insert(None, r);
-    }
-    if config.paced_limit_seconds > 0.0 {
-        for &rate in &config.rates_hz {
-            for transport in [Transport::Iceoryx2, Transport::Uds] {
-                let name = format!("{}-blocking-{}hz", transport.name(), rate as u64);
-                if let Some(r) = measure(name, transport, Wait::Blocking, Some(rate), 1, primary) {
-                    paced.insert((transport, rate as u64), r);
+            for wait in Wait::ALL {
+                let name = format!("{}-{}", transport.name(), wait.name());
+                if let Some(r) = measure(plain(name, transport, wait, primary), &mut limits.errors) {
+                    limits.back_to_back.insert((transport, wait), r);
                 }
             }
-            let name = fanout_name(Some(rate));
-            if let Some(r) = measure(name, Transport::Iceoryx2, Wait::Blocking, Some(rate), FANOUT_SUBSCRIBERS, primary)
-            {
-                fanout.insert(Some(rate as u64), r);
+        }
+        // 1b. Blocking with ping and pong on one CPU: the best case (a local context switch instead of a wake-up
+        //     of another CPU).
+        if primary != Placement::Free {
+            for transport in Transport::ALL {
+                let name = format!("{}-blocking-samecore", transport.name());
+                let spec = plain(name, transport, Wait::Blocking, Placement::SameCore(0));
+                if let Some(r) = measure(spec, &mut limits.errors) {
+                    limits.same_core.insert(transport, r);
+                }
             }
+        }
+        // 2. Blocking, paced at the pipeline's rates (waking an idle process costs more than back to back), and
+        //    raw iceoryx2 with the fan-out of `raw` (the last of FANOUT_SUBSCRIBERS receivers).
+        let fanout = |rate_hz: Option<f64>| LimitSpec {
+            name: format!(
+                "iceoryx2-blocking-fanout{FANOUT_SUBSCRIBERS}{}",
+                rate_hz.map_or(String::new(), |r| format!("-{}hz", r as u64))
+            ),
+            transport: Transport::Iceoryx2,
+            wait: Wait::Blocking,
+            rate_hz,
+            fanout: FANOUT_SUBSCRIBERS,
+            placement: primary,
+        };
+        if let Some(r) = measure(fanout(None), &mut limits.errors) {
+            limits.fanout.insert(None, r);
+        }
+        if config.paced_limit_seconds > 0.0 {
+            for &rate in &config.rates_hz {
+                for transport in [Transport::Iceoryx2, Transport::Uds] {
+                    let name = format!("{}-blocking-{}hz", transport.name(), rate as u64);
+                    let spec = LimitSpec { rate_hz: Some(rate), ..plain(name, transport, Wait::Blocking, primary) };
+                    if let Some(r) = measure(spec, &mut limits.errors) {
+                        limits.paced.insert((transport, rate as u64), r);
+                    }
+                }
+                if let Some(r) = measure(fanout(Some(rate)), &mut limits.errors) {
+                    limits.fanout.insert(Some(rate as u64), r);
+                }
+            }
+        }
+        limits
+    }
+
+    /// p50 of the bare one-way latency over `transport` with the wait of each receiver on `stem`'s path,
+    /// summed.
+    fn path_p50(&self, stem: &str, wait: WaitSetting, transport: Transport) -> Option<f64> {
+        path_receivers(stem)?
+            .iter()
+            .map(|process| {
+                let w = if wait.busy_processes().contains(process) { Wait::BusyPoll } else { Wait::Blocking };
+                self.back_to_back.get(&(transport, w)).map(|r| Percentiles::of(&r.one_way).p50)
+            })
+            .sum()
+    }
+
+    /// The paced iceoryx2 limit at the run's rate, for blocking open-loop runs.
+    fn paced_at(&self, spec: &RunSpec) -> Option<&PingResult> {
+        spec.rate_hz.filter(|_| spec.wait.blocks()).and_then(|rate| self.paced.get(&(Transport::Iceoryx2, rate as u64)))
+    }
+
+    /// `limits`: transport → wait → the back-to-back limit (every transport, measured or not).
+    fn back_to_back_json(&self) -> Ordered<Ordered<Limit>> {
+        Transport::ALL
+            .into_iter()
+            .map(|transport| {
+                let by_wait = Wait::ALL
+                    .into_iter()
+                    .filter_map(|wait| {
+                        self.back_to_back.get(&(transport, wait)).map(|r| (wait.name().into(), limit(r)))
+                    })
+                    .collect();
+                (transport.name().to_string(), by_wait)
+            })
+            .collect()
+    }
+
+    /// `limits_same_core`: transport → blocking → the limit.
+    fn same_core_json(&self) -> Ordered<Ordered<Limit>> {
+        self.same_core
+            .iter()
+            .map(|(t, r)| (t.name().to_string(), Ordered(vec![("blocking".to_string(), limit(r))])))
+            .collect()
+    }
+
+    /// `limits_paced`: transport → blocking → load → the limit.
+    fn paced_json(&self) -> Ordered<Ordered<Ordered<Limit>>> {
+        let mut out: Ordered<Ordered<Ordered<Limit>>> = Ordered::default();
+        for ((transport, rate), r) in &self.paced {
+            out.entry_or_insert_with(transport.name(), Ordered::default)
+                .entry_or_insert_with("blocking", Ordered::default)
+                .insert(format!("{rate}hz"), limit(r));
+        }
+        out
+    }
+
+    /// `limits_fanout`.
+    fn fanout_json(&self) -> Fanout {
+        Fanout {
+            transport: "iceoryx2".into(),
+            wait: "blocking".into(),
+            subscribers: FANOUT_SUBSCRIBERS as u64,
+            back_to_back: self.fanout.get(&None).map(limit),
+            paced: self.fanout.iter().filter_map(|(rate, r)| Some((format!("{}hz", (*rate)?), limit(r)))).collect(),
         }
     }
 
-    // 3. The pipeline.
+    /// `comparison`: the bare transports against each other per wait, and what the pipeline adds.
+    fn comparison(&self, adds: Ordered<f64>) -> Comparison {
+        let mut comparison = Comparison { pipeline_adds_pct_raw_to_nav_p50: adds, ..Comparison::default() };
+        for wait in Wait::ALL {
+            let p50 = |t: Transport| self.back_to_back.get(&(t, wait)).map(|r| Percentiles::of(&r.one_way).p50);
+            if let (Some(iox), Some(uds)) = (p50(Transport::Iceoryx2), p50(Transport::Uds)) {
+                let vs = UdsComparison {
+                    iceoryx2_one_way_p50_us: iox,
+                    uds_one_way_p50_us: uds,
+                    uds_over_iceoryx2: round3(uds / iox),
+                };
+                comparison.iceoryx2_vs_uds.insert(wait.name(), vs);
+            }
+            if let (Some(iox), Some(bus)) = (p50(Transport::Iceoryx2), p50(Transport::Bus)) {
+                comparison.bus_over_iceoryx2_one_way_p50.insert(wait.name(), round3(bus / iox));
+            }
+        }
+        comparison
+    }
+}
+
+/// One ping-pong, saved under `dir/NAME`; a failure goes to `errors`.
+fn measure_limit(
+    config: &SuiteConfig,
+    dir: &Path,
+    spec: LimitSpec,
+    errors: &mut Ordered<String>,
+) -> Option<PingResult> {
+    let ping = config.ping(&spec);
+    progress(&format!("limit {}: {} round trips", spec.name, ping.samples));
+    match pingpong::ping(&ping).and_then(|r| r.save(&dir.join(&spec.name)).map(|()| r)) {
+        Ok(result) => {
+            progress(&format!("  one-way p50 {:.2} µs", Percentiles::of(&result.one_way).p50));
+            Some(result)
+        }
+        Err(e) => {
+            progress(&format!("  failed: {e:#}"));
+            errors.insert(spec.name, format!("{e:#}"));
+            None
+        }
+    }
+}
+
+/// A pipeline run as specified, and what it gave.
+struct PipelineOutcome {
+    spec: RunSpec,
+    result: anyhow::Result<RunResult>,
+}
+
+/// The pipeline runs: every wait setting at every open-loop load (busy-poll-all at its own loads), and an
+/// as-fast-as-possible run for every wait setting but busy-poll-all and blocking-pinned.
+pub fn pipeline_specs(config: &SuiteConfig) -> Vec<RunSpec> {
     let mut specs = Vec::new();
     for &wait in &config.waits {
         if wait == WaitSetting::BusyPollAll {
-            for &rate in &config.busy_all_rates_hz {
-                specs.push(config.open_loop(wait, rate));
-            }
+            specs.extend(config.busy_all_rates_hz.iter().map(|&rate| config.open_loop(wait, rate)));
             continue;
         }
-        for &rate in &config.rates_hz {
-            specs.push(config.open_loop(wait, rate));
-        }
+        specs.extend(config.rates_hz.iter().map(|&rate| config.open_loop(wait, rate)));
         // Pinning is the layout for paced runs: an as-fast run goes faster with its load spread by the scheduler.
         if wait != WaitSetting::BlockingPinned {
             let samples = pipeline::afap_samples(config.afap_samples);
             specs.push(RunSpec { wait, rate_hz: None, samples, warmup_samples: 0 });
         }
     }
-    let mut runs: Vec<(RunSpec, anyhow::Result<RunResult>)> = Vec::new();
+    specs
+}
+
+/// Runs `specs` one after the other, reporting each on stderr.
+fn run_pipelines(config: &SuiteConfig, specs: Vec<RunSpec>) -> Vec<PipelineOutcome> {
+    let mut runs = Vec::new();
     for (n, spec) in specs.into_iter().enumerate() {
         progress(&format!("pipeline {} {}: {} samples", spec.wait.name(), spec.load_name(), spec.samples));
         let result = run_pipeline(config, &spec, n);
@@ -226,53 +393,54 @@ pub fn run(config: &SuiteConfig) -> anyhow::Result<Value> {
             )),
             Err(e) => progress(&format!("  failed: {e:#}")),
         }
-        runs.push((spec, result));
+        runs.push(PipelineOutcome { spec, result });
     }
+    runs
+}
 
-    // 4. Throughput: open loop at increasing rates until one loses samples or cannot be kept (each rate gets a
-    //    second try, so one disturbance by other work on the machine does not end the ladder).
-    let mut ladder: Vec<(RunSpec, anyhow::Result<RunResult>)> = Vec::new();
-    'ladder: for (n, &rate) in config.throughput_rates_hz.iter().enumerate() {
-        for attempt in 0..2 {
-            let spec = RunSpec {
-                wait: WaitSetting::Blocking,
-                rate_hz: Some(rate),
-                samples: ((rate * config.throughput_seconds) as u64).max(1),
-                warmup_samples: 0,
-            };
-            progress(&format!(
-                "throughput {rate} Hz: {} samples{}",
-                spec.samples,
-                if attempt > 0 { ", again" } else { "" }
-            ));
-            let result = run_pipeline(config, &spec, 1000 + 2 * n + attempt);
-            let sustained = result.as_ref().is_ok_and(|r| sustains(r, rate));
-            match &result {
-                Ok(r) => progress(&format!(
-                    "  published {:.0} samples/s, loss {:?}: {}",
-                    r.published_rate_hz(),
-                    r.loss,
-                    if sustained { "sustained" } else { "not sustained" }
-                )),
-                Err(e) => progress(&format!("  failed: {e:#}")),
-            }
-            ladder.push((spec, result));
-            if sustained {
-                continue 'ladder;
-            }
+/// Throughput: open loop at increasing rates until one loses samples or cannot be kept (each rate gets a
+/// second try, so one disturbance by other work on the machine does not end the ladder).
+fn throughput_ladder(config: &SuiteConfig) -> Vec<PipelineOutcome> {
+    let mut ladder = Vec::new();
+    for (n, &rate) in config.throughput_rates_hz.iter().enumerate() {
+        if !ladder_rung(config, n, rate, &mut ladder) {
+            break;
         }
-        break;
     }
+    ladder
+}
 
-    machine.finish();
-    let limit_set = LimitSet { back_to_back: &limits, same_core: &same_core, paced: &paced, fanout: &fanout };
-    let report = build_report(config, &machine, &limit_set, limit_errors, &runs, &ladder, started.elapsed());
-    if let Some(parent) = config.json_path.parent() {
-        std::fs::create_dir_all(parent)?;
+/// Up to two runs at `rate` (rung `n` of the ladder), appended to `ladder`; whether one sustained it.
+fn ladder_rung(config: &SuiteConfig, n: usize, rate: f64, ladder: &mut Vec<PipelineOutcome>) -> bool {
+    for attempt in 0..2 {
+        let spec = RunSpec {
+            wait: WaitSetting::Blocking,
+            rate_hz: Some(rate),
+            samples: ((rate * config.throughput_seconds) as u64).max(1),
+            warmup_samples: 0,
+        };
+        progress(&format!(
+            "throughput {rate} Hz: {} samples{}",
+            spec.samples,
+            if attempt > 0 { ", again" } else { "" }
+        ));
+        let result = run_pipeline(config, &spec, 1000 + 2 * n + attempt);
+        let sustained = result.as_ref().is_ok_and(|r| sustains(r, rate));
+        match &result {
+            Ok(r) => progress(&format!(
+                "  published {:.0} samples/s, loss {:?}: {}",
+                r.published_rate_hz(),
+                r.loss,
+                if sustained { "sustained" } else { "not sustained" }
+            )),
+            Err(e) => progress(&format!("  failed: {e:#}")),
+        }
+        ladder.push(PipelineOutcome { spec, result });
+        if sustained {
+            return true;
+        }
     }
-    std::fs::write(&config.json_path, serde_json::to_string_pretty(&report)? + "\n")?;
-    draw(config, &machine, &limit_set, &runs)?;
-    Ok(report)
+    false
 }
 
 fn run_pipeline(config: &SuiteConfig, spec: &RunSpec, n: usize) -> anyhow::Result<RunResult> {
@@ -292,258 +460,156 @@ fn sustains(r: &RunResult, rate: f64) -> bool {
     r.complete && r.loss.is_zero() && r.published == r.spec.samples && r.published_rate_hz() >= 0.97 * rate
 }
 
+/// Nothing lost anywhere, and the run completed.
+fn zero_loss(r: &RunResult) -> bool {
+    r.complete && r.loss.is_zero()
+}
+
 fn progress(line: &str) {
     eprintln!("selforg-bench: {line}");
 }
 
-fn limit_json(r: &PingResult) -> Value {
-    json!({
-        "one_way_us": Percentiles::of(&r.one_way),
-        "forward_us": Percentiles::of(&r.forward),
-        "back_us": Percentiles::of(&r.back),
-        "rtt_us": Percentiles::of(&r.rtt),
-        "round_trips_per_s": round3(r.rtt.count() as f64 / r.wall_s.max(1e-9)),
-    })
+/// One ping-pong's limit as reported.
+fn limit(r: &PingResult) -> Limit {
+    Limit {
+        one_way_us: Percentiles::of(&r.one_way),
+        forward_us: Some(Percentiles::of(&r.forward)),
+        back_us: Some(Percentiles::of(&r.back)),
+        rtt_us: Some(Percentiles::of(&r.rtt)),
+        round_trips_per_s: Some(round3(r.rtt.count() as f64 / r.wall_s.max(1e-9))),
+    }
 }
 
-/// p50 of the bare iceoryx2 one-way latency with the wait of each receiver on `stem`'s path, summed.
-fn path_limit_p50(
-    stem: &str,
-    wait: WaitSetting,
-    limits: &BTreeMap<(Transport, Wait), PingResult>,
-    transport: Transport,
-) -> Option<f64> {
-    let receivers = path_receivers(stem)?;
-    receivers
-        .iter()
-        .map(|process| {
-            let w = if wait.busy_processes().contains(process) { Wait::BusyPoll } else { Wait::Blocking };
-            limits.get(&(transport, w)).map(|r| Percentiles::of(&r.one_way).p50)
-        })
-        .sum()
-}
-
-#[allow(clippy::too_many_arguments)]
-/// Every limit measured.
-struct LimitSet<'a> {
-    back_to_back: &'a BTreeMap<(Transport, Wait), PingResult>,
-    /// Blocking, ping and pong on one CPU.
-    same_core: &'a BTreeMap<Transport, PingResult>,
-    /// Blocking, one round trip per period, by load \[Hz\].
-    paced: &'a BTreeMap<(Transport, u64), PingResult>,
-    /// Raw iceoryx2, blocking, FANOUT_SUBSCRIBERS subscribers: back to back (`None`) and by load.
-    fanout: &'a BTreeMap<Option<u64>, PingResult>,
-}
-
+/// `latency.json` from everything measured.
 fn build_report(
     config: &SuiteConfig,
     machine: &Machine,
-    set: &LimitSet<'_>,
-    limit_errors: Map<String, Value>,
-    runs: &[(RunSpec, anyhow::Result<RunResult>)],
-    ladder: &[(RunSpec, anyhow::Result<RunResult>)],
+    limits: &Limits,
+    runs: &[PipelineOutcome],
+    ladder: &[PipelineOutcome],
     elapsed: Duration,
-) -> Value {
-    let (limits, paced) = (set.back_to_back, set.paced);
-    // limits[transport][wait]
-    let mut limits_json = Map::new();
-    for transport in Transport::ALL {
-        let mut by_wait = Map::new();
-        for wait in Wait::ALL {
-            if let Some(r) = limits.get(&(transport, wait)) {
-                by_wait.insert(wait.name().into(), limit_json(r));
-            }
-        }
-        limits_json.insert(transport.name().into(), Value::Object(by_wait));
+) -> LatencyReport {
+    let pipeline = PipelineSection::of(runs, limits);
+    let (throughput, throughput_target) = throughput(runs, ladder);
+    let mut targets = pipeline.targets;
+    targets.push(throughput_target);
+    LatencyReport {
+        version: 1,
+        generated_unix_s: std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()),
+        duration_s: round3(elapsed.as_secs_f64()),
+        machine: machine.clone(),
+        settings: settings(config),
+        limits: limits.back_to_back_json(),
+        limits_same_core: limits.same_core_json(),
+        limits_paced: limits.paced_json(),
+        limits_fanout: Some(limits.fanout_json()),
+        limit_errors: limits.errors.clone(),
+        pipeline: pipeline.entries,
+        throughput,
+        comparison: limits.comparison(pipeline.adds),
+        targets,
     }
-    let mut paced_json = Map::new();
-    for ((transport, rate), r) in paced {
-        let entry = paced_json.entry(transport.name()).or_insert_with(|| json!({ "blocking": {} }));
-        entry["blocking"][format!("{rate}hz")] = limit_json(r);
-    }
+}
 
-    // pipeline[wait][load]
-    let mut pipeline_json = Map::new();
-    let mut targets = Vec::new();
-    let mut adds = Map::new();
-    for (spec, result) in runs {
-        let wait_entry = pipeline_json.entry(spec.wait.name()).or_insert_with(|| Value::Object(Map::new()));
-        let value = match result {
-            Ok(r) => {
-                let (value, raw_to_nav) = run_json(r, set);
-                if let (Some(_), Some(RawToNav { p50, p999, p999_steady, limit, paced_limit, same_core_limit })) =
-                    (spec.rate_hz, raw_to_nav)
-                {
-                    let setting = format!("{}/{}", spec.wait.name(), spec.load_name());
-                    adds.insert(setting.clone(), json!(round3((p50 / limit - 1.0) * 100.0)));
-                    match spec.wait {
-                        WaitSetting::Blocking | WaitSetting::BlockingPinned => {
-                            targets.push(target(
-                                "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits (back to back, across CPUs) ≤ 1.25",
-                                &setting,
-                                p50 / limit,
-                                1.25,
-                            ));
-                            if let Some(paced_limit) = paced_limit {
-                                targets.push(target(
-                                    "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits (same rate, across CPUs) ≤ 1.25",
-                                    &setting,
-                                    p50 / paced_limit,
-                                    1.25,
-                                ));
-                            }
-                            if let Some(same_core_limit) = same_core_limit {
-                                targets.push(target(
-                                    "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits (back to back, one CPU, as pinned) ≤ 1.25",
-                                    &setting,
-                                    p50 / same_core_limit,
-                                    1.25,
-                                ));
-                            }
-                            if let Some(p999_steady) = p999_steady {
-                                targets.push(target(
-                                    "blocking: raw_to_nav p99.9 [µs] < 1000 (after the warm-up)",
-                                    &setting,
-                                    p999_steady,
-                                    1000.0,
-                                ));
-                            }
-                            targets.push(target(
-                                "blocking: raw_to_nav p99.9 [µs] < 1000 (whole run, start-up included)",
-                                &setting,
-                                p999,
-                                1000.0,
-                            ));
-                        }
-                        WaitSetting::BusyPollPath | WaitSetting::BusyPollAll => targets.push(target(
-                            "busy-poll: raw_to_nav p50 / sum of the bare busy-poll per-hop limits ≤ 2",
-                            &setting,
-                            p50 / limit,
-                            2.0,
-                        )),
+/// `settings`: what was run.
+fn settings(config: &SuiteConfig) -> LatencySettings {
+    LatencySettings {
+        payload_bytes: size_of::<protocol::payloads::RawSample>() as u64,
+        limit_placement: primary_placement().name(),
+        rates_hz: config.rates_hz.clone(),
+        samples: config.samples,
+        max_seconds: config.max_seconds,
+        afap_samples: config.afap_samples,
+        waits: config.waits.iter().map(|w| w.name().to_string()).collect(),
+        busy_all_rates_hz: config.busy_all_rates_hz.clone(),
+        pingpong_samples: config.pingpong_samples,
+        pingpong_warmup: config.pingpong_warmup,
+        paced_limit_seconds: config.paced_limit_seconds,
+        warmup_s: config.warmup_s,
+        throughput_rates_hz: config.throughput_rates_hz.clone(),
+        throughput_seconds: config.throughput_seconds,
+    }
+}
+
+/// `pipeline` (wait → load → run), the targets of its open-loop runs and what they add to their limits.
+struct PipelineSection {
+    entries: Ordered<Ordered<PipelineEntry>>,
+    targets: Vec<Target>,
+    /// WAIT/LOAD → raw → nav's p50 above its limit \[%\].
+    adds: Ordered<f64>,
+}
+
+impl PipelineSection {
+    fn of(runs: &[PipelineOutcome], limits: &Limits) -> PipelineSection {
+        let mut section =
+            PipelineSection { entries: Ordered::default(), targets: Vec::new(), adds: Ordered::default() };
+        for PipelineOutcome { spec, result } in runs {
+            let entry = match result {
+                Ok(r) => {
+                    let (run, raw_to_nav) = pipeline_run(r, limits);
+                    if let (Some(_), Some(raw_to_nav)) = (spec.rate_hz, raw_to_nav) {
+                        let setting = format!("{}/{}", spec.wait.name(), spec.load_name());
+                        section.adds.insert(setting.clone(), round3((raw_to_nav.p50 / raw_to_nav.limit - 1.0) * 100.0));
+                        section.targets.extend(raw_to_nav.targets(spec.wait, &setting));
                     }
+                    PipelineEntry::Run(Box::new(run))
                 }
-                value
-            }
-            Err(e) => json!({ "error": format!("{e:#}") }),
-        };
-        wait_entry[spec.load_name()] = value;
+                Err(e) => PipelineEntry::Failed { error: format!("{e:#}") },
+            };
+            section.entries.entry_or_insert_with(spec.wait.name(), Ordered::default).insert(spec.load_name(), entry);
+        }
+        section
     }
+}
 
-    // Throughput.
-    let afap = runs.iter().find_map(|(s, r)| match r {
-        Ok(r) if s.wait == WaitSetting::Blocking && s.rate_hz.is_none() => Some(r),
+/// `throughput` (the as-fast run and the ladder) and its target.
+fn throughput(runs: &[PipelineOutcome], ladder: &[PipelineOutcome]) -> (Throughput, Target) {
+    let afap = runs.iter().find_map(|o| match &o.result {
+        Ok(r) if o.spec.wait == WaitSetting::Blocking && o.spec.rate_hz.is_none() => Some(r),
         _ => None,
     });
-    let afap_rate = afap.filter(|r| r.complete && r.loss.is_zero()).map_or(0.0, RunResult::published_rate_hz);
-    let mut ladder_json = Vec::new();
-    let mut paced_max = 0.0f64;
-    for (spec, result) in ladder {
-        let rate = spec.rate_hz.unwrap_or(0.0);
-        ladder_json.push(match result {
-            Ok(r) => {
-                let ok = sustains(r, rate);
-                if ok {
-                    paced_max = paced_max.max(rate);
-                }
-                json!({
-                    "rate_hz": rate,
-                    "samples": spec.samples,
-                    "published_rate_hz": round3(r.published_rate_hz()),
-                    "zero_loss": r.complete && r.loss.is_zero(),
-                    "loss": r.loss,
-                    "sustained": ok,
-                    "raw_to_nav_intended_us": r.hops.get("raw_to_nav_intended").map(Percentiles::of),
-                })
-            }
-            Err(e) => json!({ "rate_hz": rate, "error": format!("{e:#}"), "sustained": false }),
-        });
-    }
+    let afap_rate = afap.filter(|r| zero_loss(r)).map_or(0.0, RunResult::published_rate_hz);
+    let open_loop: Vec<OpenLoopEntry> = ladder.iter().map(open_loop_entry).collect();
+    let paced_max = open_loop
+        .iter()
+        .filter_map(OpenLoopEntry::run)
+        .filter(|o| o.sustained)
+        .fold(0.0f64, |max, o| max.max(o.rate_hz));
     let throughput = afap_rate.max(paced_max);
-    targets.push(target(
+    let target = target(
         "throughput: raw samples per second with zero loss ≥ 200000",
         if afap_rate >= paced_max { "blocking/afap" } else { "open-loop ladder" },
         throughput,
         200_000.0,
-    ));
-
-    let mut comparison = Map::new();
-    let mut vs_uds = Map::new();
-    let mut bus_over = Map::new();
-    for wait in Wait::ALL {
-        let p50 = |t: Transport| limits.get(&(t, wait)).map(|r| Percentiles::of(&r.one_way).p50);
-        if let (Some(iox), Some(uds)) = (p50(Transport::Iceoryx2), p50(Transport::Uds)) {
-            vs_uds.insert(
-                wait.name().into(),
-                json!({
-                    "iceoryx2_one_way_p50_us": iox,
-                    "uds_one_way_p50_us": uds,
-                    "uds_over_iceoryx2": round3(uds / iox),
-                }),
-            );
-        }
-        if let (Some(iox), Some(bus)) = (p50(Transport::Iceoryx2), p50(Transport::Bus)) {
-            bus_over.insert(wait.name().into(), json!(round3(bus / iox)));
-        }
-    }
-    comparison.insert("iceoryx2_vs_uds".into(), Value::Object(vs_uds));
-    comparison.insert("bus_over_iceoryx2_one_way_p50".into(), Value::Object(bus_over));
-    comparison.insert("pipeline_adds_pct_raw_to_nav_p50".into(), Value::Object(adds));
-
-    json!({
-        "version": 1,
-        "generated_unix_s": std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()),
-        "duration_s": round3(elapsed.as_secs_f64()),
-        "machine": machine,
-        "settings": {
-            "payload_bytes": size_of::<protocol::payloads::RawSample>(),
-            "limit_placement": primary_placement().name(),
-            "rates_hz": config.rates_hz,
-            "samples": config.samples,
-            "max_seconds": config.max_seconds,
-            "afap_samples": config.afap_samples,
-            "waits": config.waits.iter().map(|w| w.name()).collect::<Vec<_>>(),
-            "busy_all_rates_hz": config.busy_all_rates_hz,
-            "pingpong_samples": config.pingpong_samples,
-            "pingpong_warmup": config.pingpong_warmup,
-            "paced_limit_seconds": config.paced_limit_seconds,
-            "warmup_s": config.warmup_s,
-            "throughput_rates_hz": config.throughput_rates_hz,
-            "throughput_seconds": config.throughput_seconds,
-        },
-        "limits": limits_json,
-        "limits_same_core": set
-            .same_core
-            .iter()
-            .map(|(t, r)| (t.name().to_string(), json!({ "blocking": limit_json(r) })))
-            .collect::<Map<String, Value>>(),
-        "limits_paced": paced_json,
-        "limits_fanout": {
-            "transport": "iceoryx2",
-            "wait": "blocking",
-            "subscribers": FANOUT_SUBSCRIBERS,
-            "back_to_back": set.fanout.get(&None).map(limit_json),
-            "paced": set
-                .fanout
-                .iter()
-                .filter_map(|(rate, r)| Some((format!("{}hz", (*rate)?), limit_json(r))))
-                .collect::<Map<String, Value>>(),
-        },
-        "limit_errors": limit_errors,
-        "pipeline": pipeline_json,
-        "throughput": {
-            "max_zero_loss_samples_per_s": round3(throughput),
-            "afap_samples_per_s": round3(afap_rate),
-            "afap_zero_loss": afap.is_some_and(|r| r.complete && r.loss.is_zero()),
-            "open_loop_max_sustained_hz": paced_max,
-            "open_loop": ladder_json,
-        },
-        "comparison": comparison,
-        "targets": targets,
-    })
+    );
+    let section = Throughput {
+        max_zero_loss_samples_per_s: Some(round3(throughput)),
+        afap_samples_per_s: Some(round3(afap_rate)),
+        afap_zero_loss: Some(afap.is_some_and(zero_loss)),
+        open_loop_max_sustained_hz: Some(paced_max),
+        open_loop,
+    };
+    (section, target)
 }
 
-fn target(name: &str, setting: &str, measured: f64, bound: f64) -> Value {
+/// One rung of the ladder as reported.
+fn open_loop_entry(outcome: &PipelineOutcome) -> OpenLoopEntry {
+    let rate = outcome.spec.rate_hz.unwrap_or(0.0);
+    match &outcome.result {
+        Ok(r) => OpenLoopEntry::Run(OpenLoop {
+            rate_hz: rate,
+            samples: outcome.spec.samples,
+            published_rate_hz: round3(r.published_rate_hz()),
+            zero_loss: zero_loss(r),
+            loss: r.loss,
+            sustained: sustains(r, rate),
+            raw_to_nav_intended_us: r.hops.get("raw_to_nav_intended").map(Percentiles::of),
+        }),
+        Err(e) => OpenLoopEntry::Failed { rate_hz: rate, error: format!("{e:#}"), sustained: false },
+    }
+}
+
+fn target(name: &str, setting: &str, measured: f64, bound: f64) -> Target {
     let met = if name.starts_with("throughput") {
         measured >= bound
     } else if name.contains("< ") {
@@ -551,7 +617,7 @@ fn target(name: &str, setting: &str, measured: f64, bound: f64) -> Value {
     } else {
         measured <= bound
     };
-    json!({ "target": name, "setting": setting, "measured": round3(measured), "bound": bound, "met": met })
+    Target { target: name.into(), setting: setting.into(), measured: Some(round3(measured)), bound, met }
 }
 
 /// What the targets need of one run's raw → nav \[µs\].
@@ -568,209 +634,153 @@ struct RawToNav {
     paced_limit: Option<f64>,
 }
 
-/// One pipeline run as JSON, and its raw → nav summary when known.
-fn run_json(r: &RunResult, set: &LimitSet<'_>) -> (Value, Option<RawToNav>) {
-    let (limits, paced) = (set.back_to_back, set.paced);
-    let mut paths = Map::new();
+impl RawToNav {
+    /// The targets of an open-loop run of `wait` (`setting` = WAIT/LOAD).
+    fn targets(&self, wait: WaitSetting, setting: &str) -> Vec<Target> {
+        const BLOCKING_P50: &str = "blocking: raw_to_nav p50 / sum of the bare blocking per-hop limits";
+        let mut targets = Vec::new();
+        match wait {
+            WaitSetting::Blocking | WaitSetting::BlockingPinned => {
+                let ratio = |what: &str, limit: f64| {
+                    target(&format!("{BLOCKING_P50} ({what}) ≤ 1.25"), setting, self.p50 / limit, 1.25)
+                };
+                targets.push(ratio("back to back, across CPUs", self.limit));
+                targets.extend(self.paced_limit.map(|l| ratio("same rate, across CPUs", l)));
+                targets.extend(self.same_core_limit.map(|l| ratio("back to back, one CPU, as pinned", l)));
+                targets.extend(
+                    self.p999_steady.map(|p| {
+                        target("blocking: raw_to_nav p99.9 [µs] < 1000 (after the warm-up)", setting, p, 1000.0)
+                    }),
+                );
+                targets.push(target(
+                    "blocking: raw_to_nav p99.9 [µs] < 1000 (whole run, start-up included)",
+                    setting,
+                    self.p999,
+                    1000.0,
+                ));
+            }
+            WaitSetting::BusyPollPath | WaitSetting::BusyPollAll => targets.push(target(
+                "busy-poll: raw_to_nav p50 / sum of the bare busy-poll per-hop limits ≤ 2",
+                setting,
+                self.p50 / self.limit,
+                2.0,
+            )),
+        }
+        targets
+    }
+}
+
+/// One pipeline run as reported, and its raw → nav summary when known.
+fn pipeline_run(r: &RunResult, limits: &Limits) -> (PipelineRun, Option<RawToNav>) {
+    let (paths_us, p50_over_hop_limit) = paths(r, limits);
+    let (raw_to_nav_vs_limit, summary) = raw_to_nav_vs_limit(r, limits);
+    let run = PipelineRun {
+        load: if r.spec.rate_hz.is_some() { "open-loop" } else { "as-fast-as-possible" }.into(),
+        rate_hz: r.spec.rate_hz,
+        samples: r.spec.samples,
+        busy_poll: r.spec.wait.busy_processes().iter().map(|p| p.to_string()).collect(),
+        published: r.published,
+        published_s: r.published_s,
+        published_rate_hz: round3(r.published_rate_hz()),
+        complete: r.complete,
+        zero_loss: zero_loss(r),
+        loss: r.loss,
+        wall_s: round3(r.wall_s),
+        load_1min_before: r.load_before,
+        machine_timer_lateness_us: Some(Percentiles::of(&r.machine_lateness)),
+        run_dir: r.dir.display().to_string(),
+        paths_us,
+        p50_over_hop_limit,
+        raw_to_nav_vs_limit,
+    };
+    (run, summary)
+}
+
+/// Every path's latency (in [`PATH_ORDER`], then by name), and its p50 over its back-to-back limit.
+fn paths(r: &RunResult, limits: &Limits) -> (Ordered<Percentiles>, Ordered<Option<f64>>) {
     let mut stems: Vec<&String> = r.hops.keys().collect();
     stems.sort_by_key(|s| (PATH_ORDER.iter().position(|p| p == s).unwrap_or(PATH_ORDER.len()), s.as_str()));
-    let mut ratios = Map::new();
+    let (mut paths, mut ratios) = (Ordered::default(), Ordered::default());
     for stem in stems {
         let p = Percentiles::of(&r.hops[stem]);
-        paths.insert(stem.clone(), json!(p));
-        if let Some(limit) = path_limit_p50(stem, r.spec.wait, limits, Transport::Iceoryx2)
+        paths.insert(stem.clone(), p);
+        if let Some(limit) = limits.path_p50(stem, r.spec.wait, Transport::Iceoryx2)
             && p.count > 0
             && limit > 0.0
         {
-            ratios.insert(stem.clone(), json!(round3(p.p50 / limit)));
+            ratios.insert(stem.clone(), Some(round3(p.p50 / limit)));
         }
     }
+    (paths, ratios)
+}
+
+/// raw → nav against every limit of its two hops (null without raw → nav or its limit), and the summary the
+/// targets use.
+fn raw_to_nav_vs_limit(r: &RunResult, limits: &Limits) -> (Option<VsLimit>, Option<RawToNav>) {
     let raw_to_nav = r.hops.get("raw_to_nav").map(Percentiles::of).filter(|p| p.count > 0);
-    let limit = path_limit_p50("raw_to_nav", r.spec.wait, limits, Transport::Iceoryx2);
-    let uds_limit = path_limit_p50("raw_to_nav", r.spec.wait, limits, Transport::Uds);
+    let limit = limits.path_p50("raw_to_nav", r.spec.wait, Transport::Iceoryx2);
+    let (Some(p), Some(limit)) = (raw_to_nav, limit.filter(|l| *l > 0.0)) else { return (None, None) };
+    let uds_limit = limits.path_p50("raw_to_nav", r.spec.wait, Transport::Uds);
     // Blocking: the fan-out ping-pong's forward leg (into the last of the raw receivers) plus its back leg (a
     // single-subscriber hop), at the run's rate when measured there.
     let fanout_limit = r
         .spec
         .wait
         .blocks()
-        .then(|| set.fanout.get(&r.spec.rate_hz.map(|rate| rate as u64)).or(set.fanout.get(&None)))
+        .then(|| limits.fanout.get(&r.spec.rate_hz.map(|rate| rate as u64)).or(limits.fanout.get(&None)))
         .flatten()
         .map(|l| Percentiles::of(&l.forward).p50 + Percentiles::of(&l.back).p50);
-    let paced_limit = r
-        .spec
-        .rate_hz
-        .filter(|_| r.spec.wait.blocks())
-        .and_then(|rate| paced.get(&(Transport::Iceoryx2, rate as u64)))
-        .map(|l| 2.0 * Percentiles::of(&l.one_way).p50);
+    let paced_limit = limits.paced_at(&r.spec).map(|l| 2.0 * Percentiles::of(&l.one_way).p50);
     // The tail of two bare hops at the run's rate: the paced ping-pong's round trip (ping → pong → ping).
-    let paced_two_hop_p999 = r
-        .spec
-        .rate_hz
-        .filter(|_| r.spec.wait.blocks())
-        .and_then(|rate| paced.get(&(Transport::Iceoryx2, rate as u64)))
-        .map(|l| Percentiles::of(&l.rtt).p999);
+    let paced_two_hop_p999 = limits.paced_at(&r.spec).map(|l| Percentiles::of(&l.rtt).p999);
     let same_core_limit = (r.spec.wait == WaitSetting::BlockingPinned)
-        .then(|| set.same_core.get(&Transport::Bus))
+        .then(|| limits.same_core.get(&Transport::Bus))
         .flatten()
         .map(|l| 2.0 * Percentiles::of(&l.one_way).p50);
     let p999_steady =
         r.hops.get(pipeline::STEADY_RAW_TO_NAV).map(Percentiles::of).filter(|p| p.count > 0).map(|p| p.p999);
-    let vs_limit = match (raw_to_nav, limit) {
-        (Some(p), Some(limit)) if limit > 0.0 => json!({
-            "hops": 2,
-            "limit_p50_us": round3(limit),
-            "ratio_p50": round3(p.p50 / limit),
-            "adds_pct": round3((p.p50 / limit - 1.0) * 100.0),
-            "uds_limit_p50_us": uds_limit.map(round3),
-            "paced_limit_p50_us": paced_limit.map(round3),
-            "ratio_p50_paced": paced_limit.map(|l| round3(p.p50 / l)),
-            "fanout_limit_p50_us": fanout_limit.map(round3),
-            "ratio_p50_fanout": fanout_limit.map(|l| round3(p.p50 / l)),
-            "paced_two_hop_p999_us": paced_two_hop_p999.map(round3),
-            "steady_p999_over_paced_two_hop_p999": paced_two_hop_p999.zip(p999_steady).map(|(l, p)| round3(p / l)),
-            "same_core_limit_p50_us": same_core_limit.map(round3),
-            "ratio_p50_same_core": same_core_limit.map(|l| round3(p.p50 / l)),
-        }),
-        _ => Value::Null,
+    let vs = VsLimit {
+        hops: Some(2),
+        limit_p50_us: Some(round3(limit)),
+        ratio_p50: Some(round3(p.p50 / limit)),
+        adds_pct: Some(round3((p.p50 / limit - 1.0) * 100.0)),
+        uds_limit_p50_us: uds_limit.map(round3),
+        paced_limit_p50_us: paced_limit.map(round3),
+        ratio_p50_paced: paced_limit.map(|l| round3(p.p50 / l)),
+        fanout_limit_p50_us: fanout_limit.map(round3),
+        ratio_p50_fanout: fanout_limit.map(|l| round3(p.p50 / l)),
+        paced_two_hop_p999_us: paced_two_hop_p999.map(round3),
+        steady_p999_over_paced_two_hop_p999: paced_two_hop_p999.zip(p999_steady).map(|(l, p)| round3(p / l)),
+        same_core_limit_p50_us: same_core_limit.map(round3),
+        ratio_p50_same_core: same_core_limit.map(|l| round3(p.p50 / l)),
     };
-    let value = json!({
-        "load": if r.spec.rate_hz.is_some() { "open-loop" } else { "as-fast-as-possible" },
-        "rate_hz": r.spec.rate_hz,
-        "samples": r.spec.samples,
-        "busy_poll": r.spec.wait.busy_processes(),
-        "published": r.published,
-        "published_s": r.published_s,
-        "published_rate_hz": round3(r.published_rate_hz()),
-        "complete": r.complete,
-        "zero_loss": r.complete && r.loss.is_zero(),
-        "loss": r.loss,
-        "wall_s": round3(r.wall_s),
-        "load_1min_before": r.load_before,
-        "machine_timer_lateness_us": Percentiles::of(&r.machine_lateness),
-        "run_dir": r.dir.display().to_string(),
-        "paths_us": paths,
-        "p50_over_hop_limit": ratios,
-        "raw_to_nav_vs_limit": vs_limit,
-    });
-    let summary = match (raw_to_nav, limit) {
-        (Some(p), Some(l)) if l > 0.0 => {
-            Some(RawToNav { p50: p.p50, p999: p.p999, p999_steady, limit: l, paced_limit, same_core_limit })
-        }
-        _ => None,
-    };
-    (value, summary)
+    let summary = RawToNav { p50: p.p50, p999: p.p999, p999_steady, limit, paced_limit, same_core_limit };
+    (Some(vs), Some(summary))
 }
 
-fn draw(
-    config: &SuiteConfig,
-    machine: &Machine,
-    set: &LimitSet<'_>,
-    runs: &[(RunSpec, anyhow::Result<RunResult>)],
-) -> anyhow::Result<()> {
-    let (limits, paced) = (set.back_to_back, set.paced);
-    let waits: Vec<WaitSetting> = {
-        let mut w: Vec<WaitSetting> = runs.iter().map(|(s, _)| s.wait).collect();
-        w.dedup();
-        w
-    };
-    let placement_label = match primary_placement() {
-        Placement::CrossCore(a, b) => format!("CPU {a} → {b}"),
-        _ => "back to back".to_string(),
-    };
-    let limit_curves = |wait: Wait, hops: f64| -> Vec<Curve> {
-        let mut out = Vec::new();
-        for (transport, color, what) in
-            [(Transport::Iceoryx2, LIMIT, "iceoryx2"), (Transport::Uds, SOCKET, "Unix socket")]
-        {
-            if let Some(l) = limits.get(&(transport, wait)) {
-                out.push(Curve {
-                    label: format!("limit: {}{what}, {}", if hops > 1.0 { "2 × " } else { "" }, placement_label),
-                    points: curve(&l.one_way, hops),
-                    color,
-                    dashed: true,
-                });
-            }
-        }
-        if wait == Wait::Blocking
-            && let Some(l) = set.same_core.get(&Transport::Iceoryx2)
-        {
-            out.push(Curve {
-                label: format!("limit: {}iceoryx2, one CPU", if hops > 1.0 { "2 × " } else { "" }),
-                points: curve(&l.one_way, hops),
-                color: SAME_CORE,
-                dashed: true,
-            });
-        }
-        out
-    };
-    let mut top = Vec::new();
-    let mut bottom = Vec::new();
+/// The single hops of the picture's bottom row.
+const SINGLE_HOPS: [&str; 5] =
+    ["raw_to_nav_intended", "raw_to_compensator", "nav_to_recorder", "raw_to_estimator", "raw_to_recorder"];
+
+/// `latency.svg`: per wait setting, raw → nav by load (top row) and the single hops at the reference load
+/// (bottom row), each against its limits.
+fn draw(config: &SuiteConfig, machine: &Machine, limits: &Limits, runs: &[PipelineOutcome]) -> anyhow::Result<()> {
+    let mut waits: Vec<WaitSetting> = runs.iter().map(|o| o.spec.wait).collect();
+    waits.dedup();
+    let limit_curves = LimitCurves::new(limits);
     // The load of the bottom row: 1 kHz when it was run, else the first open-loop load.
     let reference =
         config.rates_hz.iter().copied().find(|r| (*r - 1000.0).abs() < 0.5).or(config.rates_hz.first().copied());
+    let (mut top, mut bottom) = (Vec::new(), Vec::new());
     for wait in waits {
         let limit_wait = if wait.path_spins() { Wait::BusyPoll } else { Wait::Blocking };
-        let mut curves = Vec::new();
-        let mut hop_curves = Vec::new();
-        for (i, (spec, result)) in runs.iter().filter(|(s, _)| s.wait == wait).enumerate() {
-            let Ok(r) = result else { continue };
-            if let Some(h) = r.hops.get("raw_to_nav") {
-                curves.push(Curve {
-                    label: format!("raw → nav, {}", spec.load_name()),
-                    points: curve(h, 1.0),
-                    color: PALETTE[i % PALETTE.len()],
-                    dashed: spec.rate_hz.is_none(),
-                });
-            }
-            // The same-rate limit of the path, in the load's colour (blocking only: paced limits are blocking).
-            if wait.blocks()
-                && let Some(l) = spec.rate_hz.and_then(|rate| paced.get(&(Transport::Iceoryx2, rate as u64)))
-            {
-                curves.push(Curve {
-                    label: format!("limit: 2 × iceoryx2, paced {}", spec.load_name()),
-                    points: curve(&l.one_way, 2.0),
-                    color: PALETTE[i % PALETTE.len()],
-                    dashed: true,
-                });
-            }
-            let at_reference = match (spec.rate_hz, reference) {
-                (Some(a), Some(b)) => (a - b).abs() < 0.5,
-                _ => false,
-            };
-            if at_reference || (reference.is_none() && spec.rate_hz.is_none()) {
-                for (j, stem) in [
-                    "raw_to_nav_intended",
-                    "raw_to_compensator",
-                    "nav_to_recorder",
-                    "raw_to_estimator",
-                    "raw_to_recorder",
-                ]
-                .iter()
-                .enumerate()
-                {
-                    if let Some(h) = r.hops.get(*stem).filter(|h| h.count() > 0) {
-                        hop_curves.push(Curve {
-                            label: stem.replace("_to_", " → ").replace('_', " "),
-                            points: curve(h, 1.0),
-                            color: PALETTE[j % PALETTE.len()],
-                            dashed: false,
-                        });
-                    }
-                }
-            }
-        }
-        curves.extend(limit_curves(limit_wait, 2.0));
-        hop_curves.extend(limit_curves(limit_wait, 1.0));
+        let mut curves = load_curves(wait, runs, limits);
+        curves.extend(limit_curves.of(limit_wait, 2.0));
+        let mut hop_curves = single_hop_curves(wait, runs, reference);
+        hop_curves.extend(limit_curves.of(limit_wait, 1.0));
         top.push(Panel { title: format!("{}: raw → nav by load", wait.name()), curves });
-        bottom.push(Panel {
-            title: format!(
-                "{}: single hops at {}",
-                wait.name(),
-                reference.map_or("afap".into(), |r| format!("{r} Hz"))
-            ),
-            curves: hop_curves,
-        });
+        let at = reference.map_or("afap".into(), |r| format!("{r} Hz"));
+        bottom.push(Panel { title: format!("{}: single hops at {at}", wait.name()), curves: hop_curves });
     }
     let title = format!(
         "selforg latency, one run on {} × {} ({}; load {:.1} → {:.1})",
@@ -780,4 +790,90 @@ fn draw(
         std::fs::create_dir_all(parent)?;
     }
     plot::draw(&config.svg_path, &title, &[top, bottom])
+}
+
+/// The dashed limit curves of a panel.
+struct LimitCurves<'a> {
+    limits: &'a Limits,
+    /// Where the back-to-back limits ran, for their labels.
+    placement: String,
+}
+
+impl<'a> LimitCurves<'a> {
+    fn new(limits: &'a Limits) -> LimitCurves<'a> {
+        let placement = match primary_placement() {
+            Placement::CrossCore(a, b) => format!("CPU {a} → {b}"),
+            _ => "back to back".to_string(),
+        };
+        LimitCurves { limits, placement }
+    }
+
+    /// iceoryx2's and the socket's back-to-back limit of `wait` over `hops` hops, and (blocking) iceoryx2's on
+    /// one CPU.
+    fn of(&self, wait: Wait, hops: f64) -> Vec<Curve> {
+        let times = if hops > 1.0 { "2 × " } else { "" };
+        let mut out = Vec::new();
+        for (transport, color, what) in
+            [(Transport::Iceoryx2, LIMIT, "iceoryx2"), (Transport::Uds, SOCKET, "Unix socket")]
+        {
+            if let Some(l) = self.limits.back_to_back.get(&(transport, wait)) {
+                let label = format!("limit: {times}{what}, {}", self.placement);
+                out.push(Curve { label, points: curve(&l.one_way, hops), color, dashed: true });
+            }
+        }
+        if wait == Wait::Blocking
+            && let Some(l) = self.limits.same_core.get(&Transport::Iceoryx2)
+        {
+            let label = format!("limit: {times}iceoryx2, one CPU");
+            out.push(Curve { label, points: curve(&l.one_way, hops), color: SAME_CORE, dashed: true });
+        }
+        out
+    }
+}
+
+/// raw → nav of every run of `wait`, each followed by its same-rate limit in the load's colour (blocking only:
+/// paced limits are blocking).
+fn load_curves(wait: WaitSetting, runs: &[PipelineOutcome], limits: &Limits) -> Vec<Curve> {
+    let mut curves = Vec::new();
+    for (i, o) in runs.iter().filter(|o| o.spec.wait == wait).enumerate() {
+        let Ok(r) = &o.result else { continue };
+        let color = PALETTE[i % PALETTE.len()];
+        if let Some(h) = r.hops.get("raw_to_nav") {
+            let label = format!("raw → nav, {}", o.spec.load_name());
+            curves.push(Curve { label, points: curve(h, 1.0), color, dashed: o.spec.rate_hz.is_none() });
+        }
+        if wait.blocks()
+            && let Some(l) = o.spec.rate_hz.and_then(|rate| limits.paced.get(&(Transport::Iceoryx2, rate as u64)))
+        {
+            let label = format!("limit: 2 × iceoryx2, paced {}", o.spec.load_name());
+            curves.push(Curve { label, points: curve(&l.one_way, 2.0), color, dashed: true });
+        }
+    }
+    curves
+}
+
+/// The single hops of the runs of `wait` at the `reference` load (the as-fast run without one).
+fn single_hop_curves(wait: WaitSetting, runs: &[PipelineOutcome], reference: Option<f64>) -> Vec<Curve> {
+    let mut curves = Vec::new();
+    for o in runs.iter().filter(|o| o.spec.wait == wait) {
+        let Ok(r) = &o.result else { continue };
+        let at_reference = match (o.spec.rate_hz, reference) {
+            (Some(a), Some(b)) => (a - b).abs() < 0.5,
+            _ => false,
+        };
+        if !(at_reference || (reference.is_none() && o.spec.rate_hz.is_none())) {
+            continue;
+        }
+        for (j, stem) in SINGLE_HOPS.iter().enumerate() {
+            if let Some(h) = r.hops.get(*stem).filter(|h| h.count() > 0) {
+                curves.push(Curve {
+                    label: stem.replace("_to_", " → ").replace('_', " "),
+                    points: curve(h, 1.0),
+                    color: PALETTE[j % PALETTE.len()],
+                    dashed: false,
+                });
+            }
+        }
+    }
+    curves
 }

@@ -4,17 +4,18 @@
 //!
 //! `selforg-perf-tables` writes the file; the unit test at the end checks that the committed file equals
 //! what the committed JSON gives, so the documented figures cannot drift from the data. The JSON is read
-//! through the types below (the reading end of what [`crate::scale`] and [`crate::suite`] write); keys this
-//! page does not show are ignored, and objects keep the order the benchmark wrote them in ([`Ordered`]).
+//! through typed readers: the scale reports' types below (the reading end of what [`crate::scale`] writes) and
+//! [`crate::latency_json`] (the one type of what [`crate::suite`] writes); keys this page does not show are
+//! ignored, and objects keep the order the benchmark wrote them in ([`Ordered`]).
 
 use std::fmt::{self, Write as _};
-use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 
-use serde::de::{Deserialize, Deserializer, MapAccess, Visitor};
-
+pub use crate::latency_json::{
+    Fanout, LatencyReport, LatencySettings, Limit, OpenLoop, Ordered, PipelineEntry, PipelineRun, Target, Throughput,
+    VsLimit,
+};
 use crate::machine::Machine;
-use crate::stats::Percentiles;
 
 /// Where the generated page goes, relative to the repository root.
 pub const PERFORMANCE_MD: &str = "docs/performance.md";
@@ -65,50 +66,6 @@ impl std::error::Error for TablesError {
     }
 }
 
-/// A JSON object's entries in the order of the file (the benchmarks write them in the order they ran).
-#[derive(Debug, Clone)]
-pub struct Ordered<V>(pub Vec<(String, V)>);
-
-impl<V> Default for Ordered<V> {
-    fn default() -> Self {
-        Ordered(Vec::new())
-    }
-}
-
-impl<V> Ordered<V> {
-    pub fn get(&self, key: &str) -> Option<&V> {
-        self.0.iter().find(|(k, _)| k == key).map(|(_, v)| v)
-    }
-
-    pub fn iter(&self) -> impl Iterator<Item = (&str, &V)> {
-        self.0.iter().map(|(k, v)| (k.as_str(), v))
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
-    }
-}
-
-impl<'de, V: Deserialize<'de>> Deserialize<'de> for Ordered<V> {
-    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        struct Entries<V>(PhantomData<V>);
-        impl<'de, V: Deserialize<'de>> Visitor<'de> for Entries<V> {
-            type Value = Ordered<V>;
-            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                f.write_str("an object")
-            }
-            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Ordered<V>, A::Error> {
-                let mut entries = Vec::new();
-                while let Some(entry) = map.next_entry()? {
-                    entries.push(entry);
-                }
-                Ok(Ordered(entries))
-            }
-        }
-        deserializer.deserialize_map(Entries(PhantomData))
-    }
-}
-
 /// `bench/scale.json` and `bench/scale-1khz.json` (written by `selforg-scale`).
 #[derive(Debug, Clone, serde::Deserialize)]
 pub struct ScaleReport {
@@ -147,124 +104,6 @@ pub struct CostRatio {
     pub of: u64,
     pub over: u64,
     pub ratio: f64,
-}
-
-/// `bench/latency.json` (written by `selforg-bench`; its layout is in the crate docs).
-#[derive(Debug, Clone, serde::Deserialize)]
-pub struct LatencyReport {
-    pub machine: Machine,
-    pub settings: LatencySettings,
-    /// Transport → wait → the back-to-back limit.
-    pub limits: Ordered<Ordered<Limit>>,
-    /// Transport → wait → the same with ping and pong on one CPU.
-    #[serde(default)]
-    pub limits_same_core: Ordered<Ordered<Limit>>,
-    /// Transport → wait → load → the same, one round trip per period.
-    #[serde(default)]
-    pub limits_paced: Ordered<Ordered<Ordered<Limit>>>,
-    #[serde(default)]
-    pub limits_fanout: Option<Fanout>,
-    /// Limit → why it could not be measured.
-    #[serde(default)]
-    pub limit_errors: Ordered<String>,
-    /// Wait setting → load → the run.
-    pub pipeline: Ordered<Ordered<PipelineEntry>>,
-    pub throughput: Throughput,
-    #[serde(default)]
-    pub targets: Vec<Target>,
-}
-
-#[derive(Debug, Clone, serde::Deserialize)]
-pub struct LatencySettings {
-    pub payload_bytes: u64,
-    /// Where ping and pong of the back-to-back limits ran (e.g. `cpu0-cpu1`).
-    pub limit_placement: String,
-}
-
-/// A bare ping-pong: the one-way latency is RTT / 2.
-#[derive(Debug, Clone, serde::Deserialize)]
-pub struct Limit {
-    pub one_way_us: Percentiles,
-}
-
-/// The limit with raw's fan-out: the pong is the last of `subscribers` receivers of each ping.
-#[derive(Debug, Clone, serde::Deserialize)]
-pub struct Fanout {
-    pub transport: String,
-    pub wait: String,
-    pub subscribers: u64,
-    pub back_to_back: Limit,
-    #[serde(default)]
-    pub paced: Ordered<Limit>,
-}
-
-/// One pipeline run, or why it failed.
-#[derive(Debug, Clone, serde::Deserialize)]
-#[serde(untagged)]
-pub enum PipelineEntry {
-    Run(Box<PipelineRun>),
-    Failed { error: String },
-}
-
-#[derive(Debug, Clone, serde::Deserialize)]
-pub struct PipelineRun {
-    pub samples: u64,
-    pub published_rate_hz: f64,
-    pub complete: bool,
-    pub zero_loss: bool,
-    pub wall_s: f64,
-    #[serde(default)]
-    pub machine_timer_lateness_us: Option<Percentiles>,
-    /// Path → its latency.
-    pub paths_us: Ordered<Percentiles>,
-    /// Path → p50 over the sum of its hops' back-to-back limits.
-    #[serde(default)]
-    pub p50_over_hop_limit: Ordered<Option<f64>>,
-    #[serde(default)]
-    pub raw_to_nav_vs_limit: Option<VsLimit>,
-}
-
-/// raw → nav's p50 against the limits of its two hops.
-#[derive(Debug, Clone, Default, serde::Deserialize)]
-#[serde(default)]
-pub struct VsLimit {
-    pub limit_p50_us: Option<f64>,
-    pub ratio_p50: Option<f64>,
-    pub paced_limit_p50_us: Option<f64>,
-    pub ratio_p50_paced: Option<f64>,
-    pub fanout_limit_p50_us: Option<f64>,
-    pub ratio_p50_fanout: Option<f64>,
-    pub same_core_limit_p50_us: Option<f64>,
-    pub ratio_p50_same_core: Option<f64>,
-}
-
-#[derive(Debug, Clone, serde::Deserialize)]
-pub struct Throughput {
-    pub max_zero_loss_samples_per_s: Option<f64>,
-    pub afap_samples_per_s: Option<f64>,
-    pub afap_zero_loss: Option<bool>,
-    pub open_loop_max_sustained_hz: Option<f64>,
-    #[serde(default)]
-    pub open_loop: Vec<OpenLoop>,
-}
-
-#[derive(Debug, Clone, serde::Deserialize)]
-pub struct OpenLoop {
-    pub rate_hz: f64,
-    pub samples: u64,
-    pub published_rate_hz: f64,
-    pub zero_loss: bool,
-    pub sustained: bool,
-    pub raw_to_nav_intended_us: Option<Percentiles>,
-}
-
-#[derive(Debug, Clone, serde::Deserialize)]
-pub struct Target {
-    pub target: String,
-    pub setting: String,
-    pub measured: Option<f64>,
-    pub bound: f64,
-    pub met: bool,
 }
 
 /// Reads one input.
@@ -406,7 +245,9 @@ fn latency_section(out: &mut String, source: &Source, r: &LatencyReport) {
     }
     if let Some(f) = &r.limits_fanout {
         let name = format!("{}, fan-out of {}", transport_name(&f.transport), f.subscribers);
-        row(out, &name, &f.wait, &back_to_back, &f.back_to_back);
+        if let Some(b) = &f.back_to_back {
+            row(out, &name, &f.wait, &back_to_back, b);
+        }
         for (load, l) in f.paced.iter() {
             row(out, &name, &f.wait, &format!("paced at {}", load_name(load)), l);
         }
@@ -541,7 +382,7 @@ fn throughput_and_targets(out: &mut String, r: &LatencyReport) {
             "| offered [samples/s] | samples | published [samples/s] | zero loss | sustained | raw → nav from the intended send time p50 / p99 / max [µs] |"
         );
         let _ = writeln!(out, "|---:|---:|---:|---|---|---:|");
-        for o in &t.open_loop {
+        for o in t.open_loop.iter().filter_map(|o| o.run()) {
             let lat = o
                 .raw_to_nav_intended_us
                 .as_ref()

@@ -133,16 +133,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         throughput_seconds: cli.throughput_seconds,
     };
     let report = suite::run(&config)?;
-    for t in report["targets"].as_array().into_iter().flatten() {
+    for t in &report.targets {
         eprintln!(
             "selforg-bench: {} {}: {} (bound {}): {}",
-            t["target"].as_str().unwrap_or(""),
-            t["setting"].as_str().unwrap_or(""),
-            t["measured"],
-            t["bound"],
-            if t["met"].as_bool() == Some(true) { "met" } else { "NOT met" }
+            t.target,
+            t.setting,
+            json_number(t.measured),
+            json_number(Some(t.bound)),
+            if t.met { "met" } else { "NOT met" }
         );
     }
     eprintln!("selforg-bench: wrote {} and {}", config.json_path.display(), config.svg_path.display());
     Ok(())
+}
+
+/// `x` as latency.json spells it (`null` for none or a non-finite value).
+fn json_number(x: Option<f64>) -> String {
+    x.and_then(serde_json::Number::from_f64).map_or("null".to_string(), |n| n.to_string())
 }
