@@ -12,13 +12,18 @@
 //! - [`simulate`]: [`Simulator`] (the sample iterator, resumable at any sample) and [`SimSample`].
 //! - [`csv`]: the `dump` format, one row per sample.
 //! - [`check`]: the one-line summary printed by `sensor-sim check`.
-//! - [`publish`]: `sensor-sim run`: the samples published on `raw` and `truth`, paced, resumable.
+//! - [`paced`]: the paced publisher of `raw` (and `truth`) both sources share: start, pacing, stamps, mid-run
+//!   rejoin, checkpoints, the wait for the last estimate ([`paced::PacedPublisher`]).
+//! - [`publish`]: `sensor-sim run`: the simulator's samples on `raw` and `truth`, resumable.
+//! - [`replay`]: `sensor-sim replay`: a recorded raw stream, checked against the scenario, on `raw`.
 
 pub mod check;
 pub mod csv;
 pub mod integrate;
 pub mod noise;
+pub mod paced;
 pub mod publish;
+pub mod replay;
 pub mod simulate;
 
 pub use simulate::{SimSample, Simulator};

@@ -1,4 +1,4 @@
-//! `sensor-sim`: publishes a scenario's samples (`run`) or a recorded raw stream (`replay`, `replay.rs`),
+//! `sensor-sim`: publishes a scenario's samples (`run`) or a recorded raw stream (`replay`),
 //! validates a scenario (`check`) or writes its simulated samples as CSV (`dump`). Errors are one line on stderr; the exit code says what kind
 //! (`runtime::status::Exit`: 2 for a bad option or scenario and for a second sensor-sim, 1 otherwise).
 
@@ -7,10 +7,10 @@ use clap::Parser;
 use runtime::status::ConfigError;
 use scenario::Scenario;
 use sensor_sim::Simulator;
+use sensor_sim::paced::PublishOptions;
+use sensor_sim::replay;
 use std::path::PathBuf;
 use std::process::ExitCode;
-
-mod replay;
 
 #[derive(Parser)]
 #[command(name = "sensor-sim", about = "Simulated INS and external meters for a scenario")]
@@ -67,8 +67,13 @@ struct Publishing {
 }
 
 impl Publishing {
-    fn wait_timeout(&self) -> std::time::Duration {
-        std::time::Duration::from_secs_f64(self.wait_timeout_s.max(0.0))
+    /// The paced publisher's options; `--speed` must be finite and >= 0 when given.
+    fn options(&self) -> Result<PublishOptions, ConfigError> {
+        Ok(PublishOptions {
+            wait_subscribers: self.wait_subscribers,
+            wait_timeout: std::time::Duration::from_secs_f64(self.wait_timeout_s.max(0.0)),
+            speed: self.speed()?,
+        })
     }
 
     /// `--speed`, which must be finite and >= 0 when given.
@@ -88,12 +93,7 @@ fn main() -> ExitCode {
     match Cli::parse() {
         Cli::Run { common, publishing } => runtime::entry::run("sensor-sim", &common, || {
             let scenario = common.load_scenario()?;
-            let options = sensor_sim::publish::PublishOptions {
-                wait_subscribers: publishing.wait_subscribers,
-                wait_timeout: publishing.wait_timeout(),
-                speed: publishing.speed()?,
-            };
-            sensor_sim::publish::run(&scenario, common.bus(), &common.run_directory(), &options)
+            sensor_sim::publish::run(&scenario, common.bus(), &common.run_directory(), &publishing.options()?)
         }),
         Cli::Replay { common, record, publishing } => {
             // Its status and heartbeat are the replay's; its error line is sensor-sim's.
@@ -109,12 +109,7 @@ fn main() -> ExitCode {
 
 fn replay(common: &runtime::ProcessArgs, records: Vec<PathBuf>, publishing: &Publishing) -> anyhow::Result<()> {
     let scenario = common.load_scenario()?;
-    let options = replay::ReplayOptions {
-        records,
-        wait_subscribers: publishing.wait_subscribers,
-        wait_timeout: publishing.wait_timeout(),
-        speed: publishing.speed()?,
-    };
+    let options = replay::ReplayOptions { records, publishing: publishing.options()? };
     replay::run(&scenario, common.bus(), &common.run_directory(), &options).map_err(|e| {
         // A record that does not fit the scenario: nothing was published, a restart would fail again.
         if e.chain().any(|c| c.is::<replay::ReplayError>()) { ConfigError::Invalid(e.into()).into() } else { e }

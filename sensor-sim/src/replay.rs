@@ -2,9 +2,11 @@
 //! record (`records/raw-NNN.arrow`, written by a recorder with `[record] raw = "all"`; `records::arrow_raw`)
 //! on `raw` exactly as recorded, and publishes no `truth` (run the recorder with `--no-truth`).
 //!
-//! - Same publisher as `sensor-sim run` (`protocol::Bus`): it waits for the raw subscribers (the attach
-//!   handshake included), wakes the batch receivers, blocks on a full subscriber in as-fast runs (nothing is
-//!   lost) and paces by `speed` otherwise (sample k due at start + t_k/speed, stamped `intended_ns`).
+//! - Same paced publisher as `sensor-sim run` ([`crate::paced`]): it waits for the raw subscribers, wakes the
+//!   batch receivers, blocks on a full subscriber in as-fast runs (nothing is lost; a raw subscriber gone
+//!   mid-run is waited for, [`crate::paced::REJOIN_WAIT`]) and paces by `speed` otherwise (sample k due at
+//!   start + t_k/speed, stamped `intended_ns`); after the last sample it waits for its estimate
+//!   ([`crate::paced::LINGER_MAX`]).
 //! - Every field of a sample is published as recorded but the stamps (`origin_ns`, `intended_ns`: taken now, so
 //!   latency is measured) and `sensor_instance` (one per replay start). The values are bit for bit those of the
 //!   original run, so the estimator, supervisor and compensator compute the same estimates and modes.
@@ -13,20 +15,21 @@
 //!   the scenario (to 1e-9 relative), naming file, row, seq and value otherwise. A `seq` not above the last one
 //!   published (a record continued after a restart) is skipped and counted (`skipped` in the stats).
 //! - Restart: `DIR/checkpoints/replay.json` holds the next `seq` to publish (written at every cycle end and
-//!   every [`CHECKPOINT_EVERY`]); a restarted replay skips what was published before it (at least once: the
+//!   every [`crate::paced::CHECKPOINT_EVERY`]); a restarted replay skips what was published before it (at least once: the
 //!   consumers drop the duplicates).
-//! - `DIR/stats/replay.json`: rows in the record, samples published, skipped, the raw sender's counts.
+//! - `DIR/stats/replay.json`: rows in the record, samples published, skipped, the raw sender's counts and its
+//!   mid-run waits.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-use protocol::payloads::RawSample;
-use protocol::{Backpressure, Bus, BusConfig, monotonic_ns, services};
-use runtime::{RunDir, load_checkpoint, log, save_checkpoint};
+use protocol::BusConfig;
+use protocol::payloads::{RawSample, TruthSample};
+use runtime::{RunDir, log, save_checkpoint};
 use scenario::Scenario;
 use serde::Serialize;
 
-use sensor_sim::publish::{CHECKPOINT_EVERY, SensorCheckpoint, instance_id, sleep_until};
+use crate::paced::{self, PacedPublisher, PublishOptions, Published, PublishedCounts};
 
 /// Process name on the bus, in log lines and of the checkpoint, status and stats files.
 pub const PROCESS: &str = "replay";
@@ -36,12 +39,8 @@ pub const PROCESS: &str = "replay";
 pub struct ReplayOptions {
     /// The raw record: files `raw-NNN.arrow` or directories holding them (in start order), in this order.
     pub records: Vec<PathBuf>,
-    /// Subscribers of `raw` to wait for before publishing (estimator, compensator, recorder).
-    pub wait_subscribers: usize,
-    /// Give up waiting for them after this long and publish anyway.
-    pub wait_timeout: Duration,
-    /// Override the scenario's speed (simulated seconds per wall second; 0 = as fast as possible).
-    pub speed: Option<f64>,
+    /// How it starts and how fast it goes.
+    pub publishing: PublishOptions,
 }
 
 /// A record that cannot be replayed against the scenario (a configuration error: nothing was published).
@@ -83,9 +82,31 @@ struct Stats {
     raw_sent: u64,
     raw_retries: u64,
     raw_undelivered: u64,
+    /// Waits of an as-fast replay for a raw subscriber to come back mid-run, and their total [ms].
+    raw_rejoin_waits: u64,
+    raw_rejoin_wait_ms: u64,
     /// `tick_found_data` always 0: the replay waits in no [`protocol::Waiter`].
     #[serde(flatten)]
     figures: runtime::ProcessFigures,
+}
+
+impl Stats {
+    fn save(run_dir: &RunDir, check: &RecordCheck, progress: &Progress, counts: PublishedCounts) -> anyhow::Result<()> {
+        let stats = Stats {
+            record_rows: check.rows,
+            record_samples: check.samples,
+            samples_published: counts.samples_published,
+            skipped: progress.skipped,
+            raw_sent: counts.raw.sent,
+            raw_retries: counts.raw.retries,
+            raw_undelivered: counts.raw.undelivered,
+            raw_rejoin_waits: counts.raw_rejoin_waits,
+            raw_rejoin_wait_ms: counts.raw_rejoin_wait_ms,
+            figures: runtime::ProcessFigures::now(counts.tick_found_data),
+        };
+        save_checkpoint(&run_dir.stats(PROCESS), &stats)?;
+        Ok(())
+    }
 }
 
 /// What the check of the record found.
@@ -195,120 +216,40 @@ pub fn run(
         check.gaps,
         started.elapsed().as_secs_f64()
     );
-    let checkpoint_path = run_dir.checkpoint(PROCESS);
-    let checkpoint: SensorCheckpoint =
-        load_checkpoint(&checkpoint_path)?.unwrap_or(SensorCheckpoint { next_seq: 0, finished: false, next_t_s: 0.0 });
+    let (checkpoint_path, checkpoint) = paced::resume_point(run_dir, PROCESS)?;
     if checkpoint.finished {
         log!(PROCESS, "{}: the record was already replayed to its end; nothing to do", checkpoint_path.display());
         return Ok(());
     }
-    let speed = options.speed.unwrap_or(scenario.run().speed);
-    let backpressure = if speed > 0.0 { Backpressure::Discard } else { Backpressure::Block };
-    let bus = Bus::open(bus_config, PROCESS)?;
-    let raw = bus.publisher(services::RAW, backpressure)?;
-    if !raw.wait_for_subscribers(options.wait_subscribers, options.wait_timeout)? && !bus.stop_requested() {
-        log!(
-            PROCESS,
-            "only {} of {} raw subscribers after {:?}; publishing anyway",
-            raw.subscriber_count(),
-            options.wait_subscribers,
-            options.wait_timeout
-        );
-    }
-    let instance = instance_id();
-    let samples_per_cycle = ((scenario.run().cycle_s * scenario.run().rate_hz).round() as u64).max(1);
-    let resume_t_s = scenario.sample_time_s(checkpoint.next_seq);
-    let start_ns = monotonic_ns().saturating_sub(if speed > 0.0 { (resume_t_s / speed * 1e9) as u64 } else { 0 });
+    let resume = (checkpoint_path, checkpoint);
+    let mut publisher = PacedPublisher::open(PROCESS, scenario, bus_config, resume, &options.publishing, false)?;
     log!(
         PROCESS,
-        "publishing from seq {} (t = {resume_t_s} s), speed {speed}, instance {instance:016x}, no truth",
-        checkpoint.next_seq
+        "publishing from seq {} (t = {} s), speed {}, instance {:016x}, no truth",
+        checkpoint.next_seq,
+        scenario.sample_time_s(checkpoint.next_seq),
+        publisher.speed(),
+        publisher.instance()
     );
-
-    let checkpoint_at =
-        |seq: u64, finished: bool| SensorCheckpoint { next_seq: seq, finished, next_t_s: scenario.sample_time_s(seq) };
-    let mut state = Progress { next_seq: checkpoint.next_seq, published: 0, skipped: 0, stopped: false };
-    let mut last_checkpoint = Instant::now();
-    let mut publishing = runtime::Publishing::new(PROCESS);
-    let mut failure: Option<anyhow::Error> = None;
-    let save_stats = |state: &Progress| -> anyhow::Result<()> {
-        let s = raw.stats();
-        let stats = Stats {
-            record_rows: check.rows,
-            record_samples: check.samples,
-            samples_published: state.published,
-            skipped: state.skipped,
-            raw_sent: s.sent,
-            raw_retries: s.retries,
-            raw_undelivered: s.undelivered,
-            figures: runtime::ProcessFigures::now(bus.tick_found_data()),
-        };
-        save_checkpoint(&run_dir.stats(PROCESS), &stats)?;
-        Ok(())
-    };
+    let mut progress = Progress { next_seq: checkpoint.next_seq, last_seq: None, skipped: 0, stopped: false };
     for path in &files {
-        let mut publish = |sample: RawSample| -> anyhow::Result<()> {
-            if state.stopped {
-                return Ok(());
-            }
-            if bus.stop_requested() {
-                state.stopped = true;
-                return Ok(());
-            }
-            if sample.seq < state.next_seq {
-                state.skipped += 1;
-                return Ok(());
-            }
-            let intended_ns = if speed > 0.0 { start_ns + (sample.t_s / speed * 1e9) as u64 } else { 0 };
-            if speed > 0.0 && !sleep_until(bus.stop(), intended_ns)? {
-                state.stopped = true;
-                return Ok(());
-            }
-            let mut payload = RawSample { sensor_instance: instance, _pad: [0; 7], ..sample };
-            payload.origin_ns = monotonic_ns();
-            payload.intended_ns = if speed > 0.0 { intended_ns } else { payload.origin_ns };
-            raw.send(payload)?;
-            state.published += 1;
-            state.next_seq = sample.seq + 1;
-            publishing.published();
-            let cycle_end = state.next_seq.is_multiple_of(samples_per_cycle);
-            if cycle_end || last_checkpoint.elapsed() >= CHECKPOINT_EVERY {
-                save_checkpoint(&checkpoint_path, &checkpoint_at(state.next_seq, false))?;
-                last_checkpoint = Instant::now();
-            }
-            if cycle_end {
-                save_stats(&state)?;
-            }
-            Ok(())
-        };
-        records::arrow_raw::read(path, &mut |sample| {
-            if failure.is_none()
-                && let Err(e) = publish(sample)
-            {
-                failure = Some(e);
-            }
-        })
-        .map_err(ReplayError::Read)?;
-        if let Some(e) = failure.take() {
-            return Err(e);
-        }
-        if state.stopped {
+        progress.replay_file(path, &mut publisher, run_dir, &check)?;
+        if progress.stopped {
             break;
         }
     }
-    raw.flush()?;
-    let finished = !state.stopped && !bus.stop_requested();
-    save_checkpoint(&checkpoint_path, &checkpoint_at(state.next_seq, finished))?;
-    save_stats(&state)?;
+    let finished = publisher.finish(!progress.stopped, progress.last_seq, progress.next_seq)?;
+    let counts = publisher.counts();
+    Stats::save(run_dir, &check, &progress, counts)?;
     log!(
         PROCESS,
         "{} after {} samples in {:.2} s (next seq {}, {} rows skipped); raw sender: {:?}",
         if finished { "finished" } else { "stopped" },
-        state.published,
+        counts.samples_published,
         started.elapsed().as_secs_f64(),
-        state.next_seq,
-        state.skipped,
-        raw.stats()
+        progress.next_seq,
+        progress.skipped,
+        counts.raw
     );
     Ok(())
 }
@@ -317,7 +258,67 @@ pub fn run(
 struct Progress {
     /// The next `seq` it may publish (one above the last published).
     next_seq: u64,
-    published: u64,
+    /// The last `seq` published since this start.
+    last_seq: Option<u64>,
     skipped: u64,
     stopped: bool,
+}
+
+impl Progress {
+    /// Publishes the rows of one record file in order (skipping those at or below the last published), until
+    /// its end or a stop.
+    fn replay_file(
+        &mut self,
+        path: &Path,
+        publisher: &mut PacedPublisher<'_>,
+        run_dir: &RunDir,
+        check: &RecordCheck,
+    ) -> anyhow::Result<()> {
+        let mut failure: Option<anyhow::Error> = None;
+        records::arrow_raw::read(path, &mut |sample| {
+            if failure.is_none()
+                && let Err(e) = self.replay_row(sample, publisher, run_dir, check)
+            {
+                failure = Some(e);
+            }
+        })
+        .map_err(ReplayError::Read)?;
+        failure.map_or(Ok(()), Err)
+    }
+
+    /// One row: skipped, published (stats at a cycle end), or nothing once stopped.
+    fn replay_row(
+        &mut self,
+        sample: RawSample,
+        publisher: &mut PacedPublisher<'_>,
+        run_dir: &RunDir,
+        check: &RecordCheck,
+    ) -> anyhow::Result<()> {
+        if self.stopped {
+            return Ok(());
+        }
+        if publisher.stop_requested() {
+            self.stopped = true;
+            return Ok(());
+        }
+        if sample.seq < self.next_seq {
+            self.skipped += 1;
+            return Ok(());
+        }
+        // No truth is published: the closure is never called.
+        match publisher.publish(RawSample { _pad: [0; 7], ..sample }, TruthSample::zeroed)? {
+            Published::Stopped => self.stopped = true,
+            Published::CycleEnd => {
+                self.advance(sample.seq);
+                Stats::save(run_dir, check, self, publisher.counts())?;
+            }
+            Published::Sent => self.advance(sample.seq),
+        }
+        Ok(())
+    }
+
+    fn advance(&mut self, published_seq: u64) {
+        self.next_seq = published_seq + 1;
+        self.last_seq = Some(published_seq);
+    }
 }
