@@ -264,6 +264,7 @@ fn open_inlet(bus: &Bus, kind: Kind) -> anyhow::Result<Box<dyn Inlet>> {
 }
 
 /// The peer's presence as the thread sees it, and the mirrored nodes it implies.
+#[derive(Default)]
 struct Presence {
     peer_instance: Option<u64>,
     absent_since: Option<Instant>,
@@ -281,7 +282,7 @@ pub fn run(
 ) -> anyhow::Result<End> {
     let bus = Bus::open(protocol::BusConfig::new(cfg.prefix.clone()), crate::PROCESS)?;
     let iox_config = protocol::iceoryx2_config(&cfg.prefix)?;
-    let mut inlets: Vec<Box<dyn Inlet>> =
+    let inlets: Vec<Box<dyn Inlet>> =
         cfg.imports.iter().map(|k| open_inlet(&bus, *k)).collect::<anyhow::Result<_>>()?;
     let cx = Cx {
         session: &session,
@@ -292,107 +293,187 @@ pub fn run(
         started_ms: cfg.started_ms,
         peer_started_ms: std::cell::Cell::new(None),
     };
-    let mut presence =
-        Presence { peer_instance: None, absent_since: None, nodes: BTreeSet::new(), mirrored: BTreeMap::new() };
+    let mut inbound =
+        Inbound { cfg: &cfg, cx, shared: &shared, iox_config: &iox_config, inlets, presence: Presence::default() };
     let mut last_save = Instant::now();
     let end = loop {
         if shared.stop_requested() || bus.stop_requested() {
             break End::Stopped;
         }
         match events.recv_timeout(TICK) {
-            Ok(Event::Frame { kind, bytes }) => {
-                if let Some(inlet) = inlets.iter_mut().find(|i| i.kind() == kind) {
-                    inlet.on_frame(&bytes, true, &cx);
-                }
-            }
-            Ok(Event::Token { token: Token::Alive { instance, started_ms }, alive }) => {
-                if alive {
-                    cx.peer_started_ms.set(Some((instance, started_ms)));
-                    stats.peer_up.fetch_add(1, Ordering::Relaxed);
-                    if let Some(since) = presence.absent_since.take() {
-                        stats.peer_absent_ns.fetch_add(since.elapsed().as_nanos() as u64, Ordering::Relaxed);
-                    }
-                    runtime::log!(crate::PROCESS, "host {} is up (bridge instance {instance:016x})", cfg.peer);
-                    presence.peer_instance = Some(instance);
-                    shared.set_peer_present(true);
-                    for inlet in inlets.iter_mut() {
-                        // Catch up: after an outage everything since the last one; a new instance its history.
-                        let range = if inlet.instance() == Some(instance) {
-                            Range { after: inlet.last(), ..Range::default() }
-                        } else {
-                            cx.join_range(inlet.kind(), instance)
-                        };
-                        if range.latest != Some(0) {
-                            fetch_dyn(inlet.as_mut(), range, &cx);
-                        }
-                    }
-                } else if presence.peer_instance == Some(instance) {
-                    stats.peer_down.fetch_add(1, Ordering::Relaxed);
-                    runtime::log!(
-                        crate::PROCESS,
-                        "host {} is gone (its liveliness token disappeared: link down or host dead)",
-                        cfg.peer
-                    );
-                    presence.peer_instance = None;
-                    presence.absent_since = Some(Instant::now());
-                    shared.set_peer_present(false);
-                }
-                update_mirrors(&mut presence, &cfg, &iox_config);
-            }
-            Ok(Event::Token { token: Token::Node(name), alive }) => {
-                if alive {
-                    presence.nodes.insert(name);
-                } else {
-                    presence.nodes.remove(&name);
-                }
-                update_mirrors(&mut presence, &cfg, &iox_config);
-            }
-            Ok(Event::Heads(heads)) => {
-                // The safety net: whatever a live put did not bring (a put before this bridge's subscription was
-                // known to the peer, a frame lost as the session dropped) is fetched within a second.
-                if cx.peer_started_ms.get().is_none_or(|(i, _)| i != heads.instance) {
-                    cx.peer_started_ms.set(Some((heads.instance, heads.started_ms)));
-                }
-                for (kind, newest) in &heads.newest {
-                    if let Some(inlet) = inlets.iter_mut().find(|i| i.kind() == *kind) {
-                        let range = if inlet.instance() == Some(heads.instance) {
-                            (*newest > inlet.last()).then(|| Range { after: inlet.last(), ..Range::default() })
-                        } else {
-                            (*newest > 0).then(|| cx.join_range(*kind, heads.instance))
-                        };
-                        if let Some(range) = range.filter(|r| r.latest != Some(0)) {
-                            fetch_dyn(inlet.as_mut(), range, &cx);
-                        }
-                    }
-                }
-            }
-            Ok(Event::Bye) => {
-                runtime::log!(crate::PROCESS, "host {} said bye (its run ended)", cfg.peer);
-                if cfg.exit_on_peer_bye {
-                    break End::PeerSaidBye;
+            Ok(event) => {
+                if let Some(end) = inbound.on_event(event) {
+                    break end;
                 }
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {}
             Err(mpsc::RecvTimeoutError::Disconnected) => break End::Stopped,
         }
-        for inlet in &inlets {
+        for inlet in &inbound.inlets {
             inlet.update_connections()?;
         }
         if last_save.elapsed() >= Duration::from_secs(1) {
             last_save = Instant::now();
-            for inlet in &inlets {
-                inlet.save_latency(&cfg.run_dir);
-            }
+            inbound.save_latency();
         }
     };
-    for inlet in &inlets {
-        inlet.save_latency(&cfg.run_dir);
-    }
-    if let Some(since) = presence.absent_since.take() {
-        stats.peer_absent_ns.fetch_add(since.elapsed().as_nanos() as u64, Ordering::Relaxed);
-    }
-    presence.mirrored.clear();
+    inbound.finish();
     Ok(end)
+}
+
+/// The inbound thread's state: the local publishers of the imported services and the peer's presence.
+struct Inbound<'a> {
+    cfg: &'a InboundConfig,
+    cx: Cx<'a>,
+    shared: &'a crate::Shared,
+    iox_config: &'a iceoryx2::config::Config,
+    inlets: Vec<Box<dyn Inlet>>,
+    presence: Presence,
+}
+
+impl Inbound<'_> {
+    /// Handles one event; `Some` when the thread ends.
+    fn on_event(&mut self, event: Event) -> Option<End> {
+        match event {
+            Event::Frame { kind, bytes } => {
+                if let Some(inlet) = self.inlets.iter_mut().find(|i| i.kind() == kind) {
+                    inlet.on_frame(&bytes, true, &self.cx);
+                }
+            }
+            Event::Token { token: Token::Alive { instance, started_ms }, alive } => {
+                if alive {
+                    self.peer_up(instance, started_ms);
+                } else if self.presence.peer_instance == Some(instance) {
+                    self.peer_gone();
+                }
+                self.update_mirrors();
+            }
+            Event::Token { token: Token::Node(name), alive } => {
+                if alive {
+                    self.presence.nodes.insert(name);
+                } else {
+                    self.presence.nodes.remove(&name);
+                }
+                self.update_mirrors();
+            }
+            Event::Heads(heads) => self.on_heads(&heads),
+            Event::Bye => {
+                runtime::log!(crate::PROCESS, "host {} said bye (its run ended)", self.cfg.peer);
+                if self.cfg.exit_on_peer_bye {
+                    return Some(End::PeerSaidBye);
+                }
+            }
+        }
+        None
+    }
+
+    /// The peer bridge `instance`'s token appeared: present, and every inlet catches up (after an outage
+    /// everything since its last frame; from a new instance its history).
+    fn peer_up(&mut self, instance: u64, started_ms: u64) {
+        let cx = &self.cx;
+        cx.peer_started_ms.set(Some((instance, started_ms)));
+        cx.stats.peer_up.fetch_add(1, Ordering::Relaxed);
+        if let Some(since) = self.presence.absent_since.take() {
+            cx.stats.peer_absent_ns.fetch_add(since.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        }
+        runtime::log!(crate::PROCESS, "host {} is up (bridge instance {instance:016x})", self.cfg.peer);
+        self.presence.peer_instance = Some(instance);
+        self.shared.set_peer_present(true);
+        for inlet in self.inlets.iter_mut() {
+            let range = if inlet.instance() == Some(instance) {
+                Range { after: inlet.last(), ..Range::default() }
+            } else {
+                cx.join_range(inlet.kind(), instance)
+            };
+            if range.latest != Some(0) {
+                fetch_dyn(inlet.as_mut(), range, cx);
+            }
+        }
+    }
+
+    /// The present peer's token disappeared: the link is down or the host dead.
+    fn peer_gone(&mut self) {
+        self.cx.stats.peer_down.fetch_add(1, Ordering::Relaxed);
+        runtime::log!(
+            crate::PROCESS,
+            "host {} is gone (its liveliness token disappeared: link down or host dead)",
+            self.cfg.peer
+        );
+        self.presence.peer_instance = None;
+        self.presence.absent_since = Some(Instant::now());
+        self.shared.set_peer_present(false);
+    }
+
+    /// The safety net: whatever a live put did not bring (a put before this bridge's subscription was known to
+    /// the peer, a frame lost as the session dropped) is fetched within a second of the peer's heads.
+    fn on_heads(&mut self, heads: &crate::heads::Heads) {
+        let cx = &self.cx;
+        if cx.peer_started_ms.get().is_none_or(|(i, _)| i != heads.instance) {
+            cx.peer_started_ms.set(Some((heads.instance, heads.started_ms)));
+        }
+        for (kind, newest) in &heads.newest {
+            let Some(inlet) = self.inlets.iter_mut().find(|i| i.kind() == *kind) else { continue };
+            let range = if inlet.instance() == Some(heads.instance) {
+                (*newest > inlet.last()).then(|| Range { after: inlet.last(), ..Range::default() })
+            } else {
+                (*newest > 0).then(|| cx.join_range(*kind, heads.instance))
+            };
+            if let Some(range) = range.filter(|r| r.latest != Some(0)) {
+                fetch_dyn(inlet.as_mut(), range, cx);
+            }
+        }
+    }
+
+    fn save_latency(&self) {
+        for inlet in &self.inlets {
+            inlet.save_latency(&self.cfg.run_dir);
+        }
+    }
+
+    /// The thread's end: the last latency files, the absence so far, the mirrored nodes dropped.
+    fn finish(mut self) {
+        self.save_latency();
+        if let Some(since) = self.presence.absent_since.take() {
+            self.cx.stats.peer_absent_ns.fetch_add(since.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        }
+        self.presence.mirrored.clear();
+    }
+
+    /// Holds a node per `--mirror-node` NAME while the peer host and its NAME are both alive.
+    fn update_mirrors(&mut self) {
+        let (cfg, presence) = (self.cfg, &mut self.presence);
+        for name in &cfg.mirror_nodes {
+            let wanted = presence.peer_instance.is_some() && presence.nodes.contains(name);
+            let held = presence.mirrored.contains_key(name);
+            if wanted && !held {
+                let node = NodeName::new(name).map_err(|e| format!("{e:?}")).and_then(|n| {
+                    NodeBuilder::new()
+                        .name(&n)
+                        .config(self.iox_config)
+                        .create::<ipc::Service>()
+                        .map_err(|e| format!("{e:?}"))
+                });
+                match node {
+                    Ok(node) => {
+                        runtime::log!(crate::PROCESS, "{name} of host {} is up: holding its node here", cfg.peer);
+                        presence.mirrored.insert(name.clone(), node);
+                    }
+                    Err(e) => runtime::log!(
+                        crate::PROCESS,
+                        "error: cannot create the node '{name}' standing for host {}'s: {e}",
+                        cfg.peer
+                    ),
+                }
+            } else if !wanted && held {
+                runtime::log!(
+                    crate::PROCESS,
+                    "{name} of host {} is down or unreachable: its node here is dropped",
+                    cfg.peer
+                );
+                presence.mirrored.remove(name);
+            }
+        }
+    }
 }
 
 /// The frames of `range` from the peer's replay ring of `kind`, in sequence order (empty if the query fails:
@@ -433,35 +514,5 @@ fn fetch_frames(kind: Kind, range: Range, cx: &Cx<'_>) -> Vec<Vec<u8>> {
 fn fetch_dyn(inlet: &mut dyn Inlet, range: Range, cx: &Cx<'_>) {
     for frame in fetch_frames(inlet.kind(), range, cx) {
         inlet.on_frame(&frame, false, cx);
-    }
-}
-
-fn update_mirrors(presence: &mut Presence, cfg: &InboundConfig, iox_config: &iceoryx2::config::Config) {
-    for name in &cfg.mirror_nodes {
-        let wanted = presence.peer_instance.is_some() && presence.nodes.contains(name);
-        let held = presence.mirrored.contains_key(name);
-        if wanted && !held {
-            let node = NodeName::new(name).map_err(|e| format!("{e:?}")).and_then(|n| {
-                NodeBuilder::new().name(&n).config(iox_config).create::<ipc::Service>().map_err(|e| format!("{e:?}"))
-            });
-            match node {
-                Ok(node) => {
-                    runtime::log!(crate::PROCESS, "{name} of host {} is up: holding its node here", cfg.peer);
-                    presence.mirrored.insert(name.clone(), node);
-                }
-                Err(e) => runtime::log!(
-                    crate::PROCESS,
-                    "error: cannot create the node '{name}' standing for host {}'s: {e}",
-                    cfg.peer
-                ),
-            }
-        } else if !wanted && held {
-            runtime::log!(
-                crate::PROCESS,
-                "{name} of host {} is down or unreachable: its node here is dropped",
-                cfg.peer
-            );
-            presence.mirrored.remove(name);
-        }
     }
 }

@@ -12,6 +12,7 @@
 //! | [`outbound`] | iceoryx2 → zenoh |
 //! | [`inbound`] | zenoh → iceoryx2, the peer's liveliness, the mirrored process nodes |
 //! | [`announce`] | this host's processes as liveliness tokens |
+//! | [`process`] | `bridge run`: the options, the link, the subscriptions, the threads, the outbound loop, the end |
 //! | [`stats`] | counters and latency histograms |
 //! | [`merge`] | `bridge merge`: the other host's records and the bridges' numbers into `summary.json` |
 
@@ -22,6 +23,7 @@ pub mod kind;
 pub mod link;
 pub mod merge;
 pub mod outbound;
+pub mod process;
 pub mod ring;
 pub mod stats;
 pub mod wire;
