@@ -1,4 +1,5 @@
-//! `selforg`: `selforg launch …` runs a pipeline (see the crate docs and `./launch.sh --help`).
+//! `selforg`: `selforg launch …` runs a pipeline (see the crate docs and `./launch.sh --help`);
+//! `selforg montecarlo …` runs the Monte Carlo study (`selforg-montecarlo`, beside this binary).
 
 use clap::{Parser, Subcommand};
 use launcher::{LaunchArgs, Locations, Plan, StopRequest};
@@ -16,6 +17,25 @@ struct Cli {
 enum Command {
     /// Run one pipeline: start its processes, wait for the scenario to end, stop them, print the summary.
     Launch(LaunchArgs),
+    /// Integrity figures by Monte Carlo: runs `selforg-montecarlo` (beside this binary) with these arguments.
+    #[command(disable_help_flag = true)]
+    Montecarlo {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
+}
+
+/// Replaces this process by `selforg-montecarlo ARGS` from the directory of this binary.
+fn exec_montecarlo(args: &[std::ffi::OsString]) -> ExitCode {
+    use std::os::unix::process::CommandExt;
+    let bin = std::env::current_exe().ok().and_then(|p| p.parent().map(|d| d.join("selforg-montecarlo")));
+    let Some(bin) = bin else {
+        eprintln!("selforg: cannot tell where selforg-montecarlo is (no path of this binary)");
+        return ExitCode::from(1);
+    };
+    let e = std::process::Command::new(&bin).args(args).exec();
+    eprintln!("selforg: cannot run {}: {e}", bin.display());
+    ExitCode::from(1)
 }
 
 /// SIGINT and SIGTERM become a [`StopRequest`]: both get a handler (which overrides an ignored disposition
@@ -48,7 +68,10 @@ fn stop_on_signals() -> crossbeam_channel::Receiver<StopRequest> {
 
 fn main() -> ExitCode {
     let stop = stop_on_signals();
-    let Command::Launch(args) = Cli::parse().command;
+    let args = match Cli::parse().command {
+        Command::Launch(args) => args,
+        Command::Montecarlo { args } => return exec_montecarlo(&args),
+    };
     let plan = match Plan::new(&args, &Locations::from_env()) {
         Ok(plan) => plan,
         Err(e) => {
