@@ -18,8 +18,7 @@ use scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
 use crate::interval::{Percentiles, Proportion};
-use crate::record::RunRecord;
-use estimator::meters::MeterEvent;
+use crate::record::{RunRecord, is_declaration, is_meter_alarm};
 use model::Mode;
 
 /// One `[[fault]]`'s figures.
@@ -126,9 +125,11 @@ fn day_faults(run: &RunRecord, fault_cycles: &[u64], cycles: u64) -> DayFaults {
             detections.push(Detection::InFullMode);
             continue;
         }
-        let found = run.switches.iter().enumerate().find(|(j, s)| {
-            !used[*j] && s.from == Mode::Reduced && s.to == Mode::Full && s.cycle > k && s.cycle <= next
-        });
+        let found = run
+            .switches
+            .iter()
+            .enumerate()
+            .find(|(j, s)| !used[*j] && is_declaration(s) && s.cycle > k && s.cycle <= next);
         detections.push(match found {
             Some((j, s)) => {
                 used[j] = true;
@@ -137,12 +138,7 @@ fn day_faults(run: &RunRecord, fault_cycles: &[u64], cycles: u64) -> DayFaults {
             None => Detection::Missed,
         });
     }
-    let false_switches = run
-        .switches
-        .iter()
-        .zip(&used)
-        .filter(|(s, used)| !**used && s.from == Mode::Reduced && s.to == Mode::Full)
-        .count() as u64;
+    let false_switches = run.switches.iter().zip(&used).filter(|(s, used)| !**used && is_declaration(s)).count() as u64;
     let pending = |c: u64| {
         fault_cycles.iter().zip(&detections).any(|(&k, d)| match d {
             Detection::At(at) => k <= c && c < *at,
@@ -208,7 +204,7 @@ impl Figures {
 fn meter_figures(scenario: &Scenario, runs: &[RunRecord]) -> (Vec<MeterFaultFigures>, FalseAlarms) {
     let cycle_s = scenario.run().cycle_s;
     let cycles = scenario.cycle_count();
-    let alarm = |e: &crate::record::MeterEventRecord| matches!(e.event, MeterEvent::Excluded | MeterEvent::Reweighted);
+    let alarm = is_meter_alarm;
     let figures = scenario
         .meter_faults()
         .iter()

@@ -1,36 +1,12 @@
-//! What one day of a study keeps: its switches and meter events (the shapes of `summary.json`'s), its position
+//! What one day of a study keeps: its switches and meter events (the types of `summary.json`'s), its position
 //! RMS, and the cycles without a solution. Everything the figures are computed from, so that shards merge
 //! into exactly the result of one run.
 
-use estimator::meters::{MeterEvent, MeterReason};
 use model::Mode;
+use records::summary::{MeterEventRecord, Switch};
 use serde::{Deserialize, Serialize};
 
 use crate::in_process::InProcessRun;
-
-/// A mode switch: `cycle` is the first cycle in mode `to` (as in `summary.json`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SwitchRecord {
-    pub cycle: u64,
-    /// The start of that cycle \[s\] (simulated).
-    pub t_s: f64,
-    pub from: Mode,
-    pub to: Mode,
-    /// The supervisor's reason for the command (its decision on the cycle before).
-    pub reason: String,
-}
-
-/// A meter event of a cycle's meter test (as in `summary.json` `meter_events`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MeterEventRecord {
-    pub cycle: u64,
-    /// The end of the cycle \[s\] (simulated).
-    pub t_s: f64,
-    /// `velocity`, `angle` or `position`.
-    pub meter: String,
-    pub event: MeterEvent,
-    pub reason: MeterReason,
-}
 
 /// The position RMS of a day \[m\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -45,7 +21,7 @@ pub struct RunRecord {
     pub seed: u64,
     /// The mode of each cycle, `f` (full) or `r` (reduced), in order.
     pub modes: String,
-    pub switches: Vec<SwitchRecord>,
+    pub switches: Vec<Switch>,
     pub meter_events: Vec<MeterEventRecord>,
     pub position_rms_m: PositionRms,
     pub cycles_without_solution: u64,
@@ -59,11 +35,13 @@ impl RunRecord {
             .cycles
             .windows(2)
             .filter(|w| w[0].0.mode != w[1].0.mode)
-            .map(|w| SwitchRecord {
+            .map(|w| Switch {
                 cycle: w[1].0.cycle,
                 t_s: w[1].0.t0_s,
-                from: w[0].0.mode,
-                to: w[1].0.mode,
+                from: w[0].0.mode.name().into(),
+                to: w[1].0.mode.name().into(),
+                command_seq: Some(w[1].0.mode_command_seq),
+                decided_at_cycle: w[0].1.as_ref().map(|d| d.cycle),
                 reason: w[0].1.as_ref().map_or_else(|| "no decision (no solution)".into(), |d| d.reason.clone()),
             })
             .collect();
@@ -76,8 +54,11 @@ impl RunRecord {
                         cycle: r.cycle,
                         t_s: r.t1_s,
                         meter: m.kind.name().into(),
-                        event,
-                        reason,
+                        event: serde_name(&event),
+                        reason: serde_name(&reason),
+                        statistic: m.statistic,
+                        sigma_nominal: m.sigma_nominal,
+                        sigma_estimated: m.sigma_estimated,
                     })
                 })
             })
@@ -96,4 +77,19 @@ impl RunRecord {
     pub fn mode(&self, cycle: u64) -> Option<Mode> {
         self.modes.as_bytes().get(cycle as usize).map(|&m| if m == b'f' { Mode::Full } else { Mode::Reduced })
     }
+}
+
+/// The name serde gives a unit variant (`"excluded"`, `"noise_excessive"`, …), as the summary writes it.
+fn serde_name<T: Serialize>(value: &T) -> String {
+    serde_json::to_value(value).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()
+}
+
+/// Whether a switch goes from reduced to full (a declaration of a new systematic error).
+pub fn is_declaration(s: &Switch) -> bool {
+    s.from == Mode::Reduced.name() && s.to == Mode::Full.name()
+}
+
+/// Whether a meter event takes a meter out of its nominal weight (excluded or re-weighted).
+pub fn is_meter_alarm(e: &MeterEventRecord) -> bool {
+    e.event == "excluded" || e.event == "reweighted"
 }

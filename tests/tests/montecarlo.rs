@@ -7,7 +7,6 @@
 
 use std::time::Duration;
 
-use model::Mode;
 use montecarlo::{RunRecord, StudyFile, run_loop};
 use records::{ESTIMATES_JSONL, read_estimates};
 use scenario::{Scenario, ScenarioEdit};
@@ -69,7 +68,7 @@ fn compare(text: &str, seed: u64, name: &str) -> RunRecord {
         .map(|s| (s["cycle"].as_u64().unwrap(), s["from"].as_str().unwrap().into(), s["to"].as_str().unwrap().into()))
         .collect();
     let mine: Vec<(u64, String, String)> =
-        record.switches.iter().map(|s| (s.cycle, s.from.name().into(), s.to.name().into())).collect();
+        record.switches.iter().map(|s| (s.cycle, s.from.clone(), s.to.clone())).collect();
     assert_eq!(switches, mine, "seed {seed}: switches");
     let events: Vec<(u64, String, String)> = summary["meter_events"]
         .as_array()
@@ -79,11 +78,8 @@ fn compare(text: &str, seed: u64, name: &str) -> RunRecord {
             (e["cycle"].as_u64().unwrap(), e["meter"].as_str().unwrap().into(), e["event"].as_str().unwrap().into())
         })
         .collect();
-    let mine: Vec<(u64, String, String)> = record
-        .meter_events
-        .iter()
-        .map(|e| (e.cycle, e.meter.clone(), serde_json::to_value(e.event).unwrap().as_str().unwrap().into()))
-        .collect();
+    let mine: Vec<(u64, String, String)> =
+        record.meter_events.iter().map(|e| (e.cycle, e.meter.clone(), e.event.clone())).collect();
     assert_eq!(events, mine, "seed {seed}: meter events");
     run.assert_no_leftovers();
     record
@@ -94,8 +90,8 @@ fn the_in_process_loop_is_the_pipeline() {
     let text = std::fs::read_to_string(scenario("rate_sweep.toml")).unwrap();
     for seed in [1, 2, 3] {
         let record = compare(&text, seed, "sweep");
-        let directions: Vec<(Mode, Mode)> = record.switches.iter().map(|s| (s.from, s.to)).collect();
-        assert!(directions.contains(&(Mode::Reduced, Mode::Full)) && directions.contains(&(Mode::Full, Mode::Reduced)));
+        let directions: Vec<(&str, &str)> = record.switches.iter().map(|s| (s.from.as_str(), s.to.as_str())).collect();
+        assert!(directions.contains(&("reduced", "full")) && directions.contains(&("full", "reduced")));
     }
     let with_meter = format!("{text}{DEAD_ANGLE_METER}");
     for seed in [4, 5] {
