@@ -16,7 +16,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run one pipeline: start its processes, wait for the scenario to end, stop them, print the summary.
-    Launch(LaunchArgs),
+    Launch(Box<LaunchArgs>),
     /// Integrity figures by Monte Carlo: runs `selforg-montecarlo` (beside this binary) with these arguments.
     #[command(disable_help_flag = true)]
     Montecarlo {
@@ -69,7 +69,7 @@ fn stop_on_signals() -> crossbeam_channel::Receiver<StopRequest> {
 fn main() -> ExitCode {
     let stop = stop_on_signals();
     let args = match Cli::parse().command {
-        Command::Launch(args) => args,
+        Command::Launch(args) => *args,
         Command::Montecarlo { args } => return exec_montecarlo(&args),
     };
     let plan = match Plan::new(&args, &Locations::from_env()) {
