@@ -60,6 +60,7 @@ pub fn report(s: &Summary) -> String {
     );
     let _ = writeln!(out, "{}", loop_line(s));
     switch_lines(&mut out, s);
+    meter_event_lines(&mut out, s);
     nav_error_lines(&mut out, s);
     latency_lines(&mut out, s);
     let _ = writeln!(
@@ -88,6 +89,23 @@ fn switch_lines(out: &mut String, s: &Summary) {
     for sw in &s.switches {
         let hours = if sw.t_s.is_finite() { format!("{:.2} h", sw.t_s / 3600.0) } else { "-".to_string() };
         let _ = writeln!(out, "switch: cycle {} at {}: {} -> {}: {}", sw.cycle, hours, sw.from, sw.to, sw.reason);
+    }
+}
+
+/// `meter: cycle 4 at 5.00 h: angle excluded (dead), statistic 3600.000` per meter event; nothing without events.
+fn meter_event_lines(out: &mut String, s: &Summary) {
+    for e in &s.meter_events {
+        let hours = if e.t_s.is_finite() { format!("{:.2} h", e.t_s / 3600.0) } else { "-".to_string() };
+        let _ = writeln!(
+            out,
+            "meter: cycle {} at {}: {} {} ({}), statistic {}",
+            e.cycle,
+            hours,
+            e.meter,
+            e.event,
+            e.reason,
+            real(e.statistic, 3)
+        );
     }
 }
 
@@ -162,7 +180,9 @@ fn loop_line(s: &Summary) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use records::summary::{EndReason, Expected, HopLatency, Quantiles, SampleCounts, Samples, Switch};
+    use records::summary::{
+        EndReason, Expected, HopLatency, MeterEventRecord, Quantiles, SampleCounts, Samples, Switch,
+    };
     use records::{Keyed, LoopWarnings, PriorResets};
 
     fn summary() -> Summary {
@@ -200,7 +220,16 @@ mod tests {
                 decided_at_cycle: Some(0),
                 reason: "compensated".into(),
             }],
-            meter_events: Vec::new(),
+            meter_events: vec![MeterEventRecord {
+                cycle: 1,
+                t_s: 7200.0,
+                meter: "angle".into(),
+                event: "excluded".into(),
+                reason: "dead".into(),
+                statistic: 3600.0,
+                sigma_nominal: 2.4e-5,
+                sigma_estimated: f64::NAN,
+            }],
             nav_error: None,
             nav_error_absent: Some("no truth".into()),
             samples: Samples { counts, gated: Default::default() },
@@ -222,6 +251,7 @@ mod tests {
         assert!(r.contains("cycles: 0 of 2 (0 full, 0 reduced)"), "{r}");
         assert!(r.contains("loop: 2 of 2 cycles solved; loop warnings: 0; prior resets: 0"), "{r}");
         assert!(r.contains("switch: cycle 1 at 1.00 h: full -> reduced: compensated"), "{r}");
+        assert!(r.contains("meter: cycle 1 at 2.00 h: angle excluded (dead), statistic 3600.000"), "{r}");
         assert!(r.contains("error against truth: none (no truth)"), "{r}");
         assert!(r.contains("raw_to_nav"), "{r}");
         assert!(r.contains("warning: x: bad"), "{r}");
