@@ -32,7 +32,8 @@
 //!   launcher prints it).
 //! - [`resume`]: the recorder's checkpoint; a restarted recorder streams its records back and continues them.
 //! - [`progress`]: `DIR/progress.json`, rewritten ≤ 4 times a second off the data path.
-//! - [`usage`]: peak RSS and CPU time (`getrusage`) for `DIR/stats/recorder.json`.
+//! - [`usage`]: `DIR/stats/recorder.json` ([`usage::RecorderStats`]), with peak RSS and CPU time from
+//!   `runtime::resources::Usage`.
 //! - [`run`](mod@run): the IPC loop of `recorder run` (waiting, bounded draining, when a run ends).
 //! - [`error`]: the one error type, [`RecorderError`], each variant naming its file or value.
 //! - `main.rs`: the command line: `recorder run`, `recorder plot`, `recorder report`.

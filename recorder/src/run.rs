@@ -23,10 +23,11 @@
 //! end) and records also every `flush_every` of wall time; `progress.json` is rewritten every 250 ms while data
 //! flows ([`progress`](crate::progress)).
 
+use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use protocol::{Bus, BusConfig, Receiver, WaitOutcome, monotonic_ns, services};
+use protocol::{Bus, BusConfig, Receiver, WaitOutcome, Waiter, monotonic_ns, services};
 use runtime::{ProcessArgs, RunDir};
 use scenario::Scenario;
 
@@ -102,187 +103,244 @@ pub struct RunReport {
 /// (`wall_s`) counts from this start of the recorder.
 pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, RecorderError> {
     let started = Instant::now();
-    let scenario = Scenario::from_file(&args.scenario)?;
-    let run_dir = RunDir::new(&args.run_dir);
-    run_dir.create().map_err(RecorderError::io(run_dir.root()))?;
-    let expected = crate::recorder::expected_of(&scenario);
-    let scenario_name = args.scenario.display().to_string();
-    let previous = resume::load(&run_dir).unwrap_or_else(|e| {
-        runtime::log!(PROCESS, "warning: {e}; starting the records anew");
-        None
-    });
-    let resuming = previous.as_ref().filter(|c| c.continues(&args.prefix, &scenario_name, expected));
-    let records = run_dir.root().join("records");
+    let mut start = Start::open(args, options)?;
+    let bus = Bus::open(BusConfig::new(&args.prefix).with_busy_poll(args.busy_poll), PROCESS)?;
+    let ports = Ports::subscribe(&bus, options.truth)?;
+    let waiter = bus.waiter(&ports.inputs())?.with_interval(options.flush_every)?;
+    start.log_recording(args, options);
+    let progress = ProgressWriter::start(start.run_dir.file(PROGRESS_JSON));
+    let mut meter = ProgressMeter::new(started, start.recorder.nav_distinct());
+    let mut intake = Intake {
+        bus: &bus,
+        ports: &ports,
+        waiter,
+        run_dir: &start.run_dir,
+        options,
+        meter: &mut meter,
+        progress: &progress,
+        last_data: Instant::now(),
+        pending: false,
+    };
+    let end = intake.record(&mut start.recorder)?;
+    intake.settle(end, &mut start.recorder)?;
+    // Releases the waiter.
+    drop(intake);
+    // The loop is over: the summary, records and pictures are bounded work, not a stall (`runtime::heartbeat`).
+    runtime::heartbeat::finishing();
+
+    start.recorder.finish()?;
+    // The queued saves first (they write the same files), then the final histograms.
+    let Ports { saver, .. } = ports;
+    saver.finish();
+    let decimation_path = start.save_measurements();
+    let summary = start.write_summary(args, started.elapsed().as_secs_f64(), end)?;
+    log_end(end, &summary);
+    let mut files = vec![start.run_dir.summary(), decimation_path];
+    if options.plots {
+        files.extend(start.draw_pictures());
+    }
+    progress.finish(&Progress { finished: true, ..meter.progress(&start.recorder) });
+    start.save_stats(&meter, bus.tick_found_data());
+    files.push(start.run_dir.stats(PROCESS));
+    Ok(RunReport { summary, files })
+}
+
+/// This start of the recorder apart from the bus: its run directory, the records it writes (continued after a
+/// restart, see [`resume`]), the [`Recorder`] and its checkpoint.
+struct Start {
+    scenario: Scenario,
+    run_dir: RunDir,
+    /// The scenario's `[record]` with the command line's overrides.
+    record: scenario::Record,
+    /// The nav record file of this start, if any.
+    nav_record: Option<String>,
+    /// The raw record file of this start, if any.
+    raw_record: Option<String>,
+    recorder: Recorder<RecordSink>,
+    checkpoint: RecorderCheckpoint,
+}
+
+impl Start {
+    /// Creates the run directory, continues an unfinished checkpoint of the same pipeline (repairs and reads
+    /// back the earlier starts' records) or starts the records anew, and saves this start's checkpoint.
+    fn open(args: &ProcessArgs, options: &RunOptions) -> Result<Start, RecorderError> {
+        let scenario = Scenario::from_file(&args.scenario)?;
+        let run_dir = RunDir::new(&args.run_dir);
+        run_dir.create().map_err(RecorderError::io(run_dir.root()))?;
+        let expected = crate::recorder::expected_of(&scenario);
+        let scenario_name = args.scenario.display().to_string();
+        let previous = resume::load(&run_dir).unwrap_or_else(|e| {
+            runtime::log!(PROCESS, "warning: {e}; starting the records anew");
+            None
+        });
+        let resuming = previous.as_ref().filter(|c| c.continues(&args.prefix, &scenario_name, expected));
+        let records = run_dir.root().join("records");
+        let record = record_selection(&scenario, options);
+        // A restart reads the earlier starts' nav record back: repair it before this start adds its own file.
+        let nav_files = match resuming {
+            Some(_) => repair_earlier_nav(&records)?,
+            None => Vec::new(),
+        };
+        let sink = if resuming.is_some() {
+            RecordSink::append(&records, record)?
+        } else {
+            RecordSink::create(&records, record)?
+        };
+        let nav_record = sink.nav_path().map(|p| p.display().to_string());
+        let raw_record = sink.raw_path().map(|p| p.display().to_string());
+        let mut recorder = Recorder::new(expected, sink);
+        if !options.truth {
+            recorder = recorder.without_truth();
+        }
+        let starts = match resuming {
+            Some(previous) => restore(&mut recorder, &run_dir, &nav_files, previous)?,
+            None => 1,
+        };
+        let checkpoint = RecorderCheckpoint {
+            prefix: args.prefix.clone(),
+            scenario: scenario_name,
+            samples: expected.samples,
+            cycles: expected.cycles,
+            starts,
+            finished: false,
+        };
+        resume::save(&run_dir, &checkpoint)?;
+        Ok(Start { scenario, run_dir, record, nav_record, raw_record, recorder, checkpoint })
+    }
+
+    /// The log line saying what this start records where.
+    fn log_recording(&self, args: &ProcessArgs, options: &RunOptions) {
+        runtime::log!(
+            PROCESS,
+            "recording {} samples and {} cycles of {} under prefix '{}' into {} (nav record: {}, {}; raw record: {}){}{}",
+            self.recorder.expected().samples,
+            self.recorder.expected().cycles,
+            args.scenario.display(),
+            args.prefix,
+            self.run_dir.root().display(),
+            self.record.nav,
+            self.nav_record.as_deref().unwrap_or("none"),
+            self.raw_record.as_deref().unwrap_or("none"),
+            if options.truth { "" } else { " (no truth: errors against truth are not computed)" },
+            if args.busy_poll { " (busy-poll)" } else { "" }
+        );
+    }
+
+    /// Saves the final latency histograms and the decimation (a failure is logged); returns the decimation's
+    /// path.
+    fn save_measurements(&self) -> PathBuf {
+        save_latencies(&self.recorder, &self.run_dir);
+        let decimation_path = self.run_dir.record(DECIMATION_JSON);
+        if let Err(e) = self.recorder.decimation().save(&decimation_path) {
+            runtime::log!(PROCESS, "warning: {e}");
+        }
+        decimation_path
+    }
+
+    /// Builds and writes `summary.json`, then marks the checkpoint finished.
+    fn write_summary(&mut self, args: &ProcessArgs, wall_s: f64, end: EndReason) -> Result<Summary, RecorderError> {
+        let cx = SummaryContext {
+            scenario_path: &args.scenario,
+            scenario_faults: self.scenario.faults(),
+            run_dir: &self.run_dir,
+            wall_s,
+            end,
+            recorder_starts: self.checkpoint.starts,
+        };
+        let summary = summary::build(&self.recorder, &cx);
+        summary::write(&summary, &self.run_dir.summary())?;
+        self.checkpoint.finished = true;
+        resume::save(&self.run_dir, &self.checkpoint)?;
+        Ok(summary)
+    }
+
+    /// Draws the pictures from the decimation; returns their paths. The summary is written by then: a picture
+    /// that cannot be drawn is reported, not fatal.
+    fn draw_pictures(&self) -> Vec<PathBuf> {
+        let faults = FaultMark::of(self.scenario.faults());
+        match plot::plot_run(
+            &self.run_dir,
+            Some(self.recorder.decimation()),
+            &faults,
+            Some(self.scenario.run().duration_s),
+        ) {
+            Ok(pictures) => pictures,
+            Err(e) => {
+                runtime::log!(PROCESS, "warning: {e}");
+                Vec::new()
+            }
+        }
+    }
+
+    /// Writes `stats/recorder.json` (a failure is logged).
+    fn save_stats(&self, meter: &ProgressMeter, tick_found_data: u64) {
+        let usage = Usage::now();
+        let recorder = &self.recorder;
+        let nav_received = recorder.counts().nav;
+        let (seq_ranges_raw, seq_ranges_nav) = recorder.seq_ranges();
+        let stats = RecorderStats {
+            max_rss_kib: usage.max_rss_kib,
+            cpu_s: usage.cpu_s(),
+            cpu_ns_per_sample: (meter.received(recorder) > 0)
+                .then(|| usage.cpu_s() * 1e9 / meter.received(recorder) as f64),
+            nav_received,
+            nav_rows_written: recorder.sink().nav_rows(),
+            nav_record: self.nav_record.clone(),
+            raw_rows_written: recorder.sink().raw_rows(),
+            raw_record: self.raw_record.clone(),
+            tick_found_data,
+            seq_ranges_raw,
+            seq_ranges_nav,
+        };
+        if let Err(e) = runtime::save_checkpoint(&self.run_dir.stats(PROCESS), &stats) {
+            runtime::log!(PROCESS, "warning: {}: {e}", self.run_dir.stats(PROCESS).display());
+        }
+    }
+}
+
+/// The scenario's `[record]` with `--record-nav`, `--record-format`, `--record-raw` applied.
+fn record_selection(scenario: &Scenario, options: &RunOptions) -> scenario::Record {
     let mut record = *scenario.record();
     record.nav = options.record_nav.unwrap_or(record.nav);
     record.format = options.record_format.unwrap_or(record.format);
     record.raw = options.record_raw.unwrap_or(record.raw);
-    // A restart reads the earlier starts' nav record back: repair it before this start adds its own file.
-    let nav_files = match resuming {
-        Some(_) => {
-            let resume::EarlierNav { files, repaired } = resume::repair_nav(&records)?;
-            for (path, rows) in repaired {
-                runtime::log!(
-                    PROCESS,
-                    "{}: no footer (its recorder was killed): rewritten with its {rows} complete rows",
-                    path.display()
-                );
-            }
-            files
-        }
-        None => Vec::new(),
-    };
-    let sink =
-        if resuming.is_some() { RecordSink::append(&records, record)? } else { RecordSink::create(&records, record)? };
-    let nav_record = sink.nav_path().map(|p| p.display().to_string());
-    let raw_record = sink.raw_path().map(|p| p.display().to_string());
-    let mut recorder = Recorder::new(expected, sink);
-    if !options.truth {
-        recorder = recorder.without_truth();
-    }
-    let starts = match resuming {
-        Some(previous) => {
-            let restored = resume::restore(&mut recorder, &run_dir, &nav_files)?;
-            runtime::log!(
-                PROCESS,
-                "restarted (start {}): continuing the records of this run: {} nav rows, {} cycles, {} mode commands",
-                previous.starts + 1,
-                restored.nav,
-                restored.cycles,
-                restored.modes
-            );
-            previous.starts + 1
-        }
-        None => 1,
-    };
-    let mut checkpoint = RecorderCheckpoint {
-        prefix: args.prefix.clone(),
-        scenario: scenario_name,
-        samples: expected.samples,
-        cycles: expected.cycles,
-        starts,
-        finished: false,
-    };
-    resume::save(&run_dir, &checkpoint)?;
+    record
+}
 
-    let bus = Bus::open(BusConfig::new(&args.prefix).with_busy_poll(args.busy_poll), PROCESS)?;
-    // `raw` last: sensor-sim starts publishing once it counts its raw subscribers, and `nav`, `truth` have no
-    // history, so a nav subscriber created after that would miss the first samples for good.
-    // `raw` and `truth` wake it once per batch (`protocol::Wake`): it is off their latency path. `nav` wakes
-    // it on every sample: its receipt is the end of the raw → nav path it measures (`raw_to_nav`).
-    // Without truth (a replay: no process publishes it) `truth` is not subscribed at all.
-    let nav = bus.subscriber(services::NAV)?;
-    let truth = options.truth.then(|| bus.subscriber_with(services::TRUTH, protocol::Wake::Batch)).transpose()?;
-    let estimate = bus.subscriber(services::ESTIMATE)?;
-    let mode = bus.subscriber(services::MODE)?;
-    let raw = bus.subscriber_with(services::RAW, protocol::Wake::Batch)?;
-    let ports = Ports { raw, truth, estimate, mode, nav, saver: runtime::latency::HistogramSaver::start(PROCESS) };
-    let mut inputs: Vec<&dyn protocol::Wakeable> = vec![&ports.raw, &ports.estimate, &ports.mode, &ports.nav];
-    if let Some(truth) = &ports.truth {
-        inputs.push(truth);
+/// Rewrites the earlier starts' Arrow files that have no footer (logging each); returns their nav record files.
+fn repair_earlier_nav(records: &std::path::Path) -> Result<Vec<PathBuf>, RecorderError> {
+    let resume::EarlierNav { files, repaired } = resume::repair_nav(records)?;
+    for (path, rows) in repaired {
+        runtime::log!(
+            PROCESS,
+            "{}: no footer (its recorder was killed): rewritten with its {rows} complete rows",
+            path.display()
+        );
     }
-    let mut waiter = bus.waiter(&inputs)?.with_interval(options.flush_every)?;
+    Ok(files)
+}
+
+/// Reads the earlier starts' records back into `recorder`; returns the number of this start.
+fn restore(
+    recorder: &mut Recorder<RecordSink>,
+    run_dir: &RunDir,
+    nav_files: &[PathBuf],
+    previous: &RecorderCheckpoint,
+) -> Result<u32, RecorderError> {
+    let restored = resume::restore(recorder, run_dir, nav_files)?;
     runtime::log!(
         PROCESS,
-        "recording {} samples and {} cycles of {} under prefix '{}' into {} (nav record: {}, {}; raw record: {}){}{}",
-        recorder.expected().samples,
-        recorder.expected().cycles,
-        args.scenario.display(),
-        args.prefix,
-        run_dir.root().display(),
-        record.nav,
-        nav_record.as_deref().unwrap_or("none"),
-        raw_record.as_deref().unwrap_or("none"),
-        if options.truth { "" } else { " (no truth: errors against truth are not computed)" },
-        if args.busy_poll { " (busy-poll)" } else { "" }
+        "restarted (start {}): continuing the records of this run: {} nav rows, {} cycles, {} mode commands",
+        previous.starts + 1,
+        restored.nav,
+        restored.cycles,
+        restored.modes
     );
-    let progress = ProgressWriter::start(run_dir.file(PROGRESS_JSON));
-    let mut meter = ProgressMeter::new(started, recorder.nav_distinct());
+    Ok(previous.starts + 1)
+}
 
-    let mut last_data = Instant::now();
-    // Whether the last drain left samples behind (it took DRAIN_MAX from a receiver): drain again before waiting.
-    let mut pending = false;
-    let end = loop {
-        // Samples left behind are drained without waiting (`None`: no wait, so no tick either).
-        let outcome = if pending {
-            if bus.stop_requested() {
-                break EndReason::Stopped;
-            }
-            None
-        } else {
-            // The one deadline in force: the grace period once the last sample is in, else the idle timeout.
-            let deadline = if recorder.input_ended() {
-                Some((last_data + options.grace, EndReason::GraceTimeout))
-            } else {
-                options.idle_timeout.map(|idle| (last_data + idle, EndReason::IdleTimeout))
-            };
-            let outcome = match deadline {
-                Some((at, reason)) => match at.checked_duration_since(Instant::now()) {
-                    Some(left) if !left.is_zero() => waiter.wait_timeout(left)?,
-                    _ => break reason,
-                },
-                None => waiter.wait()?,
-            };
-            if outcome == WaitOutcome::Stop {
-                break EndReason::Stopped;
-            }
-            Some(outcome)
-        };
-        let drained = ports.drain(&mut recorder, &run_dir)?;
-        pending = drained.more;
-        if drained.any() {
-            last_data = Instant::now();
-            meter.offer(&recorder, &progress);
-        }
-        if recorder.is_complete() {
-            break EndReason::Complete;
-        }
-        if outcome == Some(WaitOutcome::Tick) {
-            recorder.flush()?;
-            meter.offer(&recorder, &progress);
-        }
-    };
-    // Whatever is still pending (a stop may land between a wake-up and the drain).
-    ports.drain(&mut recorder, &run_dir)?;
-    // sensor-sim publishes a sample's truth just after its raw sample, so the last nav samples can be complete
-    // before their truth is in, and the supervisor decides on the last cycle after its estimate: give both a
-    // moment rather than write nav without truth or a summary one mode command short.
-    if end == EndReason::Complete {
-        let deadline = Instant::now() + TRUTH_GRACE;
-        while recorder.navs_waiting_for_truth() > 0 || !recorder.has_last_decision() {
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() || waiter.wait_timeout(left)? == WaitOutcome::Stop {
-                break;
-            }
-            ports.drain(&mut recorder, &run_dir)?;
-        }
-    }
-    drop(waiter);
-    // The loop is over: the summary, records and pictures are bounded work, not a stall (`runtime::heartbeat`).
-    runtime::heartbeat::finishing();
-
-    recorder.finish()?;
-    // The queued saves first (they write the same files), then the final histograms.
-    let Ports { saver, .. } = ports;
-    saver.finish();
-    save_latencies(&recorder, &run_dir);
-    let decimation_path = run_dir.record(DECIMATION_JSON);
-    if let Err(e) = recorder.decimation().save(&decimation_path) {
-        runtime::log!(PROCESS, "warning: {e}");
-    }
-    let cx = SummaryContext {
-        scenario_path: &args.scenario,
-        scenario_faults: scenario.faults(),
-        run_dir: &run_dir,
-        wall_s: started.elapsed().as_secs_f64(),
-        end,
-        recorder_starts: starts,
-    };
-    let summary = summary::build(&recorder, &cx);
-    summary::write(&summary, &run_dir.summary())?;
-    checkpoint.finished = true;
-    resume::save(&run_dir, &checkpoint)?;
-    let mut files = vec![run_dir.summary(), decimation_path];
+/// The log line saying how the run ended and what it got.
+fn log_end(end: EndReason, summary: &Summary) {
     let s = &summary.samples;
     runtime::log!(
         PROCESS,
@@ -302,37 +360,106 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
         s.degraded,
         s.nav_without_truth
     );
-    if options.plots {
-        let faults = FaultMark::of(scenario.faults());
-        match plot::plot_run(&run_dir, Some(recorder.decimation()), &faults, Some(scenario.run().duration_s)) {
-            Ok(pictures) => files.extend(pictures),
-            // The summary is written; a picture that cannot be drawn is reported, not fatal.
-            Err(e) => runtime::log!(PROCESS, "warning: {e}"),
+}
+
+/// The listening loop of a start: the receivers, the one waiter over them, the progress, and what decides when
+/// the run ends (the time of the last data, samples left behind by a bounded drain).
+struct Intake<'a, 'p> {
+    bus: &'a Bus,
+    ports: &'a Ports,
+    waiter: Waiter<'a>,
+    run_dir: &'a RunDir,
+    options: &'a RunOptions,
+    meter: &'p mut ProgressMeter,
+    progress: &'p ProgressWriter,
+    /// When a drain last took anything.
+    last_data: Instant,
+    /// Whether the last drain left samples behind (it took DRAIN_MAX from a receiver): drain again before waiting.
+    pending: bool,
+}
+
+impl Intake<'_, '_> {
+    /// Waits and drains until the run is complete, a timeout passes or a stop is requested; says which.
+    /// Records are flushed at every interval tick.
+    fn record(&mut self, recorder: &mut Recorder<RecordSink>) -> Result<EndReason, RecorderError> {
+        loop {
+            let outcome = match self.wake(recorder)? {
+                ControlFlow::Break(end) => return Ok(end),
+                ControlFlow::Continue(outcome) => outcome,
+            };
+            let drained = self.ports.drain(recorder, self.run_dir)?;
+            self.pending = drained.more;
+            if drained.any() {
+                self.last_data = Instant::now();
+                self.meter.offer(recorder, self.progress);
+            }
+            if recorder.is_complete() {
+                return Ok(EndReason::Complete);
+            }
+            if outcome == Some(WaitOutcome::Tick) {
+                recorder.flush()?;
+                self.meter.offer(recorder, self.progress);
+            }
         }
     }
-    progress.finish(&Progress { finished: true, ..meter.progress(&recorder) });
-    let usage = Usage::now();
-    let nav_received = recorder.counts().nav;
-    let (seq_ranges_raw, seq_ranges_nav) = recorder.seq_ranges();
-    let stats = RecorderStats {
-        max_rss_kib: usage.max_rss_kib,
-        cpu_s: usage.cpu_s(),
-        cpu_ns_per_sample: (meter.received(&recorder) > 0)
-            .then(|| usage.cpu_s() * 1e9 / meter.received(&recorder) as f64),
-        nav_received,
-        nav_rows_written: recorder.sink().nav_rows(),
-        nav_record,
-        raw_rows_written: recorder.sink().raw_rows(),
-        raw_record,
-        tick_found_data: bus.tick_found_data(),
-        seq_ranges_raw,
-        seq_ranges_nav,
-    };
-    if let Err(e) = runtime::save_checkpoint(&run_dir.stats(PROCESS), &stats) {
-        runtime::log!(PROCESS, "warning: {}: {e}", run_dir.stats(PROCESS).display());
+
+    /// Blocks until data, a tick, the deadline in force or a stop: `Continue` with how the wait ended (`None`:
+    /// samples left behind are drained without waiting, so no tick either), `Break` with why the run ends.
+    fn wake(
+        &mut self,
+        recorder: &Recorder<RecordSink>,
+    ) -> Result<ControlFlow<EndReason, Option<WaitOutcome>>, RecorderError> {
+        if self.pending {
+            return Ok(if self.bus.stop_requested() {
+                ControlFlow::Break(EndReason::Stopped)
+            } else {
+                ControlFlow::Continue(None)
+            });
+        }
+        let outcome = match self.deadline(recorder) {
+            Some((at, reason)) => match at.checked_duration_since(Instant::now()) {
+                Some(left) if !left.is_zero() => self.waiter.wait_timeout(left)?,
+                _ => return Ok(ControlFlow::Break(reason)),
+            },
+            None => self.waiter.wait()?,
+        };
+        if outcome == WaitOutcome::Stop {
+            return Ok(ControlFlow::Break(EndReason::Stopped));
+        }
+        Ok(ControlFlow::Continue(Some(outcome)))
     }
-    files.push(run_dir.stats(PROCESS));
-    Ok(RunReport { summary, files })
+
+    /// The one deadline in force and how the run ends at it: the grace period once the last sample is in, else
+    /// the idle timeout (`None`: none).
+    fn deadline(&self, recorder: &Recorder<RecordSink>) -> Option<(Instant, EndReason)> {
+        if recorder.input_ended() {
+            Some((self.last_data + self.options.grace, EndReason::GraceTimeout))
+        } else {
+            self.options.idle_timeout.map(|idle| (self.last_data + idle, EndReason::IdleTimeout))
+        }
+    }
+
+    /// Drains whatever is still pending (a stop may land between a wake-up and the drain). sensor-sim publishes
+    /// a sample's truth just after its raw sample, so the last nav samples can be complete before their truth is
+    /// in, and the supervisor decides on the last cycle after its estimate: a complete run gives both up to
+    /// [`TRUTH_GRACE`] rather than write nav without truth or a summary one mode command short.
+    fn settle(&mut self, end: EndReason, recorder: &mut Recorder<RecordSink>) -> Result<(), RecorderError> {
+        self.ports.drain(recorder, self.run_dir)?;
+        if end != EndReason::Complete {
+            return Ok(());
+        }
+        let deadline = Instant::now() + TRUTH_GRACE;
+        let (ports, run_dir) = (self.ports, self.run_dir);
+        // The drain above is the first look; every later one drains what the wake-up brought.
+        let mut first = true;
+        runtime::wait_until(&mut self.waiter, deadline, || {
+            if !std::mem::replace(&mut first, false) {
+                ports.drain(recorder, run_dir)?;
+            }
+            Ok::<_, RecorderError>(recorder.navs_waiting_for_truth() == 0 && recorder.has_last_decision())
+        })?;
+        Ok(())
+    }
 }
 
 /// The recorder's five receivers.
@@ -419,6 +546,30 @@ impl ProgressMeter {
 }
 
 impl Ports {
+    /// Subscribes to the five services (`truth` only with `truth`) and starts the histogram saver.
+    fn subscribe(bus: &Bus, truth: bool) -> Result<Ports, RecorderError> {
+        // `raw` last: sensor-sim starts publishing once it counts its raw subscribers, and `nav`, `truth` have no
+        // history, so a nav subscriber created after that would miss the first samples for good.
+        // `raw` and `truth` wake it once per batch (`protocol::Wake`): it is off their latency path. `nav` wakes
+        // it on every sample: its receipt is the end of the raw → nav path it measures (`raw_to_nav`).
+        // Without truth (a replay: no process publishes it) `truth` is not subscribed at all.
+        let nav = bus.subscriber(services::NAV)?;
+        let truth = truth.then(|| bus.subscriber_with(services::TRUTH, protocol::Wake::Batch)).transpose()?;
+        let estimate = bus.subscriber(services::ESTIMATE)?;
+        let mode = bus.subscriber(services::MODE)?;
+        let raw = bus.subscriber_with(services::RAW, protocol::Wake::Batch)?;
+        Ok(Ports { raw, truth, estimate, mode, nav, saver: runtime::latency::HistogramSaver::start(PROCESS) })
+    }
+
+    /// The receivers the waiter blocks on.
+    fn inputs(&self) -> Vec<&dyn protocol::Wakeable> {
+        let mut inputs: Vec<&dyn protocol::Wakeable> = vec![&self.raw, &self.estimate, &self.mode, &self.nav];
+        if let Some(truth) = &self.truth {
+            inputs.push(truth);
+        }
+        inputs
+    }
+
     /// Empties every receiver into `recorder`, at most [`DRAIN_MAX`] samples from each (`more` says one had
     /// that many); queues the latency histograms for saving when an estimate (a cycle end) arrived (written by
     /// the saver thread, off the nav path: ≈ 0.5 ms per histogram).

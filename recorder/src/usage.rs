@@ -1,37 +1,10 @@
-//! The recorder's own resource use, from `getrusage(RUSAGE_SELF)`: peak memory and CPU time, written into
-//! `DIR/stats/recorder.json` at exit ([`RecorderStats`]).
+//! The recorder's own resource use, from `getrusage(RUSAGE_SELF)` ([`Usage`], crate `runtime`'s): peak memory and
+//! CPU time, written into `DIR/stats/recorder.json` at exit ([`RecorderStats`]).
 
 use serde::Serialize;
 
-/// Peak resident memory and CPU time of this process so far.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Usage {
-    /// Largest resident set size \[KiB\] (`ru_maxrss`).
-    pub max_rss_kib: u64,
-    /// CPU time in user mode \[s\].
-    pub cpu_user_s: f64,
-    /// CPU time in the kernel \[s\].
-    pub cpu_system_s: f64,
-}
-
-impl Usage {
-    /// This process's usage now.
-    pub fn now() -> Usage {
-        // SAFETY: getrusage only writes into the zeroed struct it is given.
-        let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-        let rc = unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
-        if rc != 0 {
-            return Usage { max_rss_kib: 0, cpu_user_s: f64::NAN, cpu_system_s: f64::NAN };
-        }
-        let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-        Usage { max_rss_kib: u.ru_maxrss.max(0) as u64, cpu_user_s: s(u.ru_utime), cpu_system_s: s(u.ru_stime) }
-    }
-
-    /// User + system CPU time \[s\].
-    pub fn cpu_s(&self) -> f64 {
-        self.cpu_user_s + self.cpu_system_s
-    }
-}
+/// Peak resident memory and CPU time of this process so far (the one `getrusage` reader, in crate `runtime`).
+pub use runtime::resources::Usage;
 
 /// `DIR/stats/recorder.json`, written when the recorder ends.
 #[derive(Debug, Clone, PartialEq, Serialize)]
