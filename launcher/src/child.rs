@@ -6,6 +6,12 @@
 //! recorder ran through it until SIGKILL). So each child resets SIGINT, SIGTERM, SIGHUP, SIGQUIT and SIGPIPE to
 //! their defaults and unblocks every signal (the launcher blocks SIGINT and SIGTERM in its own threads) before
 //! `exec`, and is pinned with `sched_setaffinity` when it has CPUs.
+//!
+//! No process outlives its launcher: each child asks the kernel for SIGTERM when the launcher's thread that
+//! started it ends (`PR_SET_PDEATHSIG`; the run loop, which starts every process, runs on the launcher's main
+//! thread), so a launcher killed with SIGKILL takes its processes with it, and they end as on a stop (the
+//! recorder writes the summary of the incomplete run). A launcher that died between the fork and the `prctl`
+//! is caught by comparing the parent pid with the launcher's: the child then exits before `exec`.
 
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -32,8 +38,13 @@ pub struct StartSpec {
     pub cpus: Option<Vec<usize>>,
 }
 
+/// Exit status of a child whose launcher died before it could `exec` (the pipeline is gone with it).
+const LAUNCHER_GONE_EXIT: i32 = 125;
+
 /// Starts the process (see the module docs for what the child does before `exec`).
 pub fn start(spec: &StartSpec) -> std::io::Result<Child> {
+    // SAFETY: getpid has no preconditions.
+    let launcher_pid = unsafe { libc::getpid() };
     let log = std::fs::OpenOptions::new().create(true).append(true).open(&spec.log)?;
     let mut cmd = Command::new(&spec.program);
     cmd.args(&spec.args).envs(spec.env.iter().map(|(k, v)| (k, v))).stdin(Stdio::null());
@@ -48,9 +59,15 @@ pub fn start(spec: &StartSpec) -> std::io::Result<Child> {
         set
     });
     // SAFETY: between fork and exec the closure calls only async-signal-safe functions (signal, sigprocmask,
-    // sched_setaffinity) on data prepared before the fork.
+    // prctl, getppid, _exit, sched_setaffinity) on data prepared before the fork.
     unsafe {
         cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            if libc::getppid() != launcher_pid {
+                libc::_exit(LAUNCHER_GONE_EXIT);
+            }
             for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP, libc::SIGQUIT, libc::SIGPIPE] {
                 libc::signal(sig, libc::SIG_DFL);
             }

@@ -110,8 +110,8 @@ pub struct Injections {
 impl Injections {
     /// Lists the drifts and meter faults as injected (they are in the scenario from the start) and arms the
     /// kills and stalls, numbered after them.
-    pub fn new(plan: &Plan, processes: &mut Processes) -> Result<Injections, RunError> {
-        let mut fault = record_scenario_faults(plan, &mut processes.records)?;
+    pub fn new(plan: &Plan, processes: &mut Processes) -> Injections {
+        let mut fault = record_scenario_faults(plan, &mut processes.records);
         let mut triggers = Vec::new();
         let mut arm = |process: &str, when: When, action: Action| {
             triggers.push(Trigger {
@@ -131,7 +131,7 @@ impl Injections {
             arm(&s.process, s.when, Action::Stall { duration_s: s.duration_s });
         }
         let sensor = processes.slots.iter().position(|s| s.plan.spec.name == ProcessName::SensorSim);
-        Ok(Injections { triggers, watches: Vec::new(), resumes: Vec::new(), sensor, first_sample: None })
+        Injections { triggers, watches: Vec::new(), resumes: Vec::new(), sensor, first_sample: None }
     }
 
     /// Starts the wall clock now if the pipeline has no sensor-sim (call once all processes are started).
@@ -154,7 +154,7 @@ impl Injections {
         while i < self.watches.len() {
             if self.watches[i].slot == k && self.watches[i].respawned.is_none() {
                 let w = self.watches.remove(i);
-                records.add_recovery(Recovery::failed(w.fault, name, None, reason.to_string()))?;
+                records.add_recovery(Recovery::failed(w.fault, name, None, reason.to_string()));
             } else {
                 i += 1;
             }
@@ -252,7 +252,7 @@ impl Injections {
         match action {
             Action::Kill => {
                 say(&format!("fault {fault}: SIGKILL {name} (pid {pid}) at {when}"));
-                records.add_injected(Injected::Kill { fault, time, process: name, pid, moment })?;
+                records.add_injected(Injected::Kill { fault, time, process: name, pid, moment });
                 let deadline = now + RECOVERY_DEADLINE;
                 self.watches.push(KillWatch {
                     fault,
@@ -265,7 +265,7 @@ impl Injections {
             }
             Action::Stall { duration_s } => {
                 say(&format!("fault {fault}: SIGSTOP {name} (pid {pid}) at {when} for {duration_s}s"));
-                records.add_injected(Injected::Stall { fault, time, process: name, pid, moment, duration_s })?;
+                records.add_injected(Injected::Stall { fault, time, process: name, pid, moment, duration_s });
                 let due = now + Duration::from_secs_f64(duration_s);
                 self.resumes.push(Resume { due, fault, slot, pid, stopped_ns: at_ns });
             }
@@ -291,7 +291,7 @@ impl Injections {
                 resumed_after_s: Some(seconds_since(r.stopped_ns, monotonic_ns())),
                 why: None,
                 ..Recovery::failed(r.fault, &name, None, String::new())
-            })?;
+            });
         }
         Ok(())
     }
@@ -308,7 +308,7 @@ impl Injections {
             self.resumes.remove(i);
             let name = processes.slots[r.slot].name().to_string();
             let why = "ended while stopped, before its SIGCONT".to_string();
-            processes.records.add_recovery(Recovery::failed(r.fault, &name, Some(r.pid), why))?;
+            processes.records.add_recovery(Recovery::failed(r.fault, &name, Some(r.pid), why));
         }
         Ok(())
     }
@@ -348,12 +348,12 @@ impl Injections {
                     publishing_again_after_s: Some(after),
                     resumed_after_s: None,
                     why: None,
-                })?;
+                });
                 self.watches.remove(i);
             } else if now >= w.deadline {
                 let why = if w.respawned.is_some() { "respawned, but published nothing" } else { "not respawned" };
                 let pid = w.respawned.map(|r| r.pid);
-                processes.records.add_recovery(Recovery::failed(w.fault, &name, pid, why.into()))?;
+                processes.records.add_recovery(Recovery::failed(w.fault, &name, pid, why.into()));
                 self.watches.remove(i);
             } else {
                 i += 1;
@@ -363,7 +363,7 @@ impl Injections {
     }
 
     /// The recoveries still open when the run ended: failed, with the reason.
-    pub fn finish(&mut self, processes: &mut Processes) -> Result<(), RunError> {
+    pub fn finish(&mut self, processes: &mut Processes) {
         for w in self.watches.drain(..) {
             let why = if w.respawned.is_some() {
                 "respawned, but published nothing before the run ended"
@@ -371,14 +371,13 @@ impl Injections {
                 "not respawned before the run ended"
             };
             let name = processes.slots[w.slot].name().to_string();
-            processes.records.add_recovery(Recovery::failed(w.fault, &name, w.respawned.map(|r| r.pid), why.into()))?;
+            processes.records.add_recovery(Recovery::failed(w.fault, &name, w.respawned.map(|r| r.pid), why.into()));
         }
-        Ok(())
     }
 }
 
 /// Lists `--fault` and `--meter-fault` as injected; returns how many (the next fault's number).
-fn record_scenario_faults(plan: &Plan, records: &mut Records) -> Result<usize, RunError> {
+fn record_scenario_faults(plan: &Plan, records: &mut Records) -> usize {
     let mut fault = 0;
     for d in &plan.drifts {
         records.add_injected(Injected::Drift {
@@ -390,7 +389,7 @@ fn record_scenario_faults(plan: &Plan, records: &mut Records) -> Result<usize, R
             ramp_per_s: d.ramp_per_s.unwrap_or(0.0),
             until_s: d.until_s,
             spec: d.text.clone(),
-        })?;
+        });
         fault += 1;
     }
     for m in &plan.meter_faults {
@@ -404,8 +403,8 @@ fn record_scenario_faults(plan: &Plan, records: &mut Records) -> Result<usize, R
             until_s: m.until_s,
             rate: m.rate,
             spec: m.text.clone(),
-        })?;
+        });
         fault += 1;
     }
-    Ok(fault)
+    fault
 }

@@ -19,7 +19,10 @@
 //! - [`shutdown`]: the end of a run (SIGINT, SIGTERM, SIGKILL).
 //! - [`timers`]: the loop's timers in one min-heap.
 //! - [`records`]: restarts, injected faults and recoveries as serde types (`restarts.json`, `faults.json`).
-//! - [`child`]: starting one process (default signal dispositions, `sched_setaffinity`).
+//! - [`child`]: starting one process (default signal dispositions, `sched_setaffinity`, the SIGTERM it gets
+//!   when the launcher dies).
+//! - [`environment`]: a full file system, a removed run directory, a full `/dev/shm`, named at the end.
+//! - [`pid_files`]: `DIR/pids/NAME.pid`, live or stale.
 //! - [`watch`]: inotify on the checkpoints and status files.
 //! - [`progress`]: the progress line.
 //!
@@ -36,8 +39,10 @@
 
 pub mod child;
 pub mod config;
+pub mod environment;
 pub mod injection;
 pub mod liveness;
+pub mod pid_files;
 pub mod pipeline;
 pub mod plan;
 pub mod policy;

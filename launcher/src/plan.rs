@@ -306,15 +306,20 @@ fn process_plans(
     Ok(processes)
 }
 
-/// No pid files in the run directory: another launch may be running there.
+/// No pid file of a live process in the run directory: another launch may be running there. Stale files
+/// (their processes ended with a killed launcher) are not in the way; [`crate::run`] removes them.
 fn check_no_other_launch(run_dir: &Path) -> Result<(), ConfigError> {
-    if let Ok(entries) = std::fs::read_dir(run_dir.join("pids"))
-        && entries.count() > 0
-    {
+    let live: Vec<String> = crate::pid_files::read(run_dir)
+        .into_iter()
+        .filter(|f| f.is_live())
+        .map(|f| format!("{} (pid {})", f.name, f.pid.unwrap_or_default()))
+        .collect();
+    if !live.is_empty() {
         return Err(ConfigError::Option(format!(
-            "'{}' has pid files in {}: another launch may be running there (remove them if not)",
+            "'{}' has pid files of running processes in {}: {}; another launch is running there",
             run_dir.display(),
-            run_dir.join("pids").display()
+            run_dir.join("pids").display(),
+            live.join(", ")
         )));
     }
     Ok(())

@@ -126,21 +126,32 @@ impl Processes {
             cpus: slot.plan.cpus.clone(),
         };
         let start_error = |source| RunError::Start { process: name.to_string(), program: spec.program.clone(), source };
-        let mut child = child::start(&spec).map_err(start_error)?;
+        let child = child::start(&spec).map_err(start_error)?;
         let pid = child.id();
         slot.pid = Some(pid);
         slot.started = Instant::now();
         slot.beat = Some(BeatWatch::new(pid, monotonic_ns(), &slot.plan.spec.heartbeat));
-        let pid_file = self.dir.join("pids").join(format!("{name}.pid"));
-        std::fs::write(&pid_file, format!("{pid}\n")).map_err(|source| RunError::RunDir { path: pid_file, source })?;
         let tx = self.tx.clone();
-        std::thread::Builder::new()
-            .name(format!("wait-{name}"))
-            .spawn(move || {
-                let status = child.wait().expect("wait for a child of this launcher");
-                let _ = tx.send(Event::Ended { slot: k, pid, status });
-            })
-            .map_err(start_error)?;
+        let waiter = std::sync::Arc::new(std::sync::Mutex::new(Some(child)));
+        let waited = waiter.clone();
+        let spawned = std::thread::Builder::new().name(format!("wait-{name}")).spawn(move || {
+            let mut child = waited.lock().expect("the child").take().expect("one waiter");
+            let status = child.wait().expect("wait for a child of this launcher");
+            let _ = tx.send(Event::Ended { slot: k, pid, status });
+        });
+        if let Err(source) = spawned {
+            // Nobody would ever wait for it: the instance goes before the error is reported.
+            if let Some(mut child) = waiter.lock().expect("the child").take() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+            slot.pid = None;
+            return Err(start_error(source));
+        }
+        let pid_file = self.dir.join("pids").join(format!("{name}.pid"));
+        if let Err(source) = std::fs::write(&pid_file, format!("{pid}\n")) {
+            self.records.failed(crate::records::RecordError { path: pid_file, source });
+        }
         if let Some(r) = restart {
             self.records.add_restart(Restart {
                 time: runtime::log::utc_now(),
@@ -150,7 +161,7 @@ impl Processes {
                 delay_s: r.delay.as_secs_f64(),
                 pid,
                 cause: slot.kill_cause.take(),
-            })?;
+            });
         }
         Ok(pid)
     }
@@ -195,7 +206,7 @@ impl Processes {
         if let Some(stall) = slot.open_stall.filter(|s| !s.restarted) {
             slot.open_stall = None;
             self.records
-                .update_stalled(stall.index, |s| s.why = Some(format!("exited with code {code} while stalled")))?;
+                .update_stalled(stall.index, |s| s.why = Some(format!("exited with code {code} while stalled")));
         }
         match slot.restarts.on_end(&slot.plan.spec.restart, ending, slot.started.elapsed()) {
             Decision::Respawn { delay, restart } => {
@@ -238,7 +249,7 @@ impl Processes {
         };
         slot.down_why = Some(reason.clone());
         if let Some(stall) = slot.open_stall.take() {
-            self.records.update_stalled(stall.index, |s| s.why = Some(reason.clone()))?;
+            self.records.update_stalled(stall.index, |s| s.why = Some(reason.clone()));
         }
         injections.stays_down(k, &name, &reason, &mut self.records)
     }

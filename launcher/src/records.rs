@@ -197,20 +197,31 @@ pub struct RecordError {
 }
 
 /// The launcher's files of one run, kept in memory and rewritten as they change.
+///
+/// Once the run has begun, a file that cannot be written (a full disk, the run directory removed) does not end
+/// the run: the failure is said once per file, kept in [`Records::write_failures`] for the run's final line,
+/// and the next change tries again (the file in memory is complete, so one later success repairs it).
 #[derive(Debug)]
 pub struct Records {
     dir: PathBuf,
     pub restarts: Vec<Restart>,
     pub faults: Faults,
+    /// The first write failure of each file since the run began.
+    pub write_failures: Vec<RecordError>,
 }
 
 impl Records {
     /// Starts the files of a run: `restarts.json` = `[]`, `faults.json` empty; `faults.jsonl` is appended to
-    /// (a resumed run keeps the earlier lines).
+    /// (a resumed run keeps the earlier lines). A failure here is the run's: nothing has started yet.
     pub fn create(dir: &Path) -> Result<Records, RecordError> {
-        let records = Records { dir: dir.to_path_buf(), restarts: Vec::new(), faults: Faults::default() };
-        records.write_restarts()?;
-        records.write_faults()?;
+        let records = Records {
+            dir: dir.to_path_buf(),
+            restarts: Vec::new(),
+            faults: Faults::default(),
+            write_failures: Vec::new(),
+        };
+        records.try_write("restarts.json", &records.restarts)?;
+        records.try_write("faults.json", &records.faults)?;
         let jsonl = dir.join("faults.jsonl");
         std::fs::OpenOptions::new()
             .create(true)
@@ -220,51 +231,69 @@ impl Records {
         Ok(records)
     }
 
-    pub fn add_restart(&mut self, restart: Restart) -> Result<(), RecordError> {
+    pub fn add_restart(&mut self, restart: Restart) {
         self.restarts.push(restart);
-        self.write_restarts()
+        self.write_restarts();
     }
 
-    pub fn add_injected(&mut self, injected: Injected) -> Result<(), RecordError> {
+    pub fn add_injected(&mut self, injected: Injected) {
         let path = self.dir.join("faults.jsonl");
         let mut line = serde_json::to_string(&injected).expect("records serialize");
         line.push('\n');
-        let io = |source| RecordError { path: path.clone(), source };
-        let mut file = std::fs::OpenOptions::new().create(true).append(true).open(&path).map_err(io)?;
-        std::io::Write::write_all(&mut file, line.as_bytes()).map_err(io)?;
+        let appended = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .and_then(|mut file| std::io::Write::write_all(&mut file, line.as_bytes()));
+        if let Err(source) = appended {
+            self.failed(RecordError { path, source });
+        }
         self.faults.injected.push(injected);
-        self.write_faults()
+        self.write_faults();
     }
 
-    pub fn add_recovery(&mut self, recovery: Recovery) -> Result<(), RecordError> {
+    pub fn add_recovery(&mut self, recovery: Recovery) {
         self.faults.recoveries.push(recovery);
-        self.write_faults()
+        self.write_faults();
     }
 
     /// Records a stall; returns its index for [`Records::update_stalled`].
-    pub fn add_stalled(&mut self, stalled: Stalled) -> Result<usize, RecordError> {
+    pub fn add_stalled(&mut self, stalled: Stalled) -> usize {
         self.faults.stalled.push(stalled);
-        self.write_faults()?;
-        Ok(self.faults.stalled.len() - 1)
+        self.write_faults();
+        self.faults.stalled.len() - 1
     }
 
     /// Changes stall `index` (its recovery) and rewrites `faults.json`.
-    pub fn update_stalled(&mut self, index: usize, change: impl FnOnce(&mut Stalled)) -> Result<(), RecordError> {
+    pub fn update_stalled(&mut self, index: usize, change: impl FnOnce(&mut Stalled)) {
         if let Some(s) = self.faults.stalled.get_mut(index) {
             change(s);
         }
-        self.write_faults()
+        self.write_faults();
     }
 
-    fn write_restarts(&self) -> Result<(), RecordError> {
-        self.write("restarts.json", &self.restarts)
+    fn write_restarts(&mut self) {
+        if let Err(e) = self.try_write("restarts.json", &self.restarts) {
+            self.failed(e);
+        }
     }
 
-    fn write_faults(&self) -> Result<(), RecordError> {
-        self.write("faults.json", &self.faults)
+    fn write_faults(&mut self) {
+        if let Err(e) = self.try_write("faults.json", &self.faults) {
+            self.failed(e);
+        }
     }
 
-    fn write<T: Serialize>(&self, name: &str, value: &T) -> Result<(), RecordError> {
+    /// Says a file's first failure and keeps it (a pid file's too); later failures of the same file are not
+    /// repeated.
+    pub fn failed(&mut self, error: RecordError) {
+        if self.write_failures.iter().all(|f| f.path != error.path) {
+            crate::run::say(&format!("cannot write {error}: the run goes on, this file is incomplete"));
+            self.write_failures.push(error);
+        }
+    }
+
+    fn try_write<T: Serialize>(&self, name: &str, value: &T) -> Result<(), RecordError> {
         let path = self.dir.join(name);
         runtime::save_checkpoint(&path, value).map_err(|e| match e {
             runtime::CheckpointError::Io { path, source } => RecordError { path, source },

@@ -29,7 +29,7 @@ use crate::injection::Injections;
 use crate::plan::Plan;
 use crate::processes::Processes;
 use crate::progress::Progress;
-use crate::records::{RecordError, Records};
+use crate::records::Records;
 use crate::shutdown::Shutdown;
 use crate::stalls;
 use crate::timers::Timers;
@@ -56,6 +56,12 @@ pub struct Outcome {
     pub config_error: Option<String>,
     /// `loop_warnings` of the summary (`None` without a summary, or one without the key).
     pub loop_warnings: Option<LoopWarnings>,
+    /// The error that ended the run early (the processes were stopped first), if any.
+    pub failure: Option<String>,
+    /// The launcher's own files it could not write during the run (`PATH: ERROR`).
+    pub write_failures: Vec<String>,
+    /// What was wrong with the environment at the end of a run without a summary ([`crate::environment`]).
+    pub environment: Option<String>,
 }
 
 /// Exit code of a run whose summary was written but whose estimation loop never closed: estimates arrived and
@@ -67,10 +73,17 @@ impl Outcome {
     pub fn final_line(&self) -> String {
         let summary = if self.summary_written {
             format!("summary {}", self.run_dir.join("summary.json").display())
+        } else if let Some(problem) = &self.environment {
+            format!("no summary.json was written: {problem}")
         } else {
             format!("no summary.json was written (see {})", self.run_dir.join("logs/recorder.log").display())
         };
         let how = match (&self.config_error, self.stopped) {
+            _ if self.failure.is_some() => format!(
+                "failed after {:.3} s: {} (the processes were stopped; an incomplete run)",
+                self.wall_s,
+                self.failure.as_deref().unwrap_or_default()
+            ),
             (Some(name), _) => {
                 format!(
                     "stopped after {:.3} s: {name} exited with a configuration error (an incomplete run)",
@@ -88,8 +101,12 @@ impl Outcome {
                 format!("stopped on request after {:.3} s (an incomplete run)", self.wall_s)
             }
         };
+        let unwritten = match self.write_failures.as_slice() {
+            [] => String::new(),
+            files => format!("; not written: {}", files.join(", ")),
+        };
         format!(
-            "selforg: {how}; {summary}; run directory {}; shared-memory entries left for prefix {}: {}",
+            "selforg: {how}; {summary}{unwritten}; run directory {}; shared-memory entries left for prefix {}: {}",
             self.run_dir.display(),
             self.prefix,
             self.shm_left
@@ -123,6 +140,7 @@ impl Outcome {
     /// the summary was written, [`LOOP_NOT_CLOSED_CODE`] written but no cycle solved, 1 no summary.
     pub fn exit_code(&self) -> u8 {
         match self.stopped {
+            _ if self.failure.is_some() => Exit::Failure.code(),
             _ if self.config_error.is_some() => Exit::Config.code(),
             Some(StopRequest { signal: Some(s) }) => (128 + s) as u8,
             _ if self.summary_written && self.loop_never_closed() => LOOP_NOT_CLOSED_CODE,
@@ -148,8 +166,6 @@ pub enum RunError {
         #[source]
         source: std::io::Error,
     },
-    #[error(transparent)]
-    Record(#[from] RecordError),
 }
 
 /// Says something on stderr, one line.
@@ -183,6 +199,7 @@ fn prepare_dir(plan: &Plan) -> Result<PathBuf, RunError> {
         std::fs::create_dir_all(dir.join(sub)).map_err(io(&dir.join(sub)))?;
     }
     let dir = dir.canonicalize().map_err(io(dir))?;
+    remove_stale_pid_files(&dir);
     let mut clear: Vec<&str> = vec!["status"];
     if !plan.resume {
         clear.extend(["checkpoints", "latency", "records", "stats", "logs"]);
@@ -211,6 +228,17 @@ fn prepare_dir(plan: &Plan) -> Result<PathBuf, RunError> {
     Ok(dir)
 }
 
+/// Removes the pid files whose processes are gone ([`crate::pid_files`]; the plan refused live ones).
+fn remove_stale_pid_files(dir: &Path) {
+    for stale in crate::pid_files::read(dir).into_iter().filter(|f| !f.is_live()) {
+        let pid = stale.pid.map_or_else(|| "no pid".to_string(), |p| format!("pid {p}"));
+        match std::fs::remove_file(&stale.path) {
+            Ok(()) => say(&format!("removed the stale pid file {} ({pid}: not running)", stale.path.display())),
+            Err(e) => say(&format!("cannot remove the stale pid file {}: {e}", stale.path.display())),
+        }
+    }
+}
+
 /// `DIR/config/iceoryx2.toml`: the iceoryx2 configuration of the run's prefix (`global.prefix = "<prefix>_"`),
 /// where iceoryx2's tools look for a config first (`./config/iceoryx2.toml`), so `cd DIR && iox2 service list`
 /// (crate `iceoryx2-cli` 0.10) inspects the live run.
@@ -236,7 +264,7 @@ fn cleanup_prefix(prefix: &str) {
 pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError> {
     let started = Instant::now();
     let dir = prepare_dir(plan)?;
-    let records = Records::create(&dir)?;
+    let records = Records::create(&dir).map_err(|e| RunError::RunDir { path: e.path, source: e.source })?;
     cleanup_prefix(&plan.prefix);
     announce(plan, &dir);
     let (tx, events) = crossbeam_channel::unbounded::<Event>();
@@ -246,14 +274,18 @@ pub fn run(plan: &Plan, stop: Receiver<StopRequest>) -> Result<Outcome, RunError
     })
     .map_err(|source| RunError::RunDir { path: dir.join("checkpoints"), source })?;
     let mut processes = Processes::new(plan, dir.clone(), tx, records, started);
-    let injections = Injections::new(plan, &mut processes)?;
-    for k in 0..processes.slots.len() {
-        processes.start(k, None)?;
-    }
+    let injections = Injections::new(plan, &mut processes);
     let mut run = RunLoop::new(plan, dir, processes, injections);
-    while run.turn(&events, &stop)? {}
+    run.start_all();
+    loop {
+        match run.turn(&events, &stop) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => run.fail(e),
+        }
+    }
     drop(watcher);
-    run.finish(started)
+    Ok(run.finish(started))
 }
 
 /// The run's first lines: where it runs, and which processes are pinned.
@@ -286,19 +318,45 @@ struct RunLoop<'p> {
     ends_run: usize,
     /// The stop request that arrived, if any.
     stopped: Option<StopRequest>,
+    /// The error that ended the run early ([`RunLoop::fail`]), if any.
+    failure: Option<String>,
     shutdown: Option<Shutdown>,
 }
 
 impl<'p> RunLoop<'p> {
     /// The loop over processes just started.
-    fn new(plan: &'p Plan, dir: PathBuf, processes: Processes, mut injections: Injections) -> RunLoop<'p> {
-        injections.started();
+    fn new(plan: &'p Plan, dir: PathBuf, processes: Processes, injections: Injections) -> RunLoop<'p> {
         let ends_run = processes.slots.iter().position(|s| s.plan.spec.ends_run).expect("one process ends the run");
         let terminal = unsafe { libc::isatty(2) } == 1;
         let scenario = &plan.scenario.scenario;
         let progress =
             plan.progress.then(|| Progress::new(&dir, scenario.sample_count(), scenario.run().duration_s, terminal));
-        RunLoop { plan, dir, processes, injections, progress, ends_run, stopped: None, shutdown: None }
+        RunLoop { plan, dir, processes, injections, progress, ends_run, stopped: None, failure: None, shutdown: None }
+    }
+
+    /// Starts every process of the pipeline, in its order; one that cannot start fails the run
+    /// ([`RunLoop::fail`]: those already started are stopped).
+    fn start_all(&mut self) {
+        for k in 0..self.processes.slots.len() {
+            if let Err(e) = self.processes.start(k, None) {
+                self.fail(e);
+                return;
+            }
+        }
+        self.injections.started();
+    }
+
+    /// An error the run cannot go on with: said at once, and the run ends as on a stop request (every process
+    /// stopped, the recorder writes the summary of the incomplete run), so the launcher never leaves its
+    /// processes behind. An error during that shutdown is only said.
+    fn fail(&mut self, error: RunError) {
+        say(&format!("{error}: stopping all processes"));
+        if self.failure.is_none() {
+            self.failure = Some(error.to_string());
+        }
+        if self.shutdown.is_none() {
+            self.begin_shutdown(Instant::now());
+        }
     }
 
     /// One turn: the shutdown if the run is over (or its next signal), else the timers that are due; then a
@@ -331,7 +389,10 @@ impl<'p> RunLoop<'p> {
 
     /// A stop was requested, the process that ends the run is down for good, or one cannot run.
     fn is_over(&self) -> bool {
-        self.stopped.is_some() || self.processes.slots[self.ends_run].done || self.processes.config_error.is_some()
+        self.stopped.is_some()
+            || self.failure.is_some()
+            || self.processes.slots[self.ends_run].done
+            || self.processes.config_error.is_some()
     }
 
     /// Ends the progress line, says why the run stops, cancels the respawns and continues the processes the
@@ -416,14 +477,14 @@ impl<'p> RunLoop<'p> {
     }
 
     /// Closes the recoveries still open, releases the prefix and reads what the run left.
-    fn finish(mut self, started: Instant) -> Result<Outcome, RunError> {
+    fn finish(mut self, started: Instant) -> Outcome {
         for slot in self.processes.slots.iter_mut() {
             if let Some(stall) = slot.open_stall.take() {
                 let why = "the run ended before it beat again";
-                self.processes.records.update_stalled(stall.index, |s| s.why = Some(why.into()))?;
+                self.processes.records.update_stalled(stall.index, |s| s.why = Some(why.into()));
             }
         }
-        self.injections.finish(&mut self.processes)?;
+        self.injections.finish(&mut self.processes);
         cleanup_prefix(&self.plan.prefix);
         let shm_left = protocol::shm_entries_for_prefix(&self.plan.prefix)
             .iter()
@@ -431,7 +492,8 @@ impl<'p> RunLoop<'p> {
             .count();
         let summary_written = self.dir.join("summary.json").exists();
         let loop_warnings = if summary_written { loop_warnings_of(&self.dir) } else { None };
-        Ok(Outcome {
+        let environment = if summary_written { None } else { crate::environment::problem(&self.dir) };
+        Outcome {
             run_dir: self.dir.clone(),
             prefix: self.plan.prefix.clone(),
             wall_s: started.elapsed().as_secs_f64(),
@@ -441,7 +503,10 @@ impl<'p> RunLoop<'p> {
             restarts: self.processes.records.restarts.len(),
             config_error: self.processes.config_error.clone(),
             loop_warnings,
-        })
+            failure: self.failure,
+            write_failures: self.processes.records.write_failures.iter().map(ToString::to_string).collect(),
+            environment,
+        }
     }
 }
 
@@ -468,6 +533,9 @@ mod tests {
             restarts: 0,
             config_error: None,
             loop_warnings,
+            failure: None,
+            write_failures: Vec::new(),
+            environment: None,
         }
     }
 

@@ -81,7 +81,7 @@ fn first_beat(i: &Instance<'_>, at_ns: u64, processes: &mut Processes) -> Result
     say(&format!("{} beating again (pid {}, respawned) {after:.3} s after its stall was reported", i.name, i.pid));
     processes.records.update_stalled(stall.index, |s| {
         (s.recovered, s.beating_again_after_s, s.beating_pid) = (true, Some(after), Some(i.pid));
-    })?;
+    });
     Ok(())
 }
 
@@ -101,7 +101,7 @@ fn beating_again(
     processes.records.update_stalled(stall.index, |s| {
         (s.recovered, s.beating_again_after_s, s.stalled_s, s.beating_pid) =
             (true, Some(after), Some(stalled_s), Some(i.pid));
-    })?;
+    });
     Ok(())
 }
 
@@ -175,7 +175,7 @@ fn stalled(
         stalled_s: None,
         beating_pid: None,
         why: None,
-    })?;
+    });
     let slot = &mut processes.slots[i.k];
     slot.open_stall = Some(OpenStall { index, restarted: action.restart, reported_ns: i.now_ns });
     if action.restart {
