@@ -252,7 +252,8 @@ pub fn read<R: ArrowRecord>(path: &Path, f: &mut impl FnMut(R::Row)) -> Result<F
 
 /// A file without a footer, read as the IPC stream that follows its magic bytes and their padding (to the
 /// writer's alignment, 64 bytes by default: the stream starts at the first continuation marker `FF FF FF FF`);
-/// `None` when the writer was killed before the schema was complete (no rows).
+/// `None` when the writer was killed before the schema was complete (no rows) — also before its magic bytes
+/// were all written (an empty file, or one holding the first bytes of the magic).
 fn torn_reader(path: &Path) -> Result<Option<StreamReader<std::io::BufReader<File>>>, RecordError> {
     let mut file = File::open(path).map_err(RecordError::io(path))?;
     let mut head = [0u8; 256];
@@ -262,6 +263,9 @@ fn torn_reader(path: &Path) -> Result<Option<StreamReader<std::io::BufReader<Fil
             0 => break,
             k => n += k,
         }
+    }
+    if n < MAGIC.len() && head[..n] == MAGIC[..n] {
+        return Ok(None);
     }
     if n < MAGIC.len() || head[..MAGIC.len()] != MAGIC[..] {
         return Err(RecordError::Arrow {
@@ -431,5 +435,24 @@ mod tests {
     #[test]
     fn raw_file_bytes_are_raw_v1() {
         assert_eq!(fingerprint(&raw_bytes(&temp("raw-000.arrow"))), (287_698, 5_270_083_618_494_498_044));
+    }
+
+    /// A writer killed before its magic bytes were out leaves an empty file or part of the magic: no rows,
+    /// repaired to a valid empty file; a file that is not Arrow at all is refused.
+    #[test]
+    fn a_file_cut_inside_its_magic_holds_no_rows() {
+        for (k, bytes) in [&b""[..], &b"ARR"[..]].into_iter().enumerate() {
+            let path = temp(&format!("cut-{k}.arrow"));
+            std::fs::write(&path, bytes).unwrap();
+            let cut = read::<crate::arrow_nav::NavRecord>(&path, &mut |_| panic!("no row")).unwrap();
+            assert_eq!((cut.rows, cut.torn), (0, true));
+            assert_eq!(repair::<crate::arrow_nav::NavRecord>(&path).unwrap(), Some(0));
+            assert!(!read::<crate::arrow_nav::NavRecord>(&path, &mut |_| panic!("no row")).unwrap().torn);
+            std::fs::remove_file(&path).unwrap();
+        }
+        let path = temp("not-arrow.arrow");
+        std::fs::write(&path, b"PAR1....").unwrap();
+        assert!(read::<crate::arrow_nav::NavRecord>(&path, &mut |_| {}).unwrap_err().to_string().contains("no ARROW1 magic"));
+        std::fs::remove_file(&path).unwrap();
     }
 }
