@@ -13,10 +13,16 @@ const FULL_BELOW_BYTES: u64 = 64 * 1024;
 const SHM: &str = "/dev/shm";
 
 /// What is wrong with the run's environment, if anything: `the run directory DIR was removed`, `the file
-/// system of DIR is full (12 KiB free of 3.0 MiB)`, `/dev/shm is full (…)`.
-pub fn problem(run_dir: &Path) -> Option<String> {
+/// system of DIR is full (12 KiB free of 3.0 MiB)`, `/dev/shm is full (…)`. `sigbus_seen`: a process was
+/// killed by SIGBUS, which is how a write into shared memory that `/dev/shm` cannot back ends (its segments
+/// are gone again by the time the run ends, so its free space says nothing then).
+pub fn problem(run_dir: &Path, sigbus_seen: bool) -> Option<String> {
     if !run_dir.is_dir() {
         return Some(format!("the run directory {} was removed during the run", run_dir.display()));
+    }
+    if sigbus_seen {
+        let size = Space::of(Path::new(SHM)).map_or_else(String::new, |s| format!(" ({s})"));
+        return Some(format!("processes were killed by SIGBUS: {SHM}{size} cannot hold the run's shared memory"));
     }
     let full = |path: &Path, what: String| {
         let space = Space::of(path)?;
@@ -60,7 +66,10 @@ mod tests {
     #[test]
     fn a_removed_directory_is_named_and_a_roomy_one_is_fine() {
         let gone = std::env::temp_dir().join(format!("selforg-gone-{}", std::process::id()));
-        assert_eq!(problem(&gone), Some(format!("the run directory {} was removed during the run", gone.display())));
+        assert_eq!(
+            problem(&gone, false),
+            Some(format!("the run directory {} was removed during the run", gone.display()))
+        );
         let space = Space::of(&std::env::temp_dir()).expect("statvfs of the temp dir");
         assert!(space.total_bytes >= space.free_bytes && space.total_bytes > 0);
     }

@@ -87,6 +87,8 @@ pub struct Processes {
     pub records: Records,
     /// The first process that exited with a configuration error: the run cannot go on without it.
     pub config_error: Option<String>,
+    /// Whether an instance was killed by SIGBUS (its shared memory could not be backed: `/dev/shm` full).
+    pub sigbus_seen: bool,
 }
 
 impl Processes {
@@ -101,7 +103,7 @@ impl Processes {
             env.push(("SELFORG_BUSY_POLL".to_string(), "true".to_string()));
         }
         let slots = plan.processes.iter().map(|p| Slot::new(p, started)).collect();
-        Processes { slots, dir, env, tx, records, config_error: None }
+        Processes { slots, dir, env, tx, records, config_error: None, sigbus_seen: false }
     }
 
     /// The slot of the process named `name` (the plan has checked that it exists).
@@ -198,6 +200,7 @@ impl Processes {
         let _ = std::fs::remove_file(self.dir.join("pids").join(format!("{}.pid", slot.name())));
         let ending = Ending::of(status);
         let code = ending.code();
+        self.sigbus_seen |= code == 128 + libc::SIGBUS;
         if shutting_down {
             slot.done = true;
             return Ok(());

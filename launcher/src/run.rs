@@ -492,7 +492,8 @@ impl<'p> RunLoop<'p> {
             .count();
         let summary_written = self.dir.join("summary.json").exists();
         let loop_warnings = if summary_written { loop_warnings_of(&self.dir) } else { None };
-        let environment = if summary_written { None } else { crate::environment::problem(&self.dir) };
+        let environment =
+            if summary_written { None } else { crate::environment::problem(&self.dir, self.processes.sigbus_seen) };
         Outcome {
             run_dir: self.dir.clone(),
             prefix: self.plan.prefix.clone(),

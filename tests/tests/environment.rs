@@ -16,9 +16,9 @@ fn wait_for(what: &str, cap: Duration, mut ready: impl FnMut() -> bool) {
     }
 }
 
-/// A paced day at 25 Hz: about 24 s through the pipeline, so a fault lands mid-run.
+/// The default day paced at 2 400 samples/s (light on a loaded machine): 36 s, so a fault lands mid-run.
 fn paced_day(run: &Run) -> PathBuf {
-    let text = scenario_with_run("default.toml", &[(RunKey::RateHz, 25.0), (RunKey::Speed, 3600.0)]);
+    let text = scenario_with_run("default.toml", &[(RunKey::Speed, 2400.0)]);
     write_scenario(&run.dir, "paced.toml", &text)
 }
 
@@ -53,11 +53,20 @@ fn final_lines(stderr: &str) -> Vec<&str> {
     stderr.lines().filter(|l| l.contains("run directory") && l.contains("shared-memory entries left")).collect()
 }
 
-fn wait_capped(child: Child, cap: Duration) -> Output {
+/// The launcher's output once it exits; past `cap` it gets SIGINT and the test fails with what it said.
+fn wait_capped(child: Child, cap: Duration, run: &Run) -> Output {
     let start = Instant::now();
     let mut child = child;
     while child.try_wait().expect("try_wait").is_none() {
-        assert!(start.elapsed() < cap, "the launcher did not exit within {cap:?}");
+        if start.elapsed() > cap {
+            unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+            let output = child.wait_with_output().expect("output");
+            panic!(
+                "the launcher did not exit within {cap:?}: {}\n{}",
+                String::from_utf8_lossy(&output.stderr),
+                run.logs()
+            );
+        }
         std::thread::sleep(Duration::from_millis(50));
     }
     child.wait_with_output().expect("output")
@@ -83,7 +92,7 @@ fn a_sigkilled_launcher_takes_its_processes_and_leaves_only_stale_pid_files() {
     assert!(!summary.complete, "the summary of an incomplete run");
     assert_eq!(std::fs::read_dir(out.join("pids")).unwrap().count(), 5, "the killed launcher's pid files stay");
 
-    let resumed = wait_capped(spawn_launch(&run, &scenario, &out, &["--resume"]), Duration::from_secs(120));
+    let resumed = wait_capped(spawn_launch(&run, &scenario, &out, &["--resume"]), Duration::from_secs(120), &run);
     let err = String::from_utf8_lossy(&resumed.stderr);
     assert_eq!(resumed.status.code(), Some(0), "{err}");
     assert_eq!(err.matches("removed the stale pid file").count(), 5, "{err}");
@@ -164,7 +173,7 @@ fn a_removed_run_directory_ends_the_run_with_one_line_naming_it() {
     let pids = five_pids(&out);
     wait_for("sensor-sim publishing", Duration::from_secs(30), || out.join("status/sensor-sim.json").exists());
     std::fs::remove_dir_all(&out).expect("remove the run directory");
-    let output = wait_capped(launcher, Duration::from_secs(60));
+    let output = wait_capped(launcher, Duration::from_secs(60), &run);
     let err = String::from_utf8_lossy(&output.stderr);
     let finals = final_lines(&err);
     assert_eq!(finals.len(), 1, "{err}");
@@ -172,4 +181,30 @@ fn a_removed_run_directory_ends_the_run_with_one_line_naming_it() {
     assert_ne!(output.status.code(), Some(0), "{err}");
     wait_for("no process left", Duration::from_secs(5), || all_gone(&pids));
     run.assert_no_leftovers();
+}
+
+/// `/dev/shm` too small for the run (a 256 KiB tmpfs over it in a mount namespace of the run's own, so no
+/// other test sees it): the processes die of SIGBUS on their shared memory; the launcher gives up after the
+/// restart policy's restarts, and its one final line names `/dev/shm`; no process is left.
+#[test]
+fn a_full_dev_shm_ends_the_run_with_one_line_naming_it() {
+    let run = Run::new("full_shm");
+    bin_dir();
+    let script = format!(
+        "mount -t tmpfs -o size=256k tmpfs /dev/shm && exec '{}' --no-build --scenario '{}' --out '{}' --prefix {}",
+        root().join("launch.sh").display(),
+        scenario("short.toml").display(),
+        run.dir.join("out").display(),
+        run.prefix
+    );
+    let mut cmd = Command::new("unshare");
+    cmd.args(["-m", "sh", "-c", &script]).env("SELFORG_BIN_DIR", bin_dir());
+    let output = run_capped(cmd, Duration::from_secs(120));
+    let err = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{err}");
+    let finals = final_lines(&err);
+    assert_eq!(finals.len(), 1, "{err}");
+    assert!(finals[0].contains("processes were killed by SIGBUS: /dev/shm"), "{err}");
+    let left = std::fs::read_dir(run.dir.join("out/pids")).map(|d| d.count()).unwrap_or(0);
+    assert_eq!(left, 0, "pid files of processes still running: {err}");
 }
