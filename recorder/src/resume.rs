@@ -2,12 +2,13 @@
 //! run instead of truncating it.
 //!
 //! At its start the recorder writes `DIR/checkpoints/recorder.json` ([`RecorderCheckpoint`]) with the prefix,
-//! the scenario and `finished: false`, and sets `finished: true` once the summary is written. A start finds an
-//! unfinished checkpoint of the same prefix and scenario only when an earlier recorder of the same pipeline
-//! died: it then reads its records back ([`restore`]) — the nav record (streamed: `nav-*.arrow`, repaired first if
+//! the scenario and `finished: false`, and sets `finished: true` (and `complete`) once the summary is written.
+//! The launcher clears the checkpoints of a new launch, so a start finds a checkpoint of its scenario only when
+//! an earlier recorder of the same run died (unfinished) or the run was stopped and is continued with
+//! `--resume` (finished, incomplete; under a new prefix): it then reads its records back ([`restore`]) — the nav record (streamed: `nav-*.arrow`, repaired first if
 //! its recorder was killed before the footer, or `nav.csv`), `cycles.csv`, `modes.csv` and the latency histograms
-//! saved at the last cycle end — appends to the CSV files and writes a new Arrow file `nav-NNN.arrow`. Anything else (no checkpoint, a
-//! finished one, another prefix — the launcher uses a new prefix per launch) starts the records anew.
+//! saved at the last cycle end — appends to the CSV files and writes a new Arrow file `nav-NNN.arrow`. Anything
+//! else (no checkpoint, another scenario, a complete run) starts the records anew.
 //!
 //! What a restart cannot restore exactly: raw and truth samples are not recorded, so those of the restored nav
 //! rows count as received; latency measured after the last cycle end before the crash is lost; an Arrow record
@@ -46,14 +47,16 @@ pub struct RecorderCheckpoint {
     pub starts: u32,
     /// Whether the summary has been written.
     pub finished: bool,
+    /// Whether that summary was of a complete run (every sample and cycle recorded).
+    #[serde(default)]
+    pub complete: bool,
 }
 
 impl RecorderCheckpoint {
-    /// Whether a recorder starting with (`prefix`, `scenario`, `expected`) continues the run of this
-    /// checkpoint.
-    pub fn continues(&self, prefix: &str, scenario: &str, expected: Expected) -> bool {
-        !self.finished
-            && self.prefix == prefix
+    /// Whether a recorder starting with (`scenario`, `expected`) continues the run of this checkpoint: the
+    /// same run, not complete (a restart within the launch, or a stopped run continued by `--resume`).
+    pub fn continues(&self, scenario: &str, expected: Expected) -> bool {
+        !(self.finished && self.complete)
             && self.scenario == scenario
             && self.samples == expected.samples
             && self.cycles == expected.cycles
@@ -388,7 +391,7 @@ mod tests {
     }
 
     #[test]
-    fn only_an_unfinished_checkpoint_of_the_same_pipeline_continues() {
+    fn only_an_incomplete_run_of_the_same_scenario_continues() {
         let expected = Expected { samples: 5, cycles: 1, duration_s: 5.0 };
         let cp = RecorderCheckpoint {
             prefix: "p".into(),
@@ -397,11 +400,13 @@ mod tests {
             cycles: 1,
             starts: 1,
             finished: false,
+            complete: false,
         };
-        assert!(cp.continues("p", "s.toml", expected));
-        assert!(!cp.continues("q", "s.toml", expected));
-        assert!(!cp.continues("p", "t.toml", expected));
-        assert!(!cp.continues("p", "s.toml", Expected { samples: 6, cycles: 1, duration_s: 6.0 }));
-        assert!(!RecorderCheckpoint { finished: true, ..cp }.continues("p", "s.toml", expected));
+        assert!(cp.continues("s.toml", expected));
+        assert!(!cp.continues("t.toml", expected));
+        assert!(!cp.continues("s.toml", Expected { samples: 6, cycles: 1, duration_s: 6.0 }));
+        let stopped = RecorderCheckpoint { finished: true, prefix: "q".into(), ..cp.clone() };
+        assert!(stopped.continues("s.toml", expected), "a stopped run continued by --resume");
+        assert!(!RecorderCheckpoint { finished: true, complete: true, ..cp }.continues("s.toml", expected));
     }
 }

@@ -12,7 +12,7 @@
 //!   source is gone for good, or never came);
 //! - **stopped**: SIGINT / SIGTERM (or [`protocol::request_stop`]).
 //!
-//! A recorder that finds an unfinished checkpoint of the same pipeline continues its records (see
+//! A recorder that finds the checkpoint of an incomplete run of its scenario continues its records (see
 //! [`resume`]).
 //!
 //! Each way it drains what is pending once more (at most one round of [`DRAIN_MAX`] per receiver after a stop,
@@ -161,7 +161,7 @@ struct Start {
 }
 
 impl Start {
-    /// Creates the run directory, continues an unfinished checkpoint of the same pipeline (repairs and reads
+    /// Creates the run directory, continues the checkpoint of an incomplete run (repairs and reads
     /// back the earlier starts' records) or starts the records anew, and saves this start's checkpoint.
     fn open(args: &ProcessArgs, options: &RunOptions) -> Result<Start, RecorderError> {
         let scenario = Scenario::from_file(&args.scenario)?;
@@ -173,7 +173,7 @@ impl Start {
             runtime::log!(PROCESS, "warning: {e}; starting the records anew");
             None
         });
-        let resuming = previous.as_ref().filter(|c| c.continues(&args.prefix, &scenario_name, expected));
+        let resuming = previous.as_ref().filter(|c| c.continues(&scenario_name, expected));
         let records = run_dir.root().join("records");
         let record = record_selection(&scenario, options);
         // A restart reads the earlier starts' nav record back: repair it before this start adds its own file.
@@ -203,6 +203,7 @@ impl Start {
             cycles: expected.cycles,
             starts,
             finished: false,
+            complete: false,
         };
         resume::save(&run_dir, &checkpoint)?;
         Ok(Start { scenario, run_dir, record, nav_record, raw_record, recorder, checkpoint })
@@ -250,6 +251,7 @@ impl Start {
         let summary = summary::build(&self.recorder, &cx);
         summary::write(&summary, &self.run_dir.summary())?;
         self.checkpoint.finished = true;
+        self.checkpoint.complete = summary.complete;
         resume::save(&self.run_dir, &self.checkpoint)?;
         Ok(summary)
     }

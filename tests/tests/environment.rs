@@ -208,3 +208,31 @@ fn a_full_dev_shm_ends_the_run_with_one_line_naming_it() {
     let left = std::fs::read_dir(run.dir.join("out/pids")).map(|d| d.count()).unwrap_or(0);
     assert_eq!(left, 0, "pid files of processes still running: {err}");
 }
+
+/// A paced run stopped by SIGINT and continued with `--resume` on the same run directory: the records and
+/// the summary cover both parts — every cycle's estimate, and nav for the whole run but the few samples
+/// published in the moment of the stop (the source resumes after its checkpoint, which is past them).
+#[test]
+fn a_resumed_run_keeps_the_records_of_its_first_part() {
+    let run = Run::new("resume_keeps");
+    let scenario = paced_day(&run);
+    let out = run.dir.join("out");
+    let launcher = spawn_launch(&run, &scenario, &out, &[]);
+    wait_for("sensor-sim publishing", Duration::from_secs(30), || out.join("status/sensor-sim.json").exists());
+    std::thread::sleep(Duration::from_secs(8));
+    unsafe { libc::kill(launcher.id() as i32, libc::SIGINT) };
+    let first = wait_capped(launcher, Duration::from_secs(60), &run);
+    assert_eq!(first.status.code(), Some(130), "{}", String::from_utf8_lossy(&first.stderr));
+    let stopped = records::read_summary(&out).expect("the summary of the stopped run");
+    assert!(!stopped.complete && stopped.samples.nav > 1000, "{:?}", stopped.samples);
+
+    let resumed = wait_capped(spawn_launch(&run, &scenario, &out, &["--resume"]), Duration::from_secs(120), &run);
+    assert_eq!(resumed.status.code(), Some(0), "{}", String::from_utf8_lossy(&resumed.stderr));
+    let summary = records::read_summary(&out).expect("the summary of the resumed run");
+    let samples = &summary.samples;
+    assert_eq!(samples.nav + samples.lost, 86_400, "{samples:?}");
+    assert!(samples.nav >= stopped.samples.nav, "the first part's nav rows are kept: {samples:?}");
+    assert!(samples.lost <= 100, "only the moment of the stop is missing: {samples:?}");
+    assert_eq!(summary.cycles.len(), 24, "every cycle in the summary");
+    run.assert_no_leftovers();
+}
