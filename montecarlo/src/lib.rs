@@ -10,6 +10,7 @@
 //! - [`figures`]: the figures of a study and their definitions ([`Figures`]).
 //! - [`interval`]: Clopper–Pearson intervals and percentiles.
 //! - [`study`]: seeds, shards, worker threads, `montecarlo.json` ([`StudyFile`]) and the merge of shards.
+//! - [`sweep`]: one study per value of a scenario number, with the same seeds (`sweep.json`, [`SweepFile`]).
 //! - `bin/selforg-montecarlo`: the command (`selforg montecarlo` runs it).
 
 pub mod figures;
@@ -17,8 +18,10 @@ pub mod in_process;
 pub mod interval;
 pub mod record;
 pub mod study;
+pub mod sweep;
 
 pub use figures::Figures;
 pub use in_process::{InProcessLoop, InProcessRun, run_loop};
 pub use record::RunRecord;
 pub use study::{MONTECARLO_JSON, Shard, StudyFile, StudySpec, merge, run_days};
+pub use sweep::{SWEEP_JSON, Sweep, SweepFile, run_sweep};

@@ -123,6 +123,38 @@ impl ScenarioEdit {
         }
     }
 
+    /// Sets the number at `path`, a key already in the file: `TABLE.KEY` (`truth.gyro_drift_radps`,
+    /// `sprt.alpha`) or `ARRAY.N.KEY` for the N-th (from 0) `[[fault]]` / `[[meter_fault]]` (`fault.0.step`).
+    /// A path that names no number of the file is an error naming it (a sweep over a misspelt key must not
+    /// run the same scenario N times).
+    pub fn set_number(&mut self, path: &str, value: f64) -> Result<&mut Self, EditError> {
+        let parts: Vec<&str> = path.split('.').collect();
+        let origin = self.origin.clone();
+        let missing = |what: String| EditError::NotEditable { origin: origin.clone(), message: what };
+        let slot = match parts.as_slice() {
+            [table, key] => self.doc.get_mut(*table).and_then(|t| t.as_table_mut()).and_then(|t| t.get_mut(*key)),
+            [array, index, key] => {
+                let index: usize =
+                    index.parse().map_err(|_| missing(format!("'{path}': '{index}' is not an index")))?;
+                self.doc
+                    .get_mut(*array)
+                    .and_then(|a| a.as_array_mut())
+                    .and_then(|rows| rows.get_mut(index))
+                    .and_then(|row| row.as_table_mut())
+                    .and_then(|row| row.get_mut(*key))
+            }
+            _ => return Err(missing(format!("'{path}': want TABLE.KEY or ARRAY.N.KEY"))),
+        };
+        match slot {
+            Some(number @ (toml::Value::Float(_) | toml::Value::Integer(_))) => {
+                *number = toml::Value::Float(value);
+                Ok(self)
+            }
+            Some(_) => Err(missing(format!("'{path}' is not a number"))),
+            None => Err(missing(format!("no key '{path}' in the scenario"))),
+        }
+    }
+
     /// The number at `[run] key`, as written (an integer or a float), if there is one.
     pub fn run_value(&self, key: RunKey) -> Option<f64> {
         let value = self.doc.get("run")?.get(key.as_str())?;
@@ -187,6 +219,18 @@ mod tests {
 
     fn short() -> String {
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/short.toml")).unwrap()
+    }
+
+    #[test]
+    fn numbers_are_set_at_a_key_path_of_the_file_only() {
+        let mut edit = ScenarioEdit::new(&short(), "short.toml").unwrap();
+        edit.set_number("truth.gyro_drift_radps", 1e-9).unwrap();
+        let (_, scenario) = edit.finish(None, "edited.toml").unwrap();
+        assert_eq!(scenario.truth()[model::Param::GyroDrift.index()], 1e-9);
+        for bad in ["truth.gyro_drift", "fault.7.step", "run.mode", "truth", "fault.x.step"] {
+            let err = ScenarioEdit::new(&short(), "short.toml").unwrap().set_number(bad, 1.0).map(|_| ()).unwrap_err();
+            assert!(err.to_string().contains(bad.split('.').next().unwrap()), "{bad}: {err}");
+        }
     }
 
     #[test]

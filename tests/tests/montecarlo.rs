@@ -142,3 +142,53 @@ fn shards_merge_into_the_whole_study() {
     assert!(!overlap.status.success());
     assert!(String::from_utf8_lossy(&overlap.stderr).contains("in two of the files"));
 }
+
+/// `--sweep fault.0.step=…:log` runs the study at each value with the same seeds: each point's file is the
+/// study of the scenario with that value written in, and detection grows from none to every day; a key the
+/// scenario does not have is refused before any day runs (exit code 2, naming it).
+#[test]
+fn a_sweep_is_the_study_at_each_value() {
+    let run = Run::new("mcsweep");
+    let bin = bin_dir().join("selforg-montecarlo");
+    let base = ["--runs", "4", "--jobs", "2", "--out"];
+    let out = std::process::Command::new(&bin)
+        .arg("--scenario")
+        .arg(scenario("rate_sweep.toml"))
+        .args(base)
+        .arg(run.dir.join("sweep"))
+        .args(["--sweep", "fault.0.step=1e-10:4e-7:2:log"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let sweep = montecarlo::SweepFile::read(&run.dir.join("sweep/sweep.json")).unwrap();
+    let detection: Vec<f64> = sweep.points.iter().map(|p| p.figures.faults[0].detection.estimate).collect();
+    assert_eq!(detection, [0.0, 1.0], "a 1e-10 rad/s step goes unseen, a 4e-7 one is seen every day");
+
+    let mut edit =
+        scenario::ScenarioEdit::new(&std::fs::read_to_string(scenario("rate_sweep.toml")).unwrap(), "s").unwrap();
+    edit.set_number("fault.0.step", 4e-7).unwrap();
+    let single = write_scenario(&run.dir, "step.toml", &edit.text(None).unwrap());
+    let out = std::process::Command::new(&bin)
+        .arg("--scenario")
+        .arg(&single)
+        .args(base)
+        .arg(run.dir.join("one"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let one = StudyFile::read(&run.dir.join("one/montecarlo.json")).unwrap();
+    let point = StudyFile::read(&run.dir.join("sweep/point-1/montecarlo.json")).unwrap();
+    assert_eq!(point.per_run, one.per_run, "the point is the study of the scenario with its value");
+
+    let bad = std::process::Command::new(&bin)
+        .arg("--scenario")
+        .arg(scenario("rate_sweep.toml"))
+        .args(base)
+        .arg(run.dir.join("bad"))
+        .args(["--sweep", "fault.0.stepp=1:2:2"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("fault.0.stepp"), "{}", String::from_utf8_lossy(&bad.stderr));
+    assert!(!run.dir.join("bad/point-0").exists(), "nothing ran");
+}

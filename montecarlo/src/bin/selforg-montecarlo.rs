@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Args, Parser, Subcommand};
-use montecarlo::{Shard, StudyFile, StudySpec, merge, run_days};
+use montecarlo::{Shard, StudyFile, StudySpec, Sweep, merge, run_days, run_sweep};
 
 #[derive(Parser)]
 #[command(name = "selforg montecarlo", about = "Integrity figures of the closed loop by Monte Carlo")]
@@ -48,9 +48,13 @@ struct RunArgs {
     /// Run only the seeds i with i mod M = K (K/M), for a batch scheduler; merge the shards afterwards.
     #[arg(long)]
     shard: Option<Shard>,
-    /// Output directory (montecarlo.json).
+    /// Output directory (montecarlo.json; with --sweep, point-K/montecarlo.json and sweep.json).
     #[arg(long)]
     out: PathBuf,
+    /// Run the study at each value of one scenario number, KEY=START:STOP:STEPS[:log] (KEY: TABLE.KEY or
+    /// fault.N.KEY / meter_fault.N.KEY, e.g. fault.0.step=1e-10:1e-7:7:log), with the same seeds at each.
+    #[arg(long)]
+    sweep: Option<Sweep>,
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -98,6 +102,9 @@ fn run_study(args: RunArgs) -> anyhow::Result<ExitCode> {
     let scenario = spec.scenario_with_seed(spec.seed_base).map_err(|e| ConfigError(format!("{e:#}")))?;
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe { libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t) };
+    if let Some(sweep) = &args.sweep {
+        return sweep_study(&spec, sweep, &args.out);
+    }
     let requested = spec.seeds().len() as u64;
     let started = std::time::Instant::now();
     let days = run_days(&spec, &STOP)?;
@@ -113,6 +120,25 @@ fn run_study(args: RunArgs) -> anyhow::Result<ExitCode> {
         path.display()
     );
     println!("{}", montecarlo::figures::text(&file.figures));
+    Ok(if STOP.load(Ordering::Relaxed) { ExitCode::from(130) } else { ExitCode::SUCCESS })
+}
+
+/// The study at each value of `sweep`; prints the curves as a table.
+fn sweep_study(spec: &StudySpec, sweep: &Sweep, out: &std::path::Path) -> anyhow::Result<ExitCode> {
+    for &value in &sweep.values {
+        montecarlo::sweep::spec_at(spec, &sweep.key, value).map_err(|e| ConfigError(format!("{e:#}")))?;
+    }
+    let started = std::time::Instant::now();
+    let file = run_sweep(spec, sweep, out, &STOP)?;
+    eprintln!(
+        "selforg montecarlo: {} of {} values × {} days in {:.1} s; {}",
+        file.points.len(),
+        sweep.values.len(),
+        file.runs_per_point,
+        started.elapsed().as_secs_f64(),
+        out.join(montecarlo::SWEEP_JSON).display()
+    );
+    println!("{}", montecarlo::sweep::table(&file));
     Ok(if STOP.load(Ordering::Relaxed) { ExitCode::from(130) } else { ExitCode::SUCCESS })
 }
 
