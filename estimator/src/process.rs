@@ -132,13 +132,15 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
     let restored = Restored::load(runner_config(scenario), &run_dir.checkpoint(PROCESS))?;
     let resuming = restored.position.is_some();
     let bus = Bus::open(bus_config, PROCESS)?;
-    let mut raw = RawIntake::subscribe(&bus, resuming)?;
+    let mut raw = RawIntake::subscribe(&bus)?;
     let mode_receiver = bus.subscriber(services::MODE)?;
     let (mut estimator, last_estimate) = Estimator::start(scenario, run_dir, &bus, restored)?;
     if resuming {
         // The restored state again with this resume counted, at once: a kill before the next checkpoint would
         // otherwise forget that this instance resumed (the state itself is unchanged, so nothing else differs).
         estimator.checkpoint(true)?;
+        // From here on the normal subscriber is drained (`intake::Handoff`).
+        estimator.intake.open_history(&bus, &mut raw)?;
     }
     republish_last(&estimator.estimates, last_estimate, &mut estimator.publishing, |e| {
         format!("the estimate of cycle {} (compensation id {})", e.cycle, e.compensation_id)
@@ -155,13 +157,12 @@ pub fn run(scenario: &Scenario, bus_config: BusConfig, run_dir: &RunDir) -> anyh
                 Accumulated::Closed(cycle) => cycle,
                 Accumulated::CaughtUp => {
                     let through = estimator.position.sequence.last().map_or(0, |(_, seq)| seq);
-                    estimator.intake.finish_handoff(&mut raw, through);
+                    estimator.intake.finish_handoff(&mut raw, through, &mut estimator.counters);
                     continue;
                 }
                 Accumulated::Stopped => break,
             },
         };
-        estimator.intake.restart_handoff();
         if estimator.await_decision(&bus, &raw, &mode_receiver, closed_cycle)? == Waited::Stopped {
             break;
         }
@@ -297,16 +298,20 @@ impl<'a> Estimator<'a> {
 
     /// Accumulates until a cycle closes (one WaitSet per process: the waiter is rebuilt after each boundary and
     /// after a handoff), taking mode commands as they come. Off the latency path: woken once per batch of raw
-    /// samples (`protocol::Wake`), per command on `mode`.
+    /// samples (`protocol::Wake`), per command on `mode`. During a handoff it drains before it first waits and
+    /// wakes at least every [`intake::HANDOFF_POLL`], so the normal subscriber it holds never fills up.
     fn accumulate(
         &mut self,
         bus: &Bus,
         raw: &Receiver<RawSample>,
         mode_receiver: &Receiver<ModeCommand>,
     ) -> anyhow::Result<Accumulated> {
-        let mut waiter = bus.waiter(&[raw, mode_receiver])?.with_interval(Duration::from_secs(1))?;
+        let handoff = self.intake.in_handoff();
+        let interval = if handoff { intake::HANDOFF_POLL } else { Duration::from_secs(1) };
+        let mut waiter = bus.waiter(&[raw, mode_receiver])?.with_interval(interval)?;
+        let mut drain_first = handoff;
         loop {
-            if self.intake.has_queued() {
+            if self.intake.has_queued() || std::mem::take(&mut drain_first) {
                 if bus.stop_requested() {
                     return Ok(Accumulated::Stopped);
                 }
@@ -319,7 +324,7 @@ impl<'a> Estimator<'a> {
             // Drain raw (the queued samples first), but stop at a cycle boundary: the next cycle's samples wait
             // for the decision.
             loop {
-                match self.intake.next(raw, bus, &mut self.counters, self.position.sequence.last())? {
+                match self.intake.next(raw, &mut self.counters, self.position.sequence.last())? {
                     Intake::Sample(sample) => {
                         if let Some(closed) = self.handle(&sample, bus)? {
                             return Ok(Accumulated::Closed(closed));
@@ -418,9 +423,7 @@ impl<'a> Estimator<'a> {
         let mut waiter = bus.waiter(&inputs)?.with_interval(Duration::from_millis(50))?;
         let waited = wait_until(&mut waiter, Instant::now() + DECISION_WAIT, || -> anyhow::Result<bool> {
             self.estimates.update_connections()?;
-            if paced {
-                self.intake.queue_from(raw)?;
-            }
+            self.intake.queue_from(raw, paced)?;
             self.modes.drain(mode_receiver, &mut self.runner, &mut self.counters, &self.saves)?;
             Ok(self.modes.last_decided_cycle.is_some_and(|c| c >= closed_cycle))
         })?;

@@ -183,3 +183,78 @@ fn sigkill_in_an_as_fast_run_leaves_every_estimate_unchanged() {
     assert_estimator_lost_nothing(&run, killed as u64, 72_000);
     assert_eq!(count(&f["samples"]["lost"]), 0, "{}", f["samples"]);
 }
+
+/// `default.toml` as 10 h at 2 Hz in 30 min cycles (72 000 samples, 20 cycles; its gyro step moved to 5 h so
+/// that the supervisor switches inside the run), at `speed` (0: as fast as possible).
+fn fast_raw_scenario(dir: &Path, speed: f64) -> PathBuf {
+    let text = std::fs::read_to_string(scenario("default.toml")).unwrap();
+    let moved = text.replacen("at_s = 43200", "at_s = 18000", 1);
+    assert_ne!(moved, text, "the gyro step of default.toml is at 12 h");
+    let keys = [(RunKey::DurationS, 36_000.0), (RunKey::RateHz, 2.0), (RunKey::CycleS, 1800.0), (RunKey::Speed, speed)];
+    let text = with_run(&moved, "default.toml", &keys);
+    write_scenario(dir, "fast_raw.toml", &text)
+}
+
+/// SIGKILLs early (t = 9100 s), in the middle (13 500 s) and late (17 900 s) in a 30 min cycle.
+const KILLS_IN_A_CYCLE: [&str; 6] =
+    ["--kill", "estimator@sim=9100", "--kill", "estimator@sim=13500", "--kill", "estimator@sim=17900"];
+
+/// Every estimate of `records/estimates.jsonl` (all fields but the stamps, which the record leaves out)
+/// bit for bit that of `base`.
+fn assert_same_estimates(base: &Run, run: &Run, why: &str) {
+    let read = |r: &Run| records::read_estimates(&r.dir.join("records").join(records::ESTIMATES_JSONL)).unwrap();
+    let (b, f) = (read(base), read(run));
+    assert_eq!(b.len(), f.len(), "estimate counts differ ({why})");
+    for (x, y) in b.iter().zip(&f) {
+        assert_eq!(x.to_line(), y.to_line(), "cycle {} ({why})", x.cycle);
+    }
+}
+
+/// The estimator's handoff counters agree with its log: every sample of the run used once, no seq jump, and the
+/// duplicates of each handoff are those its log names.
+fn assert_handoffs_consistent(run: &Run, kills: u64, samples: u64) {
+    let stats = assert_estimator_lost_nothing(run, kills, samples);
+    let est_log = log(run, "estimator");
+    let logged: u64 = est_log
+        .lines()
+        .filter_map(|l| l.split("(its first ").nth(1))
+        .map(|rest| rest.split(' ').next().unwrap().parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(count(&stats["raw_handoff_duplicates"]), logged, "{stats}\n{est_log}");
+}
+
+/// A killed estimator at 3000 raw samples/s (paced, 1500 simulated seconds per wall second): killed early, in
+/// the middle and late in a cycle, it reads every sample of its open cycle exactly once (its resume subscriber
+/// holds raw's history and nothing more, so the normal subscriber, opened first, carries everything after
+/// it): every estimate bit-equal to the run without the kills.
+#[test]
+fn sigkill_at_3000_samples_per_second_loses_no_sample() {
+    let base = Run::new("est_resume_3k-base");
+    let run = Run::new("est_resume_3k");
+    let (sb, sr) = (fast_raw_scenario(&base.dir, 1500.0), fast_raw_scenario(&run.dir, 1500.0));
+    let (b, f) = std::thread::scope(|s| {
+        let b = s.spawn(|| launch_ok(&base, &sb, &[]));
+        let f = launch_ok(&run, &sr, &KILLS_IN_A_CYCLE);
+        (b.join().expect("baseline thread"), f)
+    });
+    assert_eq!(restarts(&f), 3, "{}", f["restarts"]);
+    assert_eq!(f["complete"], true, "{}", run.logs());
+    assert_same_estimates(&base, &run, "paced at 3000 samples/s");
+    assert_same_results(&b, &f, "paced at 3000 samples/s");
+    assert_handoffs_consistent(&run, 3, 72_000);
+}
+
+/// The same kills in the same run as fast as possible.
+#[test]
+fn sigkill_as_fast_as_possible_loses_no_sample() {
+    let base = Run::new("est_resume_fastest-base");
+    let run = Run::new("est_resume_fastest");
+    let b = launch_ok(&base, &fast_raw_scenario(&base.dir, 0.0), &[]);
+    let f = launch_ok(&run, &fast_raw_scenario(&run.dir, 0.0), &KILLS_IN_A_CYCLE);
+    assert_eq!(f["complete"], true, "{}", run.logs());
+    let killed = restarts(&f) as u64;
+    assert!(killed >= 1, "{}", f["restarts"]);
+    assert_same_estimates(&base, &run, "as fast as possible");
+    assert_same_results(&b, &f, "as fast as possible");
+    assert_handoffs_consistent(&run, killed, 72_000);
+}
