@@ -65,7 +65,6 @@ class ConfigError(Exception):
 
 
 STARTED_MONO_NS = monotonic_ns()
-STARTED_WALL_S = time.time()
 STARTED_UTC = utc_now()
 STOP = False
 
@@ -435,8 +434,8 @@ class RunDir:
         for sub in ("pids", "logs", "checkpoints", "latency", "records", "stats"):
             os.makedirs(os.path.join(self.root, sub), exist_ok=True)
 
-    def checkpoint(self, process):
-        return os.path.join(self.root, "checkpoints", f"{process}.json")
+    def estimator_status(self):
+        return os.path.join(self.root, "checkpoints", "estimator.status.json")
 
     def stats(self, process):
         return os.path.join(self.root, "stats", f"{process}.json")
@@ -1052,18 +1051,16 @@ def drain_estimates(estimates, counters, compensations):
 
 
 def estimate_before_start(run_dir):
-    """Whether this instance starts into a run that already has estimates, so it waits (<= HISTORY_WAIT_S) for
-    the latest one from the history before the first sample: the estimator's checkpoint exists, and this is a
-    respawn (an earlier compensator of this launch wrote DIR/status/compensator.json, which every launch
-    clears) or the checkpoint predates this start (a --resume launch). (The Rust compensator asks only for the
-    checkpoint; it starts first. This one starts ~1 s later, when the estimator of a fresh run has checkpointed
-    already, and the estimate would come from the history only at the estimator's next interval tick.)"""
-    path = run_dir.checkpoint("estimator")
+    """Whether the estimator has published an estimate in this run (its status file,
+    DIR/checkpoints/estimator.status.json, runtime::EstimatorStatus, names the cycle of the last one), so this
+    instance waits (<= HISTORY_WAIT_S) for the latest one from the history before the first sample. The Rust
+    compensator asks the same."""
     try:
-        written_s = os.stat(path).st_mtime
-    except OSError:
+        with open(run_dir.estimator_status(), encoding="utf-8") as f:
+            status = json.load(f)
+    except (OSError, ValueError):
         return False
-    return os.path.exists(run_dir.status(PROCESS)) or written_s < STARTED_WALL_S
+    return status.get("last_estimate_cycle") is not None
 
 
 def run(iox2, args):

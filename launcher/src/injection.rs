@@ -80,19 +80,19 @@ pub struct Resume {
 /// Where the run's progress files are read for the triggers, once per check.
 struct Progress<'d> {
     dir: &'d Path,
-    sim: Option<Option<(u64, f64)>>,
-    cycle: Option<Option<(u64, bool)>>,
+    sim: Option<Option<f64>>,
+    cycle: Option<Option<u64>>,
 }
 
 impl Progress<'_> {
     fn sim_s(&mut self) -> Option<f64> {
         let dir = self.dir;
-        self.sim.get_or_insert_with(|| progress::sensor_progress(dir)).map(|(_, t)| t)
+        *self.sim.get_or_insert_with(|| progress::sensor_progress(dir).map(|s| s.next_t_s))
     }
 
     fn cycle(&mut self) -> Option<u64> {
         let dir = self.dir;
-        self.cycle.get_or_insert_with(|| progress::estimator_cycle(dir)).map(|(c, _)| c)
+        *self.cycle.get_or_insert_with(|| progress::estimator_progress(dir).map(|s| s.cycle))
     }
 }
 
@@ -246,7 +246,7 @@ impl Injections {
             say(&format!("fault {fault}: {name} (pid {pid}) was gone already"));
             return Ok(());
         }
-        let moment = Moment { at: when.to_string(), sim_t_s: progress::sensor_progress(dir).map(|(_, t)| t) };
+        let moment = Moment { at: when.to_string(), sim_t_s: progress::sensor_progress(dir).map(|s| s.next_t_s) };
         let time = runtime::log::utc_now();
         let records = &mut processes.records;
         match action {

@@ -1,19 +1,22 @@
 //! Progress while a run goes on: simulated time, samples per second, cycle, mode and the time left.
 //!
-//! Read from what the processes write anyway: sensor-sim's checkpoint (`next_seq`, `next_t_s`, every 100 ms of
-//! wall time) and the estimator's status ([`EstimatorStatus`]: `cycle`, `active_mask`); the recorder's
-//! `DIR/progress.json`, if there is one, is preferred (its keys `samples`, `sim_t_s`, `cycles`, `mode`: what
-//! has been recorded). Samples per second is the rate since the previous line; the time left is
-//! (samples left) / (that rate). On a terminal the line is rewritten in place a few times a second; otherwise
-//! a line is printed every few seconds.
+//! Read from what the processes publish for it: sensor-sim's status ([`SensorStatus`]: `next_seq`, `next_t_s`,
+//! every 100 ms of wall time) and the estimator's ([`EstimatorStatus`]: `cycle`, `active_mask`); the recorder's
+//! `DIR/progress.json` ([`records::progress::Progress`]), if there is one, is preferred (`samples`, `sim_t_s`,
+//! `cycles`, `mode`: what has been recorded). Samples per second is the rate since the previous line; the time
+//! left is (samples left) / (that rate). On a terminal the line is rewritten in place a few times a second;
+//! otherwise a line is printed every few seconds.
 
-use runtime::{EstimatorStatus, RunDir};
+use runtime::{EstimatorStatus, RunDir, SensorStatus};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// How often a line is shown.
 pub const TERMINAL_EVERY: Duration = Duration::from_millis(250);
 pub const LOG_EVERY: Duration = Duration::from_secs(5);
+
+/// The process whose [`SensorStatus`] is the run's progress in samples and simulated time.
+const SENSOR: &str = "sensor-sim";
 
 /// What the run's files say right now.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -25,38 +28,32 @@ pub struct Snapshot {
     pub full: Option<bool>,
 }
 
-fn read_json(path: &Path) -> Option<serde_json::Value> {
-    serde_json::from_slice(&std::fs::read(path).ok()?).ok()
+/// sensor-sim's progress ([`SensorStatus`]), if it has written one.
+pub fn sensor_progress(run_dir: &Path) -> Option<SensorStatus> {
+    SensorStatus::read(&RunDir::new(run_dir), SENSOR).ok()?
 }
 
-/// sensor-sim's progress: (next_seq, next_t_s).
-pub fn sensor_progress(run_dir: &Path) -> Option<(u64, f64)> {
-    let v = read_json(&run_dir.join("checkpoints/sensor-sim.json"))?;
-    Some((v["next_seq"].as_u64()?, v["next_t_s"].as_f64()?))
-}
-
-/// The estimator's open cycle and whether its active set is the full one ([`EstimatorStatus`]).
-pub fn estimator_cycle(run_dir: &Path) -> Option<(u64, bool)> {
-    let status = EstimatorStatus::read(&RunDir::new(run_dir)).ok()??;
-    Some((status.cycle, status.full()))
+/// The estimator's progress ([`EstimatorStatus`]), if it has written one.
+pub fn estimator_progress(run_dir: &Path) -> Option<EstimatorStatus> {
+    EstimatorStatus::read(&RunDir::new(run_dir)).ok()?
 }
 
 impl Snapshot {
     pub fn read(run_dir: &Path) -> Snapshot {
         let mut s = Snapshot::default();
-        if let Some((seq, t)) = sensor_progress(run_dir) {
-            s.samples = Some(seq);
-            s.t_s = Some(t);
+        if let Some(sensor) = sensor_progress(run_dir) {
+            s.samples = Some(sensor.next_seq);
+            s.t_s = Some(sensor.next_t_s);
         }
-        if let Some((cycle, full)) = estimator_cycle(run_dir) {
-            s.cycle = Some(cycle);
-            s.full = Some(full);
+        if let Some(estimator) = estimator_progress(run_dir) {
+            s.cycle = Some(estimator.cycle);
+            s.full = Some(estimator.full());
         }
-        if let Some(p) = read_json(&run_dir.join("progress.json")) {
-            s.samples = p["samples"].as_u64().or(s.samples);
-            s.t_s = p["sim_t_s"].as_f64().or(s.t_s);
-            s.cycle = p["cycles"].as_u64().or(s.cycle);
-            s.full = p["mode"].as_str().map(|m| m == "full").or(s.full);
+        if let Ok(Some(p)) = records::progress::read_progress(run_dir) {
+            s.samples = Some(p.samples);
+            s.t_s = p.sim_t_s.or(s.t_s);
+            s.cycle = Some(p.cycles);
+            s.full = p.mode.map(|m| m == "full").or(s.full);
         }
         s
     }

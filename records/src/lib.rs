@@ -28,6 +28,8 @@
 //! - [`summary`]: `summary.json`, the whole run in one [`Summary`] (written by the recorder, read by `recorder
 //!   report`, `bridge merge`, the benchmarks and the tests through [`read_summary`]); `stats/bridge.json`'s
 //!   [`BridgeStats`](summary::BridgeStats), which a merged summary embeds.
+//! - [`progress`]: `progress.json`, how far the run is as recorded ([`Progress`](progress::Progress); written by
+//!   the recorder, read by the launcher's progress line through [`read_progress`](progress::read_progress)).
 //! - [`hop`]: the latency hops ([`Hop`]): their file stems and what crosses each, hence their expected counts.
 //! - [`keyed`]: [`Keyed`], a JSON object whose key order is part of the format.
 //! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
@@ -54,6 +56,7 @@ pub mod loop_warnings;
 pub mod nav_csv;
 pub mod nav_reader;
 pub mod nav_row;
+pub mod progress;
 pub mod summary;
 
 pub use arrow_file::FileRead;

@@ -24,6 +24,8 @@
 //!   ([`republish_last`]).
 //! - [`estimator_status`]: `DIR/checkpoints/estimator.status.json`, the estimator's progress for other
 //!   processes ([`EstimatorStatus`]).
+//! - [`sensor_status`]: `DIR/checkpoints/NAME.status.json`, a paced publisher's progress for other processes
+//!   ([`SensorStatus`]).
 //! - [`heartbeat`]: `DIR/status/NAME.beat`, the proof that a process's main loop still turns (stall detection).
 
 pub mod args;
@@ -39,6 +41,7 @@ pub mod resources;
 pub mod restart;
 pub mod run_dir;
 pub mod sched;
+pub mod sensor_status;
 pub mod sequence;
 pub mod stats;
 pub mod status;
@@ -51,6 +54,7 @@ pub use latency::{HopLatency, LatencyHistogram};
 pub use rejections::Rejections;
 pub use restart::{LastPayloadError, last_payload, republish_last};
 pub use run_dir::RunDir;
+pub use sensor_status::SensorStatus;
 pub use sequence::SeqTracker;
 pub use stats::{ProcessFigures, StatsFile};
 pub use status::Publishing;

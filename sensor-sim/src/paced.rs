@@ -19,7 +19,8 @@
 //!   an estimator restarted near the end still finds the run's last samples in raw's history.
 //! - Restart: the checkpoint `DIR/checkpoints/NAME.json` ([`SensorCheckpoint`]) holds the next sample to
 //!   publish (and its time); it is written at every cycle end and at least every [`CHECKPOINT_EVERY`] of wall
-//!   time. Delivery is at least once: the samples published after the last checkpoint are published again
+//!   time, each time with the status the other processes read (`DIR/checkpoints/NAME.status.json`,
+//!   [`SensorStatus`]). Delivery is at least once: the samples published after the last checkpoint are published again
 //!   (same `seq`, same values, a new `sensor_instance`); the consumers reject them as duplicates.
 
 use std::path::PathBuf;
@@ -27,7 +28,7 @@ use std::time::{Duration, Instant};
 
 use protocol::payloads::{Estimate, RawSample, TruthSample};
 use protocol::{Backpressure, Bus, BusConfig, Receiver, SendStats, Sender, Stop, monotonic_ns, services};
-use runtime::{RunDir, load_checkpoint, log, save_checkpoint};
+use runtime::{RunDir, SensorStatus, load_checkpoint, log, save_checkpoint};
 use scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
@@ -49,7 +50,7 @@ pub struct SensorCheckpoint {
     pub next_seq: u64,
     /// The run was published to its end.
     pub finished: bool,
-    /// Simulated time of `next_seq` [s] (progress, for people and `launch.sh`).
+    /// Simulated time of `next_seq` [s] (for people; the other processes read [`SensorStatus`]).
     #[serde(default)]
     pub next_t_s: f64,
 }
@@ -65,29 +66,40 @@ pub struct PublishOptions {
     pub speed: Option<f64>,
 }
 
-/// The checkpoint file of a paced publisher and when it was last written.
+/// The checkpoint and status files of a paced publisher and when they were last written.
 struct Checkpoints<'a> {
+    run_dir: RunDir,
+    process: &'static str,
     path: PathBuf,
     scenario: &'a Scenario,
     last: Instant,
 }
 
 impl Checkpoints<'_> {
-    /// Writes that `next_seq` is the next sample to publish (and whether the run is over).
+    /// Writes that `next_seq` is the next sample to publish (and whether the run is over), and the status.
     fn save(&mut self, next_seq: u64, finished: bool) -> anyhow::Result<()> {
-        let checkpoint = SensorCheckpoint { next_seq, finished, next_t_s: self.scenario.sample_time_s(next_seq) };
-        save_checkpoint(&self.path, &checkpoint)?;
+        let next_t_s = self.scenario.sample_time_s(next_seq);
+        save_checkpoint(&self.path, &SensorCheckpoint { next_seq, finished, next_t_s })?;
+        SensorStatus { next_seq, next_t_s }.write(&self.run_dir, self.process)?;
         self.last = Instant::now();
         Ok(())
     }
 }
 
+/// Where a publisher starts: its run directory, its checkpoint file and what that holds.
+#[derive(Debug, Clone)]
+pub struct ResumePoint {
+    pub run_dir: RunDir,
+    pub path: PathBuf,
+    pub checkpoint: SensorCheckpoint,
+}
+
 /// Where a publisher starts: the checkpoint of `process` under `run_dir`, or the run's start.
-pub fn resume_point(run_dir: &RunDir, process: &str) -> anyhow::Result<(PathBuf, SensorCheckpoint)> {
+pub fn resume_point(run_dir: &RunDir, process: &str) -> anyhow::Result<ResumePoint> {
     let path = run_dir.checkpoint(process);
     let checkpoint =
         load_checkpoint(&path)?.unwrap_or(SensorCheckpoint { next_seq: 0, finished: false, next_t_s: 0.0 });
-    Ok((path, checkpoint))
+    Ok(ResumePoint { run_dir: run_dir.clone(), path, checkpoint })
 }
 
 /// What one [`PacedPublisher::publish`] did.
@@ -141,7 +153,7 @@ impl<'a> PacedPublisher<'a> {
         process: &'static str,
         scenario: &'a Scenario,
         bus_config: BusConfig,
-        (checkpoint_path, resume): (PathBuf, SensorCheckpoint),
+        resume: ResumePoint,
         options: &PublishOptions,
         with_truth: bool,
     ) -> anyhow::Result<PacedPublisher<'a>> {
@@ -152,7 +164,7 @@ impl<'a> PacedPublisher<'a> {
         let truth = if with_truth { Some(bus.publisher(services::TRUTH, backpressure)?) } else { None };
         wait_for_subscribers(process, &raw, bus.stop(), options.wait_subscribers, options.wait_timeout)?;
         let estimates = bus.subscriber(services::ESTIMATE)?;
-        let resume_t_s = scenario.sample_time_s(resume.next_seq);
+        let resume_t_s = scenario.sample_time_s(resume.checkpoint.next_seq);
         let start_ns = monotonic_ns().saturating_sub(if speed > 0.0 { (resume_t_s / speed * 1e9) as u64 } else { 0 });
         Ok(PacedPublisher {
             process,
@@ -166,7 +178,13 @@ impl<'a> PacedPublisher<'a> {
             speed,
             start_ns,
             samples_per_cycle: ((scenario.run().cycle_s * scenario.run().rate_hz).round() as u64).max(1),
-            checkpoints: Checkpoints { path: checkpoint_path, scenario, last: Instant::now() },
+            checkpoints: Checkpoints {
+                run_dir: resume.run_dir,
+                process,
+                path: resume.path,
+                scenario,
+                last: Instant::now(),
+            },
             publishing: runtime::Publishing::new(process),
             published: 0,
         })

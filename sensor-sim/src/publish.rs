@@ -3,8 +3,8 @@
 //!
 //! - Restart: the checkpoint DIR/checkpoints/sensor-sim.json holds the next sample to publish; a restarted
 //!   simulator resumes at the simulated time it had reached (the samples are reproducible bit for bit, see
-//!   [`Simulator::resume_at`]). The checkpoint's `next_t_s` is also the run's progress in simulated time
-//!   (`launch.sh`'s `--kill NAME@sim=T` reads it).
+//!   [`Simulator::resume_at`]). The run's progress in simulated time is in the status beside it
+//!   (`DIR/checkpoints/sensor-sim.status.json`, `runtime::SensorStatus`; `--kill NAME@sim=T` reads it).
 //! - A second sensor-sim under the same prefix is refused: `raw` admits one publisher, so it exits with an
 //!   error naming the service before it publishes or writes anything.
 //! - Its first sample after a start is logged (`first sample published since start (pid N)`); `launch.sh`
@@ -75,18 +75,18 @@ pub fn run(
     options: &PublishOptions,
 ) -> anyhow::Result<()> {
     run_dir.create()?;
-    let (checkpoint_path, checkpoint) = paced::resume_point(run_dir, PROCESS)?;
+    let resume = paced::resume_point(run_dir, PROCESS)?;
+    let checkpoint = resume.checkpoint;
     if checkpoint.finished {
         log!(
             PROCESS,
             "{}: the run was already published to its end ({} samples); nothing to do",
-            checkpoint_path.display(),
+            resume.path.display(),
             checkpoint.next_seq
         );
         return Ok(());
     }
-    let mut publisher =
-        PacedPublisher::open(PROCESS, scenario, bus_config, (checkpoint_path, checkpoint), options, true)?;
+    let mut publisher = PacedPublisher::open(PROCESS, scenario, bus_config, resume, options, true)?;
     let mut sim = Simulator::resume_at(scenario, checkpoint.next_seq);
     log!(
         PROCESS,

@@ -216,12 +216,12 @@ pub fn run(
         check.gaps,
         started.elapsed().as_secs_f64()
     );
-    let (checkpoint_path, checkpoint) = paced::resume_point(run_dir, PROCESS)?;
+    let resume = paced::resume_point(run_dir, PROCESS)?;
+    let checkpoint = resume.checkpoint;
     if checkpoint.finished {
-        log!(PROCESS, "{}: the record was already replayed to its end; nothing to do", checkpoint_path.display());
+        log!(PROCESS, "{}: the record was already replayed to its end; nothing to do", resume.path.display());
         return Ok(());
     }
-    let resume = (checkpoint_path, checkpoint);
     let mut publisher = PacedPublisher::open(PROCESS, scenario, bus_config, resume, &options.publishing, false)?;
     log!(
         PROCESS,
