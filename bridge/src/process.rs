@@ -14,6 +14,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use protocol::{Bus, BusConfig, WaitOutcome, Wakeable};
+use records::summary::BridgeIdentity;
 use runtime::status::ConfigError;
 use zenoh::Wait;
 use zenoh::sample::SampleKind;
@@ -283,12 +284,15 @@ struct StatsFile {
 impl StatsFile {
     /// Rewrites the file (a failure is logged: the bridge goes on).
     fn write(&self, stats: &Stats, config: &BridgeConfig, bus: &Bus) {
-        let extra = serde_json::json!({ "host": config.host, "peer": config.peer,
-            "instance": format!("{:016x}", self.identity.instance), "tick_found_data": bus.tick_found_data() });
-        let text = serde_json::to_string_pretty(&stats.to_json(extra)).expect("json");
-        if let Err(e) = std::fs::create_dir_all(self.path.parent().expect("stats dir")).and_then(|()| {
-            runtime::checkpoint::write_atomic(&self.path, text.as_bytes()).map_err(std::io::Error::other)
-        }) {
+        let identity = BridgeIdentity {
+            host: config.host.clone(),
+            peer: config.peer.clone(),
+            instance: format!("{:016x}", self.identity.instance),
+            tick_found_data: bus.tick_found_data(),
+        };
+        if let Err(e) = std::fs::create_dir_all(self.path.parent().expect("stats dir"))
+            .and_then(|()| runtime::save_checkpoint(&self.path, &stats.file(identity)).map_err(std::io::Error::other))
+        {
             runtime::log!(PROCESS, "warning: {}: {e}", self.path.display());
         }
     }

@@ -9,7 +9,6 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use records::summary::{BridgeIdentity, BridgeStats, ServiceCounts};
-use serde_json::Value;
 
 use crate::kind::{ALL, Kind};
 
@@ -96,13 +95,6 @@ impl Stats {
             max_rss_kib: runtime::resources::max_rss_kib(),
             identity,
         }
-    }
-
-    /// [`file`](Self::file) as JSON, with the identity given as JSON (`host`, `peer`, `instance`,
-    /// `tick_found_data`).
-    pub fn to_json(&self, identity: Value) -> Value {
-        let identity: BridgeIdentity = serde_json::from_value(identity).expect("the bridge's identity");
-        serde_json::to_value(self.file(identity)).expect("json")
     }
 
     pub fn refused(&self, kind: Kind, message: String) {

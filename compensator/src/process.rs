@@ -30,6 +30,7 @@ use crate::upstream::{Liveness, Upstream};
 use protocol::payloads::{Estimate, RawSample};
 use protocol::screen::Rejection;
 use protocol::{Backpressure, Bus, BusConfig, ProcessName, Receiver, WaitOutcome, monotonic_ns, services};
+use records::Hop;
 use runtime::latency::{HistogramSaver, ImmediateSaves};
 use runtime::{
     EstimatorStatus, HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, StatsFile, Waited, log,
@@ -246,10 +247,10 @@ impl<'a> Compensator<'a> {
     fn start(scenario: &Scenario, run_dir: &'a RunDir, bus: &Bus, started_ns: u64) -> anyhow::Result<Compensator<'a>> {
         let backpressure = if scenario.run().speed > 0.0 { Backpressure::Discard } else { Backpressure::Block };
         let nav = bus.publisher(services::NAV, backpressure)?;
-        let raw_latency = HopLatency::load(run_dir.latency("raw_to_compensator"))?;
+        let raw_latency = HopLatency::load(run_dir.latency(Hop::RawToCompensator.stem()))?;
         let saver = HistogramSaver::start(PROCESS);
         let estimate_hop = EstimateHop {
-            latency: HopLatency::load(run_dir.latency("estimate_to_compensator"))?,
+            latency: HopLatency::load(run_dir.latency(Hop::EstimateToCompensator.stem()))?,
             last_cycle: scenario.cycle_count() - 1,
             started_ns,
             saves: saver.immediate(),

@@ -1,4 +1,5 @@
-//! `estimator offline`: one cycle from a CSV file of measurements, estimated and printed as JSON.
+//! `estimator offline`: one cycle from a CSV file of measurements, estimated and printed as JSON
+//! ([`OfflineReport`]).
 //!
 //! Input: a header `t_s,kind,value,sigma`, then one measurement per line (kind `velocity`, `angle` or
 //! `position`; value = INS − meter in SI; sigma = the meter's 1σ). Blank lines and lines starting with `#` are
@@ -9,7 +10,8 @@
 
 use crate::{Accumulator, Measurement, Prior, Solution, SolveError, solve};
 use model::{MeasurementKind, PARAM_COUNT, Param, ParamSet};
-use serde_json::{Value, json};
+use serde::Serialize;
+use serde::ser::Serializer;
 use std::path::{Path, PathBuf};
 
 /// Expected CSV header.
@@ -48,8 +50,8 @@ impl OfflineError {
     }
 }
 
-/// Reads, estimates, and returns the JSON report.
-pub fn run(request: &OfflineRequest) -> Result<Value, OfflineError> {
+/// Reads, estimates, and returns the report.
+pub fn run(request: &OfflineRequest) -> Result<OfflineReport, OfflineError> {
     let path = request.input.display().to_string();
     let text =
         std::fs::read_to_string(&request.input).map_err(|source| OfflineError::Io { path: path.clone(), source })?;
@@ -176,30 +178,71 @@ pub fn read_prior(path: &Path) -> Result<Prior, OfflineError> {
     Prior::from_sigmas(&sigmas).map_err(|e| bad(format!("[prior]: {e}")))
 }
 
-/// The JSON report: arrays are aligned with `params`.
-pub fn report(solution: &Solution, accumulator: &Accumulator, skipped: Vec<String>) -> Value {
+/// What `estimator offline` prints, as one JSON object: the arrays are aligned with `params`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OfflineReport {
+    /// The parameters estimated, by name.
+    pub params: Vec<&'static str>,
+    /// The cycle origin t0 \[s\].
+    pub origin_s: f64,
+    pub estimate: Vec<f64>,
+    /// 1σ of each estimate.
+    pub sigma: Vec<f64>,
+    pub covariance: Vec<Vec<f64>>,
+    /// Numerical rank of the information matrix.
+    pub rank: usize,
+    /// The combinations of parameters the measurements cannot see, each as `{name: weight}`.
+    pub unobservable: Vec<Weights>,
+    pub prior_used: bool,
+    pub residual_chi2: f64,
+    pub dof: f64,
+    /// Measurements used.
+    pub n: u64,
+    pub n_by_kind: CountByKind,
+    /// Lines skipped (`--skip-invalid`) …
+    pub skipped: usize,
+    /// … and why, one message each (`path:line:column: message`).
+    pub skipped_lines: Vec<String>,
+}
+
+/// One unobservable combination: written as a JSON object from parameter name to weight, in the
+/// combination's order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Weights(pub Vec<(Param, f64)>);
+
+impl Serialize for Weights {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_map(self.0.iter().map(|(p, w)| (p.name(), w)))
+    }
+}
+
+/// Measurements used, by kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct CountByKind {
+    pub velocity: u64,
+    pub angle: u64,
+    pub position: u64,
+}
+
+/// The report of `solution` (from `accumulator`'s measurements, `skipped` lines left out).
+pub fn report(solution: &Solution, accumulator: &Accumulator, skipped: Vec<String>) -> OfflineReport {
     let idx: Vec<usize> = solution.params.iter().map(Param::index).collect();
     let sigma = solution.sigma();
-    json!({
-        "params": solution.params.names(),
-        "origin_s": solution.origin_s,
-        "estimate": idx.iter().map(|&i| solution.estimate[i]).collect::<Vec<_>>(),
-        "sigma": idx.iter().map(|&i| sigma[i]).collect::<Vec<_>>(),
-        "covariance": idx.iter().map(|&i| idx.iter().map(|&j| solution.covariance[i][j]).collect::<Vec<_>>()).collect::<Vec<_>>(),
-        "rank": solution.observability.rank,
-        "unobservable": solution.observability.unobservable.iter().map(|c| {
-            c.weights.iter().map(|(p, w)| (p.name().to_string(), json!(w))).collect::<serde_json::Map<_, _>>()
-        }).collect::<Vec<_>>(),
-        "prior_used": solution.prior_used,
-        "residual_chi2": solution.residual_chi2,
-        "dof": solution.dof,
-        "n": solution.n_measurements,
-        "n_by_kind": {
-            "velocity": accumulator.count_by_kind()[0],
-            "angle": accumulator.count_by_kind()[1],
-            "position": accumulator.count_by_kind()[2],
-        },
-        "skipped": skipped.len(),
-        "skipped_lines": skipped,
-    })
+    let [velocity, angle, position] = accumulator.count_by_kind();
+    OfflineReport {
+        params: solution.params.names(),
+        origin_s: solution.origin_s,
+        estimate: idx.iter().map(|&i| solution.estimate[i]).collect(),
+        sigma: idx.iter().map(|&i| sigma[i]).collect(),
+        covariance: idx.iter().map(|&i| idx.iter().map(|&j| solution.covariance[i][j]).collect()).collect(),
+        rank: solution.observability.rank,
+        unobservable: solution.observability.unobservable.iter().map(|c| Weights(c.weights.clone())).collect(),
+        prior_used: solution.prior_used,
+        residual_chi2: solution.residual_chi2,
+        dof: solution.dof,
+        n: solution.n_measurements,
+        n_by_kind: CountByKind { velocity, angle, position },
+        skipped: skipped.len(),
+        skipped_lines: skipped,
+    }
 }

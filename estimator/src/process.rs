@@ -42,6 +42,7 @@ use intake::{Intake, RawIntake};
 use model::{Mode, ParamSet};
 use protocol::payloads::{Estimate, ModeCommand, RawSample};
 use protocol::{Backpressure, Bus, BusConfig, ProcessName, Receiver, WaitOutcome, monotonic_ns, services};
+use records::Hop;
 use runtime::latency::{HistogramSaver, ImmediateSaves};
 use runtime::{
     HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, StatsFile, Waited, last_payload,
@@ -270,8 +271,8 @@ impl<'a> Estimator<'a> {
         // Mode commands up to this seq were seen before (a restart's history replay is no latency sample).
         let mode_seq_seen = runner.state().last_mode_seq.max(runner.state().pending.map_or(0, |p| p.seq));
         let pinned = Some(scenario.run().mode).filter(|mode| mode.fixed().is_some());
-        let latency = HopLatency::load(run_dir.latency("raw_to_estimator"))?;
-        let mode_latency = HopLatency::load(run_dir.latency("mode_to_estimator"))?;
+        let latency = HopLatency::load(run_dir.latency(Hop::RawToEstimator.stem()))?;
+        let mode_latency = HopLatency::load(run_dir.latency(Hop::ModeToEstimator.stem()))?;
         let saver = HistogramSaver::start(PROCESS);
         let saves = saver.immediate();
         let estimator = Estimator {

@@ -3,8 +3,8 @@
 //! the reasons of the mode switches in `summary.json`. Both use this type, so the spelling of a decision or a
 //! mode exists once (serde, snake_case).
 //!
-//! Each line also carries `t1_s` (the cycle's end, simulated), `from` and `to` (the mode used and the mode
-//! commanded, as names) after the record's own keys; a reader of the record ignores them.
+//! Each line is a [`DecisionLine`]: the record's own keys, then `t1_s` (the cycle's end, simulated), `from` and
+//! `to` (the mode used and the mode commanded); a reader of the record alone ignores the last three.
 
 use std::fmt;
 
@@ -76,6 +76,27 @@ pub struct DecisionRecord {
     pub reason: String,
 }
 
+/// One line of `decisions.jsonl`: the record, and when and between which modes it was decided.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DecisionLine {
+    #[serde(flatten)]
+    pub record: DecisionRecord,
+    /// End of the decided cycle (simulated) \[s\].
+    pub t1_s: f64,
+    /// The mode used (the record's `mode_used`) …
+    pub from: Mode,
+    /// … and the one commanded (its `command`).
+    pub to: Mode,
+}
+
+impl DecisionLine {
+    /// The line of `record`, for the cycle that ended at `t1_s`.
+    pub fn new(record: DecisionRecord, t1_s: f64) -> DecisionLine {
+        let (from, to) = (record.mode_used, record.command);
+        DecisionLine { record, t1_s, from, to }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -88,5 +109,27 @@ mod tests {
         }
         assert_eq!(Decision::SwitchToReduced.target(), Some(Mode::Reduced));
         assert!(!Decision::Stay.is_switch());
+    }
+
+    /// A line is the record's keys, then `t1_s`, `from`, `to`; the record alone reads it too.
+    #[test]
+    fn a_line_is_the_record_and_three_keys() {
+        let record = DecisionRecord {
+            cycle: 4,
+            mode_used: Mode::Reduced,
+            decision: Decision::SwitchToFull,
+            command: Mode::Full,
+            forget_carried_prior: true,
+            parameter: Some(Param::ALL[2]),
+            statistic: Some(5.5),
+            lower_threshold: Some(-2.9),
+            upper_threshold: Some(2.9),
+            reason: "why".into(),
+        };
+        let text = serde_json::to_string(&DecisionLine::new(record.clone(), 3600.0)).unwrap();
+        assert!(text.starts_with(r#"{"cycle":4,"mode_used":"reduced","decision":"switch_to_full","#), "{text}");
+        assert!(text.ends_with(r#""reason":"why","t1_s":3600.0,"from":"reduced","to":"full"}"#), "{text}");
+        assert_eq!(serde_json::from_str::<DecisionRecord>(&text).unwrap(), record);
+        assert_eq!(serde_json::from_str::<DecisionLine>(&text).unwrap(), DecisionLine::new(record, 3600.0));
     }
 }

@@ -18,8 +18,8 @@
 //!   [`return_batch_memory_to_the_system`](arrow_raw::return_batch_memory_to_the_system) for a process that
 //!   streams a long record.
 //! - [`nav_reader`]: the one typed reader of the nav record, whichever its format ([`read_nav`], [`nav_rows`]).
-//! - [`decision`]: `decisions.jsonl`, the supervisor's [`DecisionRecord`] per cycle (written by the supervisor,
-//!   read by the recorder's summary).
+//! - [`decision`]: `decisions.jsonl`, the supervisor's [`DecisionRecord`] per cycle, one [`DecisionLine`] each
+//!   (written by the supervisor, read by the recorder's summary).
 //! - [`loop_warnings`]: `loop_warnings` and `prior_resets` of `summary.json` ([`LoopWarnings`], [`PriorResets`]):
 //!   whether the estimation loop closed (written by the recorder, read by the launcher).
 //! - [`estimate`]: `estimates.jsonl`, every estimate as an [`EstimateRecord`] (solve status, covariances, the
@@ -60,7 +60,7 @@ pub mod progress;
 pub mod summary;
 
 pub use arrow_file::FileRead;
-pub use decision::{DECISIONS_JSONL, Decision, DecisionRecord};
+pub use decision::{DECISIONS_JSONL, Decision, DecisionLine, DecisionRecord};
 pub use error::RecordError;
 pub use estimate::{ESTIMATES_JSONL, EstimateRecord, read_estimates};
 pub use hop::{Crossing, Hop};

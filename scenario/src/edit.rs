@@ -91,35 +91,28 @@ impl ScenarioEdit {
 
     /// Sets `[run] key = value` (the table is made when absent).
     pub fn set_run(&mut self, key: RunKey, value: f64) -> Result<&mut Self, EditError> {
-        match self.doc.entry("run").or_insert_with(|| toml::Value::Table(toml::Table::new())) {
-            toml::Value::Table(run) => {
-                run.insert(key.as_str().into(), toml::Value::Float(value));
-                Ok(self)
-            }
-            _ => Err(self.not_editable("[run] is not a table".into())),
-        }
+        self.set_in_run(key.as_str(), value)
     }
 
     /// Sets `[run] mode` (the table is made when absent).
     pub fn set_mode(&mut self, mode: RunMode) -> Result<&mut Self, EditError> {
-        match self.doc.entry("run").or_insert_with(|| toml::Value::Table(toml::Table::new())) {
-            toml::Value::Table(run) => {
-                run.insert("mode".into(), toml::Value::String(mode.name().into()));
-                Ok(self)
-            }
-            _ => Err(self.not_editable("[run] is not a table".into())),
-        }
+        self.set_in_run("mode", mode.name())
     }
 
     /// Sets `[run] seed = seed` (an integer, as the format wants; the table is made when absent).
     pub fn set_seed(&mut self, seed: u64) -> Result<&mut Self, EditError> {
         let value = i64::try_from(seed).map_err(|_| self.not_editable(format!("seed {seed} does not fit TOML")))?;
-        match self.doc.entry("run").or_insert_with(|| toml::Value::Table(toml::Table::new())) {
-            toml::Value::Table(run) => {
-                run.insert("seed".into(), toml::Value::Integer(value));
+        self.set_in_run("seed", value)
+    }
+
+    /// Sets `[run] key = value`, making the table when absent.
+    fn set_in_run(&mut self, key: &str, value: impl Into<toml::Value>) -> Result<&mut Self, EditError> {
+        match self.doc.entry("run").or_insert_with(|| toml::Table::new().into()).as_table_mut() {
+            Some(run) => {
+                run.insert(key.into(), value.into());
                 Ok(self)
             }
-            _ => Err(self.not_editable("[run] is not a table".into())),
+            None => Err(self.not_editable("[run] is not a table".into())),
         }
     }
 
@@ -131,7 +124,7 @@ impl ScenarioEdit {
 
     /// Keeps the `[[fault]]` entries whose `at_s` passes `keep` (an entry without a number there is dropped).
     pub fn retain_faults(&mut self, keep: impl Fn(f64) -> bool) -> &mut Self {
-        if let Some(toml::Value::Array(rows)) = self.doc.get_mut("fault") {
+        if let Some(rows) = self.doc.get_mut("fault").and_then(|faults| faults.as_array_mut()) {
             rows.retain(|row| {
                 row.get("at_s")
                     .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
@@ -153,12 +146,12 @@ impl ScenarioEdit {
 
     fn push(&mut self, key: &str, row: &impl Serialize) -> Result<&mut Self, EditError> {
         let table = toml::Table::try_from(row).map_err(|e| self.not_editable(format!("[[{key}]]: {e}")))?;
-        match self.doc.entry(key).or_insert_with(|| toml::Value::Array(Vec::new())) {
-            toml::Value::Array(rows) => {
-                rows.push(toml::Value::Table(table));
+        match self.doc.entry(key).or_insert_with(|| toml::value::Array::new().into()).as_array_mut() {
+            Some(rows) => {
+                rows.push(table.into());
                 Ok(self)
             }
-            _ => Err(self.not_editable(format!("'{key}' is not an array of tables"))),
+            None => Err(self.not_editable(format!("'{key}' is not an array of tables"))),
         }
     }
 

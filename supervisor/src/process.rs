@@ -22,6 +22,7 @@ use crate::policy::{CycleResult, DecisionRecord, Mode, ParamEstimate, Policy, Po
 use model::{Param, ParamSet};
 use protocol::payloads::{Estimate, ModeCommand, NO_MONITORED_PARAM};
 use protocol::{Backpressure, Bus, BusConfig, ProcessName, Sender, WaitOutcome, monotonic_ns, services};
+use records::{DecisionLine, Hop};
 use runtime::latency::{HistogramSaver, ImmediateSaves};
 use runtime::{
     HopLatency, ProcessFigures, Publishing, RunDir, StatsFile, last_payload, load_checkpoint, log, republish_last,
@@ -145,7 +146,7 @@ impl<'a> Supervisor<'a> {
             },
         };
         let log = DecisionLog::open(run_dir)?;
-        let latency = HopLatency::load(run_dir.latency("estimate_to_supervisor"))?;
+        let latency = HopLatency::load(run_dir.latency(Hop::EstimateToSupervisor.stem()))?;
         let saver = HistogramSaver::start(PROCESS);
         Ok(Supervisor {
             state,
@@ -383,10 +384,7 @@ fn write_log(
     record: &DecisionRecord,
     estimate: &Estimate,
 ) -> anyhow::Result<()> {
-    let mut line = serde_json::to_value(record)?;
-    line["t1_s"] = serde_json::json!(estimate.t1_s);
-    line["from"] = serde_json::json!(record.mode_used.to_string());
-    line["to"] = serde_json::json!(record.command.to_string());
+    let line = serde_json::to_string(&DecisionLine::new(record.clone(), estimate.t1_s))?;
     writeln!(decisions, "{line}")?;
     let decision = record.decision;
     if record.mode_used == Mode::Reduced {
