@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::machine::Machine;
 use crate::pipeline::Loss;
-use crate::stats::Percentiles;
+use crate::stats::Quantiles;
 
 /// A JSON object's entries in the order of the file (the benchmarks write them in the order they ran).
 #[derive(Debug, Clone, PartialEq)]
@@ -166,13 +166,13 @@ pub struct LatencySettings {
 /// A bare ping-pong: the one-way latency is RTT / 2.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Limit {
-    pub one_way_us: Percentiles,
+    pub one_way_us: Quantiles,
     #[serde(default)]
-    pub forward_us: Option<Percentiles>,
+    pub forward_us: Option<Quantiles>,
     #[serde(default)]
-    pub back_us: Option<Percentiles>,
+    pub back_us: Option<Quantiles>,
     #[serde(default)]
-    pub rtt_us: Option<Percentiles>,
+    pub rtt_us: Option<Quantiles>,
     #[serde(default)]
     pub round_trips_per_s: Option<f64>,
 }
@@ -223,11 +223,11 @@ pub struct PipelineRun {
     #[serde(default)]
     pub load_1min_before: f64,
     #[serde(default)]
-    pub machine_timer_lateness_us: Option<Percentiles>,
+    pub machine_timer_lateness_us: Option<Quantiles>,
     #[serde(default)]
     pub run_dir: String,
     /// Path → its latency.
-    pub paths_us: Ordered<Percentiles>,
+    pub paths_us: Ordered<Quantiles>,
     /// Path → p50 over the sum of its hops' back-to-back limits.
     #[serde(default)]
     pub p50_over_hop_limit: Ordered<Option<f64>>,
@@ -294,7 +294,7 @@ pub struct OpenLoop {
     #[serde(skip_deserializing)]
     pub loss: Loss,
     pub sustained: bool,
-    pub raw_to_nav_intended_us: Option<Percentiles>,
+    pub raw_to_nav_intended_us: Option<Quantiles>,
 }
 
 /// The bare transports against each other, and what the pipeline adds.

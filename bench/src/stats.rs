@@ -1,39 +1,12 @@
-//! Percentiles of a latency histogram in microseconds, and its percentile curve for the picture.
+//! Quantiles of a latency histogram in microseconds, and its percentile curve for the picture.
 
+pub use records::summary::Quantiles;
 use runtime::LatencyHistogram;
-use serde::{Deserialize, Serialize};
 
-/// The percentiles every path and limit reports \[µs\], and the number of samples behind them.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Percentiles {
-    pub p50: f64,
-    pub p90: f64,
-    pub p99: f64,
-    pub p999: f64,
-    pub max: f64,
-    pub count: u64,
-}
-
-impl Percentiles {
-    /// The percentiles of `h` in µs as every process reports them ([`LatencyHistogram::summary_us`]), rounded
-    /// to ns; all zero when it is empty.
-    pub fn of(h: &LatencyHistogram) -> Percentiles {
-        let p: Percentiles =
-            serde_json::from_value(h.summary_us()).expect("a latency summary has the percentiles and the count");
-        p.scaled(1.0)
-    }
-
-    /// Every percentile multiplied by `k` (the limit of a path of `k` hops); the count stays.
-    pub fn scaled(&self, k: f64) -> Percentiles {
-        Percentiles {
-            p50: round3(self.p50 * k),
-            p90: round3(self.p90 * k),
-            p99: round3(self.p99 * k),
-            p999: round3(self.p999 * k),
-            max: round3(self.max * k),
-            count: self.count,
-        }
-    }
+/// The quantiles of `h` in µs as every process reports them ([`Quantiles::of`], summary.json's); all zero
+/// when it is empty.
+pub fn quantiles(h: &LatencyHistogram) -> Quantiles {
+    Quantiles::of(h.histogram())
 }
 
 /// `x` rounded to 3 decimals (ns resolution for µs values), so the JSON stays readable.

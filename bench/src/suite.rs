@@ -17,7 +17,7 @@ use crate::machine::Machine;
 use crate::pingpong::{self, PingConfig, PingResult, Placement, Transport, Wait};
 use crate::pipeline::{self, Env, RunResult, RunSpec, WaitSetting};
 use crate::plot::{self, Curve, LIMIT, PALETTE, Panel, SAME_CORE, SOCKET};
-use crate::stats::{Percentiles, curve, round3};
+use crate::stats::{Quantiles, curve, quantiles, round3};
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -251,7 +251,7 @@ impl Limits {
             .iter()
             .map(|process| {
                 let w = if wait.busy_processes().contains(process) { Wait::BusyPoll } else { Wait::Blocking };
-                self.back_to_back.get(&(transport, w)).map(|r| Percentiles::of(&r.one_way).p50)
+                self.back_to_back.get(&(transport, w)).map(|r| quantiles(&r.one_way).p50)
             })
             .sum()
     }
@@ -311,7 +311,7 @@ impl Limits {
     fn comparison(&self, adds: Ordered<f64>) -> Comparison {
         let mut comparison = Comparison { pipeline_adds_pct_raw_to_nav_p50: adds, ..Comparison::default() };
         for wait in Wait::ALL {
-            let p50 = |t: Transport| self.back_to_back.get(&(t, wait)).map(|r| Percentiles::of(&r.one_way).p50);
+            let p50 = |t: Transport| self.back_to_back.get(&(t, wait)).map(|r| quantiles(&r.one_way).p50);
             if let (Some(iox), Some(uds)) = (p50(Transport::Iceoryx2), p50(Transport::Uds)) {
                 let vs = UdsComparison {
                     iceoryx2_one_way_p50_us: iox,
@@ -339,7 +339,7 @@ fn measure_limit(
     progress(&format!("limit {}: {} round trips", spec.name, ping.samples));
     match pingpong::ping(&ping).and_then(|r| r.save(&dir.join(&spec.name)).map(|()| r)) {
         Ok(result) => {
-            progress(&format!("  one-way p50 {:.2} µs", Percentiles::of(&result.one_way).p50));
+            progress(&format!("  one-way p50 {:.2} µs", quantiles(&result.one_way).p50));
             Some(result)
         }
         Err(e) => {
@@ -384,12 +384,12 @@ fn run_pipelines(config: &SuiteConfig, specs: Vec<RunSpec>) -> Vec<PipelineOutco
         match &result {
             Ok(r) => progress(&format!(
                 "  raw_to_nav p50 {:.1} µs, p99.9 {:.1} µs (after the warm-up {:.1} µs), {:.0} samples/s, loss {:?}; machine stalls up to {:.0} µs",
-                r.hops.get("raw_to_nav").map_or(0.0, |h| Percentiles::of(h).p50),
-                r.hops.get("raw_to_nav").map_or(0.0, |h| Percentiles::of(h).p999),
-                r.hops.get(pipeline::STEADY_RAW_TO_NAV).map_or(f64::NAN, |h| Percentiles::of(h).p999),
+                r.hops.get("raw_to_nav").map_or(0.0, |h| quantiles(h).p50),
+                r.hops.get("raw_to_nav").map_or(0.0, |h| quantiles(h).p999),
+                r.hops.get(pipeline::STEADY_RAW_TO_NAV).map_or(f64::NAN, |h| quantiles(h).p999),
                 r.published_rate_hz(),
                 r.loss,
-                Percentiles::of(&r.machine_lateness).max
+                quantiles(&r.machine_lateness).max
             )),
             Err(e) => progress(&format!("  failed: {e:#}")),
         }
@@ -472,10 +472,10 @@ fn progress(line: &str) {
 /// One ping-pong's limit as reported.
 fn limit(r: &PingResult) -> Limit {
     Limit {
-        one_way_us: Percentiles::of(&r.one_way),
-        forward_us: Some(Percentiles::of(&r.forward)),
-        back_us: Some(Percentiles::of(&r.back)),
-        rtt_us: Some(Percentiles::of(&r.rtt)),
+        one_way_us: quantiles(&r.one_way),
+        forward_us: Some(quantiles(&r.forward)),
+        back_us: Some(quantiles(&r.back)),
+        rtt_us: Some(quantiles(&r.rtt)),
         round_trips_per_s: Some(round3(r.rtt.count() as f64 / r.wall_s.max(1e-9))),
     }
 }
@@ -603,7 +603,7 @@ fn open_loop_entry(outcome: &PipelineOutcome) -> OpenLoopEntry {
             zero_loss: zero_loss(r),
             loss: r.loss,
             sustained: sustains(r, rate),
-            raw_to_nav_intended_us: r.hops.get("raw_to_nav_intended").map(Percentiles::of),
+            raw_to_nav_intended_us: r.hops.get("raw_to_nav_intended").map(quantiles),
         }),
         Err(e) => OpenLoopEntry::Failed { rate_hz: rate, error: format!("{e:#}"), sustained: false },
     }
@@ -687,7 +687,7 @@ fn pipeline_run(r: &RunResult, limits: &Limits) -> (PipelineRun, Option<RawToNav
         loss: r.loss,
         wall_s: round3(r.wall_s),
         load_1min_before: r.load_before,
-        machine_timer_lateness_us: Some(Percentiles::of(&r.machine_lateness)),
+        machine_timer_lateness_us: Some(quantiles(&r.machine_lateness)),
         run_dir: r.dir.display().to_string(),
         paths_us,
         p50_over_hop_limit,
@@ -697,12 +697,12 @@ fn pipeline_run(r: &RunResult, limits: &Limits) -> (PipelineRun, Option<RawToNav
 }
 
 /// Every path's latency (in [`PATH_ORDER`], then by name), and its p50 over its back-to-back limit.
-fn paths(r: &RunResult, limits: &Limits) -> (Ordered<Percentiles>, Ordered<Option<f64>>) {
+fn paths(r: &RunResult, limits: &Limits) -> (Ordered<Quantiles>, Ordered<Option<f64>>) {
     let mut stems: Vec<&String> = r.hops.keys().collect();
     stems.sort_by_key(|s| (PATH_ORDER.iter().position(|p| p == s).unwrap_or(PATH_ORDER.len()), s.as_str()));
     let (mut paths, mut ratios) = (Ordered::default(), Ordered::default());
     for stem in stems {
-        let p = Percentiles::of(&r.hops[stem]);
+        let p = quantiles(&r.hops[stem]);
         paths.insert(stem.clone(), p);
         if let Some(limit) = limits.path_p50(stem, r.spec.wait, Transport::Iceoryx2)
             && p.count > 0
@@ -717,7 +717,7 @@ fn paths(r: &RunResult, limits: &Limits) -> (Ordered<Percentiles>, Ordered<Optio
 /// raw → nav against every limit of its two hops (null without raw → nav or its limit), and the summary the
 /// targets use.
 fn raw_to_nav_vs_limit(r: &RunResult, limits: &Limits) -> (Option<VsLimit>, Option<RawToNav>) {
-    let raw_to_nav = r.hops.get("raw_to_nav").map(Percentiles::of).filter(|p| p.count > 0);
+    let raw_to_nav = r.hops.get("raw_to_nav").map(quantiles).filter(|p| p.count > 0);
     let limit = limits.path_p50("raw_to_nav", r.spec.wait, Transport::Iceoryx2);
     let (Some(p), Some(limit)) = (raw_to_nav, limit.filter(|l| *l > 0.0)) else { return (None, None) };
     let uds_limit = limits.path_p50("raw_to_nav", r.spec.wait, Transport::Uds);
@@ -729,16 +729,15 @@ fn raw_to_nav_vs_limit(r: &RunResult, limits: &Limits) -> (Option<VsLimit>, Opti
         .blocks()
         .then(|| limits.fanout.get(&r.spec.rate_hz.map(|rate| rate as u64)).or(limits.fanout.get(&None)))
         .flatten()
-        .map(|l| Percentiles::of(&l.forward).p50 + Percentiles::of(&l.back).p50);
-    let paced_limit = limits.paced_at(&r.spec).map(|l| 2.0 * Percentiles::of(&l.one_way).p50);
+        .map(|l| quantiles(&l.forward).p50 + quantiles(&l.back).p50);
+    let paced_limit = limits.paced_at(&r.spec).map(|l| 2.0 * quantiles(&l.one_way).p50);
     // The tail of two bare hops at the run's rate: the paced ping-pong's round trip (ping → pong → ping).
-    let paced_two_hop_p999 = limits.paced_at(&r.spec).map(|l| Percentiles::of(&l.rtt).p999);
+    let paced_two_hop_p999 = limits.paced_at(&r.spec).map(|l| quantiles(&l.rtt).p999);
     let same_core_limit = (r.spec.wait == WaitSetting::BlockingPinned)
         .then(|| limits.same_core.get(&Transport::Bus))
         .flatten()
-        .map(|l| 2.0 * Percentiles::of(&l.one_way).p50);
-    let p999_steady =
-        r.hops.get(pipeline::STEADY_RAW_TO_NAV).map(Percentiles::of).filter(|p| p.count > 0).map(|p| p.p999);
+        .map(|l| 2.0 * quantiles(&l.one_way).p50);
+    let p999_steady = r.hops.get(pipeline::STEADY_RAW_TO_NAV).map(quantiles).filter(|p| p.count > 0).map(|p| p.p999);
     let vs = VsLimit {
         hops: Some(2),
         limit_p50_us: Some(round3(limit)),

@@ -17,8 +17,5 @@ enum Cli {
 /// (not worth a restart), 1 for any other failure.
 fn main() -> ExitCode {
     let Cli::Run { common } = Cli::parse();
-    runtime::entry::run("compensator", &common, || {
-        let scenario = common.load_scenario()?;
-        compensator::process::run(&scenario, common.bus(), &common.run_directory())
-    })
+    runtime::entry::run_scenario("compensator", &common, compensator::process::run)
 }

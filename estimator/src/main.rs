@@ -63,10 +63,7 @@ enum Cli {
 /// prefix, 1 for any other failure; `offline` has its own (`OfflineError::exit_code`: 2 bad input, 3 unsolvable).
 fn main() -> ExitCode {
     match Cli::parse() {
-        Cli::Run { common } => runtime::entry::run("estimator", &common, || {
-            let scenario = common.load_scenario()?;
-            estimator::process::run(&scenario, common.bus(), &common.run_directory())
-        }),
+        Cli::Run { common } => runtime::entry::run_scenario("estimator", &common, estimator::process::run),
         Cli::VarianceOc { lambda, alpha, beta, level, samples, runs, seed, chi2 } => {
             let valid = lambda > 0.0
                 && lambda != 1.0
@@ -102,7 +99,7 @@ fn main() -> ExitCode {
             };
             match run(&OfflineRequest { input, params, prior, skip_invalid, origin_s }) {
                 Ok(report) => {
-                    println!("{report}");
+                    println!("{}", serde_json::to_string(&report).expect("report serializes"));
                     ExitCode::SUCCESS
                 }
                 Err(e) => fail(e.exit_code() as u8, format!("estimator: {e}")),

@@ -3,12 +3,13 @@
 //! cycle with each meter's state, ν, Λ of both variance tests, gated count and events. For looking at the
 //! meters' statistics quickly:
 //!
-//!     cargo run --release -p estimator --example meter_loop -- scenarios/meter_velocity_noise.toml
+//!     cargo run --release -p montecarlo --example meter_loop -- scenarios/meter_velocity_noise.toml
 
 use estimator::meters::MeterStatus;
 use estimator::process::runner_config;
-use estimator::runner::{Epoch, ModeRequest, Runner};
+use estimator::runner::{ModeRequest, Runner};
 use model::ParamSet;
+use montecarlo::in_process::epoch;
 use sensor_sim::Simulator;
 
 fn main() -> anyhow::Result<()> {
@@ -17,15 +18,7 @@ fn main() -> anyhow::Result<()> {
     let mut runner = Runner::new(runner_config(&scenario));
     let mut seq = 0;
     for sample in Simulator::new(&scenario) {
-        let epoch = Epoch {
-            seq: sample.seq,
-            t_s: sample.t_s,
-            ins: sample.ins,
-            meter: sample.meter,
-            sigma: sample.sigma,
-            present: sample.present,
-        };
-        let (reports, _) = runner.on_epoch(&epoch);
+        let (reports, _) = runner.on_epoch(&epoch(&sample));
         for r in reports {
             let mut line = format!(
                 "{:>3} {:7} rank {:?} active {:?}",

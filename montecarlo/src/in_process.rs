@@ -13,6 +13,18 @@ use scenario::Scenario;
 use sensor_sim::simulate::SimSample;
 use supervisor::policy::{CycleResult, ParamEstimate, Policy};
 
+/// The runner's input for one simulated sample: what the estimator takes from a raw sample.
+pub fn epoch(sample: &SimSample) -> Epoch {
+    Epoch {
+        seq: sample.seq,
+        t_s: sample.t_s,
+        ins: sample.ins,
+        meter: sample.meter,
+        sigma: sample.sigma,
+        present: sample.present,
+    }
+}
+
 /// The runner and the policy, joined as the pipeline joins them.
 pub struct InProcessLoop {
     runner: Runner,
@@ -37,15 +49,7 @@ impl InProcessLoop {
     /// the next cycle boundary. Returns the closed cycles with the policy's decision on each (`None` for a
     /// cycle without a solution, which the supervisor does not judge).
     pub fn on_sample(&mut self, sample: &SimSample) -> anyhow::Result<Vec<(CycleReport, Option<DecisionRecord>)>> {
-        let epoch = Epoch {
-            seq: sample.seq,
-            t_s: sample.t_s,
-            ins: sample.ins,
-            meter: sample.meter,
-            sigma: sample.sigma,
-            present: sample.present,
-        };
-        let (reports, _) = self.runner.on_epoch(&epoch);
+        let (reports, _) = self.runner.on_epoch(&epoch(sample));
         let mut out = Vec::with_capacity(reports.len());
         for report in reports {
             let record = match &report.solution {

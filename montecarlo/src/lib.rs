@@ -5,12 +5,15 @@
 //! detect, missed detections, with exact confidence intervals.
 //!
 //! # Layout
-//! - [`in_process`]: the loop in one thread ([`InProcessLoop`], [`run_loop`]).
+//! - [`in_process`]: the loop in one thread ([`InProcessLoop`], [`run_loop`]), a simulated sample as the
+//!   runner's input ([`in_process::epoch`]).
 //! - [`record`]: what a day keeps ([`RunRecord`]: switches, meter events, position RMS).
 //! - [`figures`]: the figures of a study and their definitions ([`Figures`]).
 //! - [`interval`]: Clopper–Pearson intervals and percentiles.
 //! - [`study`]: seeds, shards, worker threads, `montecarlo.json` ([`StudyFile`]) and the merge of shards.
 //! - `bin/selforg-montecarlo`: the command (`selforg montecarlo` runs it).
+//! - `examples/meter_loop`: the estimator's meter logic cycle by cycle, without a supervisor (for looking at the
+//!   meters' statistics).
 
 pub mod figures;
 pub mod in_process;

@@ -20,6 +20,7 @@
 //! | `prefix` | prefix validation, [`prefix_from_env_or`], dead-node cleanup, [`shm_entries_for_prefix`] |
 //! | `clock` | [`monotonic_ns`] |
 //! | `error` | [`BusError`] |
+//! | [`tool`] | what both bus tools share: the command line with `--prefix`, the error line, the exit status |
 //! | `bin/selforg-bus` | a tool: `cleanup`, `entries`, `release` |
 //! | `bin/selforg-bus-probe` | the probe roles the cross-process tests spawn (not part of the pipeline) |
 //!
@@ -60,6 +61,7 @@ pub mod payloads;
 pub mod process_name;
 pub mod screen;
 pub mod services;
+pub mod tool;
 
 mod alive;
 pub mod attach;

@@ -1,6 +1,7 @@
 //! The entry of a process: what every `main` does around its own run call.
 //!
-//! A pipeline process's `main` parses its options (clap) and hands its run call to [`run`], which
+//! A pipeline process's `main` parses its options (clap) and hands its run call to [`run`] (or
+//! [`run_scenario`], which reads the scenario first), which
 //! - [`start`]s it: fixes its status file and start stamp ([`crate::status::init`]), starts its heartbeat
 //!   ([`crate::heartbeat::init`]) and makes every wait of the bus beat it (`protocol::set_alive_hook`);
 //! - runs it;
@@ -20,6 +21,16 @@ use crate::{ProcessArgs, RunDir};
 pub fn run(process: &str, args: &ProcessArgs, body: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
     start(process, &args.run_dir);
     finish(process, body())
+}
+
+/// [`run`] for a process whose run call takes the scenario (`--scenario`), the bus (`--prefix`, `--busy-poll`)
+/// and the run directory (`--run-dir`): `process::run(&scenario, bus, &run_dir)`.
+pub fn run_scenario(
+    process: &str,
+    args: &ProcessArgs,
+    body: impl FnOnce(&scenario::Scenario, protocol::BusConfig, &RunDir) -> anyhow::Result<()>,
+) -> ExitCode {
+    run(process, args, || body(&args.load_scenario()?, args.bus(), &args.run_directory()))
 }
 
 /// Fixes this process's identity in `run_dir` (status file, heartbeat) and hooks the heartbeat to the bus's

@@ -70,20 +70,6 @@ impl LatencyHistogram {
         out.histogram.add(&histogram).map_err(|e| std::io::Error::other(format!("{e:?}")))?;
         Ok(Some(out))
     }
-
-    /// p50, p90, p99, p99.9, max (µs) and count, as JSON.
-    pub fn summary_us(&self) -> serde_json::Value {
-        let h = &self.histogram;
-        let us = |ns: u64| ns as f64 / 1000.0;
-        serde_json::json!({
-            "p50": us(h.value_at_quantile(0.5)),
-            "p90": us(h.value_at_quantile(0.9)),
-            "p99": us(h.value_at_quantile(0.99)),
-            "p999": us(h.value_at_quantile(0.999)),
-            "max": us(h.max()),
-            "count": h.len(),
-        })
-    }
 }
 
 #[cfg(test)]
@@ -104,8 +90,8 @@ mod tests {
         assert_eq!(b.count(), 1000);
         b.add(&a);
         assert_eq!(b.count(), 2000);
-        let s = a.summary_us();
-        assert!((s["p50"].as_f64().unwrap() - 500.0).abs() < 1.0, "{s}");
+        let p50_us = a.histogram().value_at_quantile(0.5) as f64 / 1000.0;
+        assert!((p50_us - 500.0).abs() < 1.0, "{p50_us}");
         assert_eq!(a.negative, 1);
     }
 }

@@ -91,10 +91,11 @@ impl Publishing {
 /// sensor-sim on the prefix (a launcher does not respawn them), 1 for any other failure.
 fn main() -> ExitCode {
     match Cli::parse() {
-        Cli::Run { common, publishing } => runtime::entry::run("sensor-sim", &common, || {
-            let scenario = common.load_scenario()?;
-            sensor_sim::publish::run(&scenario, common.bus(), &common.run_directory(), &publishing.options()?)
-        }),
+        Cli::Run { common, publishing } => {
+            runtime::entry::run_scenario("sensor-sim", &common, |scenario, bus, run_dir| {
+                sensor_sim::publish::run(scenario, bus, run_dir, &publishing.options()?)
+            })
+        }
         Cli::Replay { common, record, publishing } => {
             // Its status and heartbeat are the replay's; its error line is sensor-sim's.
             runtime::entry::start(replay::PROCESS, &common.run_dir);

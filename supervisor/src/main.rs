@@ -56,10 +56,7 @@ struct OcArgs {
 /// second supervisor on the prefix; 1 for any other failure.
 fn main() -> ExitCode {
     match Cli::parse() {
-        Cli::Run { common } => runtime::entry::run("supervisor", &common, || {
-            let scenario = common.load_scenario()?;
-            supervisor::process::run(&scenario, common.bus(), &common.run_directory())
-        }),
+        Cli::Run { common } => runtime::entry::run_scenario("supervisor", &common, supervisor::process::run),
         Cli::Oc(a) => runtime::entry::finish("supervisor", run_oc(&a)),
     }
 }

@@ -87,7 +87,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             "latency [us]", "p50", "p90", "p99", "p99.9", "max", "count"
         );
         for (stem, h) in bench::pipeline::load_hops(&dir.join("latency"))? {
-            let p = bench::stats::Percentiles::of(&h);
+            let p = bench::stats::quantiles(&h);
             println!(
                 "  {stem:<24}{:>10.1}{:>10.1}{:>10.1}{:>10.1}{:>12.1}{:>10}",
                 p.p50, p.p90, p.p99, p.p999, p.max, p.count

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use bench::pingpong::{self, PingConfig, Placement, Transport, Wait};
-use bench::stats::Percentiles;
+use bench::stats::quantiles;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
@@ -117,10 +117,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 "fanout": fanout,
                 "placement": placement.name(),
                 "payload_bytes": size_of::<protocol::payloads::RawSample>(),
-                "one_way_us": Percentiles::of(&result.one_way),
-                "forward_us": Percentiles::of(&result.forward),
-                "back_us": Percentiles::of(&result.back),
-                "rtt_us": Percentiles::of(&result.rtt),
+                "one_way_us": quantiles(&result.one_way),
+                "forward_us": quantiles(&result.forward),
+                "back_us": quantiles(&result.back),
+                "rtt_us": quantiles(&result.rtt),
                 "wall_s": result.wall_s,
             });
             println!("{}", serde_json::to_string_pretty(&json)?);

@@ -27,25 +27,12 @@ use std::io::Write;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
+use clap::{Args, Subcommand, ValueEnum};
 use protocol::payloads::{METERS_ALL, RawSample};
 use protocol::{Backpressure, Bus, BusConfig, BusError, ServiceSpec, WaitOutcome, monotonic_ns, services};
 
 /// How long `publish-raw` and `stress-publish` wait for their subscribers to appear.
 const SUBSCRIBER_WAIT: Duration = Duration::from_secs(20);
-
-#[derive(Parser)]
-#[command(
-    name = "selforg-bus-probe",
-    about = "The probe roles of the bus tests (a test tool, not part of the pipeline)"
-)]
-struct Cli {
-    /// The iceoryx2 prefix (default: SELFORG_PREFIX, else selforg).
-    #[arg(long, global = true)]
-    prefix: Option<String>,
-    #[command(subcommand)]
-    command: Command,
-}
 
 #[derive(Subcommand)]
 enum Command {
@@ -125,26 +112,11 @@ enum WakeOn {
 }
 
 fn main() -> ExitCode {
-    let matches = Cli::command().get_matches();
-    let name = matches.subcommand_name().unwrap_or_default().to_string();
-    let cli = match Cli::from_arg_matches(&matches) {
-        Ok(cli) => cli,
-        Err(e) => e.exit(),
-    };
-    let prefix = cli.prefix.unwrap_or_else(|| protocol::prefix_from_env_or(protocol::DEFAULT_PREFIX));
-    match run(&prefix, cli.command) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            let mut line = format!("selforg-bus-probe {name}: {e}");
-            let mut source = e.source();
-            while let Some(cause) = source {
-                line.push_str(&format!(": {cause}"));
-                source = cause.source();
-            }
-            eprintln!("{line}");
-            ExitCode::FAILURE
-        }
-    }
+    protocol::tool::tool_main(
+        "selforg-bus-probe",
+        "The probe roles of the bus tests (a test tool, not part of the pipeline)",
+        run,
+    )
 }
 
 fn run(prefix: &str, command: Command) -> Result<(), Box<dyn std::error::Error>> {

@@ -11,17 +11,7 @@
 
 use std::process::ExitCode;
 
-use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
-
-#[derive(Parser)]
-#[command(name = "selforg-bus", about = "Small tool around the selforg bus")]
-struct Cli {
-    /// The iceoryx2 prefix (default: SELFORG_PREFIX, else selforg).
-    #[arg(long, global = true)]
-    prefix: Option<String>,
-    #[command(subcommand)]
-    command: Command,
-}
+use clap::Subcommand;
 
 #[derive(Subcommand)]
 enum Command {
@@ -34,26 +24,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let matches = Cli::command().get_matches();
-    let name = matches.subcommand_name().unwrap_or_default().to_string();
-    let cli = match Cli::from_arg_matches(&matches) {
-        Ok(cli) => cli,
-        Err(e) => e.exit(),
-    };
-    let prefix = cli.prefix.unwrap_or_else(|| protocol::prefix_from_env_or(protocol::DEFAULT_PREFIX));
-    match run(&prefix, cli.command) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            let mut line = format!("selforg-bus {name}: {e}");
-            let mut source = e.source();
-            while let Some(cause) = source {
-                line.push_str(&format!(": {cause}"));
-                source = cause.source();
-            }
-            eprintln!("{line}");
-            ExitCode::FAILURE
-        }
-    }
+    protocol::tool::tool_main("selforg-bus", "Small tool around the selforg bus", run)
 }
 
 fn run(prefix: &str, command: Command) -> Result<(), Box<dyn std::error::Error>> {
