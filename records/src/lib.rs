@@ -18,8 +18,8 @@
 //!   [`return_batch_memory_to_the_system`](arrow_raw::return_batch_memory_to_the_system) for a process that
 //!   streams a long record.
 //! - [`nav_reader`]: the one typed reader of the nav record, whichever its format ([`read_nav`], [`nav_rows`]).
-//! - [`decision`]: `decisions.jsonl`, the supervisor's [`DecisionRecord`] per cycle (written by the supervisor,
-//!   read by the recorder's summary).
+//! - [`decision`]: `decisions.jsonl`, the supervisor's [`DecisionRecord`] per cycle, one [`DecisionLine`] each
+//!   (written by the supervisor, read by the recorder's summary).
 //! - [`loop_warnings`]: `loop_warnings` and `prior_resets` of `summary.json` ([`LoopWarnings`], [`PriorResets`]):
 //!   whether the estimation loop closed (written by the recorder, read by the launcher).
 //! - [`estimate`]: `estimates.jsonl`, every estimate as an [`EstimateRecord`] (solve status, covariances, the
@@ -28,6 +28,8 @@
 //! - [`summary`]: `summary.json`, the whole run in one [`Summary`] (written by the recorder, read by `recorder
 //!   report`, `bridge merge`, the benchmarks and the tests through [`read_summary`]); `stats/bridge.json`'s
 //!   [`BridgeStats`](summary::BridgeStats), which a merged summary embeds.
+//! - [`progress`]: `progress.json`, how far the run is as recorded ([`Progress`](progress::Progress); written by
+//!   the recorder, read by the launcher's progress line through [`read_progress`](progress::read_progress)).
 //! - [`hop`]: the latency hops ([`Hop`]): their file stems and what crosses each, hence their expected counts.
 //! - [`keyed`]: [`Keyed`], a JSON object whose key order is part of the format.
 //! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
@@ -54,10 +56,11 @@ pub mod loop_warnings;
 pub mod nav_csv;
 pub mod nav_reader;
 pub mod nav_row;
+pub mod progress;
 pub mod summary;
 
 pub use arrow_file::FileRead;
-pub use decision::{DECISIONS_JSONL, Decision, DecisionRecord};
+pub use decision::{DECISIONS_JSONL, Decision, DecisionLine, DecisionRecord};
 pub use error::RecordError;
 pub use estimate::{ESTIMATES_JSONL, EstimateRecord, read_estimates};
 pub use hop::{Crossing, Hop};
