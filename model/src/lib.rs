@@ -10,6 +10,10 @@
 //!   integration by the simulator and by the tests).
 //! - [`compensation`]: the cumulative compensation state and the rule "ΔF relative to a cycle origin t0 changes
 //!   the prediction at t by A(t − t0)·ΔF".
+//! - [`local_level`]: the local-level INS error model (two horizontal channels, azimuth, Earth rate; 19
+//!   disturbances, 7 channels) on a reference trajectory, and its rows of A stepped sample by sample.
+//! - [`error_model`]: [`ErrorModel`], one interface to either model (Schuler channel or local-level):
+//!   parameters, channels, the reduced set, rows at t, the truth's derivative.
 //!
 //! # Units at the interface
 //! Every value that crosses this crate is SI: velocity m/s, angles rad, positions m, accelerometer bias m/s²,
@@ -19,6 +23,8 @@
 
 pub mod compensation;
 pub mod constants;
+pub mod error_model;
+pub mod local_level;
 pub mod measurement;
 pub mod mode;
 pub mod params;
@@ -26,6 +32,8 @@ pub mod state;
 
 pub use compensation::Compensation;
 pub use constants::{EARTH_RADIUS_M, GRAVITY_MPS2, SCHULER_RADPS};
+pub use error_model::{ErrorModel, MeasurementChannel};
+pub use local_level::LocalLevel;
 pub use measurement::{MeasurementKind, measurement_row, measurement_rows};
 pub use mode::{Mode, ModeParseError, UnknownWireMode};
 pub use params::{PARAM_COUNT, Param, ParamParseError, ParamSet};
