@@ -13,13 +13,14 @@
 
 use model::Param;
 
-/// One validated `[[fault]]` entry (SI units).
+/// One validated `[[fault]]` entry (SI units), on a parameter of the Schuler channel ([`Param`], the default)
+/// or of the local-level model (`model::local_level::Disturbance`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Fault {
+pub struct Fault<P = Param> {
     /// Start time [s].
     pub at_s: f64,
-    /// The disturbance it changes (never f3, f4, f5).
-    pub param: Param,
+    /// The disturbance it changes (never an initial error).
+    pub param: P,
     /// Step added from `at_s` on [SI unit of `param`].
     pub step: f64,
     /// Ramp rate after `at_s` [SI unit of `param` per second].
@@ -28,7 +29,7 @@ pub struct Fault {
     pub until_s: Option<f64>,
 }
 
-impl Fault {
+impl<P> Fault<P> {
     /// The change Δf(t) this fault adds to its parameter at `t_s` (0 before `at_s`, the step included at `at_s`).
     pub fn offset_at(&self, t_s: f64) -> f64 {
         if t_s < self.at_s {

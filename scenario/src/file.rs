@@ -6,6 +6,7 @@
 //!
 //! ```toml
 //! [run]                 # the clock of the run
+//! [model]               # optional: the error model, "schuler" (default) or "local-level" (crate::model_kind)
 //! [noise]               # 1σ of each external meter
 //! [truth]               # true values of f1..f8 at t = 0
 //! [prior]               # 1σ a priori of f1..f8 (full mode)
@@ -27,6 +28,9 @@ use toml::Spanned;
 pub struct ScenarioFile {
     /// The run's clock: duration, sample rate, speed, cycle length, seed and mode.
     pub run: Spanned<RunTable>,
+    /// The error model (`[model] kind`). Optional: an absent table is the Schuler channel.
+    #[serde(default)]
+    pub model: Option<Spanned<ModelTable>>,
     /// 1σ of the white noise of each external meter.
     pub noise: Spanned<NoiseTable>,
     /// True disturbances at t = 0, by parameter name (SI name or alias f1..f8); missing ones are 0.
@@ -79,12 +83,33 @@ pub struct RunTable {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NoiseTable {
-    /// Velocity meter noise [m/s].
+    /// Velocity meter noise [m/s] (for the local-level model: per axis, north and east).
     pub velocity_mps: Spanned<f64>,
-    /// Angle meter noise [rad].
-    pub angle_rad: Spanned<f64>,
-    /// Position meter noise [m].
+    /// Angle meter noise [rad] (the Schuler channel only, where it is required).
+    pub angle_rad: Option<Spanned<f64>>,
+    /// Attitude meter noise of roll and pitch [rad] (the local-level model only, where it is required).
+    pub attitude_rad: Option<Spanned<f64>>,
+    /// Attitude meter noise of heading [rad] (the local-level model only, where it is required).
+    pub heading_rad: Option<Spanned<f64>>,
+    /// Position meter noise [m] (for the local-level model: per axis, north and east).
     pub position_m: Spanned<f64>,
+}
+
+/// `[model]`: which error model the scenario uses (`crate::model_kind`). Optional: the Schuler channel.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelTable {
+    /// "schuler" (the default: the seed's single channel) or "local-level" (two horizontal channels, azimuth and
+    /// the Earth's rate, 19 disturbances).
+    pub kind: Option<Spanned<String>>,
+    /// local-level: geodetic latitude at t = 0 [deg], required, within [−89, 89].
+    pub latitude_deg: Option<Spanned<f64>>,
+    /// local-level: longitude at t = 0 [deg], required, finite.
+    pub longitude_deg: Option<Spanned<f64>>,
+    /// local-level: constant north velocity [m/s] (default 0: at rest).
+    pub velocity_n_mps: Option<Spanned<f64>>,
+    /// local-level: constant east velocity [m/s] (default 0: at rest).
+    pub velocity_e_mps: Option<Spanned<f64>>,
 }
 
 /// `[[fault]]`: from `at_s` on, the true value of `param` is its `[truth]` value plus

@@ -8,6 +8,8 @@
 //! # Layout
 //! - [`file`]: the file format as serde structs; each key's doc comment is its documentation.
 //! - [`scenario`]: the validated [`Scenario`] (parsing, validation rules, accessors in column order).
+//! - [`model_kind`]: `[model]`, the error model ([`ModelSpec`]): the Schuler channel (default) or the local-level
+//!   INS with its trajectory, per-axis noise and 19 disturbances ([`LocalLevelScenario`]).
 //! - [`fault`]: [`Fault`] and the true parameters at a time t (steps and ramps).
 //! - [`meters`]: [`MeterFault`] (dead, stuck, noisy, outliers) and the `[meters]` settings of the gate and the
 //!   variance tests.
@@ -55,6 +57,7 @@ pub mod fault;
 pub mod file;
 mod locate;
 pub mod meters;
+pub mod model_kind;
 pub mod record;
 pub mod scenario;
 pub mod sprt;
@@ -63,6 +66,7 @@ pub use edit::{EditError, FaultRow, MeterFaultRow, RunKey, ScenarioEdit};
 pub use error::{Location, ScenarioError};
 pub use fault::Fault;
 pub use meters::{MeterCondition, MeterFault, MeterFaultKind, MeterSettings, condition_at};
+pub use model_kind::{LocalLevelNoise, LocalLevelScenario, ModelSpec};
 pub use record::{NavSelection, RawSelection, Record, RecordFormat};
 pub use scenario::{Noise, Run, RunMode, Scenario, Vehicle};
 pub use sprt::SprtSettings;

@@ -27,6 +27,7 @@ use crate::fault::Fault;
 use crate::file::{FaultTable, MeterFaultTable, MetersTable, ScenarioFile};
 use crate::locate::{array_entry_name, from_toml_error};
 use crate::meters::{MeterFault, MeterFaultKind, MeterSettings};
+use crate::model_kind::ModelSpec;
 use crate::sprt::SprtSettings;
 use model::{ErrorState, Mode, PARAM_COUNT, Param};
 use std::collections::BTreeMap;
@@ -129,6 +130,7 @@ pub struct Scenario {
     record: crate::record::Record,
     meter_faults: Vec<MeterFault>,
     meters: MeterSettings,
+    model: ModelSpec,
 }
 
 impl Scenario {
@@ -171,6 +173,16 @@ impl Scenario {
     /// `[[meter_fault]]`: the meters' failures and degradations, in file order.
     pub fn meter_faults(&self) -> &[MeterFault] {
         &self.meter_faults
+    }
+
+    /// `[model]`: the error model and, for the local-level model, its trajectory, noise, truth, priors and faults.
+    pub fn model(&self) -> &ModelSpec {
+        &self.model
+    }
+
+    /// The error model of `[model]` (the Schuler channel when the table is absent).
+    pub fn error_model(&self) -> model::ErrorModel {
+        self.model.error_model()
     }
 
     /// `[meters]`: the gate and variance-test settings (defaults where absent).
@@ -254,7 +266,64 @@ fn sample_count(duration_s: f64, rate_hz: f64) -> u64 {
 }
 
 /// One entry of a parameter table: the name as written and its value.
-type Entry<'t> = (&'t str, &'t Spanned<f64>);
+pub(crate) type Entry<'t> = (&'t str, &'t Spanned<f64>);
+
+/// A model's parameter, as a column of a `[truth]` or `[prior]` table.
+pub(crate) trait Column: Copy + fmt::Display {
+    /// Number of columns.
+    const COUNT: usize;
+    /// The parameter a key names, if any.
+    fn parse_name(name: &str) -> Option<Self>;
+    /// Its column.
+    fn column(self) -> usize;
+    /// The accepted names, for messages.
+    fn expected() -> String;
+}
+
+impl Column for Param {
+    const COUNT: usize = PARAM_COUNT;
+
+    fn parse_name(name: &str) -> Option<Param> {
+        name.parse().ok()
+    }
+
+    fn column(self) -> usize {
+        self.index()
+    }
+
+    fn expected() -> String {
+        param_names()
+    }
+}
+
+/// The Schuler channel's `[noise]`, `[truth]`, `[prior]` and `[[fault]]`, validated.
+struct SeedTables {
+    noise: Noise,
+    truth: [f64; PARAM_COUNT],
+    prior_sigma: [f64; PARAM_COUNT],
+    faults: Vec<Fault>,
+}
+
+impl SeedTables {
+    /// For a local-level scenario: no disturbance of the Schuler channel (zeros), and its noise read from the
+    /// local-level `[noise]` (velocity, attitude as the angle, position), so the seed's accessors stay total.
+    fn unused(noise: &crate::file::NoiseTable, model: &ModelSpec) -> SeedTables {
+        let angle_rad = match model {
+            ModelSpec::LocalLevel(m) => m.noise.attitude_rad,
+            ModelSpec::Schuler => 0.0,
+        };
+        SeedTables {
+            noise: Noise {
+                velocity_mps: *noise.velocity_mps.get_ref(),
+                angle_rad,
+                position_m: *noise.position_m.get_ref(),
+            },
+            truth: [0.0; PARAM_COUNT],
+            prior_sigma: [0.0; PARAM_COUNT],
+            faults: Vec::new(),
+        }
+    }
+}
 
 /// Validation of a parsed file, with what is needed to name places in it.
 pub(crate) struct Checker<'a> {
@@ -290,37 +359,22 @@ impl Checker<'_> {
         }
     }
 
-    fn positive(&self, table: &str, key: &str, value: &Spanned<f64>) -> Result<f64, ScenarioError> {
+    pub(crate) fn positive(&self, table: &str, key: &str, value: &Spanned<f64>) -> Result<f64, ScenarioError> {
         let v = *value.get_ref();
         self.check(table, key, value, v > 0.0 && v.is_finite(), "must be > 0 and finite")
     }
 
-    fn finite(&self, table: &str, key: &str, value: &Spanned<f64>) -> Result<f64, ScenarioError> {
+    pub(crate) fn finite(&self, table: &str, key: &str, value: &Spanned<f64>) -> Result<f64, ScenarioError> {
         self.check(table, key, value, value.get_ref().is_finite(), "must be finite")
     }
 
     fn scenario(&self, file: ScenarioFile) -> Result<Scenario, ScenarioError> {
         let run = self.run(&file)?;
-        let raw_noise = file.noise.get_ref();
-        let noise = Noise {
-            velocity_mps: self.positive("[noise]", "velocity_mps", &raw_noise.velocity_mps)?,
-            angle_rad: self.positive("[noise]", "angle_rad", &raw_noise.angle_rad)?,
-            position_m: self.positive("[noise]", "position_m", &raw_noise.position_m)?,
+        let model = self.model(&file, &run)?;
+        let seed = match model {
+            ModelSpec::Schuler => self.seed_tables(&file, &run)?,
+            ModelSpec::LocalLevel(_) => SeedTables::unused(file.noise.get_ref(), &model),
         };
-        let truth =
-            self.params("[truth]", &file.truth)?.map(|v| v.map_or(Ok(0.0), |v| self.finite("[truth]", v.0, v.1)));
-        let truth = collect(truth)?;
-        let prior = self.params("[prior]", file.prior.get_ref())?;
-        let prior = collect(Param::ALL.map(|p| match prior[p.index()] {
-            Some((name, value)) => self.positive("[prior]", name, value),
-            None => Err(self.missing("[prior]", &format!("{} (or {})", p.name(), p.seed_name()), &file.prior)),
-        }))?;
-        let faults = file
-            .fault
-            .iter()
-            .enumerate()
-            .map(|(i, f)| self.fault(&array_entry_name("fault", i), f.get_ref(), &run))
-            .collect::<Result<Vec<_>, _>>()?;
         let vehicle = match &file.vehicle {
             Some(v) => Vehicle {
                 velocity_mps: v
@@ -351,14 +405,44 @@ impl Checker<'_> {
             meters,
             origin: self.origin.to_string(),
             run,
-            noise,
-            truth,
-            prior_sigma: prior,
-            faults,
+            noise: seed.noise,
+            truth: seed.truth,
+            prior_sigma: seed.prior_sigma,
+            faults: seed.faults,
+            model,
             sprt,
             vehicle,
             record,
         })
+    }
+
+    /// `[noise]`, `[truth]`, `[prior]` and `[[fault]]` of the Schuler channel.
+    fn seed_tables(&self, file: &ScenarioFile, run: &Run) -> Result<SeedTables, ScenarioError> {
+        let raw_noise = file.noise.get_ref();
+        self.refuse_local_level_noise(raw_noise)?;
+        let angle_rad =
+            raw_noise.angle_rad.as_ref().ok_or_else(|| self.missing("[noise]", "angle_rad", &file.noise))?;
+        let noise = Noise {
+            velocity_mps: self.positive("[noise]", "velocity_mps", &raw_noise.velocity_mps)?,
+            angle_rad: self.positive("[noise]", "angle_rad", angle_rad)?,
+            position_m: self.positive("[noise]", "position_m", &raw_noise.position_m)?,
+        };
+        let truth = self.params::<Param>("[truth]", &file.truth)?;
+        let truth = collect(std::array::from_fn::<_, PARAM_COUNT, _>(|i| {
+            truth[i].map_or(Ok(0.0), |v| self.finite("[truth]", v.0, v.1))
+        }))?;
+        let prior = self.params::<Param>("[prior]", file.prior.get_ref())?;
+        let prior_sigma = collect(Param::ALL.map(|p| match prior[p.index()] {
+            Some((name, value)) => self.positive("[prior]", name, value),
+            None => Err(self.missing("[prior]", &format!("{} (or {})", p.name(), p.seed_name()), &file.prior)),
+        }))?;
+        let faults = file
+            .fault
+            .iter()
+            .enumerate()
+            .map(|(i, f)| self.fault(&array_entry_name("fault", i), f.get_ref(), run))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(SeedTables { noise, truth, prior_sigma, faults })
     }
 
     /// `[record]`: each key parsed by its `FromStr` (the rule in the error is that parser's message).
@@ -524,23 +608,23 @@ impl Checker<'_> {
 
     /// The entries of a parameter table by column: (name as written, value). Unknown names and a parameter given
     /// twice (e.g. as `f2` and as `gyro_drift_radps`) are errors.
-    fn params<'t>(
+    pub(crate) fn params<'t, C: Column>(
         &self,
         table: &str,
         entries: &'t BTreeMap<Spanned<String>, Spanned<f64>>,
-    ) -> Result<[Option<Entry<'t>>; PARAM_COUNT], ScenarioError> {
-        let mut columns = [None; PARAM_COUNT];
+    ) -> Result<Vec<Option<Entry<'t>>>, ScenarioError> {
+        let mut columns: Vec<Option<(Entry<'t>, C)>> = vec![None; C::COUNT];
         let mut in_file_order: Vec<_> = entries.iter().collect();
         in_file_order.sort_by_key(|(name, _)| name.span().start);
         for (name, value) in in_file_order {
-            let param: Param = name.get_ref().parse().map_err(|_| ScenarioError::UnknownKey {
+            let param = C::parse_name(name.get_ref()).ok_or_else(|| ScenarioError::UnknownKey {
                 origin: self.origin.to_string(),
                 location: self.location(name),
                 table: table.to_string(),
                 key: name.get_ref().clone(),
-                expected: "a parameter name: ".to_string() + &param_names(),
+                expected: "a parameter name: ".to_string() + &C::expected(),
             })?;
-            if let Some((first, _)) = columns[param.index()] {
+            if let Some(((first, _), _)) = columns[param.column()] {
                 return Err(self.invalid(
                     table,
                     name.get_ref(),
@@ -548,12 +632,12 @@ impl Checker<'_> {
                     &format!("{param} is already given as '{first}'"),
                 ));
             }
-            columns[param.index()] = Some((name.get_ref().as_str(), value));
+            columns[param.column()] = Some(((name.get_ref().as_str(), value), param));
         }
-        Ok(columns)
+        Ok(columns.into_iter().map(|c| c.map(|(entry, _)| entry)).collect())
     }
 
-    fn missing<T>(&self, table: &str, key: &str, at: &Spanned<T>) -> ScenarioError {
+    pub(crate) fn missing<T>(&self, table: &str, key: &str, at: &Spanned<T>) -> ScenarioError {
         ScenarioError::MissingKey {
             origin: self.origin.to_string(),
             location: self.location(at),
@@ -563,7 +647,7 @@ impl Checker<'_> {
     }
 
     /// A fault's `at_s`: within [0, duration_s].
-    fn start_s(&self, table: &str, at: &Spanned<f64>, run: &Run) -> Result<f64, ScenarioError> {
+    pub(crate) fn start_s(&self, table: &str, at: &Spanned<f64>, run: &Run) -> Result<f64, ScenarioError> {
         self.check(
             table,
             "at_s",
@@ -574,7 +658,12 @@ impl Checker<'_> {
     }
 
     /// A fault's optional `until_s`: finite and after its `at_s`.
-    fn until_s(&self, table: &str, until: Option<&Spanned<f64>>, at_s: f64) -> Result<Option<f64>, ScenarioError> {
+    pub(crate) fn until_s(
+        &self,
+        table: &str,
+        until: Option<&Spanned<f64>>,
+        at_s: f64,
+    ) -> Result<Option<f64>, ScenarioError> {
         until
             .map(|u| {
                 self.check(

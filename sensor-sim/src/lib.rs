@@ -8,6 +8,8 @@
 //! # Layout
 //! - [`integrate`]: one RK4 step of the error dynamics, and the truth propagated between two times through the
 //!   scenario's fault breakpoints.
+//! - [`ins_errors`]: `sensor-sim ins-errors`: the truth INS errors of either model without meter noise, as CSV,
+//!   integrated from the model's error ODE ([`ins_errors::TruthIntegrator`]).
 //! - [`noise`]: counter-based meter noise: sample k's noise depends only on (seed, k).
 //! - [`simulate`]: [`Simulator`] (the sample iterator, resumable at any sample) and [`SimSample`].
 //! - [`csv`]: the `dump` format, one row per sample.
@@ -19,6 +21,7 @@
 
 pub mod check;
 pub mod csv;
+pub mod ins_errors;
 pub mod integrate;
 pub mod noise;
 pub mod paced;

@@ -1,5 +1,6 @@
 //! `sensor-sim`: publishes a scenario's samples (`run`) or a recorded raw stream (`replay`),
-//! validates a scenario (`check`) or writes its simulated samples as CSV (`dump`). Errors are one line on stderr; the exit code says what kind
+//! validates a scenario (`check`), writes its simulated samples as CSV (`dump`) or its true INS errors
+//! (`ins-errors`). Errors are one line on stderr; the exit code says what kind
 //! (`runtime::status::Exit`: 2 for a bad option or scenario and for a second sensor-sim, 1 otherwise).
 
 use anyhow::Context;
@@ -9,6 +10,7 @@ use scenario::Scenario;
 use sensor_sim::Simulator;
 use sensor_sim::paced::PublishOptions;
 use sensor_sim::replay;
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -36,6 +38,12 @@ enum Cli {
     },
     /// Validate a scenario file and print a one-line summary.
     Check {
+        #[arg(long)]
+        scenario: PathBuf,
+    },
+    /// Write the scenario's true INS errors without meter noise (position, velocity N/E, roll, pitch, heading)
+    /// as CSV on stdout, one row per sample.
+    InsErrors {
         #[arg(long)]
         scenario: PathBuf,
     },
@@ -101,6 +109,7 @@ fn main() -> ExitCode {
             runtime::entry::finish("sensor-sim", replay(&common, record, &publishing))
         }
         Cli::Check { scenario } => runtime::entry::finish("sensor-sim", check(&scenario)),
+        Cli::InsErrors { scenario } => runtime::entry::finish("sensor-sim", ins_errors(&scenario)),
         Cli::Dump { scenario, out, start_seq } => {
             runtime::entry::finish("sensor-sim", dump(&scenario, &out, start_seq))
         }
@@ -119,6 +128,14 @@ fn replay(common: &runtime::ProcessArgs, records: Vec<PathBuf>, publishing: &Pub
 fn check(scenario: &std::path::Path) -> anyhow::Result<()> {
     let scenario = Scenario::from_file(scenario)?;
     println!("{}", sensor_sim::check::summary(&scenario));
+    Ok(())
+}
+
+fn ins_errors(scenario: &std::path::Path) -> anyhow::Result<()> {
+    let scenario = Scenario::from_file(scenario)?;
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    sensor_sim::ins_errors::write_ins_errors(&scenario, &mut out).context("cannot write to stdout")?;
+    out.flush().context("cannot write to stdout")?;
     Ok(())
 }
 
