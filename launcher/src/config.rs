@@ -35,6 +35,9 @@ pub enum ConfigError {
     /// Any other option that cannot be used; the message names it.
     #[error("{0}")]
     Option(String),
+    /// The scenario's `[model]` is one the processes do not run yet (they would run the Schuler channel).
+    #[error("{origin}: model kind {kind} is not yet supported by the pipeline (sensor-sim ins-errors runs it)")]
+    UnsupportedModel { origin: String, kind: &'static str },
 }
 
 /// The command line's changes to the scenario.
@@ -81,9 +84,13 @@ pub fn check_scenario_file(path: &Path) -> Result<CheckedScenario, ConfigError> 
     check_scenario_text(text, &origin)
 }
 
-/// As [`check_scenario_file`], for a text named `origin` in messages.
+/// As [`check_scenario_file`], for a text named `origin` in messages. A model the pipeline does not run yet
+/// (`[model] kind = "local-level"`) is refused here, before anything starts.
 pub fn check_scenario_text(text: String, origin: &str) -> Result<CheckedScenario, ConfigError> {
     let scenario = Scenario::from_str(&text, origin)?;
+    if scenario.model().local_level().is_some() {
+        return Err(ConfigError::UnsupportedModel { origin: origin.to_string(), kind: scenario.model().kind_name() });
+    }
     Ok(CheckedScenario { text, scenario })
 }
 
@@ -162,6 +169,16 @@ mod tests {
         assert!(e.starts_with(&format!("s.toml:{line}:")) && e.contains("alpha = 2"), "{e}");
         let e = sprt_error(&text.replacen("alpha = ", "alpha = \"x\" #", 1));
         assert!(e.starts_with(&format!("s.toml:{line}:")), "{e}");
+    }
+
+    #[test]
+    fn a_local_level_scenario_is_refused_by_the_pipeline() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/moored_ship_60n.toml");
+        let e = check_scenario_text(std::fs::read_to_string(path).unwrap(), "ship.toml").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "ship.toml: model kind local-level is not yet supported by the pipeline (sensor-sim ins-errors runs it)"
+        );
     }
 
     #[test]

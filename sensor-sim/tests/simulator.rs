@@ -229,6 +229,10 @@ fn every_shipped_scenario_simulates() {
             continue;
         }
         let s = Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+        if s.model().local_level().is_some() {
+            // The simulator runs the Schuler channel; a local-level scenario's truth is tests/ins_errors.rs's.
+            continue;
+        }
         let mut count = 0;
         for x in Simulator::new(&s) {
             assert!(
