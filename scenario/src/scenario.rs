@@ -5,7 +5,9 @@
 //! - `[run]`: duration_s > 0 and finite; rate_hz > 0 and finite; the run holds at least one sample
 //!   (duration_s·rate_hz ≥ 1); speed ≥ 0 and finite; 0 < cycle_s ≤ duration_s, and a cycle holds at least one
 //!   sample (cycle_s·rate_hz ≥ 1); mode is "auto", "full" or "reduced".
-//! - `[noise]`: each σ > 0 and finite.
+//! - `[model]`: kind and, for the local-level model, its trajectory, `[noise]`, `[truth]`, `[prior]` and
+//!   `[[fault]]` keys: see [`crate::model_kind`]. The rules below are the Schuler channel's.
+//! - `[noise]`: each σ > 0 and finite (velocity_mps, angle_rad, position_m).
 //! - `[truth]`: names are parameter names or aliases, each parameter at most once, values finite.
 //! - `[prior]`: the same names, all eight present, each σ > 0 and finite.
 //! - `[[fault]]`: 0 ≤ at_s ≤ duration_s; param a valid name and not f3, f4, f5 (see [`crate::fault`]); step and
