@@ -452,7 +452,12 @@ mod tests {
         }
         let path = temp("not-arrow.arrow");
         std::fs::write(&path, b"PAR1....").unwrap();
-        assert!(read::<crate::arrow_nav::NavRecord>(&path, &mut |_| {}).unwrap_err().to_string().contains("no ARROW1 magic"));
+        assert!(
+            read::<crate::arrow_nav::NavRecord>(&path, &mut |_| {})
+                .unwrap_err()
+                .to_string()
+                .contains("no ARROW1 magic")
+        );
         std::fs::remove_file(&path).unwrap();
     }
 }
