@@ -107,7 +107,11 @@ fn assert_estimator_lost_nothing(run: &Run, kills: u64, samples: u64) -> Value {
     assert_eq!(count(&stats["raw_lost_at_restart"]), 0, "{stats}\n{est_log}");
     assert_eq!(count(&stats["raw_received"]), samples, "{stats}\n{est_log}");
     assert_eq!(count(&stats["epochs_accepted"]), samples, "{stats}\n{est_log}");
-    assert_eq!(est_log.matches("from raw's history: no sample lost").count() as u64, kills, "{est_log}");
+    // One line per instance that resumed from a sample; an instance killed again before its first sample
+    // (the second of two kills in a row) says nothing, and the counters above say it lost nothing.
+    let resumed = est_log.matches("from raw's history: no sample lost").count() as u64;
+    assert!((1..=kills).contains(&resumed), "{resumed} resume lines for {kills} kills\n{est_log}");
+    assert!(!est_log.contains("lost to the open cycle"), "{est_log}");
     assert!(!est_log.contains("the open cycle restarts empty"), "{est_log}");
     stats
 }
