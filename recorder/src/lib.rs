@@ -16,8 +16,8 @@
 //!   draws; saved as `records/decimation.json`.
 //! - [`sink`]: the recorder's output side, the [`Sink`] trait, [`RecordSink`] (when and where the records are written: the
 //!   nav record by `[record]`: all / every N-th / none, Arrow or CSV; the raw record; `cycles.csv`,
-//!   `estimates.jsonl`, `modes.csv`),
-//!   the per-cycle CSV columns and line formats. The per-sample record formats themselves (the nav and raw
+//!   `estimates.jsonl`, `modes.csv`). The per-cycle tables' rows (`records::CycleRow`, `records::ModeRow`) and
+//!   the per-sample record formats themselves (the nav and raw
 //!   records' Arrow files, `nav.csv`, their writers, repair and the typed reader `records::read_nav`) are crate
 //!   `records`.
 //! - [`loop_check`]: whether the estimation loop closed (`summary.loop_warnings`, `summary.prior_resets`): cycles
@@ -27,7 +27,6 @@
 //!   cycles, mode switches and their reasons (from the supervisor's `decisions.jsonl` or the commands), error,
 //!   counts, latency of every hop with its expected count (`records::Hop`), restarts and faults.
 //! - [`plot`]: `position_error.svg` (from the decimation) and `sprt.svg` (plotters, SVG backend only).
-//! - [`table`]: a small CSV reader for the per-cycle files (`cycles.csv`, `modes.csv`, `sprt.csv`).
 //! - [`report`]: `recorder report`, `summary.json` (read through `records::read_summary`) as a short text (the
 //!   launcher prints it).
 //! - [`resume`]: the recorder's checkpoint; a restarted recorder streams its records back and continues them.
@@ -85,7 +84,6 @@ pub mod run;
 pub mod sink;
 pub mod stats;
 pub mod summary;
-pub mod table;
 pub mod usage;
 
 pub use decimate::Decimation;

@@ -21,7 +21,7 @@ use protocol::payloads::{
 };
 use records::{LoopWarnings, PriorResets};
 
-use crate::sink::mode_name;
+use records::cycles::mode_name;
 
 /// The loop warnings of a run's estimates (by cycle) and mode commands (by `seq`), see the module docs.
 pub fn loop_warnings(estimates: &BTreeMap<u64, Estimate>, commands: &BTreeMap<u64, ModeCommand>) -> LoopWarnings {

@@ -27,8 +27,7 @@ use runtime::RunDir;
 
 use crate::decimate::{Column, DECIMATION_JSON, Decimation};
 use crate::error::RecorderError;
-use crate::sink::{CYCLES_CSV, SPRT_CSV};
-use crate::table::Table;
+use records::{CycleRow, SprtRow};
 
 /// File name of the position error picture in the run directory.
 pub const POSITION_ERROR_SVG: &str = "position_error.svg";
@@ -133,19 +132,9 @@ impl PositionLines {
     }
 }
 
-/// Reads the mode timeline from `cycles.csv` (absent file: no spans).
-pub fn read_modes(path: &Path) -> Result<Vec<ModeSpan>, RecorderError> {
-    if !path.exists() {
-        return Ok(Vec::new());
-    }
-    let t = Table::read(path)?;
-    let (t0, t1, mode) = (t.numbers("t0_s")?, t.numbers("t1_s")?, t.texts("mode")?);
-    Ok(t0
-        .into_iter()
-        .zip(t1)
-        .zip(mode)
-        .map(|((t0_s, t1_s), mode)| ModeSpan { t0_s, t1_s, full: mode == "full" })
-        .collect())
+/// The mode timeline of `cycles.csv`'s rows (absent file: no spans).
+pub fn mode_spans(rows: &[CycleRow]) -> Vec<ModeSpan> {
+    rows.iter().map(|r| ModeSpan { t0_s: r.t0_s.0, t1_s: r.t1_s.0, full: r.is_full() }).collect()
 }
 
 /// One monitored parameter's rows of `sprt.csv`.
@@ -167,34 +156,27 @@ pub struct SprtSeries {
     pub decision: Vec<String>,
 }
 
-/// Reads `sprt.csv` (`cycle,t1_s,param,statistic,threshold_low,threshold_high,decision`), grouped by `param` in
-/// order of first appearance. `Ok(None)` when the file is absent.
-pub fn read_sprt(path: &Path) -> Result<Option<Vec<SprtSeries>>, RecorderError> {
-    if !path.exists() {
-        return Ok(None);
-    }
-    let t = Table::read(path)?;
-    let (cycle, t1, param) = (t.numbers("cycle")?, t.numbers("t1_s")?, t.texts("param")?);
-    let (stat, low, high) = (t.numbers("statistic")?, t.numbers("threshold_low")?, t.numbers("threshold_high")?);
-    let decision = t.texts("decision")?;
+/// The rows of `sprt.csv` grouped by parameter, in order of first appearance.
+pub fn sprt_series(rows: &[SprtRow]) -> Vec<SprtSeries> {
     let mut out: Vec<SprtSeries> = Vec::new();
-    for i in 0..t.len() {
-        let k = match out.iter().position(|s| s.param == param[i]) {
+    for row in rows {
+        let param = row.param.name();
+        let k = match out.iter().position(|s| s.param == param) {
             Some(k) => k,
             None => {
-                out.push(SprtSeries { param: param[i].clone(), ..SprtSeries::default() });
+                out.push(SprtSeries { param: param.to_string(), ..SprtSeries::default() });
                 out.len() - 1
             }
         };
         let s = &mut out[k];
-        s.cycle.push(cycle[i]);
-        s.t1_s.push(t1[i]);
-        s.statistic.push(stat[i]);
-        s.low.push(low[i]);
-        s.high.push(high[i]);
-        s.decision.push(decision[i].clone());
+        s.cycle.push(row.cycle as f64);
+        s.t1_s.push(row.t1_s);
+        s.statistic.push(row.statistic);
+        s.low.push(row.threshold_low);
+        s.high.push(row.threshold_high);
+        s.decision.push(row.decision.name().to_string());
     }
-    Ok(Some(out))
+    out
 }
 
 /// Draws both pictures of the run in `run_dir` from `decimation` (`None`: from `DIR/records/decimation.json`)
@@ -217,8 +199,9 @@ pub fn plot_run(
             &loaded
         }
     };
-    let modes = read_modes(&run_dir.record(CYCLES_CSV))?;
-    let sprt = read_sprt(&run_dir.record(SPRT_CSV))?;
+    let records = run_dir.file("records");
+    let modes = mode_spans(&records::read_cycles(&records)?.unwrap_or_default());
+    let sprt = records::read_sprt(&records)?.map(|rows| sprt_series(&rows));
     let end_s = duration_s.unwrap_or(decimation.end_s);
     let mut files = Vec::new();
     // A run without truth (a replay, real data) has no error against truth to draw: no position picture.
@@ -759,14 +742,20 @@ mod tests {
             d.add(&row(seq, t, comp, if seq == 100 { f64::NAN } else { unc }, seq < 600));
         }
         d.save(&run_dir.record(DECIMATION_JSON)).unwrap();
-        let mut cycles = crate::sink::cycles_header() + "\n";
-        for c in 0..12u64 {
-            let mode = if (6..8).contains(&c) || c == 0 { "full" } else { "reduced" };
-            // Every column after the first twelve empty.
-            let fill = vec![""; crate::sink::cycles_header().split(',').count() - 12].join(",");
-            cycles += &format!("{c},{},{},{mode},28,3,1800,1700,1797,{c},0,0,{fill}\n", c * 600, (c + 1) * 600);
-        }
-        std::fs::write(run_dir.record(CYCLES_CSV), cycles).unwrap();
+        let cycles: Vec<CycleRow> = (0..12u64)
+            .map(|c| {
+                let mode = if (6..8).contains(&c) || c == 0 { model::Mode::Full } else { model::Mode::Reduced };
+                let e = protocol::payloads::Estimate {
+                    cycle: c,
+                    t0_s: (c * 600) as f64,
+                    t1_s: ((c + 1) * 600) as f64,
+                    mode: mode.wire(),
+                    ..Default::default()
+                };
+                CycleRow::of(&e)
+            })
+            .collect();
+        records::table::write_table(&run_dir.file("records"), &cycles).unwrap();
         let faults = vec![FaultMark { at_s: 3600.0, label: "gyro_drift_radps +5e-8".into() }];
 
         // Without sprt.csv: a note and the mode timeline.
@@ -774,14 +763,23 @@ mod tests {
         let sprt = std::fs::read_to_string(&files[1]).unwrap();
         assert!(sprt.contains("no records/sprt.csv"), "{}", &sprt[..sprt.len().min(400)]);
 
-        let mut rows = "cycle,t1_s,param,statistic,threshold_low,threshold_high,decision\n".to_string();
+        let mut rows = Vec::new();
         for c in 0..12u64 {
             let stat = if c < 6 { -0.5 * c as f64 } else { 2.0 * (c - 5) as f64 };
-            let decision = if c == 6 { "switch_to_full" } else { "stay" };
-            rows += &format!("{c},{},gyro_drift_radps,{stat},-4.6,6.9,{decision}\n", (c + 1) * 600);
-            rows += &format!("{c},{},accel_bias_mps2,,-4.6,6.9,stay\n", (c + 1) * 600);
+            let decision = if c == 6 { records::Decision::SwitchToFull } else { records::Decision::Stay };
+            let row = |param, statistic, decision| SprtRow {
+                cycle: c,
+                t1_s: ((c + 1) * 600) as f64,
+                param,
+                statistic,
+                threshold_low: -4.6,
+                threshold_high: 6.9,
+                decision,
+            };
+            rows.push(row(model::Param::GyroDrift, stat, decision));
+            rows.push(row(model::Param::AccelBias, f64::NAN, records::Decision::Stay));
         }
-        std::fs::write(run_dir.record(SPRT_CSV), rows).unwrap();
+        records::table::write_table(&run_dir.file("records"), &rows).unwrap();
         let files = plot_run(&run_dir, None, &faults, Some(7200.0)).unwrap(); // from decimation.json
         let position = std::fs::read_to_string(&files[0]).unwrap();
         assert!(position.starts_with("<svg"));

@@ -15,8 +15,9 @@ pub use records::summary::{Expected, SampleCounts};
 use records::{Hop, NavRow};
 
 use crate::join::Join;
-use crate::sink::{Sink, cycle_line};
+use crate::sink::Sink;
 use crate::stats::{NavErrorStats, SeqSet};
+use records::CycleRow;
 
 /// What a complete run of `scenario` delivers.
 pub fn expected_of(scenario: &Scenario) -> Expected {
@@ -218,7 +219,7 @@ impl<S: Sink> Recorder<S> {
         let again = match self.estimates.insert(estimate.cycle, *estimate) {
             Some(previous) => {
                 self.estimate_duplicates += 1;
-                cycle_line(&previous) == cycle_line(estimate)
+                CycleRow::of(&previous) == CycleRow::of(estimate)
             }
             None => false,
         };

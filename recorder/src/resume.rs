@@ -18,15 +18,12 @@
 
 use std::path::{Path, PathBuf};
 
-use model::{Mode, Param};
-use protocol::payloads::{Estimate, ModeCommand, PARAM_COUNT};
 use runtime::{LatencyHistogram, RunDir};
 use serde::{Deserialize, Serialize};
 
 use crate::error::RecorderError;
 use crate::recorder::{Expected, Recorder};
-use crate::sink::{CYCLES_CSV, MODES_CSV, Sink, UNOBSERVABLE_PREFIXES};
-use crate::table::Table;
+use crate::sink::Sink;
 
 /// Name of the recorder's checkpoint (`DIR/checkpoints/recorder.json`).
 pub const CHECKPOINT: &str = "recorder";
@@ -121,23 +118,16 @@ pub fn restore<S: Sink>(
     run_dir: &RunDir,
     nav_files: &[PathBuf],
 ) -> Result<Restored, RecorderError> {
-    let mut restored = Restored::default();
-    let read = |name: &str| -> Result<Option<Table>, RecorderError> {
-        let path = run_dir.record(name);
-        if path.exists() { Table::read(&path).map(Some) } else { Ok(None) }
-    };
-    restored.nav = records::nav_reader::read_files(nav_files, |row| recorder.restore_nav(&row))?.rows as usize;
-    if let Some(t) = read(CYCLES_CSV)? {
-        for e in estimates(&t)? {
-            recorder.restore_estimate(&e);
-            restored.cycles += 1;
-        }
+    let nav = records::nav_reader::read_files(nav_files, |row| recorder.restore_nav(&row))?.rows as usize;
+    let mut restored = Restored { nav, ..Restored::default() };
+    let records = run_dir.file("records");
+    for row in records::read_cycles(&records)?.unwrap_or_default() {
+        recorder.restore_estimate(&row.estimate());
+        restored.cycles += 1;
     }
-    if let Some(t) = read(MODES_CSV)? {
-        for c in commands(&t)? {
-            recorder.restore_mode(&c);
-            restored.modes += 1;
-        }
+    for row in records::read_modes(&records)?.unwrap_or_default() {
+        recorder.restore_mode(&row.command());
+        restored.modes += 1;
     }
     let latencies = recorder.latencies_mut();
     for (hop, histogram) in [
@@ -154,109 +144,15 @@ pub fn restore<S: Sink>(
     Ok(restored)
 }
 
-/// The inverse of [`crate::sink::mode_name`].
-fn mode_value(name: &str) -> u8 {
-    match name.parse::<Mode>() {
-        Ok(mode) => mode.wire(),
-        Err(_) => name.strip_prefix("mode").and_then(|n| n.parse().ok()).unwrap_or(u8::MAX),
-    }
-}
-
-/// A numeric column as integers (empty or non-finite → 0).
-fn integers(t: &Table, name: &str) -> Result<Vec<u64>, RecorderError> {
-    Ok(t.numbers(name)?.into_iter().map(|v| if v.is_finite() && v >= 0.0 { v as u64 } else { 0 }).collect())
-}
-
-/// The rows of `cycles.csv` as [`Estimate`]s (the fields the records keep; the rest zero).
-pub fn estimates(t: &Table) -> Result<Vec<Estimate>, RecorderError> {
-    let n = |name: &str| t.numbers(name);
-    let (cycle, mask, rank) = (integers(t, "cycle")?, integers(t, "active_mask")?, integers(t, "rank")?);
-    let (n_meas, comp_id) = (integers(t, "n_measurements")?, integers(t, "compensation_id")?);
-    let (cmd, published) = (integers(t, "mode_command_seq")?, integers(t, "published_ns")?);
-    let (status, refused, reset) =
-        (integers(t, "solve_status")?, integers(t, "mode_refused")?, integers(t, "prior_reset")?);
-    let (n_unobservable, meters_in_use) = (integers(t, "n_unobservable")?, integers(t, "meters_in_use")?);
-    let (t0, t1, chi2, dof) = (n("t0_s")?, n("t1_s")?, n("residual_chi2")?, n("dof")?);
-    let mode = t.texts("mode")?;
-    let per_param = |prefix: &str| -> Result<Vec<Vec<f64>>, RecorderError> {
-        Param::ALL.iter().map(|p| n(&format!("{prefix}{}", p.name()))).collect()
-    };
-    let (delta, sigma, comp) = (per_param("estimate_")?, per_param("sigma_")?, per_param("compensation_")?);
-    let unobservable = [per_param(UNOBSERVABLE_PREFIXES[0])?, per_param(UNOBSERVABLE_PREFIXES[1])?];
-    let zero_nan = |v: f64| if v.is_finite() { v } else { 0.0 };
-    Ok((0..t.len())
-        .map(|i| {
-            let mut e = Estimate {
-                cycle: cycle[i],
-                mode: mode_value(&mode[i]),
-                active_mask: mask[i] as u8,
-                rank: rank[i] as u8,
-                t0_s: t0[i],
-                t1_s: t1[i],
-                n_measurements: n_meas[i],
-                residual_chi2: chi2[i],
-                dof: dof[i],
-                compensation_id: comp_id[i],
-                mode_command_seq: cmd[i],
-                published_ns: published[i],
-                solve_status: status[i] as u8,
-                mode_refused: refused[i] as u8,
-                prior_reset: reset[i] as u8,
-                n_unobservable: n_unobservable[i] as u8,
-                meters_in_use: meters_in_use[i] as u8,
-                ..Estimate::zeroed()
-            };
-            for k in 0..PARAM_COUNT {
-                e.delta[k] = zero_nan(delta[k][i]);
-                e.sigma[k] = zero_nan(sigma[k][i]);
-                e.compensation[k] = zero_nan(comp[k][i]);
-                for (combination, weights) in unobservable.iter().enumerate() {
-                    e.unobservable[combination * PARAM_COUNT + k] = zero_nan(weights[k][i]);
-                }
-            }
-            e
-        })
-        .collect())
-}
-
-/// The rows of `modes.csv` as [`ModeCommand`]s.
-pub fn commands(t: &Table) -> Result<Vec<ModeCommand>, RecorderError> {
-    let n = |name: &str| t.numbers(name);
-    let (seq, cycle, mask, forget) = (
-        integers(t, "seq")?,
-        integers(t, "decided_at_cycle")?,
-        integers(t, "active_mask")?,
-        integers(t, "forget_prior")?,
-    );
-    let (code, decided_ns) = (integers(t, "reason_code")?, integers(t, "decided_ns")?);
-    let (stat, lo, hi) = (n("statistic")?, n("threshold_low")?, n("threshold_high")?);
-    let (mode, param) = (t.texts("mode")?, t.texts("monitored_param")?);
-    Ok((0..t.len())
-        .map(|i| ModeCommand {
-            seq: seq[i],
-            mode: mode_value(&mode[i]),
-            active_mask: mask[i] as u8,
-            forget_prior: forget[i] as u8,
-            decided_at_cycle: cycle[i],
-            monitored_param: param[i]
-                .parse::<Param>()
-                .map_or(protocol::payloads::NO_MONITORED_PARAM, |p| p.index() as i32),
-            reason_code: code[i] as u32,
-            statistic: stat[i],
-            threshold_low: lo[i],
-            threshold_high: hi[i],
-            decided_ns: decided_ns[i],
-            ..ModeCommand::zeroed()
-        })
-        .collect())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::recorder::tests::{estimate, nav, raw, truth};
     use crate::sink::RecordSink;
+    use model::Mode;
+    use protocol::payloads::{Estimate, ModeCommand, PARAM_COUNT};
     use records::nav_csv::NAV_CSV;
+    use records::{CycleRow, MODES_CSV};
     use scenario::{NavSelection, Record, RecordFormat};
 
     /// A recorder that dies after half a run and one that continues it from the records: the second one's
@@ -369,10 +265,13 @@ mod tests {
         e.unobservable[3] = 1.0;
         e.unobservable[4] = 6_371_000.0;
         e.unobservable[PARAM_COUNT] = 5.0; // beyond n_unobservable: not written
-        let text = format!("{}\n{}\n", crate::sink::cycles_header(), crate::sink::cycle_line(&e));
-        let back = estimates(&Table::parse(&text, Path::new("cycles.csv")).unwrap()).unwrap();
+        let dir = std::env::temp_dir().join(format!("recorder-cycles-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        records::table::write_table(&dir, &[CycleRow::of(&e)]).unwrap();
+        let back = records::read_cycles(&dir).unwrap().unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
         assert_eq!(back.len(), 1);
-        let b = back[0];
+        let b = back[0].estimate();
         assert_eq!(
             (b.solve_status, b.mode_refused, b.prior_reset, b.rank, b.n_unobservable, b.meters_in_use),
             (e.solve_status, 1, 1, 2, 1, 0b011)

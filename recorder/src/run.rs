@@ -37,9 +37,10 @@ use crate::plot::{self, FaultMark};
 use crate::progress::{PROGRESS_EVERY, PROGRESS_JSON, Progress, ProgressWriter};
 use crate::recorder::Recorder;
 use crate::resume::{self, RecorderCheckpoint};
-use crate::sink::{RecordSink, Sink, mode_name};
+use crate::sink::{RecordSink, Sink};
 use crate::summary::{self, EndReason, Summary, SummaryContext};
 use crate::usage::{RecorderStats, Usage};
+use records::cycles::mode_name;
 
 /// Process name on the bus and in log lines.
 pub const PROCESS: &str = "recorder";

@@ -7,158 +7,25 @@
 //! `cycles.csv` and `estimates.jsonl` get a line per distinct estimate: an estimate received again unchanged (the
 //! service history after a restart) is not written twice; a changed one for the same cycle (a re-run cycle) is.
 //!
-//! CSV numbers are written in Rust's shortest round-trip form, SI units as in the column names; a value that does
-//! not exist (an inactive parameter) is an empty field. [`Sink`] is what the
+//! The rows of `cycles.csv` and `modes.csv` are `records::CycleRow` and `records::ModeRow`, written through
+//! `records::TableWriter` (their columns and number formats: [`records::cycles`], [`records::modes`]). [`Sink`] is what the
 //! [`Recorder`](crate::Recorder) writes to; [`RecordSink`] writes the files through buffered writers.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use model::{Mode, Param};
-use protocol::payloads::{Estimate, ModeCommand, PARAM_COUNT, RawSample};
+use protocol::payloads::{Estimate, ModeCommand, RawSample};
 use scenario::{NavSelection, RawSelection, Record, RecordFormat};
 
-use records::NavRow;
 use records::arrow_nav::{self, ArrowNavWriter};
 use records::arrow_raw::{self, ArrowRawWriter};
 use records::estimate::{ESTIMATES_JSONL, EstimateRecord};
 use records::nav_csv::{NAV_CSV, nav_header, write_nav_line};
+use records::{CycleRow, ModeRow, NavRow, TableWriter};
 
 use crate::decimate::DECIMATION_JSON;
 use crate::error::RecorderError;
-
-/// File name of the per-cycle record.
-pub const CYCLES_CSV: &str = "cycles.csv";
-/// File name of the mode-command record.
-pub const MODES_CSV: &str = "modes.csv";
-/// File name of the supervisor's per-cycle sequential-test record (read, not written, by the recorder).
-pub const SPRT_CSV: &str = "sprt.csv";
-
-/// The fixed columns of `cycles.csv`; they are followed by `estimate_NAME` (ΔF of the cycle, relative to t0),
-/// `sigma_NAME` (its 1σ) for each of the eight parameters (empty where inactive), then `compensation_NAME`
-/// (the cumulative compensation after the cycle), then `unobservable_1_NAME` and `unobservable_2_NAME` (the
-/// weights of the unobservable combinations, empty beyond `n_unobservable`), NAME being the SI name
-/// (`Param::name`). `solve_status`, `mode_refused`, `prior_reset`, `n_unobservable` and `meters_in_use` are the
-/// payload's codes, so that a restarted recorder rebuilds the summary's loop warnings.
-pub const CYCLE_COLUMNS: [&str; 17] = [
-    "cycle",
-    "t0_s",
-    "t1_s",
-    "mode",
-    "active_mask",
-    "rank",
-    "n_measurements",
-    "residual_chi2",
-    "dof",
-    "compensation_id",
-    "mode_command_seq",
-    "published_ns",
-    "solve_status",
-    "mode_refused",
-    "prior_reset",
-    "n_unobservable",
-    "meters_in_use",
-];
-
-/// Prefixes of the weights of the first and second unobservable combination in `cycles.csv`.
-pub const UNOBSERVABLE_PREFIXES: [&str; 2] = ["unobservable_1_", "unobservable_2_"];
-
-/// Columns of `modes.csv`. `mode` is `full`/`reduced`; `monitored_param` the SI name (empty when none).
-pub const MODE_COLUMNS: [&str; 11] = [
-    "seq",
-    "decided_at_cycle",
-    "mode",
-    "active_mask",
-    "forget_prior",
-    "monitored_param",
-    "reason_code",
-    "statistic",
-    "threshold_low",
-    "threshold_high",
-    "decided_ns",
-];
-
-/// `"full"`, `"reduced"`, or `"mode<N>"` for a value the protocol does not define.
-pub fn mode_name(mode: u8) -> String {
-    Mode::from_wire(mode).map_or_else(|unknown| format!("mode{}", unknown.0), |m| m.name().to_string())
-}
-
-/// The header line of `cycles.csv` (without the newline).
-pub fn cycles_header() -> String {
-    let mut columns: Vec<String> = CYCLE_COLUMNS.iter().map(|c| c.to_string()).collect();
-    for prefix in ["estimate_", "sigma_", "compensation_"].into_iter().chain(UNOBSERVABLE_PREFIXES) {
-        columns.extend(Param::ALL.iter().map(|p| format!("{prefix}{}", p.name())));
-    }
-    columns.join(",")
-}
-
-/// The header line of `modes.csv` (without the newline).
-pub fn modes_header() -> String {
-    MODE_COLUMNS.join(",")
-}
-
-/// A number, or an empty field when it is not finite.
-fn num(value: f64) -> String {
-    if value.is_finite() { value.to_string() } else { String::new() }
-}
-
-/// One `cycles.csv` line (without the newline).
-pub fn cycle_line(e: &Estimate) -> String {
-    let mut fields = vec![
-        e.cycle.to_string(),
-        num(e.t0_s),
-        num(e.t1_s),
-        mode_name(e.mode),
-        e.active_mask.to_string(),
-        e.rank.to_string(),
-        e.n_measurements.to_string(),
-        num(e.residual_chi2),
-        num(e.dof),
-        e.compensation_id.to_string(),
-        e.mode_command_seq.to_string(),
-        e.published_ns.to_string(),
-        e.solve_status.to_string(),
-        e.mode_refused.to_string(),
-        e.prior_reset.to_string(),
-        e.n_unobservable.to_string(),
-        e.meters_in_use.to_string(),
-    ];
-    let active = |i: usize, v: f64| if e.is_active(i) { num(v) } else { String::new() };
-    fields.extend((0..PARAM_COUNT).map(|i| active(i, e.delta[i])));
-    fields.extend((0..PARAM_COUNT).map(|i| active(i, e.sigma[i])));
-    fields.extend(e.compensation.iter().map(|&v| num(v)));
-    for k in 0..UNOBSERVABLE_PREFIXES.len() {
-        let valid = k < usize::from(e.n_unobservable);
-        fields.extend(
-            (0..PARAM_COUNT).map(|i| if valid { num(e.unobservable[k * PARAM_COUNT + i]) } else { String::new() }),
-        );
-    }
-    fields.join(",")
-}
-
-/// The SI name of `ModeCommand::monitored_param`, `None` for -1 or an index out of range.
-pub fn monitored_param_name(index: i32) -> Option<&'static str> {
-    usize::try_from(index).ok().and_then(Param::from_index).map(Param::name)
-}
-
-/// One `modes.csv` line (without the newline).
-pub fn mode_line(c: &ModeCommand) -> String {
-    [
-        c.seq.to_string(),
-        c.decided_at_cycle.to_string(),
-        mode_name(c.mode),
-        c.active_mask.to_string(),
-        c.forget_prior.to_string(),
-        monitored_param_name(c.monitored_param).unwrap_or("").to_string(),
-        c.reason_code.to_string(),
-        num(c.statistic),
-        num(c.threshold_low),
-        num(c.threshold_high),
-        c.decided_ns.to_string(),
-    ]
-    .join(",")
-}
 
 /// Where the [`Recorder`](crate::Recorder) writes its records.
 pub trait Sink {
@@ -262,9 +129,9 @@ pub struct RecordSink {
     nav: NavOut,
     /// The raw record (`[record] raw = "all"`).
     raw: Option<Box<ArrowRawWriter<BufWriter<File>>>>,
-    cycles: LineFile,
+    cycles: TableWriter<CycleRow>,
     estimates: LineFile,
-    modes: LineFile,
+    modes: TableWriter<ModeRow>,
     nav_rows: u64,
 }
 
@@ -304,9 +171,9 @@ impl RecordSink {
             selection: record.nav,
             nav,
             raw,
-            cycles: LineFile::create(dir.join(CYCLES_CSV), Some(&cycles_header()))?,
+            cycles: TableWriter::create(dir)?,
             estimates: LineFile::create(dir.join(ESTIMATES_JSONL), None)?,
-            modes: LineFile::create(dir.join(MODES_CSV), Some(&modes_header()))?,
+            modes: TableWriter::create(dir)?,
             nav_rows: 0,
         })
     }
@@ -339,9 +206,9 @@ impl RecordSink {
             selection: record.nav,
             nav,
             raw,
-            cycles: LineFile::append(dir.join(CYCLES_CSV), Some(&cycles_header()))?,
+            cycles: TableWriter::append(dir)?,
             estimates: LineFile::append(dir.join(ESTIMATES_JSONL), None)?,
-            modes: LineFile::append(dir.join(MODES_CSV), Some(&modes_header()))?,
+            modes: TableWriter::append(dir)?,
             nav_rows: 0,
         })
     }
@@ -396,12 +263,12 @@ impl Sink for RecordSink {
     }
 
     fn cycle(&mut self, estimate: &Estimate) -> Result<(), RecorderError> {
-        self.cycles.line(&cycle_line(estimate))?;
+        self.cycles.write(&CycleRow::of(estimate))?;
         self.estimates.line(&EstimateRecord::of(estimate).to_line())
     }
 
     fn mode(&mut self, command: &ModeCommand) -> Result<(), RecorderError> {
-        self.modes.line(&mode_line(command))
+        Ok(self.modes.write(&ModeRow::of(command))?)
     }
 
     fn raw(&mut self, raw: &RawSample) -> Result<(), RecorderError> {
@@ -422,7 +289,7 @@ impl Sink for RecordSink {
         }
         self.cycles.flush()?;
         self.estimates.flush()?;
-        self.modes.flush()
+        Ok(self.modes.flush()?)
     }
 
     fn end_cycle(&mut self) -> Result<(), RecorderError> {
@@ -443,25 +310,5 @@ impl Sink for RecordSink {
             w.finish()?;
         }
         self.flush()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn lines_have_as_many_fields_as_headers() {
-        let e = Estimate { cycle: 3, mode: Mode::Reduced.wire(), active_mask: 0b0001_1100, ..Default::default() };
-        let line = cycle_line(&e);
-        assert_eq!(line.split(',').count(), cycles_header().split(',').count());
-        assert!(line.starts_with("3,0,0,reduced,28,"), "{line}");
-        assert!(cycles_header().contains("estimate_gyro_drift_radps"));
-
-        let c = ModeCommand { seq: 2, monitored_param: 1, ..ModeCommand::default() };
-        let line = mode_line(&c);
-        assert_eq!(line.split(',').count(), MODE_COLUMNS.len());
-        assert!(line.contains(",gyro_drift_radps,"), "{line}");
-        assert_eq!(monitored_param_name(-1), None);
     }
 }

@@ -22,7 +22,9 @@ use serde_json::Value;
 
 use crate::error::RecorderError;
 use crate::recorder::Recorder;
-use crate::sink::{Sink, mode_name, monitored_param_name};
+use crate::sink::Sink;
+use records::cycles::mode_name;
+use records::modes::monitored_param_name;
 
 /// Reads `decisions.jsonl`: one [`DecisionRecord`] per line (keys the record does not have are ignored). Returns
 /// the records and a warning per line that is not such a record. An absent file gives no records.

@@ -27,6 +27,16 @@ pub enum RecordError {
         /// What is wrong there.
         message: String,
     },
+    /// A per-cycle table (`cycles.csv`, `modes.csv`, `sprt.csv`) could not be written or read, or a row is
+    /// malformed.
+    #[error("{path}: {source}")]
+    Table {
+        /// The CSV file.
+        path: PathBuf,
+        /// What the csv crate said (with the line, for a malformed row).
+        #[source]
+        source: csv::Error,
+    },
     /// A JSON file (`summary.json`) is not JSON or lacks what its reader expects.
     #[error("{path}: {source}")]
     Json {
@@ -52,6 +62,11 @@ impl RecordError {
     pub fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> RecordError {
         let path = path.into();
         move |source| RecordError::Io { path, source }
+    }
+
+    /// A csv crate error about the table `path`.
+    pub(crate) fn table(path: &Path, source: csv::Error) -> RecordError {
+        RecordError::Table { path: path.to_path_buf(), source }
     }
 
     /// A closure turning an `ArrowError` into [`RecordError::Arrow`] about `path`.

@@ -28,6 +28,15 @@
 //! - [`summary`]: `summary.json`, the whole run in one [`Summary`] (written by the recorder, read by `recorder
 //!   report`, `bridge merge`, the benchmarks and the tests through [`read_summary`]); `stats/bridge.json`'s
 //!   [`BridgeStats`](summary::BridgeStats), which a merged summary embeds.
+//! - [`table`]: what the per-cycle tables share: [`TableRow`] (a row type, its file and header),
+//!   [`TableWriter`] (create, append after a restart), [`read_table`], the float columns' formats (through the
+//!   `csv` crate).
+//! - [`cycles`]: `cycles.csv`, one [`CycleRow`] per distinct estimate (written by the recorder, read by its
+//!   restart and the analysis, [`read_cycles`]).
+//! - [`modes`]: `modes.csv`, one [`ModeRow`] per mode command (written by the recorder, read by its restart,
+//!   [`read_modes`]).
+//! - [`sprt`]: `sprt.csv`, the supervisor's sequential tests, one [`SprtRow`] per cycle and monitored parameter
+//!   (written by the supervisor, read by the analysis for `sprt.svg`, [`read_sprt`]).
 //! - [`hop`]: the latency hops ([`Hop`]): their file stems and what crosses each, hence their expected counts.
 //! - [`keyed`]: [`Keyed`], a JSON object whose key order is part of the format.
 //! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
@@ -45,24 +54,32 @@
 pub mod arrow_file;
 pub mod arrow_nav;
 pub mod arrow_raw;
+pub mod cycles;
 pub mod decision;
 pub mod error;
 pub mod estimate;
 pub mod hop;
 pub mod keyed;
 pub mod loop_warnings;
+pub mod modes;
 pub mod nav_csv;
 pub mod nav_reader;
 pub mod nav_row;
+pub mod sprt;
 pub mod summary;
+pub mod table;
 
 pub use arrow_file::FileRead;
+pub use cycles::{CYCLES_CSV, CycleRow, read_cycles};
 pub use decision::{DECISIONS_JSONL, Decision, DecisionRecord};
 pub use error::RecordError;
 pub use estimate::{ESTIMATES_JSONL, EstimateRecord, read_estimates};
 pub use hop::{Crossing, Hop};
 pub use keyed::Keyed;
 pub use loop_warnings::{LoopWarning, LoopWarnings, Occurrence, PriorResets, read_loop_warnings};
+pub use modes::{MODES_CSV, ModeRow, read_modes};
 pub use nav_reader::{NavRead, nav_rows, read_nav};
 pub use nav_row::NavRow;
+pub use sprt::{SPRT_CSV, SprtRow, read_sprt};
 pub use summary::{SUMMARY_JSON, Summary, read_summary, read_summary_file};
+pub use table::{TableRow, TableWriter, read_table};

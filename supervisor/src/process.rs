@@ -22,6 +22,7 @@ use crate::policy::{CycleResult, DecisionRecord, Mode, ParamEstimate, Policy, Po
 use model::{Param, ParamSet};
 use protocol::payloads::{Estimate, ModeCommand, NO_MONITORED_PARAM};
 use protocol::{Backpressure, Bus, BusConfig, ProcessName, Sender, WaitOutcome, monotonic_ns, services};
+use records::{SprtRow, TableWriter};
 use runtime::latency::{HistogramSaver, ImmediateSaves};
 use runtime::{
     HopLatency, ProcessFigures, Publishing, RunDir, StatsFile, last_payload, load_checkpoint, log, republish_last,
@@ -260,19 +261,14 @@ impl<'a> Supervisor<'a> {
 /// row per cycle and monitored parameter), appended to across restarts.
 struct DecisionLog {
     decisions: std::fs::File,
-    sprt_csv: std::fs::File,
+    sprt: TableWriter<SprtRow>,
 }
 
 impl DecisionLog {
     fn open(run_dir: &RunDir) -> anyhow::Result<DecisionLog> {
         let decisions = append(&run_dir.record(records::DECISIONS_JSONL))?;
-        let sprt_csv_path = run_dir.record("sprt.csv");
-        let new_csv = !sprt_csv_path.exists();
-        let mut sprt_csv = append(&sprt_csv_path)?;
-        if new_csv {
-            writeln!(sprt_csv, "cycle,t1_s,param,statistic,threshold_low,threshold_high,decision")?;
-        }
-        Ok(DecisionLog { decisions, sprt_csv })
+        let sprt = TableWriter::append(&run_dir.file("records"))?;
+        Ok(DecisionLog { decisions, sprt })
     }
 
     fn write(
@@ -281,7 +277,12 @@ impl DecisionLog {
         record: &DecisionRecord,
         estimate: &Estimate,
     ) -> anyhow::Result<()> {
-        write_log(&mut self.decisions, &mut self.sprt_csv, statistics, record, estimate)
+        write_decision(&mut self.decisions, record, estimate)?;
+        for row in sprt_rows(statistics, record, estimate) {
+            self.sprt.write(&row)?;
+        }
+        self.sprt.flush()?;
+        Ok(())
     }
 }
 
@@ -376,31 +377,38 @@ fn updated_statistics(policy: &Policy, result: &CycleResult) -> Vec<(Param, f64,
         .collect()
 }
 
-fn write_log(
-    decisions: &mut impl Write,
-    sprt_csv: &mut impl Write,
-    statistics: &[(Param, f64, f64, f64)],
-    record: &DecisionRecord,
-    estimate: &Estimate,
-) -> anyhow::Result<()> {
+/// One line of `decisions.jsonl`: the record, then the cycle's end and the modes by name.
+fn write_decision(decisions: &mut impl Write, record: &DecisionRecord, estimate: &Estimate) -> anyhow::Result<()> {
     let mut line = serde_json::to_value(record)?;
     line["t1_s"] = serde_json::json!(estimate.t1_s);
     line["from"] = serde_json::json!(record.mode_used.to_string());
     line["to"] = serde_json::json!(record.command.to_string());
     writeln!(decisions, "{line}")?;
-    let decision = record.decision;
+    decisions.flush()?;
+    Ok(())
+}
+
+/// The cycle's rows of `sprt.csv`: in reduced mode each monitored test's statistic and thresholds; in full mode
+/// the check that decided, if any.
+fn sprt_rows(statistics: &[(Param, f64, f64, f64)], record: &DecisionRecord, estimate: &Estimate) -> Vec<SprtRow> {
+    let row = |param, statistic, threshold_low, threshold_high| SprtRow {
+        cycle: record.cycle,
+        t1_s: estimate.t1_s,
+        param,
+        statistic,
+        threshold_low,
+        threshold_high,
+        decision: record.decision,
+    };
     if record.mode_used == Mode::Reduced {
-        for (param, llr, low, high) in statistics {
-            writeln!(sprt_csv, "{},{},{},{llr},{low},{high},{decision}", record.cycle, estimate.t1_s, param.name())?;
-        }
+        statistics.iter().map(|&(param, llr, low, high)| row(param, llr, low, high)).collect()
     } else if let (Some(p), Some(s), Some(lo), Some(hi)) =
         (record.parameter, record.statistic, record.lower_threshold, record.upper_threshold)
     {
-        writeln!(sprt_csv, "{},{},{},{s},{lo},{hi},{decision}", record.cycle, estimate.t1_s, p.name())?;
+        vec![row(p, s, lo, hi)]
+    } else {
+        Vec::new()
     }
-    decisions.flush()?;
-    sprt_csv.flush()?;
-    Ok(())
 }
 
 #[cfg(test)]
