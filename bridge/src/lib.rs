@@ -14,7 +14,7 @@
 //! | [`announce`] | this host's processes as liveliness tokens |
 //! | [`process`] | `bridge run`: the options, the link, the subscriptions, the threads, the outbound loop, the end |
 //! | [`stats`] | counters and latency histograms |
-//! | [`merge`] | `bridge merge`: the other host's records and the bridges' numbers into `summary.json` |
+//! | [`merge`] | `bridge merge`: where the bridge keeps its histograms, for `analysis::merge` (the other host's records and the bridges' numbers into `summary.json`) |
 
 pub mod announce;
 pub mod heads;

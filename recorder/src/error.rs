@@ -1,4 +1,4 @@
-//! [`RecorderError`]: everything `recorder run` and `recorder plot` can fail with, each variant naming the file,
+//! [`RecorderError`]: everything `recorder run` can fail with, each variant naming the file,
 //! the process or the value it is about.
 
 use std::path::{Path, PathBuf};
@@ -19,15 +19,9 @@ pub enum RecorderError {
     /// the file, and the line for CSV and JSON).
     #[error(transparent)]
     Record(#[from] RecordError),
-    /// A plot could not be drawn.
-    #[error("{path}: cannot draw the plot")]
-    Plot {
-        /// The SVG file being written (or the file it is drawn from).
-        path: PathBuf,
-        /// The drawing error (plotters' drawing-area error with the SVG backend's I/O error inside).
-        #[source]
-        source: crate::plot::DrawError,
-    },
+    /// The summary or a picture could not be written (the analysis error names the file).
+    #[error(transparent)]
+    Analysis(#[from] analysis::AnalysisError),
 }
 
 impl RecorderError {

@@ -1,41 +1,35 @@
 //! The recorder process of selforg: it listens to the whole pipeline (`raw`, `truth`, `estimate`, `mode`,
 //! `nav`), joins the navigation solution with the truth, writes the records (the nav record as Arrow IPC or CSV),
-//! measures latency, keeps the run's statistics and the pictures' data streaming, and at the end of a run writes
-//! `summary.json` and the SVG pictures into the run directory. Its memory does not grow with the run. A run
-//! without truth (`recorder run --no-truth`: a replayed raw record, real data) subscribes no `truth`, writes the
-//! nav rows without it, and its summary has `nav_error: null` with the reason in `nav_error_absent`.
+//! measures latency, keeps the run's statistics and the pictures' data streaming, and at the end of a run hands
+//! what it kept to crate `analysis`, which writes `summary.json` and the SVG pictures into the run directory. Its
+//! memory does not grow with the run. A run without truth (`recorder run --no-truth`: a replayed raw record, real
+//! data) subscribes no `truth`, writes the nav rows without it, and its summary has `nav_error: null` with the
+//! reason in `nav_error_absent`.
 //!
 //! # Layout
 //! - [`recorder`]: [`Recorder`], the state without IPC: `on_raw`, `on_truth`, `on_nav`, `on_estimate`, `on_mode`,
-//!   `finish`; counts ([`SampleCounts`]), completeness, latency histograms, error statistics, the decimation.
+//!   `finish`; counts ([`SampleCounts`]), completeness, latency histograms, error statistics, the decimation
+//!   (`records::Decimation`, saved as `records/decimation.json`); `Recorder::recorded`, what the analysis reads.
 //! - [`join`]: the bounded nav/truth join by `seq`, giving a `records::NavRow` (one joined sample, its error
 //!   definitions).
 //! - [`stats`]: [`SeqSet`] (sequence numbers seen, as ranges: gaps, duplicates, coverage) and RMS / max of error
 //!   series, both streaming.
-//! - [`decimate`]: [`Decimation`], per column of the time axis the extremes of each series the position picture
-//!   draws; saved as `records/decimation.json`.
-//! - [`sink`]: the recorder's output side, the [`Sink`] trait, [`RecordSink`] (when and where the records are written: the
-//!   nav record by `[record]`: all / every N-th / none, Arrow or CSV; the raw record; `cycles.csv`,
+//! - [`sink`]: the recorder's output side, the [`Sink`] trait, [`RecordSink`] (when and where the records are
+//!   written: the nav record by `[record]`: all / every N-th / none, Arrow or CSV; the raw record; `cycles.csv`,
 //!   `estimates.jsonl`, `modes.csv`). The per-cycle tables' rows (`records::CycleRow`, `records::ModeRow`) and
-//!   the per-sample record formats themselves (the nav and raw
-//!   records' Arrow files, `nav.csv`, their writers, repair and the typed reader `records::read_nav`) are crate
-//!   `records`.
-//! - [`loop_check`]: whether the estimation loop closed (`summary.loop_warnings`, `summary.prior_resets`): cycles
-//!   without a solution, refused mode commands, cycles without the supervisor's answer, from the estimates and
-//!   commands received.
-//! - [`summary`]: builds and writes `summary.json` (its type [`Summary`] and reader are crate `records`'):
-//!   cycles, mode switches and their reasons (from the supervisor's `decisions.jsonl` or the commands), error,
-//!   counts, latency of every hop with its expected count (`records::Hop`), restarts and faults.
-//! - [`plot`]: `position_error.svg` (from the decimation) and `sprt.svg` (plotters, SVG backend only).
-//! - [`report`]: `recorder report`, `summary.json` (read through `records::read_summary`) as a short text (the
-//!   launcher prints it).
+//!   the per-sample record formats themselves (the nav and raw records' Arrow files, `nav.csv`, their writers,
+//!   repair and the typed reader `records::read_nav`) are crate `records`.
+//! - [`summary`]: the summary at the end of a run: [`summary::build`] hands the [`Recorder`] to
+//!   `analysis::summary` (which builds `summary.json`: cycles, switches, error, counts, latency, restarts,
+//!   faults) and writes it.
 //! - [`resume`]: the recorder's checkpoint; a restarted recorder streams its records back and continues them.
 //! - [`progress`]: `DIR/progress.json`, rewritten ≤ 4 times a second off the data path.
 //! - [`usage`]: `DIR/stats/recorder.json` ([`usage::RecorderStats`]), with peak RSS and CPU time from
 //!   `runtime::resources::Usage`.
 //! - [`run`](mod@run): the IPC loop of `recorder run` (waiting, bounded draining, when a run ends).
 //! - [`error`]: the one error type, [`RecorderError`], each variant naming its file or value.
-//! - `main.rs`: the command line: `recorder run`, `recorder plot`, `recorder report`.
+//! - `main.rs`: the command line: `recorder run`, `recorder plot` (`analysis::plot`), `recorder report`
+//!   (`analysis::report`).
 //!
 //! # Files of the run directory
 //! ```text
@@ -70,15 +64,10 @@
 //! SI throughout, as in the column and key names: `_s` simulated seconds, `_m` metres, `_mps` m/s, `_rad`
 //! radians, `_us` microseconds, `_ns` `CLOCK_MONOTONIC` nanoseconds; `wall_s` is wall-clock seconds.
 
-pub mod decimate;
 pub mod error;
 pub mod join;
-pub mod loop_check;
-pub mod meters;
-pub mod plot;
 pub mod progress;
 pub mod recorder;
-pub mod report;
 pub mod resume;
 pub mod run;
 pub mod sink;
@@ -86,10 +75,10 @@ pub mod stats;
 pub mod summary;
 pub mod usage;
 
-pub use decimate::Decimation;
 pub use error::RecorderError;
 pub use join::Join;
 pub use recorder::{Expected, Recorder, SampleCounts};
+pub use records::Decimation;
 pub use run::{RunOptions, RunReport, run};
 pub use sink::{NullSink, RecordSink, Sink};
 pub use stats::SeqSet;

@@ -94,16 +94,16 @@ fn main() -> ExitCode {
 
 fn plot(run_dir: PathBuf, scenario: Option<PathBuf>) -> anyhow::Result<()> {
     let scenario = scenario.map(scenario::Scenario::from_file).transpose()?;
-    let faults = scenario.as_ref().map_or_else(Vec::new, |s| recorder::plot::FaultMark::of(s.faults()));
+    let faults = scenario.as_ref().map_or_else(Vec::new, |s| analysis::plot::FaultMark::of(s.faults()));
     let duration_s = scenario.as_ref().map(|s| s.run().duration_s);
-    for file in recorder::plot::plot_run(&runtime::RunDir::new(run_dir), None, &faults, duration_s)? {
+    for file in analysis::plot::plot_run(&runtime::RunDir::new(run_dir), None, &faults, duration_s)? {
         println!("{}", file.display());
     }
     Ok(())
 }
 
 fn report(run_dir: PathBuf) -> anyhow::Result<()> {
-    print!("{}", recorder::report::report_file(&runtime::RunDir::new(run_dir).summary())?);
+    print!("{}", analysis::report::report_file(&runtime::RunDir::new(run_dir).summary())?);
     Ok(())
 }
 

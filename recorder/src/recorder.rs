@@ -9,10 +9,9 @@ use protocol::payloads::{Estimate, ModeCommand, NavSample, RawSample, TruthSampl
 use runtime::LatencyHistogram;
 use scenario::Scenario;
 
-use crate::decimate::Decimation;
 use crate::error::RecorderError;
 pub use records::summary::{Expected, SampleCounts};
-use records::{Hop, NavRow};
+use records::{Decimation, Hop, NavRow};
 
 use crate::join::Join;
 use crate::sink::Sink;
@@ -331,6 +330,23 @@ impl<S: Sink> Recorder<S> {
     /// The latest estimate of each cycle, by cycle.
     pub fn estimates(&self) -> &BTreeMap<u64, Estimate> {
         &self.estimates
+    }
+
+    /// What the analysis needs of this recorder for the summary (`analysis::summary::build`).
+    pub fn recorded(&self) -> analysis::Recorded<'_> {
+        analysis::Recorded {
+            expected: self.expected(),
+            complete: self.is_complete(),
+            counts: self.counts(),
+            estimates: self.estimates(),
+            commands: self.commands(),
+            nav_error: self.has_truth().then(|| records::summary::NavErrorSection {
+                uncompensated: self.uncompensated().report(),
+                compensated: self.compensated().report(),
+                compensated_nominal: self.compensated_nominal().report(),
+            }),
+            latencies: self.latencies().named(),
+        }
     }
 
     /// The mode commands received, by `seq`.

@@ -280,8 +280,8 @@ mod tests {
         expected[PARAM_COUNT] = 0.0;
         assert_eq!(b.unobservable, expected);
         assert_eq!(
-            crate::loop_check::no_solution_reason(&b),
-            crate::loop_check::no_solution_reason(&e),
+            analysis::loop_check::no_solution_reason(&b),
+            analysis::loop_check::no_solution_reason(&e),
             "the same reason after a restart"
         );
     }

@@ -31,15 +31,15 @@ use protocol::{Bus, BusConfig, Receiver, WaitOutcome, Waiter, monotonic_ns, serv
 use runtime::{ProcessArgs, RunDir};
 use scenario::Scenario;
 
-use crate::decimate::DECIMATION_JSON;
 use crate::error::RecorderError;
-use crate::plot::{self, FaultMark};
 use crate::progress::{PROGRESS_EVERY, PROGRESS_JSON, Progress, ProgressWriter};
 use crate::recorder::Recorder;
 use crate::resume::{self, RecorderCheckpoint};
 use crate::sink::{RecordSink, Sink};
 use crate::summary::{self, EndReason, Summary, SummaryContext};
 use crate::usage::{RecorderStats, Usage};
+use analysis::plot::{self, FaultMark};
+use records::DECIMATION_JSON;
 use records::cycles::mode_name;
 
 /// Process name on the bus and in log lines.

@@ -24,8 +24,8 @@ use records::estimate::{ESTIMATES_JSONL, EstimateRecord};
 use records::nav_csv::{NAV_CSV, nav_header, write_nav_line};
 use records::{CycleRow, ModeRow, NavRow, TableWriter};
 
-use crate::decimate::DECIMATION_JSON;
 use crate::error::RecorderError;
+use records::DECIMATION_JSON;
 
 /// Where the [`Recorder`](crate::Recorder) writes its records.
 pub trait Sink {

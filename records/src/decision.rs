@@ -3,6 +3,8 @@
 //! the reasons of the mode switches in `summary.json`. Both use this type, so the spelling of a decision or a
 //! mode exists once (serde, snake_case).
 //!
+//! [`read_decisions`] is its one reader.
+//!
 //! Each line also carries `t1_s` (the cycle's end, simulated), `from` and `to` (the mode used and the mode
 //! commanded, as names) after the record's own keys; a reader of the record ignores them.
 
@@ -74,6 +76,28 @@ pub struct DecisionRecord {
     pub upper_threshold: Option<f64>,
     /// The supervisor's explanation.
     pub reason: String,
+}
+
+/// Reads `decisions.jsonl`: one [`DecisionRecord`] per line (keys the record does not have are ignored). Returns
+/// the records and a warning per line that is not such a record. An absent file gives no records.
+pub fn read_decisions(path: &std::path::Path) -> (Vec<DecisionRecord>, Vec<String>) {
+    let text = match std::fs::read_to_string(path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return (Vec::new(), Vec::new()),
+        Err(e) => return (Vec::new(), vec![format!("{}: {e}", path.display())]),
+    };
+    let mut records = Vec::new();
+    let mut warnings = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<DecisionRecord>(line) {
+            Ok(record) => records.push(record),
+            Err(e) => warnings.push(format!("{}:{}: not a decision record: {e}", path.display(), i + 1)),
+        }
+    }
+    (records, warnings)
 }
 
 #[cfg(test)]

@@ -18,8 +18,10 @@
 //!   [`return_batch_memory_to_the_system`](arrow_raw::return_batch_memory_to_the_system) for a process that
 //!   streams a long record.
 //! - [`nav_reader`]: the one typed reader of the nav record, whichever its format ([`read_nav`], [`nav_rows`]).
+//! - [`decimation`]: `decimation.json`, the position picture's data ([`Decimation`]: per column of the time
+//!   axis the extremes of each series; built by the recorder while recording, drawn by the analysis).
 //! - [`decision`]: `decisions.jsonl`, the supervisor's [`DecisionRecord`] per cycle (written by the supervisor,
-//!   read by the recorder's summary).
+//!   read by the analysis for the summary, [`read_decisions`]).
 //! - [`loop_warnings`]: `loop_warnings` and `prior_resets` of `summary.json` ([`LoopWarnings`], [`PriorResets`]):
 //!   whether the estimation loop closed (written by the recorder, read by the launcher).
 //! - [`estimate`]: `estimates.jsonl`, every estimate as an [`EstimateRecord`] (solve status, covariances, the
@@ -55,6 +57,7 @@ pub mod arrow_file;
 pub mod arrow_nav;
 pub mod arrow_raw;
 pub mod cycles;
+pub mod decimation;
 pub mod decision;
 pub mod error;
 pub mod estimate;
@@ -71,7 +74,8 @@ pub mod table;
 
 pub use arrow_file::FileRead;
 pub use cycles::{CYCLES_CSV, CycleRow, read_cycles};
-pub use decision::{DECISIONS_JSONL, Decision, DecisionRecord};
+pub use decimation::{DECIMATION_JSON, Decimation};
+pub use decision::{DECISIONS_JSONL, Decision, DecisionRecord, read_decisions};
 pub use error::RecordError;
 pub use estimate::{ESTIMATES_JSONL, EstimateRecord, read_estimates};
 pub use hop::{Crossing, Hop};

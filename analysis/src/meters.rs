@@ -16,7 +16,7 @@ use records::summary::CycleSummary;
 pub use records::summary::{CycleMeters, Gated, MeterCycle, MeterEventRecord};
 use records::{Summary, read_summary_file};
 
-use crate::error::RecorderError;
+use crate::error::AnalysisError;
 use crate::plot::{DrawError, draw_error};
 
 /// The picture's file name in the run directory.
@@ -122,17 +122,17 @@ pub fn gated(estimates: &BTreeMap<u64, Estimate>) -> Gated {
 }
 
 /// Draws `meters.svg` from `summary` (the written `summary.json`); `None` when there is no summary or no cycle.
-pub fn plot(run_dir_file: &Path, summary_path: &Path) -> Result<Option<PathBuf>, RecorderError> {
+pub fn plot(run_dir_file: &Path, summary_path: &Path) -> Result<Option<PathBuf>, AnalysisError> {
     if !summary_path.exists() {
         return Ok(None);
     }
     let summary: Summary = read_summary_file(summary_path)
-        .map_err(|e| RecorderError::Plot { path: summary_path.to_path_buf(), source: Box::new(e) })?;
+        .map_err(|e| AnalysisError::Plot { path: summary_path.to_path_buf(), source: Box::new(e) })?;
     if summary.cycles.is_empty() {
         return Ok(None);
     }
     draw(run_dir_file, &summary.cycles)
-        .map_err(|source| RecorderError::Plot { path: run_dir_file.to_path_buf(), source })?;
+        .map_err(|source| AnalysisError::Plot { path: run_dir_file.to_path_buf(), source })?;
     Ok(Some(run_dir_file.to_path_buf()))
 }
 

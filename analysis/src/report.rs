@@ -9,10 +9,10 @@ use std::path::Path;
 use records::Summary;
 use records::summary::NavErrorReport;
 
-use crate::error::RecorderError;
+use crate::error::AnalysisError;
 
 /// Reads `path` (a `summary.json`) and returns the report text.
-pub fn report_file(path: &Path) -> Result<String, RecorderError> {
+pub fn report_file(path: &Path) -> Result<String, AnalysisError> {
     Ok(report(&records::read_summary_file(path)?))
 }
 

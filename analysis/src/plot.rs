@@ -25,8 +25,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use runtime::RunDir;
 
-use crate::decimate::{Column, DECIMATION_JSON, Decimation};
-use crate::error::RecorderError;
+use crate::error::AnalysisError;
+use records::decimation::{Column, DECIMATION_JSON, Decimation};
 use records::{CycleRow, SprtRow};
 
 /// File name of the position error picture in the run directory.
@@ -111,7 +111,7 @@ impl PositionLines {
                     line.push((t, f64::NAN));
                 }
             }
-            let push = |line: &mut Vec<(f64, f64)>, e: Option<crate::decimate::Extremes>| {
+            let push = |line: &mut Vec<(f64, f64)>, e: Option<records::decimation::Extremes>| {
                 line.extend(e.iter().flat_map(|e| e.points()).map(|(t, v)| (h(t), v)));
             };
             push(&mut out.uncompensated, c.uncompensated_m);
@@ -190,7 +190,7 @@ pub fn plot_run(
     decimation: Option<&Decimation>,
     faults: &[FaultMark],
     duration_s: Option<f64>,
-) -> Result<Vec<PathBuf>, RecorderError> {
+) -> Result<Vec<PathBuf>, AnalysisError> {
     let loaded;
     let decimation = match decimation {
         Some(d) => d,
@@ -226,8 +226,8 @@ pub(crate) fn draw_error<E: std::error::Error + Send + Sync + 'static>(err: E) -
     Box::new(err)
 }
 
-fn plot_error(path: &Path) -> impl Fn(DrawError) -> RecorderError + '_ {
-    move |source| RecorderError::Plot { path: path.to_path_buf(), source }
+fn plot_error(path: &Path) -> impl Fn(DrawError) -> AnalysisError + '_ {
+    move |source| AnalysisError::Plot { path: path.to_path_buf(), source }
 }
 
 /// Draws `position_error.svg` (see the module docs).
@@ -237,7 +237,7 @@ pub fn draw_position_error(
     modes: &[ModeSpan],
     faults: &[FaultMark],
     end_s: f64,
-) -> Result<(), RecorderError> {
+) -> Result<(), AnalysisError> {
     position_error(path, nav, modes, faults, end_s).map_err(plot_error(path))
 }
 
@@ -248,7 +248,7 @@ pub fn draw_sprt(
     modes: &[ModeSpan],
     faults: &[FaultMark],
     end_s: f64,
-) -> Result<(), RecorderError> {
+) -> Result<(), AnalysisError> {
     sprt_picture(path, sprt, modes, faults, end_s).map_err(plot_error(path))
 }
 
@@ -624,9 +624,9 @@ fn short_number(v: f64) -> String {
 mod tests {
     use super::*;
 
-    use crate::decimate::COLUMNS;
     use protocol::payloads::{NavSample, TruthSample};
     use records::NavRow;
+    use records::decimation::COLUMNS;
 
     /// A nav row at `t_s` with compensated error `comp_m`, uncompensated `unc_m` (no truth when NaN).
     fn row(seq: u64, t_s: f64, comp_m: f64, unc_m: f64, degraded: bool) -> NavRow {

@@ -7,15 +7,15 @@
 //! of the full-rate series. The series: the uncompensated and the compensated position error, the compensated
 //! error of the non-degraded samples only (the lower panel's scale), and the largest 1σ (the band's envelope).
 //!
-//! `recorder run` saves it as `DIR/records/decimation.json` at the end (≈ 0.3 MB whatever the run's length);
-//! `recorder plot` draws from that file, never from the per-sample records.
+//! `recorder run` builds it and saves it as `DIR/records/decimation.json` at the end (≈ 0.3 MB whatever the
+//! run's length); the analysis (`recorder plot`) draws from that file, never from the per-sample records.
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::RecorderError;
-use records::NavRow;
+use crate::error::RecordError;
+use crate::nav_row::NavRow;
 
 /// File name of the saved decimation in `DIR/records/`.
 pub const DECIMATION_JSON: &str = "decimation.json";
@@ -179,22 +179,22 @@ impl Decimation {
     }
 
     /// Writes the decimation to `path` as JSON, atomically.
-    pub fn save(&self, path: &Path) -> Result<(), RecorderError> {
+    pub fn save(&self, path: &Path) -> Result<(), RecordError> {
         let bytes = serde_json::to_vec(self).expect("a decimation serializes");
-        runtime::write_atomic(path, &bytes).map_err(RecorderError::checkpoint(path, std::io::ErrorKind::Other))
+        let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
+        std::fs::write(&tmp, bytes).map_err(RecordError::io(&tmp))?;
+        std::fs::rename(&tmp, path).map_err(RecordError::io(path))
     }
 
     /// Reads a decimation saved by [`Decimation::save`]; an error names the file.
-    pub fn load(path: &Path) -> Result<Decimation, RecorderError> {
-        let bytes = std::fs::read(path).map_err(RecorderError::io(path))?;
-        let d: Decimation = serde_json::from_slice(&bytes)
-            .map_err(|e| RecorderError::csv(path, e.line(), format!("not a decimation: {e}")))?;
+    pub fn load(path: &Path) -> Result<Decimation, RecordError> {
+        let bytes = std::fs::read(path).map_err(RecordError::io(path))?;
+        let malformed = |line, message| RecordError::Csv { path: path.to_path_buf(), line, message };
+        let d: Decimation =
+            serde_json::from_slice(&bytes).map_err(|e| malformed(e.line(), format!("not a decimation: {e}")))?;
         if d.columns.len() != COLUMNS || !(d.end_s.is_finite() && d.end_s > 0.0) {
-            return Err(RecorderError::csv(
-                path,
-                1,
-                format!("{} columns over end_s {} (expected {COLUMNS} over > 0)", d.columns.len(), d.end_s),
-            ));
+            let message = format!("{} columns over end_s {} (expected {COLUMNS} over > 0)", d.columns.len(), d.end_s);
+            return Err(malformed(1, message));
         }
         Ok(d)
     }
