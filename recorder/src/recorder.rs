@@ -9,14 +9,14 @@ use protocol::payloads::{Estimate, ModeCommand, NavSample, RawSample, TruthSampl
 use runtime::LatencyHistogram;
 use scenario::Scenario;
 
-use crate::decimate::Decimation;
 use crate::error::RecorderError;
 pub use records::summary::{Expected, SampleCounts};
-use records::{Hop, NavRow};
+use records::{Decimation, Hop, NavRow};
 
 use crate::join::Join;
-use crate::sink::{Sink, cycle_line};
+use crate::sink::Sink;
 use crate::stats::{NavErrorStats, SeqSet};
+use records::CycleRow;
 
 /// What a complete run of `scenario` delivers.
 pub fn expected_of(scenario: &Scenario) -> Expected {
@@ -218,7 +218,7 @@ impl<S: Sink> Recorder<S> {
         let again = match self.estimates.insert(estimate.cycle, *estimate) {
             Some(previous) => {
                 self.estimate_duplicates += 1;
-                cycle_line(&previous) == cycle_line(estimate)
+                CycleRow::of(&previous) == CycleRow::of(estimate)
             }
             None => false,
         };
@@ -330,6 +330,23 @@ impl<S: Sink> Recorder<S> {
     /// The latest estimate of each cycle, by cycle.
     pub fn estimates(&self) -> &BTreeMap<u64, Estimate> {
         &self.estimates
+    }
+
+    /// What the analysis needs of this recorder for the summary (`analysis::summary::build`).
+    pub fn recorded(&self) -> analysis::Recorded<'_> {
+        analysis::Recorded {
+            expected: self.expected(),
+            complete: self.is_complete(),
+            counts: self.counts(),
+            estimates: self.estimates(),
+            commands: self.commands(),
+            nav_error: self.has_truth().then(|| records::summary::NavErrorSection {
+                uncompensated: self.uncompensated().report(),
+                compensated: self.compensated().report(),
+                compensated_nominal: self.compensated_nominal().report(),
+            }),
+            latencies: self.latencies().named(),
+        }
     }
 
     /// The mode commands received, by `seq`.

@@ -4,7 +4,8 @@
 //! mode exists once (serde, snake_case).
 //!
 //! Each line is a [`DecisionLine`]: the record's own keys, then `t1_s` (the cycle's end, simulated), `from` and
-//! `to` (the mode used and the mode commanded); a reader of the record alone ignores the last three.
+//! `to` (the mode used and the mode commanded); [`read_decisions`], its one reader, reads the record and ignores
+//! the last three.
 
 use std::fmt;
 
@@ -95,6 +96,28 @@ impl DecisionLine {
         let (from, to) = (record.mode_used, record.command);
         DecisionLine { record, t1_s, from, to }
     }
+}
+
+/// Reads `decisions.jsonl`: one [`DecisionRecord`] per line (keys the record does not have are ignored). Returns
+/// the records and a warning per line that is not such a record. An absent file gives no records.
+pub fn read_decisions(path: &std::path::Path) -> (Vec<DecisionRecord>, Vec<String>) {
+    let text = match std::fs::read_to_string(path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return (Vec::new(), Vec::new()),
+        Err(e) => return (Vec::new(), vec![format!("{}: {e}", path.display())]),
+    };
+    let mut records = Vec::new();
+    let mut warnings = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<DecisionRecord>(line) {
+            Ok(record) => records.push(record),
+            Err(e) => warnings.push(format!("{}:{}: not a decision record: {e}", path.display(), i + 1)),
+        }
+    }
+    (records, warnings)
 }
 
 #[cfg(test)]

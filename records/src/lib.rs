@@ -18,8 +18,10 @@
 //!   [`return_batch_memory_to_the_system`](arrow_raw::return_batch_memory_to_the_system) for a process that
 //!   streams a long record.
 //! - [`nav_reader`]: the one typed reader of the nav record, whichever its format ([`read_nav`], [`nav_rows`]).
+//! - [`decimation`]: `decimation.json`, the position picture's data ([`Decimation`]: per column of the time
+//!   axis the extremes of each series; built by the recorder while recording, drawn by the analysis).
 //! - [`decision`]: `decisions.jsonl`, the supervisor's [`DecisionRecord`] per cycle, one [`DecisionLine`] each
-//!   (written by the supervisor, read by the recorder's summary).
+//!   (written by the supervisor, read by the analysis for the summary, [`read_decisions`]).
 //! - [`loop_warnings`]: `loop_warnings` and `prior_resets` of `summary.json` ([`LoopWarnings`], [`PriorResets`]):
 //!   whether the estimation loop closed (written by the recorder, read by the launcher).
 //! - [`estimate`]: `estimates.jsonl`, every estimate as an [`EstimateRecord`] (solve status, covariances, the
@@ -30,6 +32,15 @@
 //!   [`BridgeStats`](summary::BridgeStats), which a merged summary embeds.
 //! - [`progress`]: `progress.json`, how far the run is as recorded ([`Progress`](progress::Progress); written by
 //!   the recorder, read by the launcher's progress line through [`read_progress`](progress::read_progress)).
+//! - [`table`]: what the per-cycle tables share: [`TableRow`] (a row type, its file and header),
+//!   [`TableWriter`] (create, append after a restart), [`read_table`], the float columns' formats (through the
+//!   `csv` crate).
+//! - [`cycles`]: `cycles.csv`, one [`CycleRow`] per distinct estimate (written by the recorder, read by its
+//!   restart and the analysis, [`read_cycles`]).
+//! - [`modes`]: `modes.csv`, one [`ModeRow`] per mode command (written by the recorder, read by its restart,
+//!   [`read_modes`]).
+//! - [`sprt`]: `sprt.csv`, the supervisor's sequential tests, one [`SprtRow`] per cycle and monitored parameter
+//!   (written by the supervisor, read by the analysis for `sprt.svg`, [`read_sprt`]).
 //! - [`hop`]: the latency hops ([`Hop`]): their file stems and what crosses each, hence their expected counts.
 //! - [`keyed`]: [`Keyed`], a JSON object whose key order is part of the format.
 //! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
@@ -47,25 +58,35 @@
 pub mod arrow_file;
 pub mod arrow_nav;
 pub mod arrow_raw;
+pub mod cycles;
+pub mod decimation;
 pub mod decision;
 pub mod error;
 pub mod estimate;
 pub mod hop;
 pub mod keyed;
 pub mod loop_warnings;
+pub mod modes;
 pub mod nav_csv;
 pub mod nav_reader;
 pub mod nav_row;
 pub mod progress;
+pub mod sprt;
 pub mod summary;
+pub mod table;
 
 pub use arrow_file::FileRead;
-pub use decision::{DECISIONS_JSONL, Decision, DecisionLine, DecisionRecord};
+pub use cycles::{CYCLES_CSV, CycleRow, read_cycles};
+pub use decimation::{DECIMATION_JSON, Decimation};
+pub use decision::{DECISIONS_JSONL, Decision, DecisionLine, DecisionRecord, read_decisions};
 pub use error::RecordError;
 pub use estimate::{ESTIMATES_JSONL, EstimateRecord, read_estimates};
 pub use hop::{Crossing, Hop};
 pub use keyed::Keyed;
 pub use loop_warnings::{LoopWarning, LoopWarnings, Occurrence, PriorResets, read_loop_warnings};
+pub use modes::{MODES_CSV, ModeRow, read_modes};
 pub use nav_reader::{NavRead, nav_rows, read_nav};
 pub use nav_row::NavRow;
+pub use sprt::{SPRT_CSV, SprtRow, read_sprt};
 pub use summary::{SUMMARY_JSON, Summary, read_summary, read_summary_file};
+pub use table::{TableRow, TableWriter, read_table};
