@@ -20,12 +20,11 @@ pub use records::summary::{
 };
 use records::{DECISIONS_JSONL, DecisionRecord, Hop, Keyed};
 use runtime::{LatencyHistogram, RunDir};
-use serde_json::Value;
 
 use records::cycles::mode_name;
 use records::modes::monitored_param_name;
 use records::summary::{Expected, SampleCounts};
-use records::{RecordError, read_decisions};
+use records::{RecordError, launcher, read_decisions};
 
 /// What the recorder kept of a run, for [`build`]: its expectations, counts, every estimate and mode command,
 /// the error statistics against truth and its own latency histograms.
@@ -192,9 +191,10 @@ pub fn build(recorder: &Recorded<'_>, cx: &SummaryContext<'_>) -> Summary {
             cx.recorder_starts
         ));
     }
-    let restarts = read_json_or(&cx.run_dir.file("restarts.json"), Value::Array(Vec::new()), &mut warnings);
-    let faults = read_json_or(&cx.run_dir.file("faults.json"), Value::Object(serde_json::Map::new()), &mut warnings);
-    let injected_faults = read_json_lines(&cx.run_dir.file("faults.jsonl"), &mut warnings);
+    let restarts = launcher_file(&cx.run_dir.file(launcher::RESTARTS_JSON), launcher::read_restarts, &mut warnings);
+    let faults = launcher_file(&cx.run_dir.file(launcher::FAULTS_JSON), launcher::read_faults, &mut warnings);
+    let injected_faults =
+        launcher_file(&cx.run_dir.file(launcher::FAULTS_JSONL), launcher::read_injected, &mut warnings);
     Summary {
         scenario: cx.scenario_path.display().to_string(),
         complete: recorder.complete,
@@ -319,39 +319,20 @@ fn load_peer_histogram(
     }
 }
 
-/// The JSON in `path`, or `default` when the file is absent (or unreadable: then with a warning).
-fn read_json_or(path: &Path, default: Value, warnings: &mut Vec<String>) -> Value {
-    match std::fs::read(path) {
-        Ok(bytes) => serde_json::from_slice(&bytes).unwrap_or_else(|e| {
-            warnings.push(format!("{}: not JSON: {e}", path.display()));
-            default
-        }),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => default,
-        Err(e) => {
-            warnings.push(format!("{}: {e}", path.display()));
-            default
-        }
+/// One of the launcher's files through its reader; empty when the file is absent (a run without the launcher),
+/// and with a warning naming the file and the error when it cannot be read.
+fn launcher_file<T: Default>(
+    path: &Path,
+    read: impl FnOnce(&Path) -> Result<T, RecordError>,
+    warnings: &mut Vec<String>,
+) -> T {
+    if !path.exists() {
+        return T::default();
     }
-}
-
-/// The JSON objects of a JSON-lines file (blank lines skipped); `[]` when absent; a bad line is a warning.
-fn read_json_lines(path: &Path, warnings: &mut Vec<String>) -> Vec<Value> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(text) => text,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Vec::new(),
-        Err(e) => {
-            warnings.push(format!("{}: {e}", path.display()));
-            return Vec::new();
-        }
-    };
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        match serde_json::from_str(line) {
-            Ok(value) => out.push(value),
-            Err(e) => warnings.push(format!("{}:{}: not JSON: {e}", path.display(), i + 1)),
-        }
-    }
-    out
+    read(path).unwrap_or_else(|e| {
+        warnings.push(e.to_string());
+        T::default()
+    })
 }
 
 /// Writes `summary` as pretty JSON to `path` atomically (temporary file, then rename).

@@ -25,39 +25,7 @@
 
 use std::time::Duration;
 
-use serde::{Deserialize, Serialize};
-
-/// What the launcher does with a stalled process.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum OnStall {
-    /// SIGKILL; the restart policy respawns it.
-    #[default]
-    Restart,
-    /// Report it (log, `faults.json` → `stalled`) and its recovery; leave it be.
-    Report,
-}
-
-impl std::fmt::Display for OnStall {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            OnStall::Restart => "restart",
-            OnStall::Report => "report",
-        })
-    }
-}
-
-impl std::str::FromStr for OnStall {
-    type Err = String;
-
-    fn from_str(text: &str) -> Result<OnStall, String> {
-        match text {
-            "restart" => Ok(OnStall::Restart),
-            "report" => Ok(OnStall::Report),
-            other => Err(format!("'{other}' is not restart or report")),
-        }
-    }
-}
+pub use records::launcher::OnStall;
 
 /// How one process's heartbeat is watched (the pipeline file's `heartbeat` keys, overridden by the command
 /// line).

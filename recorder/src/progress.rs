@@ -3,48 +3,16 @@
 //! it a copy of [`Progress`], ≈ 100 ns), and once more, with `finished: true`, when the recorder ends.
 //!
 //! The file is replaced atomically (written, then renamed), so a reader never sees half of it. Its fields are
-//! those of [`Progress`]; `null` where a value is not known yet.
+//! those of [`Progress`] (`records::progress`, the file's one type); `null` where a value is not known yet.
 
 use std::path::PathBuf;
 use std::sync::mpsc::{SyncSender, TrySendError};
 use std::time::Duration;
 
-use serde::Serialize;
-
-/// File name of the progress file in the run directory.
-pub const PROGRESS_JSON: &str = "progress.json";
+pub use records::progress::{PROGRESS_JSON, Progress};
 
 /// Shortest wall time between two writes of the progress file.
 pub const PROGRESS_EVERY: Duration = Duration::from_millis(250);
-
-/// The content of `DIR/progress.json`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Progress {
-    /// Wall seconds since this start of the recorder.
-    pub wall_s: f64,
-    /// Distinct nav samples recorded so far (restored ones included).
-    pub samples: u64,
-    /// Samples the run has (`Scenario::sample_count`).
-    pub samples_expected: u64,
-    /// Nav samples per wall second since the previous write of the file (0 in the first one).
-    pub samples_per_s: f64,
-    /// Simulated time of the newest nav sample \[s\], `null` before the first.
-    pub sim_t_s: Option<f64>,
-    /// The scenario's duration \[s\].
-    pub duration_s: f64,
-    /// Cycles estimated so far (the newest estimate's cycle + 1).
-    pub cycles: u64,
-    /// Cycles the run has.
-    pub cycles_expected: u64,
-    /// Mode of the newest estimate (`full` / `reduced`), `null` before the first.
-    pub mode: Option<String>,
-    /// Raw samples never received so far (gaps in `seq`; the summary's `samples.raw_gaps`).
-    pub lost: u64,
-    /// Wall seconds left at the current rate, `null` while unknown (no rate yet).
-    pub eta_s: Option<f64>,
-    /// Whether the recorder has ended (its summary is written).
-    pub finished: bool,
-}
 
 /// The background writer of the progress file.
 pub struct ProgressWriter {

@@ -160,8 +160,13 @@ mod tests {
         let mut other = LatencyHistogram::new();
         other.record_since(0, 1_000);
         other.save(&run_dir.latency("estimate_to_compensator")).unwrap();
-        std::fs::write(run_dir.file("restarts.json"), r#"[{"process":"estimator","at_wall_s":3.5}]"#).unwrap();
-        std::fs::write(run_dir.file("faults.jsonl"), "{\"kind\": \"kill\", \"process\": \"estimator\"}\n").unwrap();
+        std::fs::write(
+            run_dir.file("restarts.json"),
+            r#"[{"time":"t","process":"estimator","exit_code":137,"restart":1,"delay_s":0.0,"pid":7}]"#,
+        )
+        .unwrap();
+        let kill = r#"{"kind":"kill","fault":0,"time":"t","process":"estimator","pid":6,"at":"2.5","sim_t_s":null}"#;
+        std::fs::write(run_dir.file("faults.jsonl"), format!("{kill}\n")).unwrap();
 
         let mut r = Recorder::new(Expected { samples: 4, cycles: 2, duration_s: 4.0 }, NullSink);
         for seq in 0..4 {
@@ -287,7 +292,7 @@ mod tests {
         assert!((latency["raw_to_estimator"]["max"].as_f64().unwrap() - 250.0).abs() < 0.5);
 
         assert_eq!(json["restarts"][0]["process"], "estimator");
-        assert_eq!(json["faults"], serde_json::json!({}));
+        assert_eq!(json["faults"], serde_json::json!({"injected": [], "recoveries": [], "stalled": []}));
         assert_eq!(json["injected_faults"][0]["kind"], "kill");
         assert_eq!(json["scenario_faults"][0]["param"], "gyro_drift_radps");
         assert_eq!(json["wall_s"], 1.25);
@@ -362,8 +367,8 @@ mod tests {
         let s = build(&r, &cx);
         assert_eq!(s.latency_us.get(Hop::RawToEstimator.stem()).unwrap().quantiles.count, 0);
         assert!(!s.complete);
-        assert_eq!(s.faults, serde_json::json!({}));
-        assert_eq!(s.restarts, serde_json::json!([]));
+        assert_eq!(s.faults, records::launcher::Faults::default());
+        assert!(s.restarts.is_empty());
         assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
         let json = serde_json::to_value(&s).unwrap();
         assert_eq!(json["end"], "stopped");

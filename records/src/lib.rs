@@ -41,6 +41,8 @@
 //!   [`read_modes`]).
 //! - [`sprt`]: `sprt.csv`, the supervisor's sequential tests, one [`SprtRow`] per cycle and monitored parameter
 //!   (written by the supervisor, read by the analysis for `sprt.svg`, [`read_sprt`]).
+//! - [`launcher`]: `restarts.json`, `faults.json`, `faults.jsonl` ([`Restart`](launcher::Restart),
+//!   [`Faults`](launcher::Faults), [`Injected`](launcher::Injected); written by the launcher, read into the summary).
 //! - [`hop`]: the latency hops ([`Hop`]): their file stems and what crosses each, hence their expected counts.
 //! - [`keyed`]: [`Keyed`], a JSON object whose key order is part of the format.
 //! - [`error`]: the one error type, [`RecordError`], each variant naming its file (and line, for CSV).
@@ -65,6 +67,7 @@ pub mod error;
 pub mod estimate;
 pub mod hop;
 pub mod keyed;
+pub mod launcher;
 pub mod loop_warnings;
 pub mod modes;
 pub mod nav_csv;

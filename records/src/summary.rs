@@ -9,10 +9,10 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use serde_json::Value;
 
 use crate::error::RecordError;
 use crate::keyed::{Keyed, nan_if_null};
+use crate::launcher::{Faults, Injected, Restart};
 use crate::loop_warnings::{LoopWarnings, PriorResets};
 
 /// The file name in the run directory.
@@ -457,12 +457,11 @@ pub struct Summary {
     /// Latency per hop \[µs\] by file stem.
     pub latency_us: Keyed<HopLatency>,
     /// `DIR/restarts.json` as written by the launcher, else `[]`.
-    pub restarts: Value,
-    /// `DIR/faults.json` as written by the launcher, else `{}`.
-    pub faults: Value,
-    /// The lines of `DIR/faults.jsonl` (the launcher's injected kills and stalls, one JSON object each), else
-    /// `[]`.
-    pub injected_faults: Vec<Value>,
+    pub restarts: Vec<Restart>,
+    /// `DIR/faults.json` as written by the launcher, else empty.
+    pub faults: Faults,
+    /// The lines of `DIR/faults.jsonl` (the launcher's injected faults, in the order they happened), else `[]`.
+    pub injected_faults: Vec<Injected>,
     /// The faults of the scenario file.
     pub scenario_faults: Vec<ScenarioFault>,
     /// The loop warnings as lines, then files that could not be read or parsed (their defaults were used) and a
@@ -474,9 +473,9 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// The restarts in `restarts` (0 when it is not a list).
+    /// The restarts in `restarts`.
     pub fn restart_count(&self) -> usize {
-        self.restarts.as_array().map_or(0, Vec::len)
+        self.restarts.len()
     }
 }
 
