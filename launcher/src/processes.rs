@@ -1,6 +1,7 @@
 //! The pipeline's processes during a run: one [`Slot`] per process (its running instance, its restarts, its
 //! heartbeat), starting an instance, and what follows its end (the restart policy, [`crate::policy`]).
 
+use protocol::ProcessName;
 use std::path::PathBuf;
 use std::process::ExitStatus;
 use std::time::{Duration, Instant};
@@ -89,6 +90,9 @@ pub struct Processes {
     pub config_error: Option<String>,
     /// Whether an instance was killed by SIGBUS (its shared memory could not be backed: `/dev/shm` full).
     pub sigbus_seen: bool,
+    /// The source of the run (sensor-sim) is down for good after its restarts: nothing more can come, so the
+    /// run cannot go on (`sensor-sim is down for good: …`).
+    pub source_gone: Option<String>,
 }
 
 impl Processes {
@@ -103,7 +107,7 @@ impl Processes {
             env.push(("SELFORG_BUSY_POLL".to_string(), "true".to_string()));
         }
         let slots = plan.processes.iter().map(|p| Slot::new(p, started)).collect();
-        Processes { slots, dir, env, tx, records, config_error: None, sigbus_seen: false }
+        Processes { slots, dir, env, tx, records, config_error: None, sigbus_seen: false, source_gone: None }
     }
 
     /// The slot of the process named `name` (the plan has checked that it exists).
@@ -246,10 +250,14 @@ impl Processes {
         if let Some(t) = &text {
             say(t);
         }
+        let gave_up = matches!(why, NoRestart::MaxRestarts(_));
         let reason = match why {
             NoRestart::MaxRestarts(max) => format!("not respawned (--max-restarts {max} reached)"),
             other => format!("not respawned ({other})"),
         };
+        if gave_up && slot.plan.spec.name == ProcessName::SensorSim {
+            self.source_gone = Some(format!("{name} is down for good ({reason})"));
+        }
         slot.down_why = Some(reason.clone());
         if let Some(stall) = slot.open_stall.take() {
             self.records.update_stalled(stall.index, |s| s.why = Some(reason.clone()));

@@ -60,7 +60,8 @@ pub struct Outcome {
     pub failure: Option<String>,
     /// The launcher's own files it could not write during the run (`PATH: ERROR`).
     pub write_failures: Vec<String>,
-    /// What was wrong with the environment at the end of a run without a summary ([`crate::environment`]).
+    /// What was wrong with the environment at the end of a run without a summary or a failed one
+    /// ([`crate::environment`]).
     pub environment: Option<String>,
 }
 
@@ -72,7 +73,8 @@ impl Outcome {
     /// The launcher's one final line.
     pub fn final_line(&self) -> String {
         let summary = if self.summary_written {
-            format!("summary {}", self.run_dir.join("summary.json").display())
+            let cause = self.environment.as_ref().map_or_else(String::new, |p| format!(" (cause: {p})"));
+            format!("summary {}{cause}", self.run_dir.join("summary.json").display())
         } else if let Some(problem) = &self.environment {
             format!("no summary.json was written: {problem}")
         } else {
@@ -387,8 +389,15 @@ impl<'p> RunLoop<'p> {
         Ok(true)
     }
 
-    /// A stop was requested, the process that ends the run is down for good, or one cannot run.
-    fn is_over(&self) -> bool {
+    /// A stop was requested, the process that ends the run is down for good, or one cannot run; the source
+    /// down for good fails the run ([`RunLoop::fail`]).
+    fn is_over(&mut self) -> bool {
+        if self.failure.is_none()
+            && let Some(gone) = self.processes.source_gone.clone()
+        {
+            say(&format!("{gone}: stopping all processes"));
+            self.failure = Some(gone);
+        }
         self.stopped.is_some()
             || self.failure.is_some()
             || self.processes.slots[self.ends_run].done
@@ -492,8 +501,11 @@ impl<'p> RunLoop<'p> {
             .count();
         let summary_written = self.dir.join("summary.json").exists();
         let loop_warnings = if summary_written { loop_warnings_of(&self.dir) } else { None };
-        let environment =
-            if summary_written { None } else { crate::environment::problem(&self.dir, self.processes.sigbus_seen) };
+        let environment = if summary_written && self.failure.is_none() {
+            None
+        } else {
+            crate::environment::problem(&self.dir, self.processes.sigbus_seen)
+        };
         Outcome {
             run_dir: self.dir.clone(),
             prefix: self.plan.prefix.clone(),

@@ -184,8 +184,9 @@ fn a_removed_run_directory_ends_the_run_with_one_line_naming_it() {
 }
 
 /// `/dev/shm` too small for the run (a 256 KiB tmpfs over it in a mount namespace of the run's own, so no
-/// other test sees it): the processes die of SIGBUS on their shared memory; the launcher gives up after the
-/// restart policy's restarts, and its one final line names `/dev/shm`; no process is left.
+/// other test sees it): the processes die of SIGBUS on their shared memory; once sensor-sim is down for good
+/// (its restarts used up) the launcher stops the run, and its one final line names `/dev/shm`; no process is
+/// left.
 #[test]
 fn a_full_dev_shm_ends_the_run_with_one_line_naming_it() {
     let run = Run::new("full_shm");
@@ -230,9 +231,9 @@ fn a_resumed_run_keeps_the_records_of_its_first_part() {
     assert_eq!(resumed.status.code(), Some(0), "{}", String::from_utf8_lossy(&resumed.stderr));
     let summary = records::read_summary(&out).expect("the summary of the resumed run");
     let samples = &summary.samples;
-    assert_eq!(samples.nav + samples.lost, 86_400, "{samples:?}");
+    assert_eq!(samples.nav + samples.nav_missing, 86_400, "{samples:?}");
     assert!(samples.nav >= stopped.samples.nav, "the first part's nav rows are kept: {samples:?}");
-    assert!(samples.lost <= 100, "only the moment of the stop is missing: {samples:?}");
+    assert!(samples.nav_missing <= 100, "only the moment of the stop is missing: {samples:?}");
     assert_eq!(summary.cycles.len(), 24, "every cycle in the summary");
     run.assert_no_leftovers();
 }
