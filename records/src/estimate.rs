@@ -104,6 +104,12 @@ fn matrix(flat: &[f64; PARAM_COUNT * PARAM_COUNT]) -> Matrix8 {
 
 /// Reads `estimates.jsonl` (or a file of the same format): one record per non-empty line, in file order.
 pub fn read_estimates(path: &Path) -> Result<Vec<EstimateRecord>, RecordError> {
+    read_json_lines(path, "an estimate record")
+}
+
+/// Reads a JSON-lines file of `T`: one per non-empty line, in file order; a bad line is an error naming the
+/// file, the line and what it is `not` (`an estimate record`).
+pub(crate) fn read_json_lines<T: serde::de::DeserializeOwned>(path: &Path, what: &str) -> Result<Vec<T>, RecordError> {
     let text = std::fs::read_to_string(path).map_err(RecordError::io(path))?;
     text.lines()
         .enumerate()
@@ -112,7 +118,7 @@ pub fn read_estimates(path: &Path) -> Result<Vec<EstimateRecord>, RecordError> {
             serde_json::from_str(line).map_err(|e| RecordError::Csv {
                 path: path.to_path_buf(),
                 line: i + 1,
-                message: format!("not an estimate record: {e}"),
+                message: format!("not {what}: {e}"),
             })
         })
         .collect()

@@ -35,18 +35,7 @@ pub fn read_faults(path: &Path) -> Result<Faults, RecordError> {
 
 /// Reads `faults.jsonl`: one [`Injected`] a line (blank lines skipped); a bad line is an error naming it.
 pub fn read_injected(path: &Path) -> Result<Vec<Injected>, RecordError> {
-    let text = std::fs::read_to_string(path).map_err(RecordError::io(path))?;
-    text.lines()
-        .enumerate()
-        .filter(|(_, line)| !line.trim().is_empty())
-        .map(|(i, line)| {
-            serde_json::from_str(line).map_err(|e| RecordError::Csv {
-                path: path.to_path_buf(),
-                line: i + 1,
-                message: format!("not an injected fault: {e}"),
-            })
-        })
-        .collect()
+    crate::estimate::read_json_lines(path, "an injected fault")
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, RecordError> {
