@@ -155,20 +155,9 @@ fn decided_reason(c: &ModeCommand) -> String {
 mod tests {
     use super::*;
 
-    /// An estimate of cycle `cycle` in `mode`, answering command `command_seq`.
-    fn estimate(cycle: u64, mode: Mode, command_seq: u64) -> Estimate {
-        Estimate {
-            cycle,
-            mode: mode.wire(),
-            active_mask: if mode == Mode::Full { 0xff } else { 0b0001_1100 },
-            t0_s: 10.0 * cycle as f64,
-            t1_s: 10.0 * (cycle + 1) as f64,
-            mode_command_seq: command_seq,
-            ..Estimate::zeroed()
-        }
-    }
     use model::Mode;
     use protocol::payloads::PARAM_COUNT;
+    use records_fixtures::estimate;
 
     fn by_cycle(estimates: impl IntoIterator<Item = Estimate>) -> BTreeMap<u64, Estimate> {
         estimates.into_iter().map(|e| (e.cycle, e)).collect()

@@ -496,19 +496,7 @@ pub(crate) mod tests {
 
     /// The nav and truth samples of the records' unit tests (compensated position error 3 m, the first two
     /// degraded with 50 m; INS position error 100 m·(−1)^seq).
-    pub(crate) use records_fixtures::{nav, truth};
-
-    pub(crate) fn estimate(cycle: u64, mode: Mode, command_seq: u64) -> Estimate {
-        Estimate {
-            cycle,
-            mode: mode.wire(),
-            active_mask: if mode == Mode::Full { 0xff } else { 0b0001_1100 },
-            t0_s: 10.0 * cycle as f64,
-            t1_s: 10.0 * (cycle + 1) as f64,
-            mode_command_seq: command_seq,
-            ..Estimate::zeroed()
-        }
-    }
+    pub(crate) use records_fixtures::{estimate, nav, truth};
 
     #[test]
     fn joins_counts_and_errors() {
