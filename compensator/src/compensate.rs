@@ -11,6 +11,7 @@
 
 use model::{Compensation, MeasurementKind, PARAM_COUNT, measurement_row};
 use protocol::payloads::{Estimate, NavSample, RawSample};
+use std::collections::VecDeque;
 
 /// The compensation a nav sample is computed with, taken from the newest estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,56 +51,73 @@ impl ActiveCompensation {
     }
 }
 
-/// The newest compensation and the one it replaced: a sample is compensated with the newest one only from the
-/// end of the cycle that produced it on.
+/// The compensations of the estimates received whose cycles the samples have not reached yet, and the one in
+/// force: a sample at t is compensated with the estimate of the latest cycle that ended at or before t.
 ///
 /// In real time that is automatic (the estimate of a cycle exists only after its last sample); in an
-/// as-fast-as-possible run the estimator may publish it while the compensator still has samples of that cycle
-/// waiting, and applying it to them would make nav depend on the processes' timing (measured: the position RMS
-/// of the default run moved in its fourth digit from run to run).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// as-fast-as-possible run the estimator may publish one or several estimates while the compensator still has
+/// samples of their cycles waiting (it runs up to a raw subscriber buffer ahead), and applying them to those
+/// samples would make nav depend on the processes' timing.
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Compensations {
-    pub newest: Option<ActiveCompensation>,
-    before_newest: Before,
+    /// By cycle end, ascending; the front is the one in force for the last sample asked about.
+    received: VecDeque<ActiveCompensation>,
+    before_first: Before,
 }
 
-/// What was in force before the newest compensation.
+/// The most estimates kept ahead of the samples; beyond it the oldest is dropped (then what was before it is
+/// [`Before::Unknown`]). The estimator can be at most a raw subscriber buffer ahead, a few cycles.
+const KEPT_AHEAD: usize = 64;
+
+/// What was in force before the first compensation kept.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-#[expect(clippy::large_enum_variant, reason = "one value per process, copied with the compensation it precedes")]
 enum Before {
-    /// Not known: the newest came from the service's history (a restarted compensator).
+    /// Not known: the first came from the service's history (a restarted compensator) or an older one was
+    /// dropped; the first kept stands for it.
     #[default]
     Unknown,
-    /// No compensation (the newest is the run's first).
+    /// No compensation (the first is the run's first).
     Uncompensated,
-    Compensation(ActiveCompensation),
 }
 
 impl Compensations {
-    /// Makes `next` the newest; the newest so far becomes the one before it (the same id again changes nothing
-    /// of that). `from_history`: `next` was published before this process started.
-    pub fn replace(&mut self, next: ActiveCompensation, from_history: bool) {
-        if self.newest.is_none_or(|n| n.id != next.id) {
-            self.before_newest = match self.newest {
-                Some(newest) => Before::Compensation(newest),
-                None if from_history => Before::Unknown,
-                None => Before::Uncompensated,
-            };
-        }
-        self.newest = Some(next);
+    /// The compensation of the newest estimate received.
+    pub fn newest(&self) -> Option<&ActiveCompensation> {
+        self.received.back()
     }
 
-    /// The compensation for a sample at `t_s` (`None`: uncompensated): the newest, unless the sample lies
-    /// before the end of the newest's cycle; then the one before it (the newest when that is not known).
-    pub fn for_sample(&self, t_s: f64) -> Option<&ActiveCompensation> {
-        let newest = self.newest.as_ref()?;
-        if t_s >= newest.cycle_end_s - 1e-9 * newest.cycle_s {
-            return Some(newest);
+    /// Adds the compensation of the next estimate; one of the newest's cycle again replaces it, one of an
+    /// older cycle changes nothing. `from_history`: `next` was published before this process started.
+    pub fn receive(&mut self, next: ActiveCompensation, from_history: bool) {
+        match self.received.back_mut() {
+            None => {
+                self.before_first = if from_history { Before::Unknown } else { Before::Uncompensated };
+                self.received.push_back(next);
+            }
+            Some(newest) if next.cycle_end_s == newest.cycle_end_s => *newest = next,
+            Some(newest) if next.cycle_end_s < newest.cycle_end_s => {}
+            Some(_) => self.received.push_back(next),
         }
-        match &self.before_newest {
-            Before::Compensation(before) => Some(before),
-            Before::Uncompensated => None,
-            Before::Unknown => Some(newest),
+        if self.received.len() > KEPT_AHEAD {
+            self.received.pop_front();
+            self.before_first = Before::Unknown;
+        }
+    }
+
+    /// The compensation for a sample at `t_s` (`None`: uncompensated): the latest whose cycle ended at or
+    /// before `t_s`; before the first one's end nothing, or that first one when what preceded it is not known.
+    /// Samples come in time order: the ones passed are dropped.
+    pub fn for_sample(&mut self, t_s: f64) -> Option<&ActiveCompensation> {
+        let reached = |a: &ActiveCompensation| t_s >= a.cycle_end_s - 1e-9 * a.cycle_s;
+        let in_force = self.received.iter().rposition(reached);
+        match in_force {
+            Some(k) => {
+                self.received.drain(..k);
+                self.before_first = Before::Unknown;
+                self.received.front()
+            }
+            None if self.before_first == Before::Uncompensated => None,
+            None => self.received.front(),
         }
     }
 }
@@ -193,7 +211,8 @@ mod tests {
         assert_eq!(none.position_m, raw.ins_position_m);
     }
 
-    /// The newest compensation applies from the end of its cycle on; before that the one it replaced does.
+    /// A compensation applies from the end of its cycle on, however many newer estimates arrived before the
+    /// samples of their cycles.
     #[test]
     fn a_compensation_applies_from_the_end_of_its_cycle() {
         let of = |id: u64, t1_s: f64| {
@@ -203,20 +222,20 @@ mod tests {
         };
         let mut c = Compensations::default();
         assert_eq!(c.for_sample(10.0), None);
-        c.replace(of(1, 3600.0), false);
-        assert_eq!(c.for_sample(3599.0), None, "the run's first cycle stays uncompensated");
+        c.receive(of(1, 3600.0), false);
+        c.receive(of(2, 7200.0), false);
+        c.receive(of(2, 7200.0), false);
+        c.receive(of(2, 10800.0), false);
+        assert_eq!(c.for_sample(3599.0), None, "the run's first cycle stays uncompensated, three estimates ahead");
         assert_eq!(c.for_sample(3600.0).map(|a| a.id), Some(1));
-        c.replace(of(2, 7200.0), false);
-        c.replace(of(2, 7200.0), false);
-        assert_eq!(
-            c.for_sample(7199.0).map(|a| a.id),
-            Some(1),
-            "a sample of cycle 2 itself; the same estimate again changes nothing"
-        );
-        assert_eq!(c.for_sample(7200.0).map(|a| a.id), Some(2));
-        assert_eq!(c.for_sample(9000.0).map(|a| a.id), Some(2));
+        assert_eq!(c.for_sample(7199.0).map(|a| a.id), Some(1), "a sample of cycle 2 itself");
+        assert_eq!(c.for_sample(7200.0).map(|a| (a.id, a.cycle_end_s)), Some((2, 7200.0)));
+        assert_eq!(c.for_sample(9000.0).map(|a| (a.id, a.cycle_end_s)), Some((2, 7200.0)), "the same id again");
+        assert_eq!(c.for_sample(10800.0).map(|a| (a.id, a.cycle_end_s)), Some((2, 10800.0)));
+        c.receive(of(1, 3600.0), false);
+        assert_eq!(c.newest().map(|a| a.cycle_end_s), Some(10800.0), "an older cycle changes nothing");
         let mut restarted = Compensations::default();
-        restarted.replace(of(5, 18000.0), true);
+        restarted.receive(of(5, 18000.0), true);
         assert_eq!(restarted.for_sample(17999.0).map(|a| a.id), Some(5), "from the history: nothing older known");
     }
 }

@@ -1,7 +1,7 @@
 //! `compensator run`: for every raw sample one nav sample, computed with the newest compensation.
 //!
 //! The newest estimate is taken first at every wake-up, then every pending raw sample is compensated, with the
-//! newest compensation from the end of the cycle that produced it on ([`Compensations`]). In an
+//! compensation of the latest cycle that ended at or before its time ([`Compensations`]). In an
 //! as-fast-as-possible run (speed 0) a sample of cycle j + 1 waits for the estimate of cycle j
 //! ([`estimate_due`]), as it would in real time: the nav solution depends on simulated time only.
 //! Counters: DIR/stats/compensator.json (rewritten every second and at the end).
@@ -97,7 +97,7 @@ fn take_estimate(
     hop: &mut EstimateHop,
 ) {
     counters.estimates_received += 1;
-    let active = compensations.newest;
+    let active = compensations.newest().copied();
     if active.is_some_and(|a| e.compensation_id < a.id) {
         counters.estimates_out_of_order += 1;
         return;
@@ -118,7 +118,7 @@ fn take_estimate(
             e.compensation_origin_s
         );
     }
-    compensations.replace(ActiveCompensation::from_estimate(&e), e.published_ns < hop.started_ns);
+    compensations.receive(ActiveCompensation::from_estimate(&e), e.published_ns < hop.started_ns);
 }
 
 /// In an as-fast-as-possible run, the cycle boundary a sample must wait for: the estimate of the cycle that
@@ -293,9 +293,9 @@ impl<'a> Compensator<'a> {
         let mut waiter = bus.waiter(&[estimates])?;
         wait_until(&mut waiter, Instant::now() + HISTORY_WAIT, || -> anyhow::Result<bool> {
             self.take_estimates(estimates)?;
-            Ok(self.compensations.newest.is_some())
+            Ok(self.compensations.newest().is_some())
         })?;
-        if self.compensations.newest.is_none() {
+        if self.compensations.newest().is_none() {
             log!(
                 PROCESS,
                 "no estimate from the history within {HISTORY_WAIT:?}: nav is uncompensated (degraded) until one arrives"
@@ -352,7 +352,7 @@ impl<'a> Compensator<'a> {
                 PROCESS,
                 "{} down: nav goes on with compensation id {}, flagged degraded",
                 down.join(" and "),
-                self.compensations.newest.map_or(0, |a| a.id)
+                self.compensations.newest().map_or(0, |a| a.id)
             ),
         }
         self.reported = liveness;
@@ -365,7 +365,7 @@ impl<'a> Compensator<'a> {
             if self.as_fast
                 && self.hold_for_estimates
                 && liveness.estimator
-                && let Some(boundary) = estimate_due(&sample, self.compensations.newest.as_ref(), self.cycle_s)
+                && let Some(boundary) = estimate_due(&sample, self.compensations.newest(), self.cycle_s)
             {
                 self.held = Some(sample);
                 return Ok(Some(boundary));
@@ -398,7 +398,7 @@ impl<'a> Compensator<'a> {
     ) -> anyhow::Result<Waited> {
         let mut waiter = bus.waiter(&[estimates])?.with_interval(Duration::from_millis(50))?;
         let arrived =
-            |compensations: &Compensations| compensations.newest.is_some_and(|a| a.cycle_end_s >= due_boundary_s);
+            |compensations: &Compensations| compensations.newest().is_some_and(|a| a.cycle_end_s >= due_boundary_s);
         let waited = wait_until(&mut waiter, Instant::now() + ESTIMATE_WAIT, || -> anyhow::Result<bool> {
             self.take_estimates(estimates)?;
             Ok(arrived(&self.compensations) || !upstream.liveness().estimator)

@@ -11,7 +11,7 @@ does what ``compensator run`` does (``compensator/src/process.rs``, ``compensato
   before a sample would wait un-notified for more than 5 ms;
 - for every raw sample: nav = INS indication - predicted INS error of the compensation in force, with its
   sigma = sqrt(a P a^T) (a: the INS part of the row of A at t - t_c, P: the compensation covariance);
-- the newest compensation applies from the end of the cycle that produced it on (``Compensations``); in an
+- a sample gets the compensation of the latest cycle that ended at or before its time (``Compensations``); in an
   as-fast run (speed 0) a sample of cycle j + 1 waits (<= 2 s) for the estimate of cycle j (``estimate_due``);
 - rejects raw samples with a non-finite time or INS indication, or not after the last accepted one;
 - degraded: no compensation yet, a compensation two cycles old, or the estimate's ``meters_degraded``;
@@ -29,6 +29,7 @@ default to ``SELFORG_PREFIX``, ``SELFORG_RUN_DIR``, ``SELFORG_SCENARIO`` as in e
 """
 
 import argparse
+import collections
 import ctypes
 import json
 import math
@@ -329,35 +330,48 @@ class ActiveCompensation:
 
 
 class Compensations:
-    """The newest compensation and the one it replaced (``Compensations``)."""
+    """The compensations of the estimates received whose cycles the samples have not reached yet
+    (``Compensations``): a sample at t gets the latest one whose cycle ended at or before t."""
 
     UNKNOWN, UNCOMPENSATED = object(), object()
+    KEPT_AHEAD = 64
 
     def __init__(self):
-        self.newest = None
-        self.before_newest = Compensations.UNKNOWN
+        self.received = collections.deque()
+        self.before_first = Compensations.UNKNOWN
 
-    def replace(self, nxt, from_history):
-        if self.newest is None or self.newest.id != nxt.id:
-            if self.newest is not None:
-                self.before_newest = self.newest
-            elif from_history:
-                self.before_newest = Compensations.UNKNOWN
-            else:
-                self.before_newest = Compensations.UNCOMPENSATED
-        self.newest = nxt
+    @property
+    def newest(self):
+        return self.received[-1] if self.received else None
 
-    def for_sample(self, t_s):
+    def receive(self, nxt, from_history):
         newest = self.newest
         if newest is None:
+            self.before_first = Compensations.UNKNOWN if from_history else Compensations.UNCOMPENSATED
+            self.received.append(nxt)
+        elif nxt.cycle_end_s == newest.cycle_end_s:
+            self.received[-1] = nxt
+        elif nxt.cycle_end_s > newest.cycle_end_s:
+            self.received.append(nxt)
+        if len(self.received) > Compensations.KEPT_AHEAD:
+            self.received.popleft()
+            self.before_first = Compensations.UNKNOWN
+
+    def for_sample(self, t_s):
+        in_force = None
+        for k in range(len(self.received) - 1, -1, -1):
+            a = self.received[k]
+            if t_s >= a.cycle_end_s - 1e-9 * a.cycle_s:
+                in_force = k
+                break
+        if in_force is not None:
+            for _ in range(in_force):
+                self.received.popleft()
+            self.before_first = Compensations.UNKNOWN
+            return self.received[0]
+        if self.before_first is Compensations.UNCOMPENSATED or not self.received:
             return None
-        if t_s >= newest.cycle_end_s - 1e-9 * newest.cycle_s:
-            return newest
-        if self.before_newest is Compensations.UNCOMPENSATED:
-            return None
-        if self.before_newest is Compensations.UNKNOWN:
-            return newest
-        return self.before_newest
+        return self.received[0]
 
 
 def compensate(raw, active, nav):
@@ -1039,7 +1053,7 @@ def take_estimate(e, counters, compensations):
         return
     if active is None or active.id != e.compensation_id:
         log(f"applying compensation id {e.compensation_id} from cycle {e.cycle} (origin {e.compensation_origin_s} s)")
-    compensations.replace(ActiveCompensation(e), e.published_ns < STARTED_MONO_NS)
+    compensations.receive(ActiveCompensation(e), e.published_ns < STARTED_MONO_NS)
 
 
 def drain_estimates(estimates, counters, compensations):

@@ -151,3 +151,38 @@ fn a_last_partial_cycle_is_estimated() {
     assert_eq!(s["samples"]["nav"].as_u64(), Some(6900));
     assert_clean(&run);
 }
+
+/// Cycles much shorter than a raw subscriber buffer (100 samples, the buffer 1 024) let the estimator run
+/// several cycles ahead of the compensator in an as-fast run. Each nav sample must still carry the
+/// compensation of the latest cycle that ended at or before its time (none before the first cycle's end), as
+/// in real time, whatever the processes' timing (the compensator is stalled for 0.5 s in cycle 0).
+#[test]
+fn each_nav_sample_gets_the_compensation_of_its_time_with_short_cycles() {
+    let run = Run::new("short_cycles");
+    let text = scenario_with_run("short.toml", &[(RunKey::CycleS, 100.0)]);
+    let path = write_scenario(&run.dir, "short_cycles.toml", &text);
+    // A stall of the compensator early in cycle 0 lets the estimator run up to its whole buffer ahead.
+    let out = run.launch(&path, &["--stall", "compensator@sim=50:0.5"], CAP);
+    assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stderr), run.logs());
+    assert_eq!(run.summary()["complete"], true, "{}", run.logs());
+    let records = run.dir.join("records");
+    let estimates = records::estimate::read_estimates(&records.join(records::estimate::ESTIMATES_JSONL)).unwrap();
+    assert_eq!(estimates.len(), 72, "one estimate per cycle");
+    let nav = records::nav_rows(&records).unwrap();
+    assert_eq!(nav.len(), 7200);
+    let mut wrong = Vec::new();
+    for row in &nav {
+        let in_force = estimates.iter().rev().find(|e| row.nav.t_s >= e.t1_s);
+        let expected = in_force.map_or(0, |e| e.compensation_id);
+        if row.nav.compensation_id != expected {
+            wrong.push((row.nav.seq, row.nav.compensation_id, expected));
+        }
+    }
+    assert!(
+        wrong.is_empty(),
+        "{} nav samples with another compensation (seq, got, expected): {:?}",
+        wrong.len(),
+        &wrong[..wrong.len().min(10)]
+    );
+    assert_clean(&run);
+}
