@@ -52,6 +52,41 @@ impl<P> Fault<P> {
     }
 }
 
+/// The true disturbances at `t_s`: `truth` plus every fault's Δf(t) on its column (`column` of its parameter).
+pub(crate) fn params_at<P: Copy, const N: usize>(
+    truth: &[f64; N],
+    faults: &[Fault<P>],
+    column: impl Fn(P) -> usize,
+    t_s: f64,
+) -> [f64; N] {
+    let mut params = *truth;
+    for fault in faults {
+        params[column(fault.param)] += fault.offset_at(t_s);
+    }
+    params
+}
+
+/// d/dt of [`params_at`] at `t_s` (the sum of the growing ramps; at a breakpoint, the rate just after it).
+pub(crate) fn param_rates_at<P: Copy, const N: usize>(
+    faults: &[Fault<P>],
+    column: impl Fn(P) -> usize,
+    t_s: f64,
+) -> [f64; N] {
+    let mut rates = [0.0; N];
+    for fault in faults {
+        rates[column(fault.param)] += fault.rate_at(t_s);
+    }
+    rates
+}
+
+/// The sorted, distinct times where a true disturbance or its rate jumps (every at_s and until_s).
+pub(crate) fn breakpoints_s<P>(faults: &[Fault<P>]) -> Vec<f64> {
+    let mut times: Vec<f64> = faults.iter().flat_map(Fault::breakpoints_s).collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    times
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -127,28 +127,17 @@ impl LocalLevelScenario {
 
     /// The true disturbances at `t_s` with the faults applied (the initial errors stay the t = 0 state).
     pub fn true_params_at(&self, t_s: f64) -> [f64; DISTURBANCE_COUNT] {
-        let mut params = self.truth;
-        for fault in &self.faults {
-            params[fault.param.index()] += fault.offset_at(t_s);
-        }
-        params
+        crate::fault::params_at(&self.truth, &self.faults, |p| p.index(), t_s)
     }
 
     /// d/dt of [`LocalLevelScenario::true_params_at`] (the growing ramps; at a breakpoint, just after it).
     pub fn true_param_rates_at(&self, t_s: f64) -> [f64; DISTURBANCE_COUNT] {
-        let mut rates = [0.0; DISTURBANCE_COUNT];
-        for fault in &self.faults {
-            rates[fault.param.index()] += fault.rate_at(t_s);
-        }
-        rates
+        crate::fault::param_rates_at(&self.faults, |p| p.index(), t_s)
     }
 
     /// The sorted, distinct times where a true disturbance or its rate jumps.
     pub fn breakpoints_s(&self) -> Vec<f64> {
-        let mut times: Vec<f64> = self.faults.iter().flat_map(Fault::breakpoints_s).collect();
-        times.sort_by(f64::total_cmp);
-        times.dedup();
-        times
+        crate::fault::breakpoints_s(&self.faults)
     }
 }
 

@@ -221,29 +221,18 @@ impl Scenario {
     /// True f1..f8 at `t_s` with the faults applied: `[truth]` + Σ Δf(t) (see [`crate::fault`]). The entries
     /// f3, f4, f5 stay the t = 0 state (faults cannot touch them).
     pub fn true_params_at(&self, t_s: f64) -> [f64; PARAM_COUNT] {
-        let mut params = self.truth;
-        for fault in &self.faults {
-            params[fault.param.index()] += fault.offset_at(t_s);
-        }
-        params
+        crate::fault::params_at(&self.truth, &self.faults, |p| p.index(), t_s)
     }
 
     /// d/dt of [`Scenario::true_params_at`] at `t_s` (the sum of the growing ramps; at a breakpoint, the rate
     /// just after it).
     pub fn true_param_rates_at(&self, t_s: f64) -> [f64; PARAM_COUNT] {
-        let mut rates = [0.0; PARAM_COUNT];
-        for fault in &self.faults {
-            rates[fault.param.index()] += fault.rate_at(t_s);
-        }
-        rates
+        crate::fault::param_rates_at(&self.faults, |p| p.index(), t_s)
     }
 
     /// The sorted, distinct times where a true parameter or its rate jumps (every at_s and until_s).
     pub fn breakpoints_s(&self) -> Vec<f64> {
-        let mut times: Vec<f64> = self.faults.iter().flat_map(Fault::breakpoints_s).collect();
-        times.sort_by(f64::total_cmp);
-        times.dedup();
-        times
+        crate::fault::breakpoints_s(&self.faults)
     }
 
     /// Number of samples N = ⌊duration_s·rate_hz⌋ (≥ 1); samples are k = 0..N, t_k = k / rate_hz < duration_s.
