@@ -11,6 +11,8 @@
 //! - [`prior`]: a priori σ or covariance (MAP).
 //! - [`observability`]: numerical rank and the unobservable combinations named in parameter terms.
 //! - [`solve`]: the once-per-cycle solve: F̃, Ψ_F̃, χ², consider covariance.
+//! - [`model_solve`]: the same solve for a model of any size ([`accumulator::RowAccumulator`] of its rows); one
+//!   cycle of the local-level model sample by sample ([`model_solve::LocalLevelCycle`]).
 //! - [`runner`]: the estimator process's logic without IPC: cycles, modes, compensation, carried prior.
 //! - [`offline`]: the `estimator offline` command (CSV in, JSON out).
 //! - [`process`]: `estimator run`, the pipeline process (IPC glue around the runner): its loop
@@ -21,6 +23,7 @@ pub mod accumulator;
 pub mod gate;
 pub mod measurement;
 pub mod meters;
+pub mod model_solve;
 pub mod observability;
 pub mod offline;
 pub mod prior;
@@ -29,7 +32,7 @@ pub mod runner;
 pub mod solve;
 pub mod variance;
 
-pub use accumulator::Accumulator;
+pub use accumulator::{Accumulator, RowAccumulator};
 pub use measurement::{Measurement, MeasurementError};
 pub use observability::{Combination, Observability};
 pub use prior::{Prior, PriorError};

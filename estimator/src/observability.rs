@@ -24,29 +24,32 @@ const WEIGHT_CLEAN: f64 = 1e-7;
 
 /// One direction of parameter space that the measurements cannot see: a change of the parameters by
 /// δ·weights leaves every measurement unchanged.
+/// `P`: the model's parameter type (the Schuler channel's [`Param`] by default).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Combination {
-    pub weights: Vec<(Param, f64)>,
+pub struct Combination<P = Param> {
+    pub weights: Vec<(P, f64)>,
 }
 
-impl Combination {
-    /// Human form, e.g. `accel_bias_mps2 = 9.80665·δ, initial_tilt_rad = 1·δ, angle_meter_bias_rad = -1·δ`.
+impl<P: std::fmt::Display> Combination<P> {
+    /// Human form, e.g. `accel_bias_mps2 = 9.80665·δ, initial_tilt_rad = 1·δ, angle_meter_bias_rad = -1·δ`
+    /// (weights below 1e-3 in exponent form).
     pub fn describe(&self) -> String {
-        self.weights.iter().map(|(p, w)| format!("{p} = {w}·δ")).collect::<Vec<_>>().join(", ")
+        let weight = |w: f64| if w != 0.0 && w.abs() < 1e-3 { format!("{w:e}") } else { format!("{w}") };
+        self.weights.iter().map(|(p, w)| format!("{p} = {}·δ", weight(*w))).collect::<Vec<_>>().join(", ")
     }
 }
 
 /// Rank and null space of a symmetric positive semi-definite matrix over `params` (columns in that order).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Observability {
+pub struct Observability<P = Param> {
     pub rank: usize,
-    pub unobservable: Vec<Combination>,
+    pub unobservable: Vec<Combination<P>>,
     /// Eigenvalues of the unit-diagonal matrix, ascending.
     pub scaled_eigenvalues: Vec<f64>,
 }
 
 /// Analyses `matrix` (k×k, symmetric PSD) whose columns are `params`; `scale` holds the Jacobi scale D used.
-pub fn analyse(matrix: &DMatrix<f64>, params: &[Param]) -> Observability {
+pub fn analyse<P: Copy>(matrix: &DMatrix<f64>, params: &[P]) -> Observability<P> {
     let k = params.len();
     let scale = DVector::from_fn(k, |i, _| {
         let d = matrix[(i, i)];
@@ -68,6 +71,31 @@ pub fn analyse(matrix: &DMatrix<f64>, params: &[Param]) -> Observability {
         unobservable,
         scaled_eigenvalues: order.iter().map(|&i| eigen.eigenvalues[i]).collect(),
     }
+}
+
+/// As [`analyse`], with the null space's echelon form pivoting on the columns in `priority` order first (then
+/// the rest in column order), each combination scaled so that its pivot's weight is 1 in SI units: a model
+/// whose natural names of its null directions start from the initial errors (the local-level model's five,
+/// `model.md`) gets them in that form. Weights are listed in column order.
+pub fn analyse_pivoted<P: Copy>(matrix: &DMatrix<f64>, params: &[P], priority: &[usize]) -> Observability<P> {
+    let k = params.len();
+    let mut order: Vec<usize> = priority.iter().copied().filter(|&i| i < k).collect();
+    order.extend((0..k).filter(|i| !priority.contains(i)));
+    let permuted = DMatrix::from_fn(k, k, |i, j| matrix[(order[i], order[j])]);
+    let permuted_params: Vec<usize> = order.clone();
+    let found = analyse(&permuted, &permuted_params);
+    let unobservable = found
+        .unobservable
+        .into_iter()
+        .map(|c| {
+            let pivot = c.weights.first().map_or(1.0, |&(_, w)| w);
+            let mut weights: Vec<(usize, f64)> =
+                c.weights.into_iter().map(|(i, w)| (i, round_sig(w / pivot))).collect();
+            weights.sort_by_key(|&(i, _)| i);
+            Combination { weights: weights.into_iter().map(|(i, w)| (params[i], w)).collect() }
+        })
+        .collect();
+    Observability { rank: found.rank, unobservable, scaled_eigenvalues: found.scaled_eigenvalues }
 }
 
 /// Gauss-Jordan elimination of the rows, pivoting in column order (largest |entry| among remaining rows).
@@ -101,10 +129,14 @@ fn reduce_to_echelon(rows: &mut DMatrix<f64>) {
 }
 
 /// Maps a scaled null vector back to SI units and normalizes it (see the module doc).
-fn canonical_combination(scaled: impl Iterator<Item = f64>, scale: &DVector<f64>, params: &[Param]) -> Combination {
+fn canonical_combination<P: Copy>(
+    scaled: impl Iterator<Item = f64>,
+    scale: &DVector<f64>,
+    params: &[P],
+) -> Combination<P> {
     let scaled: Vec<f64> = scaled.collect();
     let norm = scaled.iter().map(|x| x * x).sum::<f64>().sqrt().max(f64::MIN_POSITIVE);
-    let si: Vec<(Param, f64)> = scaled
+    let si: Vec<(P, f64)> = scaled
         .iter()
         .enumerate()
         .filter(|(_, x)| x.abs() / norm > WEIGHT_CLEAN)

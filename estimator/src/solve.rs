@@ -159,7 +159,8 @@ pub fn solve_with_consider(
         });
     }
     let b = DVector::from_fn(k, |a, _| rhs[idx[a]]);
-    let posterior = Posterior::new(&normal, &b, prior, &idx, &chosen)?;
+    let posterior =
+        Posterior::new(&normal, &b, &ChosenPrior::of(prior, &idx), &chosen).map_err(|e| e.into_solve_error(k))?;
     let (x, cov) = (posterior.estimate(), posterior.covariance());
 
     let mut estimate = [0.0; PARAM_COUNT];
@@ -209,7 +210,7 @@ pub fn solve_with_consider(
 /// when P0⁻¹ is added to N in SI units), so the solve cannot fail; eigenvalues below 1 are roundoff and
 /// are raised to 1. Parameters without a prior must be determined by the data: M_z is positive definite
 /// exactly when N_uu is ([`SolveError::Unobservable`] names its null space otherwise).
-struct Posterior {
+pub(crate) struct Posterior {
     /// T as a matrix over the chosen set.
     transform: DMatrix<f64>,
     eigenvectors: DMatrix<f64>,
@@ -218,29 +219,66 @@ struct Posterior {
     rhs_z: DVector<f64>,
 }
 
+/// The prior over a chosen set of parameters, in the chosen set's order: which have one, its covariance
+/// (zero rows and columns where none) and mean.
+pub(crate) struct ChosenPrior {
+    pub covers: Vec<bool>,
+    pub covariance: DMatrix<f64>,
+    pub mean: DVector<f64>,
+}
+
+impl ChosenPrior {
+    /// The Schuler channel's [`Prior`] over the parameter indices `idx`.
+    fn of(prior: &Prior, idx: &[usize]) -> ChosenPrior {
+        let k = idx.len();
+        ChosenPrior {
+            covers: idx.iter().map(|&i| prior.covers(i)).collect(),
+            covariance: DMatrix::from_fn(k, k, |a, c| prior.covariance[idx[a]][idx[c]]),
+            mean: DVector::from_fn(k, |a, _| prior.mean[idx[a]]),
+        }
+    }
+}
+
+/// Why [`Posterior::new`] has no posterior: the data and prior leave a direction undetermined, or the
+/// prior's covariance is not positive definite.
+pub(crate) enum PosteriorError<P> {
+    Unobservable { rank: usize, combinations: Vec<Combination<P>> },
+    PriorNotPositiveDefinite,
+}
+
+impl PosteriorError<Param> {
+    fn into_solve_error(self, need: usize) -> SolveError {
+        match self {
+            PosteriorError::Unobservable { rank, combinations } => {
+                SolveError::Unobservable { rank, need, combinations }
+            }
+            PosteriorError::PriorNotPositiveDefinite => SolveError::PriorNotPositiveDefinite,
+        }
+    }
+}
+
 impl Posterior {
-    fn new(
+    /// The posterior of the chosen set `chosen` (N and b over it) with `prior` over it.
+    pub(crate) fn new<P: Copy>(
         normal: &DMatrix<f64>,
         b: &DVector<f64>,
-        prior: &Prior,
-        idx: &[usize],
-        chosen: &[Param],
-    ) -> Result<Posterior, SolveError> {
-        let k = idx.len();
-        let covered: Vec<usize> = (0..k).filter(|&a| prior.covers(idx[a])).collect();
-        let free: Vec<usize> = (0..k).filter(|&a| !prior.covers(idx[a])).collect();
+        prior: &ChosenPrior,
+        chosen: &[P],
+    ) -> Result<Posterior, PosteriorError<P>> {
+        let k = chosen.len();
+        let covered: Vec<usize> = (0..k).filter(|&a| prior.covers[a]).collect();
+        let free: Vec<usize> = (0..k).filter(|&a| !prior.covers[a]).collect();
         if !free.is_empty() {
             let n_uu = DMatrix::from_fn(free.len(), free.len(), |a, c| normal[(free[a], free[c])]);
-            let free_params: Vec<Param> = free.iter().map(|&a| chosen[a]).collect();
+            let free_params: Vec<P> = free.iter().map(|&a| chosen[a]).collect();
             let check = analyse(&n_uu, &free_params);
             if check.rank < free.len() {
-                return Err(SolveError::Unobservable { rank: check.rank, need: k, combinations: check.unobservable });
+                return Err(PosteriorError::Unobservable { rank: check.rank, combinations: check.unobservable });
             }
         }
-        let p_cc =
-            DMatrix::from_fn(covered.len(), covered.len(), |a, c| prior.covariance[idx[covered[a]]][idx[covered[c]]]);
+        let p_cc = DMatrix::from_fn(covered.len(), covered.len(), |a, c| prior.covariance[(covered[a], covered[c])]);
         // A prior's covariance is positive definite by construction (Prior::from_sigmas / from_covariance).
-        let l = p_cc.cholesky().ok_or(SolveError::PriorNotPositiveDefinite)?.l();
+        let l = p_cc.cholesky().ok_or(PosteriorError::PriorNotPositiveDefinite)?.l();
         let mut transform = DMatrix::zeros(k, k);
         for (a, &i) in covered.iter().enumerate() {
             for (c, &j) in covered.iter().enumerate() {
@@ -256,7 +294,7 @@ impl Posterior {
             m_z[(i, i)] += 1.0;
         }
         let m_z = (&m_z + m_z.transpose()) * 0.5;
-        let mean_c = DVector::from_fn(covered.len(), |a, _| prior.mean[idx[covered[a]]]);
+        let mean_c = DVector::from_fn(covered.len(), |a, _| prior.mean[covered[a]]);
         let whitened_mean = l.solve_lower_triangular(&mean_c).unwrap_or_else(|| DVector::zeros(covered.len()));
         let mut rhs_z = transform.transpose() * b;
         for (a, &i) in covered.iter().enumerate() {
@@ -267,11 +305,7 @@ impl Posterior {
         let eigenvalues = eigen.eigenvalues.map(|v| v.max(floor));
         if eigenvalues.iter().any(|&v| v <= 0.0) {
             let check = analyse(normal, chosen);
-            return Err(SolveError::Unobservable {
-                rank: check.rank.min(k - 1),
-                need: k,
-                combinations: check.unobservable,
-            });
+            return Err(PosteriorError::Unobservable { rank: check.rank.min(k - 1), combinations: check.unobservable });
         }
         Ok(Posterior { transform, eigenvectors: eigen.eigenvectors, eigenvalues, rhs_z })
     }
@@ -284,12 +318,12 @@ impl Posterior {
     }
 
     /// x̂.
-    fn estimate(&self) -> DVector<f64> {
+    pub(crate) fn estimate(&self) -> DVector<f64> {
         self.apply_inverse(&self.rhs_z)
     }
 
     /// Ψ_x̂ = T V Λ⁻¹ Vᵀ Tᵀ.
-    fn covariance(&self) -> DMatrix<f64> {
+    pub(crate) fn covariance(&self) -> DMatrix<f64> {
         let tv = &self.transform * &self.eigenvectors;
         let scaled = DMatrix::from_fn(tv.nrows(), tv.ncols(), |a, c| tv[(a, c)] / self.eigenvalues[c]);
         let cov = &scaled * tv.transpose();
