@@ -10,6 +10,7 @@
 //! - [`record`]: what a day keeps ([`RunRecord`]: switches, meter events, position RMS).
 //! - [`figures`]: the figures of a study and their definitions ([`Figures`]).
 //! - [`interval`]: Clopper–Pearson intervals and percentiles.
+//! - [`local_level`]: the loop on the local-level INS model in one thread ([`local_level::run_day`]).
 //! - [`study`]: seeds, shards, worker threads, `montecarlo.json` ([`StudyFile`]) and the merge of shards.
 //! - [`sweep`]: one study per value of a scenario number, with the same seeds (`sweep.json`, [`SweepFile`]).
 //! - `bin/selforg-montecarlo`: the command (`selforg montecarlo` runs it).
@@ -19,6 +20,7 @@
 pub mod figures;
 pub mod in_process;
 pub mod interval;
+pub mod local_level;
 pub mod record;
 pub mod study;
 pub mod sweep;
