@@ -150,15 +150,39 @@ fn day_faults(run: &RunRecord, fault_cycles: &[u64], cycles: u64) -> DayFaults {
     DayFaults { detections, false_switches, trials }
 }
 
+/// A `[[fault]]` of either model kind: the disturbance's name and the fault's size.
+struct DisturbanceFault {
+    param: &'static str,
+    at_s: f64,
+    step: f64,
+    ramp_per_s: f64,
+}
+
+/// The scenario's `[[fault]]` entries, whatever its model kind.
+fn disturbance_faults(scenario: &Scenario) -> Vec<DisturbanceFault> {
+    match scenario.model().local_level() {
+        None => scenario
+            .faults()
+            .iter()
+            .map(|f| DisturbanceFault { param: f.param.name(), at_s: f.at_s, step: f.step, ramp_per_s: f.ramp_per_s })
+            .collect(),
+        Some(ll) => ll
+            .faults()
+            .iter()
+            .map(|f| DisturbanceFault { param: f.param.name(), at_s: f.at_s, step: f.step, ramp_per_s: f.ramp_per_s })
+            .collect(),
+    }
+}
+
 impl Figures {
     /// The figures of `runs`, days of `scenario`.
     pub fn of(scenario: &Scenario, runs: &[RunRecord]) -> Figures {
         let cycle_s = scenario.run().cycle_s;
         let cycles = scenario.cycle_count();
-        let fault_cycles: Vec<u64> = scenario.faults().iter().map(|f| cycle_of(f.at_s, cycle_s)).collect();
+        let disturbance_faults = disturbance_faults(scenario);
+        let fault_cycles: Vec<u64> = disturbance_faults.iter().map(|f| cycle_of(f.at_s, cycle_s)).collect();
         let days: Vec<DayFaults> = runs.iter().map(|r| day_faults(r, &fault_cycles, cycles)).collect();
-        let faults = scenario
-            .faults()
+        let faults = disturbance_faults
             .iter()
             .enumerate()
             .map(|(i, f)| {
@@ -171,7 +195,7 @@ impl Figures {
                     .filter_map(|d| if let Detection::At(at) = d.detections[i] { Some((at - k) as f64) } else { None })
                     .collect();
                 FaultFigures {
-                    param: f.param.name().into(),
+                    param: f.param.into(),
                     at_s: f.at_s,
                     step: f.step,
                     ramp_per_s: f.ramp_per_s,
@@ -236,7 +260,9 @@ fn meter_figures(scenario: &Scenario, runs: &[RunRecord]) -> (Vec<MeterFaultFigu
         scenario.meter_faults().iter().filter(|f| f.meter.name() == meter).map(|f| cycle_of(f.at_s, cycle_s)).min()
     };
     let meters = model::MeasurementKind::ALL.map(|m| (m.name(), first_fault(m.name()).unwrap_or(cycles).min(cycles)));
-    let trials_per_day: u64 = meters.iter().map(|(_, until)| until).sum();
+    // The local-level loop has no meter tests yet: no trials, rather than trials that could not fail.
+    let tested = scenario.model().local_level().is_none();
+    let trials_per_day: u64 = if tested { meters.iter().map(|(_, until)| until).sum() } else { 0 };
     let false_events: u64 = runs
         .iter()
         .flat_map(|r| &r.meter_events)

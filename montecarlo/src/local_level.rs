@@ -44,8 +44,9 @@ pub struct CycleOutcome {
     /// cycles: the consider σ; full cycles: the posterior σ).
     pub initial_estimates: [f64; 7],
     pub initial_sigmas: [f64; 7],
-    /// The mode commanded for the next cycle.
+    /// The mode commanded for the next cycle, and why when it differs from this cycle's.
     pub next_mode: Mode,
+    pub reason: Option<String>,
 }
 
 /// What one day of the loop gives.
@@ -67,6 +68,8 @@ pub enum LoopError {
     Solve { cycle: u64, source: ModelSolveError<Disturbance> },
     #[error("the [sprt] settings: {0}")]
     Sprt(String),
+    #[error("{0} [[meter_fault]] entries: the local-level loop has no meter tests yet (remove them)")]
+    MeterFaults(usize),
 }
 
 /// The compensation c and its covariance P at an origin.
@@ -79,6 +82,9 @@ struct Compensation {
 /// Runs the scenario's whole day with noise seed `seed`.
 pub fn run_day(scenario: &Scenario, seed: u64) -> Result<LocalLevelDay, LoopError> {
     let ll = scenario.model().local_level().ok_or(LoopError::NotLocalLevel)?.clone();
+    if !scenario.meter_faults().is_empty() {
+        return Err(LoopError::MeterFaults(scenario.meter_faults().len()));
+    }
     let mut day = Day::new(scenario, &ll, seed)?;
     let cycles = scenario.cycle_count();
     let mut outcomes = Vec::with_capacity(cycles as usize);
@@ -224,6 +230,12 @@ impl<'a> Day<'a> {
             .all(|d| solution.estimate[d.index()].abs() <= self.return_k_sigma * sigma[d.index()]);
         let next_mode = if self.consecutive_full >= 2 && dropped_quiet { Mode::Reduced } else { Mode::Full };
         self.forget_prior = self.consecutive_full >= 2 && !dropped_quiet;
+        let reason = (next_mode == Mode::Reduced).then(|| {
+            format!(
+                "after a compensated full cycle every dropped estimate is within {}σ of zero; switch to reduced with fresh tests",
+                self.return_k_sigma
+            )
+        });
         if next_mode == Mode::Reduced {
             self.tests.iter_mut().for_each(Sprt::restart);
         }
@@ -234,6 +246,7 @@ impl<'a> Day<'a> {
             initial_estimates: REDUCED.map(|d| solution.estimate[d.index()]),
             initial_sigmas: REDUCED.map(|d| sigma[d.index()]),
             next_mode,
+            reason,
         })
     }
 
@@ -246,10 +259,10 @@ impl<'a> Day<'a> {
             ConsiderTerms::new(&cycle.sums().information(), &solution.covariance, &self.compensation.covariance);
         let estimates = REDUCED.map(|d| solution.estimate[d.index()]);
         let sigmas: [f64; 7] = std::array::from_fn(|a| consider.test_covariance[(a, a)].max(0.0).sqrt());
-        let mut alarm = false;
-        for ((test, &estimate), &sigma) in self.tests.iter_mut().zip(&estimates).zip(&sigmas) {
+        let mut alarms = Vec::new();
+        for (((test, &estimate), &sigma), d) in self.tests.iter_mut().zip(&estimates).zip(&sigmas).zip(REDUCED) {
             match test.update(estimate, sigma).expect("finite estimate and σ") {
-                Verdict::AcceptH1(_) => alarm = true,
+                Verdict::AcceptH1(_) => alarms.push(format!("{d} (f̃/σ = {:.2})", estimate / sigma)),
                 Verdict::AcceptH0 => test.restart(),
                 Verdict::Continue => {}
             }
@@ -258,14 +271,23 @@ impl<'a> Day<'a> {
             self.compensation.values[d.index()] += estimates[a];
         }
         consider.update(&mut self.compensation.covariance);
+        let alarm = !alarms.is_empty();
         let next_mode = if alarm { Mode::Full } else { Mode::Reduced };
+        let reason = alarm.then(|| format!("Wald's test accepted a systematic error of {}", alarms.join(", ")));
         if alarm {
             self.tests.iter_mut().for_each(Sprt::restart);
             self.forget_prior = true;
             self.consecutive_full = 0;
         }
         self.mode = next_mode;
-        Ok(CycleOutcome { index, mode: Mode::Reduced, initial_estimates: estimates, initial_sigmas: sigmas, next_mode })
+        Ok(CycleOutcome {
+            index,
+            mode: Mode::Reduced,
+            initial_estimates: estimates,
+            initial_sigmas: sigmas,
+            next_mode,
+            reason,
+        })
     }
 
     /// Re-bases the compensation from the cycle origin `t0_s` to the next one `t1_s`: its initial errors

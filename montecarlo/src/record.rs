@@ -7,6 +7,7 @@ use records::summary::{MeterEventRecord, Switch};
 use serde::{Deserialize, Serialize};
 
 use crate::in_process::InProcessRun;
+use crate::local_level::LocalLevelDay;
 
 /// The position RMS of a day \[m\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -70,6 +71,36 @@ impl RunRecord {
             meter_events,
             position_rms_m: PositionRms { uncompensated: run.uncompensated_rms_m, compensated: run.compensated_rms_m },
             cycles_without_solution: run.cycles.iter().filter(|(r, _)| r.solution.is_err()).count() as u64,
+        }
+    }
+
+    /// The record of a local-level day with `seed` (no meter tests on that model yet: no meter events).
+    pub fn of_local_level(seed: u64, day: &LocalLevelDay, cycle_s: f64) -> RunRecord {
+        let modes = day.cycles.iter().map(|c| if c.mode == Mode::Full { 'f' } else { 'r' }).collect();
+        let switches = day
+            .cycles
+            .windows(2)
+            .filter(|w| w[0].mode != w[1].mode)
+            .map(|w| Switch {
+                cycle: w[1].index,
+                t_s: w[1].index as f64 * cycle_s,
+                from: w[0].mode.name().into(),
+                to: w[1].mode.name().into(),
+                command_seq: None,
+                decided_at_cycle: Some(w[0].index),
+                reason: w[0].reason.clone().unwrap_or_default(),
+            })
+            .collect();
+        RunRecord {
+            seed,
+            modes,
+            switches,
+            meter_events: Vec::new(),
+            position_rms_m: PositionRms {
+                uncompensated: day.uncompensated_horizontal_rms_m,
+                compensated: day.compensated_horizontal_rms_m,
+            },
+            cycles_without_solution: 0,
         }
     }
 

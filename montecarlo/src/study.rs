@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use scenario::{Scenario, ScenarioEdit};
+use scenario::{ModelSpec, Scenario, ScenarioEdit};
 use serde::{Deserialize, Serialize};
 
 use crate::figures::Figures;
@@ -132,8 +132,8 @@ pub fn run_days(spec: &StudySpec, stop: &AtomicBool) -> anyhow::Result<Vec<RunRe
             scope.spawn(|| {
                 while !stop.load(Ordering::Relaxed) {
                     let Some(&seed) = seeds.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
-                    match spec.scenario_with_seed(seed).and_then(|s| run_loop(&s)) {
-                        Ok(run) => done.lock().unwrap().push(RunRecord::of(seed, &run)),
+                    match spec.scenario_with_seed(seed).and_then(|s| run_day(&s, seed)) {
+                        Ok(record) => done.lock().unwrap().push(record),
                         Err(e) => {
                             *failure.lock().unwrap() = Some(e.context(format!("seed {seed}")));
                             stop.store(true, Ordering::Relaxed);
@@ -148,6 +148,17 @@ pub fn run_days(spec: &StudySpec, stop: &AtomicBool) -> anyhow::Result<Vec<RunRe
         bail!(e);
     }
     Ok(done.into_inner().unwrap())
+}
+
+/// One day of `scenario` (its seed set to `seed`) through the loop of its model kind.
+fn run_day(scenario: &Scenario, seed: u64) -> anyhow::Result<RunRecord> {
+    match scenario.model() {
+        ModelSpec::Schuler => Ok(RunRecord::of(seed, &run_loop(scenario)?)),
+        ModelSpec::LocalLevel(_) => {
+            let day = crate::local_level::run_day(scenario, seed)?;
+            Ok(RunRecord::of_local_level(seed, &day, scenario.run().cycle_s))
+        }
+    }
 }
 
 /// A progress line a second (rewritten in place) until every day is done or `stop` is set.
