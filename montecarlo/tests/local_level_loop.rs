@@ -18,7 +18,7 @@ fn modes(day: &LocalLevelDay) -> String {
 /// 12) switches to full in cycle 12 or 13, and the loop is back to reduced within three cycles after that.
 #[test]
 fn the_moored_ship_compensates_and_catches_the_azimuth_gyro_step() {
-    let scenario = Scenario::from_file(&scenario_file("moored_ship_60n.toml")).unwrap();
+    let scenario = Scenario::from_file(scenario_file("moored_ship_60n.toml")).unwrap();
     for seed in [1966, 7] {
         let day = run_day(&scenario, seed).unwrap();
         let ratio = day.compensated_horizontal_rms_m / day.uncompensated_horizontal_rms_m;
