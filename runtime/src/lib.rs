@@ -25,7 +25,7 @@
 //! - [`estimator_status`]: `DIR/checkpoints/estimator.status.json`, the estimator's progress for other
 //!   processes ([`EstimatorStatus`]).
 //! - [`sensor_status`]: `DIR/checkpoints/NAME.status.json`, a paced publisher's progress for other processes
-//!   ([`SensorStatus`]).
+//!   ([`SensorStatus`]) and the end of the source ([`SourceEnd`]).
 //! - [`heartbeat`]: `DIR/status/NAME.beat`, the proof that a process's main loop still turns (stall detection).
 
 pub mod args;
@@ -54,7 +54,7 @@ pub use latency::{HopLatency, LatencyHistogram};
 pub use rejections::Rejections;
 pub use restart::{LastPayloadError, last_payload, republish_last};
 pub use run_dir::RunDir;
-pub use sensor_status::SensorStatus;
+pub use sensor_status::{SensorStatus, SourceEnd};
 pub use sequence::SeqTracker;
 pub use stats::{ProcessFigures, StatsFile};
 pub use status::Publishing;

@@ -14,9 +14,11 @@
 //!   instance starts, and the new one subscribes a moment later), so nothing is published past it meanwhile.
 //!   A restarted estimator takes the samples published since its last checkpoint from raw's history
 //!   ([`protocol::services::RAW_HISTORY`]), delivered when the new subscriber connects.
-//! - End: with consumers (`wait_subscribers` > 0), after the last sample it stays (up to [`LINGER_MAX`], or
-//!   until a stop request) until the estimator has published the estimate of the last sample, so that
-//!   an estimator restarted near the end still finds the run's last samples in raw's history.
+//! - End: after the last sample the status says `finished` ([`SensorStatus`]: a consumer whose full buffer
+//!   lost the last samples learns that nothing more will come). With consumers (`wait_subscribers` > 0) it
+//!   then stays (up to [`LINGER_MAX`], or until a stop request) until the estimator has published the
+//!   estimate of the last sample or of the last cycle, so that an estimator restarted near the end still finds
+//!   the run's last samples in raw's history.
 //! - Restart: the checkpoint `DIR/checkpoints/NAME.json` ([`SensorCheckpoint`]) holds the next sample to
 //!   publish (and its time); it is written at every cycle end and at least every [`CHECKPOINT_EVERY`] of wall
 //!   time, each time with the status the other processes read (`DIR/checkpoints/NAME.status.json`,
@@ -80,8 +82,17 @@ impl Checkpoints<'_> {
     fn save(&mut self, next_seq: u64, finished: bool) -> anyhow::Result<()> {
         let next_t_s = self.scenario.sample_time_s(next_seq);
         save_checkpoint(&self.path, &SensorCheckpoint { next_seq, finished, next_t_s })?;
-        SensorStatus { next_seq, next_t_s }.write(&self.run_dir, self.process)?;
+        SensorStatus { next_seq, next_t_s, finished }.write(&self.run_dir, self.process)?;
         self.last = Instant::now();
+        Ok(())
+    }
+
+    /// Tells the consumers, before the wait for the last estimate, that every sample up to `next_seq` − 1 has
+    /// been sent (the status only: the checkpoint says `finished` once that wait is over, so a publisher
+    /// restarted meanwhile still waits for a restarted estimator).
+    fn announce_end(&self, next_seq: u64) -> anyhow::Result<()> {
+        let next_t_s = self.scenario.sample_time_s(next_seq);
+        SensorStatus { next_seq, next_t_s, finished: true }.write(&self.run_dir, self.process)?;
         Ok(())
     }
 }
@@ -134,6 +145,9 @@ pub struct PacedPublisher<'a> {
     truth: Option<Sender<TruthSample>>,
     /// The estimator's estimates, to know at the end when the run's last sample has been used ([`linger`]).
     estimates: Receiver<Estimate>,
+    /// The run's last cycle: its estimate ends the wait too (an estimator that missed the last samples closes
+    /// it without them).
+    last_cycle: u64,
     rejoin: Rejoin,
     wait_subscribers: usize,
     instance: u64,
@@ -172,6 +186,7 @@ impl<'a> PacedPublisher<'a> {
             raw,
             truth,
             estimates,
+            last_cycle: scenario.cycle_count() - 1,
             rejoin: Rejoin::default(),
             wait_subscribers: options.wait_subscribers,
             instance: instance_id(),
@@ -240,9 +255,10 @@ impl<'a> PacedPublisher<'a> {
         Ok(if cycle_end { Published::CycleEnd } else { Published::Sent })
     }
 
-    /// The end of the run: notifies what is delivered, waits for the estimate of `last_seq` when the run
-    /// `reached_end` and has consumers ([`linger`]), writes the last checkpoint (`next_seq`); whether the run
-    /// is finished (its end reached and no stop requested).
+    /// The end of the run: notifies what is delivered, says in the status that the run was sent to its end
+    /// ([`SensorStatus::finished`]), waits for the estimate of `last_seq` (or of the run's last cycle) when
+    /// the run `reached_end` and has consumers ([`linger`]), writes the last checkpoint (`next_seq`); whether
+    /// the run is finished (its end reached and no stop requested).
     pub fn finish(&mut self, reached_end: bool, last_seq: Option<u64>, next_seq: u64) -> anyhow::Result<bool> {
         // Nothing delivered stays un-notified while the last files are written.
         self.raw.flush()?;
@@ -250,6 +266,10 @@ impl<'a> PacedPublisher<'a> {
             t.flush()?;
         }
         let finished = reached_end && !self.bus.stop_requested();
+        if finished {
+            // A consumer that missed the last samples (its buffer was full) closes what is open on this.
+            self.checkpoints.announce_end(next_seq)?;
+        }
         if let Some(last_seq) = last_seq.filter(|_| finished && self.wait_subscribers > 0) {
             linger(self, last_seq)?;
         }
@@ -310,8 +330,8 @@ impl Rejoin {
     }
 }
 
-/// After the last sample: stays until the estimate of sample `last_seq` has been published (or
-/// [`LINGER_MAX`], or a stop request), delivering raw's history to a subscriber that (re)joins meanwhile
+/// After the last sample: stays until the estimate of sample `last_seq` or of the run's last cycle has been
+/// published (or [`LINGER_MAX`], or a stop request), delivering raw's history to a subscriber that (re)joins meanwhile
 /// (a restarted estimator), so an estimator killed near the end still gets the run's last samples.
 fn linger(p: &PacedPublisher<'_>, last_seq: u64) -> anyhow::Result<()> {
     let started = Instant::now();
@@ -319,7 +339,7 @@ fn linger(p: &PacedPublisher<'_>, last_seq: u64) -> anyhow::Result<()> {
     loop {
         runtime::heartbeat::beat();
         let mut done = false;
-        p.estimates.drain(|e| done |= e.last_raw_seq >= last_seq)?;
+        p.estimates.drain(|e| done |= e.last_raw_seq >= last_seq || e.cycle >= p.last_cycle)?;
         if done {
             return Ok(());
         }
