@@ -23,6 +23,9 @@
 //!   reason, and a log line for the first few of each reason. (The compensator judges what it uses; the
 //!   meter readings are the estimator's business.) The samples a restarted sensor-sim publishes again are
 //!   rejected this way as duplicates.
+//! - The run's last raw samples lost (a full buffer in a paced run): once raw is drained and the source
+//!   says it has sent the run to its end (looked at on the interval ticks), they are counted in `raw_gaps`
+//!   and logged, and the raw hop's file is saved as the last sample would have had it saved.
 //! - Its first nav sample after a start is logged (`first sample published since start (pid N)`).
 
 use crate::compensate::{ActiveCompensation, Compensations, compensate};
@@ -33,8 +36,8 @@ use protocol::{Backpressure, Bus, BusConfig, ProcessName, Receiver, WaitOutcome,
 use records::Hop;
 use runtime::latency::{HistogramSaver, ImmediateSaves};
 use runtime::{
-    EstimatorStatus, HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, StatsFile, Waited, log,
-    wait_until,
+    EstimatorStatus, HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SensorStatus, SeqTracker, SourceEnd,
+    StatsFile, Waited, log, wait_until,
 };
 use scenario::Scenario;
 use serde::Serialize;
@@ -144,6 +147,8 @@ struct Handler {
     /// `seq` of the run's last sample: before its nav sample goes out the raw hop's histogram is saved
     /// synchronously, so a recorder that completes on that nav sample finds it complete.
     run_last_seq: u64,
+    /// The run's last sample was handled, or found never to arrive ([`Handler::missing_tail`]).
+    tail_done: bool,
     saves: ImmediateSaves,
     publishing: Publishing,
 }
@@ -178,6 +183,7 @@ impl Handler {
         counters.nav_degraded += u64::from(out.degraded);
         if sample.seq == self.run_last_seq {
             raw_latency.save_now(&self.saves, PROCESS);
+            self.tail_done = true;
         }
         out.published_ns = monotonic_ns();
         match nav.send(out) {
@@ -187,6 +193,31 @@ impl Handler {
             }
             Err(e) => self.error = Some(e),
         }
+    }
+}
+
+impl Handler {
+    /// raw is drained and the source has sent the run to its end ([`SensorStatus::source_finished`]) without
+    /// the run's last samples reaching this compensator (a full buffer in a paced run): they are counted in
+    /// `raw_gaps`, logged, and the raw hop's file is saved now, as the last sample would have had it saved.
+    fn missing_tail(&mut self, run_dir: &RunDir, counters: &mut Counters, raw_latency: &mut HopLatency) {
+        if self.tail_done {
+            return;
+        }
+        let Some(SourceEnd { last_seq }) = SensorStatus::source_finished(run_dir) else { return };
+        self.tail_done = true;
+        let last_seen = self.sequence.last().map(|(_, seq)| seq);
+        if last_seen.is_some_and(|seen| seen >= last_seq) {
+            return;
+        }
+        let missing = last_seen.map_or(last_seq + 1, |seen| last_seq - seen);
+        counters.raw_gaps += missing;
+        raw_latency.save_now(&self.saves, PROCESS);
+        log!(
+            PROCESS,
+            "the run's last raw sample (seq {last_seq}) never arrived: the source has sent the run to its end and {missing} samples after {} were not received (raw_gaps)",
+            last_seen.map_or("the start".to_string(), |seen| format!("seq {seen}"))
+        );
     }
 }
 
@@ -260,6 +291,7 @@ impl<'a> Compensator<'a> {
             sequence: SeqTracker::default(),
             error: None,
             run_last_seq: scenario.sample_count() - 1,
+            tail_done: false,
             saves: saver.immediate(),
             publishing: Publishing::new(PROCESS),
         };
@@ -315,7 +347,8 @@ impl<'a> Compensator<'a> {
     ) -> anyhow::Result<Option<f64>> {
         let mut waiter = bus.waiter(&[raw, estimates])?.with_interval(Duration::from_secs(1))?;
         loop {
-            match waiter.wait()? {
+            let outcome = waiter.wait()?;
+            match outcome {
                 WaitOutcome::Stop => return Ok(None),
                 WaitOutcome::Tick => self.on_tick(bus)?,
                 WaitOutcome::Ready | WaitOutcome::Timeout => {}
@@ -325,6 +358,9 @@ impl<'a> Compensator<'a> {
             self.report(liveness);
             if let Some(boundary) = self.compensate_pending(raw, liveness)? {
                 return Ok(Some(boundary));
+            }
+            if outcome == WaitOutcome::Tick {
+                self.handler.missing_tail(self.run_dir, &mut self.counters, &mut self.raw_latency);
             }
         }
     }

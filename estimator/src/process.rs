@@ -22,6 +22,14 @@
 //! recognizes it as already seen, the compensator and the recorder as the same estimate). Its first
 //! publication after a start is logged (`first sample published since start (pid N)`).
 //!
+//! # The end of a run
+//! The run's last cycle closes on the run's last sample. In a paced run a full buffer loses what the sensor
+//! publishes meanwhile; when that includes the run's last samples, nothing would close the last cycle. So
+//! when raw is first drained after a boundary and at every interval tick, it looks whether the source has
+//! sent the run to its end ([`SensorStatus::source_finished`]); if so and the last cycle is still open, the
+//! samples it never got are counted in `raw_gaps`, a log line says the run's last sample never arrived, and
+//! what is open is closed with the samples it has and published as at every cycle end.
+//!
 //! # Waiting for the supervisor
 //! At each boundary it waits up to [`DECISION_WAIT`] for the decision on the cycle just closed (lockstep).
 //! Meanwhile it keeps delivering the estimate history to new subscribers (a restarted supervisor gets the
@@ -45,8 +53,8 @@ use protocol::{Backpressure, Bus, BusConfig, ProcessName, Receiver, WaitOutcome,
 use records::Hop;
 use runtime::latency::{HistogramSaver, ImmediateSaves};
 use runtime::{
-    HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SeqTracker, StatsFile, Waited, last_payload,
-    load_checkpoint, log, republish_last, wait_until,
+    HopLatency, ProcessFigures, Publishing, Rejections, RunDir, SensorStatus, SeqTracker, SourceEnd, StatsFile, Waited,
+    last_payload, load_checkpoint, log, republish_last, wait_until,
 };
 use scenario::Scenario;
 use screen::{epoch_reason, screen};
@@ -72,7 +80,8 @@ struct Counters {
     /// By reason: out_of_order_or_duplicate, non_finite_time, non_finite_value, non_finite_sigma,
     /// non_positive_sigma, time_went_backwards.
     rejected: Rejections,
-    /// Raw samples never received (gaps in seq within one sensor instance, and samples lost across a restart).
+    /// Raw samples never received (gaps in seq within one sensor instance, samples lost across a restart, and
+    /// the run's last samples when they never arrived).
     raw_gaps: u64,
     sensor_instances: u64,
     /// Restarts that resumed from a checkpoint's raw position (the open cycle kept).
@@ -223,11 +232,13 @@ impl Restored {
     }
 }
 
-/// Where the estimator stands in the raw stream: the last sample handled (sensor instance, seq) and the last
-/// the screen accepted.
+/// Where the estimator stands in the raw stream: the last sample handled (sensor instance, seq, its origin
+/// stamp) and the last the screen accepted.
 struct StreamPosition {
     sequence: SeqTracker,
     last_accepted: Option<(u64, u64)>,
+    /// `origin_ns` of the last sample handled since this start (0 before one).
+    last_origin_ns: u64,
 }
 
 /// How accumulating a cycle ended.
@@ -253,6 +264,8 @@ struct Estimator<'a> {
     supervisor_answers: bool,
     /// `seq` of the run's last raw sample (its estimate's hop file is saved at once).
     run_last_seq: u64,
+    /// The run's last cycle (closed without its last samples when they never arrive).
+    last_cycle: u64,
     /// Saves the histograms at every cycle end off this thread (≈ 0.5 ms each, which would delay the wait
     /// for the supervisor's answer); the last ones are written synchronously.
     saver: HistogramSaver,
@@ -284,10 +297,12 @@ impl<'a> Estimator<'a> {
             position: StreamPosition {
                 sequence: SeqTracker::resume(position.map(|p| p.last_raw)),
                 last_accepted: position.and_then(|p| p.last_accepted),
+                last_origin_ns: 0,
             },
             checkpoints: Checkpoints::new(run_dir, last_estimate.as_ref()),
             supervisor_answers: true,
             run_last_seq: scenario.sample_count() - 1,
+            last_cycle: scenario.cycle_count() - 1,
             runner,
             counters,
             saver,
@@ -311,13 +326,19 @@ impl<'a> Estimator<'a> {
         let interval = if handoff { intake::HANDOFF_POLL } else { Duration::from_secs(1) };
         let mut waiter = bus.waiter(&[raw, mode_receiver])?.with_interval(interval)?;
         let mut drain_first = handoff;
+        // The source's end is looked for when raw is first drained and at every interval tick.
+        let mut look_for_end = true;
         loop {
             if self.intake.has_queued() || std::mem::take(&mut drain_first) {
                 if bus.stop_requested() {
                     return Ok(Accumulated::Stopped);
                 }
-            } else if waiter.wait()? == WaitOutcome::Stop {
-                return Ok(Accumulated::Stopped);
+            } else {
+                match waiter.wait()? {
+                    WaitOutcome::Stop => return Ok(Accumulated::Stopped),
+                    WaitOutcome::Tick => look_for_end = true,
+                    WaitOutcome::Ready | WaitOutcome::Timeout => {}
+                }
             }
             // A (re)started subscriber gets the latest estimate from the history now, not at the next tick.
             self.estimates.update_connections()?;
@@ -333,6 +354,11 @@ impl<'a> Estimator<'a> {
                     }
                     Intake::Drained => {
                         self.checkpoint_if_due_by_time()?;
+                        if std::mem::take(&mut look_for_end)
+                            && let Some(closed) = self.close_without_tail(bus)?
+                        {
+                            return Ok(Accumulated::Closed(closed));
+                        }
                         break;
                     }
                     Intake::CaughtUp => {
@@ -350,6 +376,7 @@ impl<'a> Estimator<'a> {
         let counters = &mut self.counters;
         counters.raw_received += 1;
         let seen = self.position.sequence.next(sample.sensor_instance, sample.seq);
+        self.position.last_origin_ns = sample.origin_ns;
         counters.raw_gaps += seen.missed;
         counters.sensor_instances += u64::from(seen.new_instance);
         self.checkpoints.handled();
@@ -374,27 +401,68 @@ impl<'a> Estimator<'a> {
             return Ok(None);
         };
         let closed = last.cycle;
-        self.publish(&reports, sample, bus)?;
+        self.publish(&reports, sample.origin_ns, sample.seq == self.run_last_seq, bus)?;
+        Ok(self.lockstep_on(closed))
+    }
+
+    /// The cycle whose decision the lockstep waits for after `closed` is out: `closed` itself while the
+    /// supervisor answers (again).
+    fn lockstep_on(&mut self, closed: u64) -> Option<u64> {
         if !self.supervisor_answers && self.modes.last_decided_cycle.is_some_and(|c| c + 1 >= closed) {
             self.supervisor_answers = true;
         }
-        Ok(self.supervisor_answers.then_some(closed))
+        self.supervisor_answers.then_some(closed)
     }
 
-    /// The estimates of the cycles `sample` closed: checkpointed first (write-ahead, module docs), then
-    /// published; the stats file and the histograms follow.
-    fn publish(&mut self, reports: &[CycleReport], sample: &RawSample, bus: &Bus) -> anyhow::Result<()> {
+    /// raw is drained and the source says it has sent the run to its end ([`SourceEnd`]), but the run's last
+    /// cycle is still open: its last samples never arrived (a full buffer in a paced run drops what the
+    /// sensor sends meanwhile). Counts them as gaps, logs it, closes what is open with the samples it has
+    /// ([`Runner::close_remaining`]) and publishes those estimates, so the run ends as it would have. Not
+    /// while a resumed estimator still reads raw's history. Returns the cycle the lockstep waits for.
+    fn close_without_tail(&mut self, bus: &Bus) -> anyhow::Result<Option<u64>> {
+        if self.intake.in_handoff() || self.intake.has_queued() || self.runner.state().cycle > self.last_cycle {
+            return Ok(None);
+        }
+        let Some(SourceEnd { last_seq }) = SensorStatus::source_finished(self.run_dir) else { return Ok(None) };
+        let last_seen = self.position.sequence.last().map(|(_, seq)| seq);
+        let missing = last_seen.map_or(last_seq + 1, |seen| last_seq.saturating_sub(seen));
+        self.counters.raw_gaps += missing;
+        let open = self.runner.state().cycle;
+        let cycles =
+            if open == self.last_cycle { format!(" {open} is") } else { format!("s {open}..={} are", self.last_cycle) };
+        match last_seen {
+            Some(seen) if missing == 0 => log!(
+                PROCESS,
+                "the source has sent the run to its end and its last raw sample (seq {seen}) closed no cycle (it was rejected): the final cycle{cycles} closed with the samples it has"
+            ),
+            _ => log!(
+                PROCESS,
+                "the run's last raw sample (seq {last_seq}) never arrived: the source has sent the run to its end and {missing} samples after {} were not received (raw_gaps); the final cycle{cycles} closed without them",
+                last_seen.map_or("the start".to_string(), |seen| format!("seq {seen}")),
+            ),
+        }
+        let reports = self.runner.close_remaining();
+        let Some(last) = reports.last() else { return Ok(None) };
+        let closed = last.cycle;
+        self.publish(&reports, self.position.last_origin_ns, true, bus)?;
+        Ok(self.lockstep_on(closed))
+    }
+
+    /// The estimates of the cycles closed on a sample stamped `origin_ns` (the last one handled):
+    /// checkpointed first (write-ahead, module docs), then published; the stats file and the histograms
+    /// follow. `run_over`: these are the run's last estimates.
+    fn publish(&mut self, reports: &[CycleReport], origin_ns: u64, run_over: bool, bus: &Bus) -> anyhow::Result<()> {
         let published: Vec<Estimate> = reports
             .iter()
             .map(|report| Estimate {
                 published_ns: monotonic_ns(),
-                ..build_estimate(report, sample.origin_ns, &mut self.counters)
+                ..build_estimate(report, origin_ns, &mut self.counters)
             })
             .collect();
         self.checkpoints.published(published.last());
         self.counters.estimates_published += published.len() as u64;
         self.checkpoint(false)?;
-        if sample.seq == self.run_last_seq {
+        if run_over {
             // The run's last estimate: its hop's file is complete before a recorder can complete on it.
             self.intake.latency.save_now(&self.saves, PROCESS);
         }

@@ -4,7 +4,9 @@
 //!
 //! - Cycle j spans simulated time [t0, t1) with t0 = j·cycle_s. It closes (solve, apply ΔF to the
 //!   compensation, report) on its last sample when the sample period is known, else when a sample with
-//!   t ≥ t1 arrives (which then goes into the next cycle).
+//!   t ≥ t1 arrives (which then goes into the next cycle). When the source has ended and the run's last
+//!   samples never arrived, the process closes what is left with the samples it has
+//!   ([`Runner::close_remaining`]).
 //! - Every measurement is accumulated as the residual l' = (INS − meter) − A(t − t_c)·C against the
 //!   cumulative compensation C, over all eight parameters, so any mode can be solved and the reduced mode
 //!   can add the consider covariance of the dropped parameters.
@@ -317,6 +319,25 @@ impl Runner {
             reports.push(self.close_cycle());
         }
         (reports, rejections)
+    }
+
+    /// The source has ended without the samples that would close the open cycle (a paced run whose last raw
+    /// samples never arrived): closes the open cycle with what it holds, and every later cycle of the run,
+    /// empty, as the first sample after them would have. Nothing without a known run end, or once the run's
+    /// last cycle is closed.
+    pub fn close_remaining(&mut self) -> Vec<CycleReport> {
+        let Some(run_end_s) = self.config.run_end_s else { return Vec::new() };
+        let mut reports = Vec::new();
+        while self.cycle_open_in(run_end_s) {
+            reports.push(self.close_cycle());
+        }
+        reports
+    }
+
+    /// Whether the open cycle starts before `run_end_s` (the run still has it).
+    fn cycle_open_in(&self, run_end_s: f64) -> bool {
+        let cycle_s = self.config.cycle_s;
+        (self.state.cycle as f64) * cycle_s < run_end_s - 1e-9 * cycle_s
     }
 
     fn cycle_end_s(&self) -> f64 {

@@ -146,3 +146,57 @@ fn unobservable_mode_command_is_refused() {
     assert!(reason.contains("unobservable"), "{reason}");
     assert_eq!(runner.active(), ParamSet::FULL);
 }
+
+/// A run whose last 300 samples never arrive (3 cycles of 600 s, samples up to t = 1499 s):
+/// `close_remaining` closes the open cycle with the samples it has (same report as the runner that saw
+/// every sample would give on that data) and no more; with every sample the run's last sample has closed
+/// the last cycle already and nothing is left to close.
+#[test]
+fn close_remaining_closes_the_last_cycle_with_the_samples_it_has() {
+    let config = three_cycles();
+    let mut rng = StdRng::seed_from_u64(9);
+    let noises: Vec<[f64; 3]> = (0..1800).map(|_| [0; 3].map(|_: i32| StandardNormal.sample(&mut rng))).collect();
+    let mut full = Runner::new(config.clone());
+    let mut all = Vec::new();
+    for k in 0..1800u64 {
+        all.extend(full.on_epoch(&epoch(k, k as f64, noises[k as usize])).0);
+    }
+    assert_eq!(all.len(), 3);
+    assert!(full.close_remaining().is_empty(), "the last sample closed the last cycle");
+
+    let mut cut = Runner::new(config);
+    let mut reports = Vec::new();
+    for k in 0..1500u64 {
+        reports.extend(cut.on_epoch(&epoch(k, k as f64, noises[k as usize])).0);
+    }
+    assert_eq!(reports.len(), 2);
+    let last = cut.close_remaining();
+    assert_eq!(last.len(), 1);
+    let r = &last[0];
+    assert_eq!((r.cycle, r.t0_s, r.t1_s, r.last_seq), (2, 1200.0, 1800.0, 1499));
+    assert_eq!(r.solution.as_ref().unwrap().n_measurements, 3 * 300);
+    assert_eq!(format!("{:?}", reports[1]), format!("{:?}", all[1]), "the cycles before are untouched");
+    assert!(cut.close_remaining().is_empty(), "closed once");
+
+    // Lost from inside the middle cycle on: that cycle with its samples, the last one empty.
+    let mut early = Runner::new(three_cycles());
+    for k in 0..900u64 {
+        early.on_epoch(&epoch(k, k as f64, noises[k as usize]));
+    }
+    let rest = early.close_remaining();
+    assert_eq!(rest.iter().map(|r| (r.cycle, r.last_seq)).collect::<Vec<_>>(), [(1, 899), (2, 899)]);
+    assert!(rest[1].solution.is_err(), "an empty cycle has no solution");
+}
+
+/// 30 min at 1 Hz in three cycles of 600 s, starting full.
+fn three_cycles() -> RunnerConfig {
+    RunnerConfig {
+        cycle_s: 600.0,
+        prior_sigmas: example_prior_sigmas(),
+        reduced: ParamSet::REDUCED_DEFAULT,
+        initial_active: ParamSet::FULL,
+        sample_period_s: Some(1.0),
+        run_end_s: Some(1800.0),
+        meters: Default::default(),
+    }
+}

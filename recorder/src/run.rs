@@ -6,8 +6,10 @@
 //!
 //! # When it ends
 //! - **complete**: nav for every sample `0..sample_count` and an estimate for every cycle `0..cycle_count`;
-//! - **grace timeout**: the scenario's last sample has arrived (as raw or as nav) and then nothing at all arrived
-//!   for `grace` of wall time (the final estimate or late nav samples never came);
+//! - **grace timeout**: the scenario's last sample has arrived (as raw or as nav), or the source says it has
+//!   sent the run to its end (`runtime::SensorStatus`, looked at on the interval ticks: the last samples were
+//!   lost to a full buffer), and then nothing at all arrived for `grace` of wall time (the final estimate or
+//!   late nav samples never came);
 //! - **idle timeout**: before that, nothing at all arrived for `idle_timeout` of wall time (default 120 s; the
 //!   source is gone for good, or never came);
 //! - **stopped**: SIGINT / SIGTERM (or [`protocol::request_stop`]).
@@ -121,6 +123,7 @@ pub fn run(args: &ProcessArgs, options: &RunOptions) -> Result<RunReport, Record
         progress: &progress,
         last_data: Instant::now(),
         pending: false,
+        source_ended: false,
     };
     let end = intake.record(&mut start.recorder)?;
     intake.settle(end, &mut start.recorder)?;
@@ -379,6 +382,8 @@ struct Intake<'a, 'p> {
     last_data: Instant,
     /// Whether the last drain left samples behind (it took DRAIN_MAX from a receiver): drain again before waiting.
     pending: bool,
+    /// The source has sent the run to its end, whether or not its last sample arrived here.
+    source_ended: bool,
 }
 
 impl Intake<'_, '_> {
@@ -402,6 +407,7 @@ impl Intake<'_, '_> {
             if outcome == Some(WaitOutcome::Tick) {
                 recorder.flush()?;
                 self.meter.offer(recorder, self.progress);
+                self.look_for_source_end(recorder);
             }
         }
     }
@@ -432,10 +438,26 @@ impl Intake<'_, '_> {
         Ok(ControlFlow::Continue(Some(outcome)))
     }
 
-    /// The one deadline in force and how the run ends at it: the grace period once the last sample is in, else
-    /// the idle timeout (`None`: none).
+    /// On a tick while the run's last sample has not arrived: whether the source has sent the run to its end
+    /// (then the last samples were lost to a full buffer, and the grace period applies from now on).
+    fn look_for_source_end(&mut self, recorder: &Recorder<RecordSink>) {
+        if self.source_ended || recorder.input_ended() {
+            return;
+        }
+        let Some(end) = runtime::SensorStatus::source_finished(self.run_dir) else { return };
+        self.source_ended = true;
+        runtime::log!(
+            PROCESS,
+            "the source has sent the run to its end but its last sample (seq {}) never arrived here: the rest is waited for {:?} after the last data",
+            end.last_seq,
+            self.options.grace
+        );
+    }
+
+    /// The one deadline in force and how the run ends at it: the grace period once the last sample is in (or
+    /// the source has ended without it arriving), else the idle timeout (`None`: none).
     fn deadline(&self, recorder: &Recorder<RecordSink>) -> Option<(Instant, EndReason)> {
-        if recorder.input_ended() {
+        if recorder.input_ended() || self.source_ended {
             Some((self.last_data + self.options.grace, EndReason::GraceTimeout))
         } else {
             self.options.idle_timeout.map(|idle| (self.last_data + idle, EndReason::IdleTimeout))
