@@ -15,7 +15,8 @@
 //! - [`offline`]: the `estimator offline` command (CSV in, JSON out).
 //! - [`process`]: `estimator run`, the pipeline process (IPC glue around the runner): its loop
 //!   (accumulate a cycle, lockstep at the boundary), the raw intake (history, handoff, queue: `process/intake.rs`),
-//!   the mode commands, the checkpoint and the status file beside it, the screen, the published estimate.
+//!   the mode commands, the checkpoint and the status file beside it, the screen, the published estimate, and
+//!   the end of a paced run whose last raw samples never arrive (the final cycle closed with what it has).
 
 pub mod accumulator;
 pub mod gate;
