@@ -14,7 +14,8 @@
 //! - [`model_solve`]: the same solve for a model of any size ([`accumulator::RowAccumulator`] of its rows); one
 //!   cycle of the local-level model sample by sample ([`model_solve::LocalLevelCycle`]).
 //! - [`runner`]: the estimator process's logic without IPC: cycles, modes, compensation, carried prior.
-//! - [`offline`]: the `estimator offline` command (CSV in, JSON out).
+//! - [`offline`]: the `estimator offline` command (CSV in, JSON out); [`offline_local_level`]: the same with
+//!   `--scenario` for a local-level scenario's 19 disturbances.
 //! - [`process`]: `estimator run`, the pipeline process (IPC glue around the runner): its loop
 //!   (accumulate a cycle, lockstep at the boundary), the raw intake (history, handoff, queue: `process/intake.rs`),
 //!   the mode commands, the checkpoint and the status file beside it, the screen, the published estimate, and
@@ -27,6 +28,7 @@ pub mod meters;
 pub mod model_solve;
 pub mod observability;
 pub mod offline;
+pub mod offline_local_level;
 pub mod prior;
 pub mod process;
 pub mod runner;

@@ -2,9 +2,11 @@
 
 use clap::Parser;
 use estimator::offline::{OfflineRequest, run};
+use estimator::offline_local_level::LocalLevelRequest;
 use model::ParamSet;
+use model::local_level::DisturbanceSet;
 use runtime::status::ConfigError;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -41,15 +43,19 @@ enum Cli {
     },
     /// Estimate one cycle from a CSV file (header t_s,kind,value,sigma) and print one JSON object.
     Offline {
-        /// Measurements: t_s,kind,value,sigma (kind velocity|angle|position; value INS − meter, SI).
+        /// Measurements: t_s,kind,value,sigma (kind velocity|angle|position, or with --scenario a local-level
+        /// channel: position_n_m … heading_rad; value INS − meter, SI).
         #[arg(long)]
         input: PathBuf,
-        /// full, reduced (f3,f4,f5), or a comma-separated list of names or aliases f1..f8.
+        /// full, reduced (the initial errors), or a comma-separated list of names (Schuler: or aliases f1..f8).
         #[arg(long, default_value = "full")]
         params: String,
         /// TOML file with a [prior] table of 1σ values keyed by parameter name (SI).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "scenario")]
         prior: Option<PathBuf>,
+        /// A local-level scenario: its model (latitude, reference motion) and its [prior].
+        #[arg(long)]
+        scenario: Option<PathBuf>,
         /// Skip malformed lines instead of refusing the file; the report counts and lists them.
         #[arg(long)]
         skip_invalid: bool,
@@ -91,7 +97,10 @@ fn main() -> ExitCode {
             println!("{}", serde_json::to_string_pretty(&report).expect("report serializes"));
             ExitCode::SUCCESS
         }
-        Cli::Offline { input, params, prior, skip_invalid, origin_s } => {
+        Cli::Offline { input, params, prior: _, skip_invalid, origin_s, scenario: Some(scenario) } => {
+            offline_local_level(input, &params, &scenario, skip_invalid, origin_s)
+        }
+        Cli::Offline { input, params, prior, skip_invalid, origin_s, scenario: None } => {
             let params = match ParamSet::parse(&params) {
                 Ok(p) if !p.is_empty() => p,
                 Ok(_) => return fail(2, "estimator: --params: empty parameter list".to_string()),
@@ -105,6 +114,33 @@ fn main() -> ExitCode {
                 Err(e) => fail(e.exit_code() as u8, format!("estimator: {e}")),
             }
         }
+    }
+}
+
+/// `offline --scenario`: the local-level scenario's model and prior on the input.
+fn offline_local_level(input: PathBuf, params: &str, scenario: &Path, skip_invalid: bool, origin_s: f64) -> ExitCode {
+    let parsed = match scenario::Scenario::from_file(scenario) {
+        Ok(s) => s,
+        Err(e) => return fail(2, format!("estimator: --scenario: {e}")),
+    };
+    let Some(local_level) = parsed.model().local_level() else {
+        return fail(
+            2,
+            format!("estimator: --scenario {}: a schuler scenario; give its prior with --prior", scenario.display()),
+        );
+    };
+    let set = match DisturbanceSet::parse(params) {
+        Ok(set) if !set.is_empty() => set,
+        Ok(_) => return fail(2, "estimator: --params: empty parameter list".to_string()),
+        Err(e) => return fail(2, format!("estimator: --params: {e}")),
+    };
+    let request = LocalLevelRequest { input, scenario: local_level.clone(), set, skip_invalid, origin_s };
+    match estimator::offline_local_level::run(&request) {
+        Ok(report) => {
+            println!("{}", serde_json::to_string(&report).expect("report serializes"));
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(e.exit_code() as u8, format!("estimator: {e}")),
     }
 }
 

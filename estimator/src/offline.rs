@@ -38,13 +38,15 @@ pub enum OfflineError {
     BadPrior { path: String, message: String },
     #[error("{path}: cannot estimate {params:?}: {source}")]
     Unsolvable { path: String, params: Vec<&'static str>, source: SolveError },
+    #[error("{path}: cannot estimate {params:?}: {message}")]
+    UnsolvableModel { path: String, params: Vec<&'static str>, message: String },
 }
 
 impl OfflineError {
     /// 2 for unusable input, 3 for a well-formed input that does not determine the requested parameters.
     pub fn exit_code(&self) -> i32 {
         match self {
-            OfflineError::Unsolvable { .. } => 3,
+            OfflineError::Unsolvable { .. } | OfflineError::UnsolvableModel { .. } => 3,
             _ => 2,
         }
     }
@@ -92,6 +94,12 @@ type ParsedLine = Result<(usize, Measurement), OfflineError>;
 /// Parses every data line. The header must be right (else the whole file is refused); each data line is
 /// returned as a measurement or as its own error, so `--skip-invalid` can skip it.
 fn parse_lines(path: &str, text: &str) -> Result<Vec<ParsedLine>, OfflineError> {
+    let lines = data_lines(path, text)?;
+    Ok(lines.into_iter().map(|(line, l)| parse_line(path, line, l).map(|m| (line, m))).collect())
+}
+
+/// The data lines (number, text) after a right header; the header wrong or missing refuses the whole file.
+pub(crate) fn data_lines<'t>(path: &str, text: &'t str) -> Result<Vec<(usize, &'t str)>, OfflineError> {
     let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim_end_matches('\r')));
     let header = lines.by_ref().find(|(_, l)| !is_skippable(l));
     match header {
@@ -113,7 +121,7 @@ fn parse_lines(path: &str, text: &str) -> Result<Vec<ParsedLine>, OfflineError> 
             });
         }
     }
-    Ok(lines.filter(|(_, l)| !is_skippable(l)).map(|(line, l)| parse_line(path, line, l).map(|m| (line, m))).collect())
+    Ok(lines.filter(|(_, l)| !is_skippable(l)).collect())
 }
 
 fn is_skippable(line: &str) -> bool {
@@ -121,8 +129,16 @@ fn is_skippable(line: &str) -> bool {
     t.is_empty() || t.starts_with('#')
 }
 
-/// One data line: `t_s,kind,value,sigma`, with the 1-based character column of every field for errors.
-fn parse_line(path: &str, line: usize, text: &str) -> Result<Measurement, OfflineError> {
+/// The four fields of a data line with the 1-based character column of each (for errors).
+pub(crate) struct Fields<'t> {
+    pub t_s: (usize, f64),
+    pub kind: (usize, &'t str),
+    pub value: (usize, f64),
+    pub sigma: (usize, f64),
+}
+
+/// Splits one data line `t_s,kind,value,sigma` into its fields, the numbers parsed.
+pub(crate) fn split_fields<'t>(path: &str, line: usize, text: &'t str) -> Result<Fields<'t>, OfflineError> {
     let malformed =
         |column: usize, message: String| OfflineError::Malformed { path: path.to_string(), line, column, message };
     let mut fields = Vec::with_capacity(4);
@@ -135,18 +151,31 @@ fn parse_line(path: &str, line: usize, text: &str) -> Result<Measurement, Offlin
         return Err(malformed(1, format!("expected 4 fields ({HEADER}), found {}", fields.len())));
     }
     let number = |(column, field): (usize, &str), name: &str| {
-        field.parse::<f64>().map_err(|_| malformed(column, format!("{name} '{field}' is not a number")))
+        field
+            .parse::<f64>()
+            .map(|v| (column, v))
+            .map_err(|_| malformed(column, format!("{name} '{field}' is not a number")))
     };
-    let t_s = number(fields[0], "t_s")?;
-    let kind: MeasurementKind = fields[1].1.parse().map_err(|e: String| malformed(fields[1].0, e))?;
-    let value = number(fields[2], "value")?;
-    let sigma = number(fields[3], "sigma")?;
-    let m = Measurement { t_s, kind, value, sigma };
+    Ok(Fields {
+        t_s: number(fields[0], "t_s")?,
+        kind: fields[1],
+        value: number(fields[2], "value")?,
+        sigma: number(fields[3], "sigma")?,
+    })
+}
+
+/// One data line of the Schuler channel: `t_s,kind,value,sigma` with kind velocity, angle or position.
+fn parse_line(path: &str, line: usize, text: &str) -> Result<Measurement, OfflineError> {
+    let malformed =
+        |column: usize, message: String| OfflineError::Malformed { path: path.to_string(), line, column, message };
+    let fields = split_fields(path, line, text)?;
+    let kind: MeasurementKind = fields.kind.1.parse().map_err(|e: String| malformed(fields.kind.0, e))?;
+    let m = Measurement { t_s: fields.t_s.1, kind, value: fields.value.1, sigma: fields.sigma.1 };
     m.validate().map_err(|e| {
         let column = match e {
-            crate::MeasurementError::NonFiniteTime { .. } => fields[0].0,
-            crate::MeasurementError::NonFiniteValue { .. } => fields[2].0,
-            _ => fields[3].0,
+            crate::MeasurementError::NonFiniteTime { .. } => fields.t_s.0,
+            crate::MeasurementError::NonFiniteValue { .. } => fields.value.0,
+            _ => fields.sigma.0,
         };
         malformed(column, e.to_string())
     })?;
@@ -198,7 +227,8 @@ pub struct OfflineReport {
     pub dof: f64,
     /// Measurements used.
     pub n: u64,
-    pub n_by_kind: CountByKind,
+    /// By kind (the Schuler channel: velocity, angle, position) or channel (local-level: position_n_m, …).
+    pub n_by_kind: Counts,
     /// Lines skipped (`--skip-invalid`) …
     pub skipped: usize,
     /// … and why, one message each (`path:line:column: message`).
@@ -208,20 +238,22 @@ pub struct OfflineReport {
 /// One unobservable combination: written as a JSON object from parameter name to weight, in the
 /// combination's order.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Weights(pub Vec<(Param, f64)>);
+pub struct Weights(pub Vec<(&'static str, f64)>);
 
 impl Serialize for Weights {
     fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        serializer.collect_map(self.0.iter().map(|(p, w)| (p.name(), w)))
+        serializer.collect_map(self.0.iter().map(|(p, w)| (p, w)))
     }
 }
 
-/// Measurements used, by kind.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub struct CountByKind {
-    pub velocity: u64,
-    pub angle: u64,
-    pub position: u64,
+/// Measurements used per kind or channel: written as a JSON object from name to count, in this order.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Counts(pub Vec<(&'static str, u64)>);
+
+impl Serialize for Counts {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_map(self.0.iter().map(|(k, n)| (k, n)))
+    }
 }
 
 /// The report of `solution` (from `accumulator`'s measurements, `skipped` lines left out).
@@ -236,12 +268,17 @@ pub fn report(solution: &Solution, accumulator: &Accumulator, skipped: Vec<Strin
         sigma: idx.iter().map(|&i| sigma[i]).collect(),
         covariance: idx.iter().map(|&i| idx.iter().map(|&j| solution.covariance[i][j]).collect()).collect(),
         rank: solution.observability.rank,
-        unobservable: solution.observability.unobservable.iter().map(|c| Weights(c.weights.clone())).collect(),
+        unobservable: solution
+            .observability
+            .unobservable
+            .iter()
+            .map(|c| Weights(c.weights.iter().map(|(p, w)| (p.name(), *w)).collect()))
+            .collect(),
         prior_used: solution.prior_used,
         residual_chi2: solution.residual_chi2,
         dof: solution.dof,
         n: solution.n_measurements,
-        n_by_kind: CountByKind { velocity, angle, position },
+        n_by_kind: Counts(vec![("velocity", velocity), ("angle", angle), ("position", position)]),
         skipped: skipped.len(),
         skipped_lines: skipped,
     }

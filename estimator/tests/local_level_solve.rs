@@ -135,3 +135,66 @@ fn the_reduced_local_level_form_has_full_rank_without_a_prior() {
     let full = cycle.solve(DisturbanceSet::FULL, &ModelPrior::none());
     assert!(full.is_err(), "the full set was not accumulated");
 }
+
+/// `estimator offline --scenario FILE` on the same cycle written as CSV (a user's own INS − meter
+/// differences): the in-process solve's estimates and σ (the rows there by random access from the origin),
+/// rank 14 with five combinations, and a bad line refused naming file, line and column.
+#[test]
+fn the_offline_command_solves_a_local_level_csv() {
+    let (scenario, samples) = first_cycle();
+    let ll = scenario.model().local_level().unwrap().clone();
+    let sigmas = ll.noise.sigmas();
+    let dir = std::env::temp_dir().join(format!("selforg-offline-ll-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut csv = String::from("t_s,kind,value,sigma\n");
+    for (t, values) in &samples {
+        for c in Channel::ALL {
+            csv += &format!("{t:?},{},{:?},{:?}\n", c.name(), values[c.index()], sigmas[c.index()]);
+        }
+    }
+    let input = dir.join("cycle.csv");
+    std::fs::write(&input, &csv).unwrap();
+    let scenario_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/moored_ship_60n.toml");
+    let run = |input: &std::path::Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_estimator"))
+            .args(["offline", "--input"])
+            .arg(input)
+            .arg("--scenario")
+            .arg(&scenario_path)
+            .output()
+            .unwrap()
+    };
+    let out = run(&input);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((report["rank"].as_u64(), report["n"].as_u64()), (Some(14), Some(3600 * 7)));
+    assert_eq!(report["unobservable"].as_array().unwrap().len(), 5);
+    assert_eq!(report["n_by_kind"]["heading_rad"].as_u64(), Some(3600));
+    let model = LocalLevel::new(ll.trajectory());
+    let mut cycle = LocalLevelCycle::new(&model, 0.0, 1.0, DisturbanceSet::FULL);
+    for (t, values) in &samples {
+        let readings = std::array::from_fn(|c| Some(Reading { value: values[c], sigma: sigmas[c] }));
+        cycle.add_sample(*t, &readings).unwrap();
+    }
+    let prior = ModelPrior::from_sigmas(&ll.prior_sigma().map(Some)).unwrap();
+    let solution = cycle.solve(DisturbanceSet::FULL, &prior).unwrap();
+    for d in Disturbance::ALL {
+        let (i, name) = (d.index(), d.name());
+        assert_eq!(report["params"][i], name);
+        let (e, s) = (report["estimate"][i].as_f64().unwrap(), report["sigma"][i].as_f64().unwrap());
+        assert!(
+            (e - solution.estimate[i]).abs() < 1e-6 * s,
+            "{name}: offline {e:e}, in process {:e}",
+            solution.estimate[i]
+        );
+        assert!((s / solution.sigma()[i] - 1.0).abs() < 1e-6, "{name}: σ {s:e}");
+    }
+
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "t_s,kind,value,sigma\n0,position_n_m,1.0,20\n1,altitude_m,1.0,20\n").unwrap();
+    let out = run(&bad);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("bad.csv:3:3: kind 'altitude_m' is not a channel"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
