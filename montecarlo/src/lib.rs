@@ -13,6 +13,7 @@
 //! - [`local_level`]: the loop on the local-level INS model in one thread ([`local_level::run_day`]).
 //! - [`study`]: seeds, shards, worker threads, `montecarlo.json` ([`StudyFile`]) and the merge of shards.
 //! - [`sweep`]: one study per value of a scenario number, with the same seeds (`sweep.json`, [`SweepFile`]).
+//! - [`picture`]: a sweep's `montecarlo.svg` (detection, time to detect and false switches against the value).
 //! - `bin/selforg-montecarlo`: the command (`selforg montecarlo` runs it).
 //! - `examples/meter_loop`: the estimator's meter logic cycle by cycle, without a supervisor (for looking at the
 //!   meters' statistics).
@@ -21,6 +22,7 @@ pub mod figures;
 pub mod in_process;
 pub mod interval;
 pub mod local_level;
+pub mod picture;
 pub mod record;
 pub mod study;
 pub mod sweep;

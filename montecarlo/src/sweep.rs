@@ -128,6 +128,7 @@ pub fn run_sweep(spec: &StudySpec, sweep: &Sweep, out: &Path, stop: &AtomicBool)
     }
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     file.write(out)?;
+    crate::picture::write_sweep_picture(&file, out)?;
     Ok(file)
 }
 

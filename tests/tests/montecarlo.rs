@@ -163,6 +163,10 @@ fn a_sweep_is_the_study_at_each_value() {
     let sweep = montecarlo::SweepFile::read(&run.dir.join("sweep/sweep.json")).unwrap();
     let detection: Vec<f64> = sweep.points.iter().map(|p| p.figures.faults[0].detection.estimate).collect();
     assert_eq!(detection, [0.0, 1.0], "a 1e-10 rad/s step goes unseen, a 4e-7 one is seen every day");
+    let svg = std::fs::read_to_string(run.dir.join("sweep/montecarlo.svg")).unwrap();
+    for text in ["detection probability", "time to detect", "false switches per 1000 h", "fault.0.step"] {
+        assert!(svg.contains(text), "montecarlo.svg has no '{text}'");
+    }
 
     let mut edit =
         scenario::ScenarioEdit::new(&std::fs::read_to_string(scenario("rate_sweep.toml")).unwrap(), "s").unwrap();
