@@ -198,3 +198,40 @@ fn the_offline_command_solves_a_local_level_csv() {
     assert!(err.contains("bad.csv:3:3: kind 'altitude_m' is not a channel"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Re-forming around the meters left: without the attitude meter (no roll, pitch or heading reading) the
+/// cycle still solves with the prior, and the report names what became unobservable — the attitude meter's
+/// three biases (no data at all) and, of the model's five combinations, the azimuth's and the tilts' in their
+/// forms without that meter (ε_y = Ω cos L·φ_D, the gyrocompass ambiguity; ∇ = ±g·φ).
+#[test]
+fn without_the_attitude_meter_the_report_names_what_became_unobservable() {
+    let (scenario, samples) = first_cycle();
+    let ll = scenario.model().local_level().unwrap().clone();
+    let sigmas = ll.noise.sigmas();
+    let model = LocalLevel::new(ll.trajectory());
+    let mut cycle = LocalLevelCycle::new(&model, 0.0, 1.0, DisturbanceSet::FULL);
+    for (t, values) in &samples {
+        let readings = std::array::from_fn(|c| {
+            (Channel::ALL[c].meter() != model::local_level::Meter::Attitude)
+                .then_some(Reading { value: values[c], sigma: sigmas[c] })
+        });
+        cycle.add_sample(*t, &readings).unwrap();
+    }
+    let prior = ModelPrior::from_sigmas(&ll.prior_sigma().map(Some)).unwrap();
+    let solution = cycle.solve(DisturbanceSet::FULL, &prior).unwrap();
+    let o = &solution.observability;
+    let described: Vec<String> = o.unobservable.iter().map(|c| c.describe()).collect();
+    eprintln!("rank {}: {described:#?}", o.rank);
+    use Disturbance::*;
+    let alone = |d: Disturbance| o.unobservable.iter().any(|c| c.weights == [(d, 1.0)]);
+    assert!(alone(AttitudeMeterBiasRoll) && alone(AttitudeMeterBiasPitch) && alone(AttitudeMeterBiasHeading));
+    let with = |pivot: Disturbance, other: Disturbance| {
+        o.unobservable.iter().any(|c| c.weights.contains(&(pivot, 1.0)) && c.weights.iter().any(|(d, _)| *d == other))
+    };
+    assert!(with(InitialAzimuth, GyroDriftY), "{described:?}");
+    assert!(with(InitialTiltN, AccelBiasY) && with(InitialTiltE, AccelBiasX), "{described:?}");
+    assert_eq!(o.rank, 11, "{described:?}");
+    let sigma = solution.sigma();
+    let ratio = sigma[AttitudeMeterBiasHeading.index()] / ll.prior_sigma()[AttitudeMeterBiasHeading.index()];
+    assert!((ratio - 1.0).abs() < 1e-9, "a bias without data keeps its prior σ: {ratio}");
+}
