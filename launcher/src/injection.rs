@@ -17,7 +17,7 @@ use crate::child::signal;
 use crate::plan::Plan;
 use crate::processes::Processes;
 use crate::progress;
-use crate::records::{Injected, Moment, Records, Recovery};
+use crate::records::{Injected, Moment, NotInjected, Records, Recovery};
 use crate::run::{RunError, say, seconds_since};
 use crate::spec::When;
 use crate::timers::Timers;
@@ -362,8 +362,29 @@ impl Injections {
         Ok(())
     }
 
-    /// The recoveries still open when the run ended: failed, with the reason.
+    /// The recoveries still open when the run ended: failed, with the reason; the kills and stalls never
+    /// injected: said and recorded.
     pub fn finish(&mut self, processes: &mut Processes) {
+        for t in self.triggers.iter().filter(|t| !t.fired) {
+            let process = processes.slots[t.slot].name().to_string();
+            let why = if t.deferred {
+                format!("{process} was between two instances from its time on until the run ended")
+            } else {
+                "the run ended before its time came".to_string()
+            };
+            let kind = match t.action {
+                Action::Kill => "kill",
+                Action::Stall { .. } => "stall",
+            };
+            say(&format!("fault {}: {kind} {process} at {} was never injected: {why}", t.fault, t.when));
+            processes.records.add_not_injected(NotInjected {
+                fault: t.fault,
+                kind: kind.into(),
+                process,
+                at: t.when.to_string(),
+                why,
+            });
+        }
         for w in self.watches.drain(..) {
             let why = if w.respawned.is_some() {
                 "respawned, but published nothing before the run ended"

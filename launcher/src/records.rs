@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-pub use records::launcher::{Faults, Injected, Moment, OnStall, Recovery, Restart, Stalled};
+pub use records::launcher::{Faults, Injected, Moment, NotInjected, OnStall, Recovery, Restart, Stalled};
 
 #[derive(Debug, thiserror::Error)]
 #[error("{path}: {source}")]
@@ -85,6 +85,12 @@ impl Records {
 
     pub fn add_recovery(&mut self, recovery: Recovery) {
         self.faults.recoveries.push(recovery);
+        self.write_faults();
+    }
+
+    /// Records a kill or stall the run ended before injecting.
+    pub fn add_not_injected(&mut self, not_injected: NotInjected) {
+        self.faults.not_injected.push(not_injected);
         self.write_faults();
     }
 

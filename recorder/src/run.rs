@@ -400,6 +400,11 @@ impl Intake<'_, '_> {
             if drained.any() {
                 self.last_data = Instant::now();
                 self.meter.offer(recorder, self.progress);
+                // The recorder publishes nothing: its status file says when it records again after a (re)start,
+                // which is what a launcher times its recovery by.
+                if drained.raw + drained.nav > 0 {
+                    runtime::status::first_publication();
+                }
             }
             if recorder.is_complete() {
                 return Ok(EndReason::Complete);

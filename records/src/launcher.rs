@@ -4,7 +4,7 @@
 //! ```text
 //! DIR/restarts.json   [Restart, …]                                  rewritten at each restart
 //! DIR/faults.jsonl    one Injected per line, in the order they happened
-//! DIR/faults.json     {"injected": [Injected, …], "recoveries": [Recovery, …], "stalled": [Stalled, …]}
+//! DIR/faults.json     {"injected": [Injected, …], "recoveries": [Recovery, …], "stalled": [Stalled, …], "not_injected": [NotInjected, …]}
 //!                     rewritten at each change
 //! ```
 //!
@@ -244,4 +244,21 @@ pub struct Faults {
     pub recoveries: Vec<Recovery>,
     #[serde(default)]
     pub stalled: Vec<Stalled>,
+    /// Kills and stalls asked for that the run ended before injecting.
+    #[serde(default)]
+    pub not_injected: Vec<NotInjected>,
+}
+
+/// A `--kill` or `--stall` the run ended before injecting (`faults.json` → `not_injected`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NotInjected {
+    /// Its number among the run's faults.
+    pub fault: usize,
+    /// `kill` or `stall`.
+    pub kind: String,
+    pub process: String,
+    /// Its WHEN as given (`sim=T`, `cycle-end=N`, seconds).
+    pub at: String,
+    /// Why: its time never came, or its process was between two instances until the end.
+    pub why: String,
 }

@@ -24,7 +24,7 @@
 //! stamp. A status whose `pid` is not the instance the launcher started is an earlier instance's: the file is
 //! replaced by each new instance at its first publication. What "first publication" means per process is
 //! in its module docs (the sensor's first raw sample, the estimator's and supervisor's republished last
-//! output, the compensator's first nav sample).
+//! output, the compensator's first nav sample, the recorder's first sample recorded).
 //!
 //! [`init`] is called by `main` (it fixes the start stamp and where the file goes); [`first_publication`] at
 //! the first publication, which a process loop reports through [`Publishing`]. Writing the status never fails the data path: a status that cannot be written is

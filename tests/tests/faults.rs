@@ -843,3 +843,36 @@ fn shutdown_escalates_int_term_kill() {
         assert!(log(&inner, name).contains("stopped"), "{name} did not stop on SIGINT:\n{}", log(&inner, name));
     }
 }
+
+/// The recorder killed twice: each kill injected and its recovery timed (the recorder's status file says when
+/// it records again), and a kill whose time never comes is said and listed in `faults.json` `not_injected`.
+#[test]
+fn sigkill_recorder_twice_each_recovered_and_a_kill_never_due_is_listed() {
+    let run = Run::new("kill_recorder_twice");
+    let speed = SPEED.to_string();
+    let out = run.launch(
+        &short(),
+        &[
+            "--speed",
+            &speed,
+            "--kill",
+            "recorder@sim=1800",
+            "--kill",
+            "recorder@sim=4800",
+            "--kill",
+            "estimator@sim=99999",
+        ],
+        CAP,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "launch.sh failed: {stderr}\n{}", run.logs());
+    let faults = records::launcher::read_faults(&run.dir.join(records::launcher::FAULTS_JSON)).unwrap();
+    let recorder: Vec<_> = faults.recoveries.iter().filter(|r| r.process == "recorder").collect();
+    assert_eq!(recorder.len(), 2, "{:?}", faults.recoveries);
+    assert!(recorder.iter().all(|r| r.recovered && r.publishing_again_after_s.is_some()), "{recorder:?}");
+    assert_eq!(faults.not_injected.len(), 1, "{:?}", faults.not_injected);
+    let never = &faults.not_injected[0];
+    assert_eq!((never.process.as_str(), never.kind.as_str(), never.at.as_str()), ("estimator", "kill", "sim=99999"));
+    assert!(stderr.contains("was never injected: the run ended before its time came"), "{stderr}");
+    assert!(run.leftovers().is_empty());
+}
