@@ -292,10 +292,7 @@ mod tests {
         assert!((latency["raw_to_estimator"]["max"].as_f64().unwrap() - 250.0).abs() < 0.5);
 
         assert_eq!(json["restarts"][0]["process"], "estimator");
-        assert_eq!(
-            json["faults"],
-            serde_json::json!({"injected": [], "recoveries": [], "stalled": [], "not_injected": []})
-        );
+        assert_eq!(json["faults"], serde_json::json!({"injected": [], "recoveries": [], "stalled": []}));
         assert_eq!(json["injected_faults"][0]["kind"], "kill");
         assert_eq!(json["scenario_faults"][0]["param"], "gyro_drift_radps");
         assert_eq!(json["wall_s"], 1.25);

@@ -244,8 +244,9 @@ pub struct Faults {
     pub recoveries: Vec<Recovery>,
     #[serde(default)]
     pub stalled: Vec<Stalled>,
-    /// Kills and stalls asked for that the run ended before injecting.
-    #[serde(default)]
+    /// Kills and stalls asked for that the run ended before injecting (known at the launcher's end, after
+    /// the recorder wrote `summary.json`: in `faults.json` only; absent when there is none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub not_injected: Vec<NotInjected>,
 }
 
