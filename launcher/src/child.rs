@@ -41,14 +41,28 @@ pub struct StartSpec {
 /// Exit status of a child whose launcher died before it could `exec` (the pipeline is gone with it).
 const LAUNCHER_GONE_EXIT: i32 = 125;
 
+/// Why a process could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    #[error("cannot open its log file {path}: {source}")]
+    Log {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Spawn(#[from] std::io::Error),
+}
+
 /// Starts the process (see the module docs for what the child does before `exec`).
-pub fn start(spec: &StartSpec) -> std::io::Result<Child> {
+pub fn start(spec: &StartSpec) -> Result<Child, StartError> {
     // SAFETY: getpid has no preconditions.
     let launcher_pid = unsafe { libc::getpid() };
-    let log = std::fs::OpenOptions::new().create(true).append(true).open(&spec.log)?;
+    let log_error = |source| StartError::Log { path: spec.log.clone(), source };
+    let log = std::fs::OpenOptions::new().create(true).append(true).open(&spec.log).map_err(log_error)?;
     let mut cmd = Command::new(&spec.program);
     cmd.args(&spec.args).envs(spec.env.iter().map(|(k, v)| (k, v))).stdin(Stdio::null());
-    cmd.stdout(log.try_clone()?).stderr(log);
+    cmd.stdout(log.try_clone().map_err(log_error)?).stderr(log);
     // SAFETY: cpu_set_t is plain data; CPU_ZERO/CPU_SET only write into it.
     let cpu_set = spec.cpus.as_ref().map(|cpus| unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
@@ -82,7 +96,7 @@ pub fn start(spec: &StartSpec) -> std::io::Result<Child> {
             Ok(())
         });
     }
-    cmd.spawn()
+    Ok(cmd.spawn()?)
 }
 
 /// The CPUs this machine has online.

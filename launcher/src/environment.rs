@@ -3,7 +3,8 @@
 //! written); the launcher looks once at the end of a run without a summary and names the cause in its final
 //! line.
 
-use std::path::Path;
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
 
 /// Less free space than this counts as full [bytes]: a file system with this little left cannot take the
 /// next record or log line.
@@ -12,14 +13,43 @@ const FULL_BELOW_BYTES: u64 = 64 * 1024;
 /// The file systems a run needs.
 const SHM: &str = "/dev/shm";
 
+/// The run directory the launcher prepared, held open: a directory of the same name made again after the
+/// run's was removed (a process writing its files into it) is not the run's. The open handle keeps the
+/// removed directory's inode from being reused, so the comparison of device and inode cannot be fooled.
+#[derive(Debug)]
+pub struct RunDirectory {
+    pub path: PathBuf,
+    handle: Option<std::fs::File>,
+}
+
+impl RunDirectory {
+    /// The directory at `path` as it is now.
+    pub fn at(path: &Path) -> RunDirectory {
+        RunDirectory { path: path.to_path_buf(), handle: std::fs::File::open(path).ok() }
+    }
+
+    /// Whether the directory is gone (removed, or another one stands at its path).
+    pub fn removed(&self) -> bool {
+        let Some(held) = self.handle.as_ref().and_then(|h| h.metadata().ok()) else { return true };
+        let now = std::fs::metadata(&self.path).ok();
+        held.nlink() == 0 || now.is_none_or(|m| (m.dev(), m.ino()) != (held.dev(), held.ino()))
+    }
+
+    /// `the run directory DIR was removed during the run`.
+    pub fn removed_message(&self) -> String {
+        crate::run::RunError::RunDirRemoved { path: self.path.clone() }.to_string()
+    }
+}
+
 /// What is wrong with the run's environment, if anything: `the run directory DIR was removed`, `the file
 /// system of DIR is full (12 KiB free of 3.0 MiB)`, `/dev/shm is full (…)`. `sigbus_seen`: a process was
 /// killed by SIGBUS, which is how a write into shared memory that `/dev/shm` cannot back ends (its segments
 /// are gone again by the time the run ends, so its free space says nothing then).
-pub fn problem(run_dir: &Path, sigbus_seen: bool) -> Option<String> {
-    if !run_dir.is_dir() {
-        return Some(format!("the run directory {} was removed during the run", run_dir.display()));
+pub fn problem(run_dir: &RunDirectory, sigbus_seen: bool) -> Option<String> {
+    if run_dir.removed() {
+        return Some(run_dir.removed_message());
     }
+    let run_dir = run_dir.path.as_path();
     if sigbus_seen {
         let size = Space::of(Path::new(SHM)).map_or_else(String::new, |s| format!(" ({s})"));
         return Some(format!("processes were killed by SIGBUS: {SHM}{size} cannot hold the run's shared memory"));
@@ -66,10 +96,16 @@ mod tests {
     #[test]
     fn a_removed_directory_is_named_and_a_roomy_one_is_fine() {
         let gone = std::env::temp_dir().join(format!("selforg-gone-{}", std::process::id()));
-        assert_eq!(
-            problem(&gone, false),
-            Some(format!("the run directory {} was removed during the run", gone.display()))
-        );
+        let expected = Some(format!("the run directory {} was removed during the run", gone.display()));
+        assert_eq!(problem(&RunDirectory::at(&gone), false), expected);
+        std::fs::create_dir_all(&gone).unwrap();
+        let run_dir = RunDirectory::at(&gone);
+        assert!(!run_dir.removed());
+        std::fs::remove_dir(&gone).unwrap();
+        std::fs::create_dir(&gone).unwrap();
+        assert!(run_dir.removed(), "a directory made again at the path is not the run's");
+        assert_eq!(problem(&run_dir, false), expected);
+        std::fs::remove_dir(&gone).unwrap();
         let space = Space::of(&std::env::temp_dir()).expect("statvfs of the temp dir");
         assert!(space.total_bytes >= space.free_bytes && space.total_bytes > 0);
     }

@@ -83,6 +83,8 @@ impl Slot {
 pub struct Processes {
     pub slots: Vec<Slot>,
     dir: PathBuf,
+    /// The run directory as prepared: no instance starts once it is removed.
+    pub run_directory: crate::environment::RunDirectory,
     env: Vec<(String, String)>,
     tx: Sender<Event>,
     pub records: Records,
@@ -107,7 +109,18 @@ impl Processes {
             env.push(("SELFORG_BUSY_POLL".to_string(), "true".to_string()));
         }
         let slots = plan.processes.iter().map(|p| Slot::new(p, started)).collect();
-        Processes { slots, dir, env, tx, records, config_error: None, sigbus_seen: false, source_gone: None }
+        let run_directory = crate::environment::RunDirectory::at(&dir);
+        Processes {
+            slots,
+            dir,
+            run_directory,
+            env,
+            tx,
+            records,
+            config_error: None,
+            sigbus_seen: false,
+            source_gone: None,
+        }
     }
 
     /// The slot of the process named `name` (the plan has checked that it exists).
@@ -117,6 +130,9 @@ impl Processes {
 
     /// Starts slot `k` (a restart when `restart` is given); returns its pid.
     pub fn start(&mut self, k: usize, restart: Option<Respawn>) -> Result<u32, RunError> {
+        if self.run_directory.removed() {
+            return Err(RunError::RunDirRemoved { path: self.run_directory.path.clone() });
+        }
         let slot = &mut self.slots[k];
         let name = slot.plan.spec.name.clone();
         let mut env = self.env.clone();
@@ -152,7 +168,7 @@ impl Processes {
                 let _ = child.wait();
             }
             slot.pid = None;
-            return Err(start_error(source));
+            return Err(start_error(child::StartError::Spawn(source)));
         }
         let pid_file = self.dir.join("pids").join(format!("{name}.pid"));
         if let Err(source) = std::fs::write(&pid_file, format!("{pid}\n")) {

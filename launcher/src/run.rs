@@ -75,8 +75,10 @@ impl Outcome {
         let summary = if self.summary_written {
             let cause = self.environment.as_ref().map_or_else(String::new, |p| format!(" (cause: {p})"));
             format!("summary {}{cause}", self.run_dir.join("summary.json").display())
-        } else if let Some(problem) = &self.environment {
+        } else if let Some(problem) = self.environment.as_ref().filter(|p| self.failure.as_ref() != Some(*p)) {
             format!("no summary.json was written: {problem}")
+        } else if self.environment.is_some() {
+            "no summary.json was written".to_string()
         } else {
             format!("no summary.json was written (see {})", self.run_dir.join("logs/recorder.log").display())
         };
@@ -166,8 +168,10 @@ pub enum RunError {
         process: String,
         program: PathBuf,
         #[source]
-        source: std::io::Error,
+        source: crate::child::StartError,
     },
+    #[error("the run directory {path} was removed during the run")]
+    RunDirRemoved { path: PathBuf },
 }
 
 /// Says something on stderr, one line.
@@ -499,12 +503,14 @@ impl<'p> RunLoop<'p> {
             .iter()
             .filter(|p| !p.to_string_lossy().contains("global_mgmt"))
             .count();
-        let summary_written = self.dir.join("summary.json").exists();
+        let removed = self.processes.run_directory.removed();
+        // A summary in a directory made again at the run's path is not the run's.
+        let summary_written = !removed && self.dir.join("summary.json").exists();
         let loop_warnings = if summary_written { loop_warnings_of(&self.dir) } else { None };
         let environment = if summary_written && self.failure.is_none() {
             None
         } else {
-            crate::environment::problem(&self.dir, self.processes.sigbus_seen)
+            crate::environment::problem(&self.processes.run_directory, self.processes.sigbus_seen)
         };
         Outcome {
             run_dir: self.dir.clone(),
