@@ -165,6 +165,8 @@ impl NavErrorStats {
     pub fn report(&self) -> NavErrorReport {
         NavErrorReport {
             position_rms_m: self.position_m.rms(),
+            // One horizontal channel (north): δr_E = 0.
+            horizontal_position_rms_m: self.position_m.rms(),
             position_max_m: self.position_m.max_abs(),
             velocity_rms_mps: self.velocity_mps.rms(),
             velocity_max_mps: self.velocity_mps.max_abs(),

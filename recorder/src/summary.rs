@@ -253,9 +253,20 @@ mod tests {
         assert_eq!((switch["from"].as_str(), switch["to"].as_str()), (Some("full"), Some("reduced")));
 
         for side in ["uncompensated", "compensated", "compensated_nominal"] {
-            for key in ["position_rms_m", "position_max_m", "velocity_rms_mps", "velocity_max_mps", "samples"] {
+            for key in [
+                "position_rms_m",
+                "horizontal_position_rms_m",
+                "position_max_m",
+                "velocity_rms_mps",
+                "velocity_max_mps",
+                "samples",
+            ] {
                 assert!(json["nav_error"][side].get(key).is_some(), "nav_error.{side}.{key}");
             }
+            assert_eq!(
+                json["nav_error"][side]["horizontal_position_rms_m"], json["nav_error"][side]["position_rms_m"],
+                "the Schuler channel's horizontal error is its position error"
+            );
         }
         assert_eq!(json["nav_error"]["uncompensated"]["position_max_m"], 100.0);
         for key in ["raw", "truth", "nav", "lost", "degraded", "nav_without_truth", "estimates", "mode_commands"] {

@@ -244,6 +244,10 @@ pub struct NavErrorReport {
     /// √(mean of the squared position error) \[m\].
     #[serde(deserialize_with = "nan_if_null")]
     pub position_rms_m: f64,
+    /// √(mean of δr_N² + δr_E²) \[m\]: the horizontal position error, the figure to compare across models
+    /// (the Schuler channel is the north axis with no east error, so there it equals `position_rms_m`).
+    #[serde(deserialize_with = "nan_if_null")]
+    pub horizontal_position_rms_m: f64,
     /// Largest |position error| \[m\].
     #[serde(deserialize_with = "nan_if_null")]
     pub position_max_m: f64,
