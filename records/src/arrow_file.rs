@@ -6,9 +6,10 @@
 //! # Batches and flushing
 //! Record batches of at most [`BATCH_ROWS`] rows, so the writer's memory is bounded; the rows of a partial batch
 //! are written at every cycle end ([`ArrowWriter::write_waiting`]) and when [`ArrowWriter::flush`] (every second)
-//! finds the last batch older than [`FLUSH_INTERVAL`], so a recorder killed with SIGKILL loses at most the rows
-//! since the last cycle end or the last 10 s, whichever is shorter (and a slow paced run still writes batches of
-//! ≥ 10 s of rows, not one per second).
+//! finds the last batch older than [`FLUSH_INTERVAL`], and every batch goes to the file as it is written, so a
+//! recorder killed with SIGKILL loses at most the rows since the last cycle end, the last 10 s or the last
+//! [`BATCH_ROWS`] rows, whichever is least (and a slow paced run still writes batches of ≥ 10 s of rows, not
+//! one per second).
 //!
 //! # Torn files
 //! The file's footer is written when the recorder ends (complete, timed out or stopped by a signal). A file
@@ -27,9 +28,10 @@ use arrow_schema::{ArrowError, SchemaRef};
 
 use crate::error::RecordError;
 
-/// Rows per record batch (16 Ki: ≈ 2.4 MB of nav columns; the writer encodes a batch into one more buffer of
-/// that size, so a record costs the recorder ≈ 5 MB whatever the run's length).
-pub const BATCH_ROWS: usize = 1 << 14;
+/// Rows per record batch (4 Ki: ≈ 0.6 MB of nav columns; the writer encodes a batch into one more buffer of
+/// that size, so a record costs the recorder ≈ 1.5 MB whatever the run's length). Each batch goes to the file
+/// as it is written, so a recorder killed with SIGKILL loses at most the rows of one partial batch.
+pub const BATCH_ROWS: usize = 1 << 12;
 
 /// Longest wall time a row waits in memory before [`ArrowWriter::flush`] writes a partial batch.
 pub const FLUSH_INTERVAL: Duration = Duration::from_secs(10);
@@ -211,6 +213,8 @@ impl<R: ArrowRecord, W: Write> ArrowWriter<R, W> {
         let columns = std::mem::replace(&mut self.columns, R::Columns::with_capacity(self.batch_rows));
         let batch = columns.into_batch(&self.schema).map_err(RecordError::arrow(&self.path))?;
         self.writer.write(&batch).map_err(RecordError::arrow(&self.path))?;
+        // In the file, not in the buffer: what a kill loses is bounded by the partial batch.
+        self.writer.flush().map_err(RecordError::arrow(&self.path))?;
         self.batches += 1;
         self.last_batch = Instant::now();
         Ok(())
