@@ -37,7 +37,9 @@
 #                 raw_to_nav_vs_limit {hops, limit_p50_us, ratio_p50, adds_pct, uds_limit_p50_us,
 #                                      paced_limit_p50_us, ratio_p50_paced, fanout_limit_p50_us,
 #                                      ratio_p50_fanout, paced_two_hop_p999_us, steady_p999_over_paced_two_hop_p999,
-#                                      same_core_limit_p50_us, ratio_p50_same_core}}}}
+#                                      same_core_limit_p50_us, ratio_p50_same_core},
+#                 cpu_us_per_sample {sensor-sim, estimator, supervisor, compensator, recorder, total: CPU time
+#                                    (user + kernel, from DIR/stats/NAME.json) per published sample}}}
 #   throughput   {max_zero_loss_samples_per_s, afap_samples_per_s, afap_zero_loss, open_loop_max_sustained_hz,
 #                 open_loop [{rate_hz, published_rate_hz, zero_loss, loss, sustained, raw_to_nav_intended_us}]}
 #   comparison   {iceoryx2_vs_uds {WAIT: {iceoryx2_one_way_p50_us, uds_one_way_p50_us, uds_over_iceoryx2}},

@@ -233,6 +233,9 @@ pub struct PipelineRun {
     pub p50_over_hop_limit: Ordered<Option<f64>>,
     #[serde(default)]
     pub raw_to_nav_vs_limit: Option<VsLimit>,
+    /// Process → its CPU time (user + kernel) per published sample \[µs\], and `total`, the five together.
+    #[serde(default)]
+    pub cpu_us_per_sample: Ordered<f64>,
 }
 
 /// raw → nav's p50 against the limits of its two hops.

@@ -76,7 +76,9 @@
 //!                                            fanout_limit_p50_us, ratio_p50_fanout,
 //!                                            paced_two_hop_p999_us (the paced bare round trip's p99.9:
 //!                                            two hops' tail at the run's rate), steady_p999_over_paced_two_hop_p999,
-//!                                            same_core_limit_p50_us, ratio_p50_same_core (pinned)}}
+//!                                            same_core_limit_p50_us, ratio_p50_same_core (pinned)},
+//!                       cpu_us_per_sample {PROCESS → its CPU time (user + kernel, DIR/stats/PROCESS.json) per
+//!                                          published sample, total → the five together}}
 //!                    (or {error} for a run that failed)
 //! throughput         {max_zero_loss_samples_per_s, afap_samples_per_s, afap_zero_loss,
 //!                     open_loop_max_sustained_hz, open_loop [{rate_hz, samples, published_rate_hz, zero_loss,

@@ -16,6 +16,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use protocol::ProcessName;
 use runtime::LatencyHistogram;
 use scenario::{RunKey, ScenarioEdit};
 use serde::Serialize;
@@ -200,6 +201,30 @@ pub struct RunResult {
     /// How late a bench thread's [`PROBE_PERIOD`] timer woke up while the run went on (ns): the stalls of the
     /// machine itself (host scheduling of the vCPUs, the kernel), which hit the pipeline's samples too.
     pub machine_lateness: LatencyHistogram,
+    /// CPU time of each process of the run (user + kernel, from its `DIR/stats/NAME.json`) \[s\], in
+    /// [`CPU_PROCESSES`] order; a process without a stats file is left out.
+    pub cpu_s: Vec<(String, f64)>,
+}
+
+/// The processes whose CPU time a run reports.
+pub const CPU_PROCESSES: [ProcessName; 5] = [
+    ProcessName::SensorSim,
+    ProcessName::Estimator,
+    ProcessName::Supervisor,
+    ProcessName::Compensator,
+    ProcessName::Recorder,
+];
+
+/// CPU time of each process of the run in `dir` ([`RunResult::cpu_s`]).
+fn cpu_of_processes(dir: &Path) -> Vec<(String, f64)> {
+    let run_dir = runtime::RunDir::new(dir);
+    CPU_PROCESSES
+        .iter()
+        .filter_map(|p| {
+            let figures = runtime::ProcessFigures::read(&run_dir, p.as_str()).ok().flatten()?;
+            Some((p.as_str().to_string(), figures.cpu_s()))
+        })
+        .collect()
 }
 
 /// Period of the machine-stall probe: long enough not to load the machine, short enough that every stall of
@@ -276,6 +301,7 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
     if spec.rate_hz.is_some() {
         hops.insert(STEADY_RAW_TO_NAV.to_string(), steady_raw_to_nav(&dir.join("records"), spec.warmup_samples)?);
     }
+    let cpu_s = cpu_of_processes(&dir);
     Ok(RunResult {
         spec: spec.clone(),
         complete: summary.complete,
@@ -287,6 +313,7 @@ pub fn run(env: &Env, spec: &RunSpec, prefix: &str, cap: Duration) -> anyhow::Re
         wall_s,
         load_before,
         machine_lateness,
+        cpu_s,
     })
 }
 

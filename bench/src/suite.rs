@@ -692,8 +692,23 @@ fn pipeline_run(r: &RunResult, limits: &Limits) -> (PipelineRun, Option<RawToNav
         paths_us,
         p50_over_hop_limit,
         raw_to_nav_vs_limit,
+        cpu_us_per_sample: cpu_per_sample(r),
     };
     (run, summary)
+}
+
+/// Each process's CPU time per published sample and their `total` \[µs\] (empty when nothing was published).
+fn cpu_per_sample(r: &RunResult) -> Ordered<f64> {
+    let mut out = Ordered::default();
+    if r.published == 0 {
+        return out;
+    }
+    let per_sample = |cpu_s: f64| round3(cpu_s * 1e6 / r.published as f64);
+    for (process, cpu_s) in &r.cpu_s {
+        out.insert(process.clone(), per_sample(*cpu_s));
+    }
+    out.insert("total".to_string(), per_sample(r.cpu_s.iter().map(|(_, s)| s).sum()));
+    out
 }
 
 /// Every path's latency (in [`PATH_ORDER`], then by name), and its p50 over its back-to-back limit.

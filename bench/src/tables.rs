@@ -262,6 +262,7 @@ fn latency_section(out: &mut String, source: &Source, r: &LatencyReport) {
     }
 
     pipeline_runs(out, r);
+    cpu_per_sample(out, r);
     per_hop(out, r);
     two_hops(out, r);
     throughput_and_targets(out, r);
@@ -299,6 +300,32 @@ fn pipeline_runs(out: &mut String, r: &LatencyReport) {
                 }
             }
         }
+    }
+    out.push('\n');
+}
+
+/// CPU time per published sample of each process of each pipeline run (the runs that report it).
+fn cpu_per_sample(out: &mut String, r: &LatencyReport) {
+    let runs: Vec<(&str, &str, &PipelineRun)> = r
+        .pipeline
+        .iter()
+        .flat_map(|(wait, loads)| loads.iter().map(move |(load, entry)| (wait, load, entry)))
+        .filter_map(|(wait, load, entry)| match entry {
+            PipelineEntry::Run(run) if !run.cpu_us_per_sample.0.is_empty() => Some((wait, load, &**run)),
+            _ => None,
+        })
+        .collect();
+    if runs.is_empty() {
+        return;
+    }
+    let names: Vec<&str> = crate::pipeline::CPU_PROCESSES.iter().map(|p| p.as_str()).chain(["total"]).collect();
+    let _ = writeln!(out, "### CPU per published sample (user + kernel, from each process's stats file) [µs]\n");
+    let _ = writeln!(out, "| wait | load | {} |", names.join(" | "));
+    let _ = writeln!(out, "|---|---|{}", "---:|".repeat(names.len()));
+    for (wait, load, run) in runs {
+        let cells: Vec<String> =
+            names.iter().map(|n| run.cpu_us_per_sample.get(n).map_or("-".to_string(), |x| us(*x))).collect();
+        let _ = writeln!(out, "| {wait} | {} | {} |", load_name(load), cells.join(" | "));
     }
     out.push('\n');
 }

@@ -47,7 +47,7 @@
 //! DIR/restarts.json, faults.json, faults.jsonl                                                   (read; the launcher's)
 //! DIR/checkpoints/recorder.json  prefix, scenario, starts, finished                              (written)
 //! DIR/progress.json          progress while running (below)                                      (written)
-//! DIR/stats/recorder.json    max_rss_kib, cpu_s, cpu_ns_per_sample, rows written, … at exit      (written)
+//! DIR/stats/recorder.json    rows written, cpu_ns_per_sample, …, max_rss_kib, cpu_user_s, … at exit (written)
 //! DIR/summary.json, position_error.svg, sprt.svg                                                 (written at the end)
 //! ```
 //!

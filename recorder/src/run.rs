@@ -39,7 +39,7 @@ use crate::recorder::Recorder;
 use crate::resume::{self, RecorderCheckpoint};
 use crate::sink::{RecordSink, Sink};
 use crate::summary::{self, EndReason, Summary, SummaryContext};
-use crate::usage::{RecorderStats, Usage};
+use crate::usage::RecorderStats;
 use analysis::plot::{self, FaultMark};
 use records::DECIMATION_JSON;
 use records::cycles::mode_name;
@@ -280,23 +280,21 @@ impl Start {
 
     /// Writes `stats/recorder.json` (a failure is logged).
     fn save_stats(&self, meter: &ProgressMeter, tick_found_data: u64) {
-        let usage = Usage::now();
+        let figures = runtime::ProcessFigures::now(tick_found_data);
         let recorder = &self.recorder;
         let nav_received = recorder.counts().nav;
         let (seq_ranges_raw, seq_ranges_nav) = recorder.seq_ranges();
         let stats = RecorderStats {
-            max_rss_kib: usage.max_rss_kib,
-            cpu_s: usage.cpu_s(),
             cpu_ns_per_sample: (meter.received(recorder) > 0)
-                .then(|| usage.cpu_s() * 1e9 / meter.received(recorder) as f64),
+                .then(|| figures.cpu_s() * 1e9 / meter.received(recorder) as f64),
             nav_received,
             nav_rows_written: recorder.sink().nav_rows(),
             nav_record: self.nav_record.clone(),
             raw_rows_written: recorder.sink().raw_rows(),
             raw_record: self.raw_record.clone(),
-            tick_found_data,
             seq_ranges_raw,
             seq_ranges_nav,
+            figures,
         };
         if let Err(e) = runtime::save_checkpoint(&self.run_dir.stats(PROCESS), &stats) {
             runtime::log!(PROCESS, "warning: {}: {e}", self.run_dir.stats(PROCESS).display());

@@ -6,14 +6,11 @@ use serde::Serialize;
 /// Peak resident memory and CPU time of this process so far (the one `getrusage` reader, in crate `runtime`).
 pub use runtime::resources::Usage;
 
-/// `DIR/stats/recorder.json`, written when the recorder ends.
+/// `DIR/stats/recorder.json`, written when the recorder ends; its last keys are every process's
+/// [`ProcessFigures`](runtime::ProcessFigures) (peak memory, CPU time, `tick_found_data`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RecorderStats {
-    /// Peak resident memory of the recorder process \[KiB\].
-    pub max_rss_kib: u64,
-    /// CPU time of the recorder process, user + system \[s\].
-    pub cpu_s: f64,
-    /// `cpu_s` per nav sample received by this start \[ns\] (`null` without samples).
+    /// CPU time (user + kernel) per nav sample received by this start \[ns\] (`null` without samples).
     pub cpu_ns_per_sample: Option<f64>,
     /// Nav samples received by this start (duplicates included).
     pub nav_received: u64,
@@ -25,13 +22,12 @@ pub struct RecorderStats {
     pub raw_rows_written: u64,
     /// The raw record file of this start (`null` without `[record] raw = "all"`).
     pub raw_record: Option<String>,
-    /// Interval ticks that found a sample waiting without a wake-up (`protocol::Bus::tick_found_data`; 0 in a
-    /// fault-free run).
-    pub tick_found_data: u64,
     /// Ranges held by the raw and nav sequence sets at the end (1 each for a run without gaps).
     pub seq_ranges_raw: usize,
     /// See `seq_ranges_raw`.
     pub seq_ranges_nav: usize,
+    #[serde(flatten)]
+    pub figures: runtime::ProcessFigures,
 }
 
 #[cfg(test)]

@@ -72,6 +72,13 @@ fn tiny_benchmark_writes_well_formed_json_and_svg() {
             assert_percentiles(&paths[path], 1, &format!("pipeline.{wait}.{load}.{path}"));
         }
         assert!(run["raw_to_nav_vs_limit"]["ratio_p50"].is_number(), "{run:#}");
+        // Every process's CPU per sample, and the five together: their sum (each rounded to 1e-3 µs).
+        let cpu = &run["cpu_us_per_sample"];
+        let processes = ["sensor-sim", "estimator", "supervisor", "compensator", "recorder"];
+        let each: Vec<f64> = processes.iter().map(|p| cpu[p].as_f64().unwrap_or(-1.0)).collect();
+        assert!(each.iter().all(|&x| x > 0.0), "pipeline.{wait}.{load}.cpu_us_per_sample: {cpu:#}");
+        let total = cpu["total"].as_f64().unwrap_or(-1.0);
+        assert!((total - each.iter().sum::<f64>()).abs() <= 5e-3, "{cpu:#}");
         assert_percentiles(
             &run["machine_timer_lateness_us"],
             1,
