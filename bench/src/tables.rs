@@ -319,7 +319,10 @@ fn cpu_per_sample(out: &mut String, r: &LatencyReport) {
         return;
     }
     let names: Vec<&str> = crate::pipeline::CPU_PROCESSES.iter().map(|p| p.as_str()).chain(["total"]).collect();
-    let _ = writeln!(out, "### CPU per published sample (user + kernel, from each process's stats file) [µs]\n");
+    let _ = writeln!(
+        out,
+        "### CPU per published sample (user + kernel over the whole run, start-up included, from each process's stats file) [µs]\n"
+    );
     let _ = writeln!(out, "| wait | load | {} |", names.join(" | "));
     let _ = writeln!(out, "|---|---|{}", "---:|".repeat(names.len()));
     for (wait, load, run) in runs {
