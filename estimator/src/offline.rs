@@ -256,17 +256,33 @@ impl Serialize for Counts {
     }
 }
 
+/// The entries `idx` of a whole-model estimate, its σ and its covariance (`covariance(i, j)`): the report's
+/// arrays, aligned with its `params`.
+pub(crate) fn selected(
+    idx: &[usize],
+    estimate: &[f64],
+    sigma: &[f64],
+    covariance: impl Fn(usize, usize) -> f64,
+) -> (Vec<f64>, Vec<f64>, Vec<Vec<f64>>) {
+    (
+        idx.iter().map(|&i| estimate[i]).collect(),
+        idx.iter().map(|&i| sigma[i]).collect(),
+        idx.iter().map(|&i| idx.iter().map(|&j| covariance(i, j)).collect()).collect(),
+    )
+}
+
 /// The report of `solution` (from `accumulator`'s measurements, `skipped` lines left out).
 pub fn report(solution: &Solution, accumulator: &Accumulator, skipped: Vec<String>) -> OfflineReport {
     let idx: Vec<usize> = solution.params.iter().map(Param::index).collect();
-    let sigma = solution.sigma();
+    let (estimate, sigma, covariance) =
+        selected(&idx, &solution.estimate, &solution.sigma(), |i, j| solution.covariance[i][j]);
     let [velocity, angle, position] = accumulator.count_by_kind();
     OfflineReport {
         params: solution.params.names(),
         origin_s: solution.origin_s,
-        estimate: idx.iter().map(|&i| solution.estimate[i]).collect(),
-        sigma: idx.iter().map(|&i| sigma[i]).collect(),
-        covariance: idx.iter().map(|&i| idx.iter().map(|&j| solution.covariance[i][j]).collect()).collect(),
+        estimate,
+        sigma,
+        covariance,
         rank: solution.observability.rank,
         unobservable: solution
             .observability

@@ -9,7 +9,7 @@
 
 use crate::accumulator::RowAccumulator;
 use crate::model_solve::{LocalLevelSolution, ModelPrior, solve_model};
-use crate::offline::{Counts, OfflineError, OfflineReport, Weights, data_lines, split_fields};
+use crate::offline::{Counts, OfflineError, OfflineReport, Weights, data_lines, selected, split_fields};
 use model::local_level::{Channel, DISTURBANCE_COUNT, Disturbance, DisturbanceSet, Trajectory, rows_at};
 use scenario::LocalLevelScenario;
 use std::path::PathBuf;
@@ -117,13 +117,14 @@ fn add(
 /// The report of a local-level solution.
 fn report(solution: &LocalLevelSolution, counts: [u64; 7], skipped: Vec<String>) -> OfflineReport {
     let idx: Vec<usize> = (0..DISTURBANCE_COUNT).filter(|&i| solution.mask & (1 << i) != 0).collect();
-    let sigma = solution.sigma();
+    let (estimate, sigma, covariance) =
+        selected(&idx, &solution.estimate, &solution.sigma(), |i, j| solution.covariance[i][j]);
     OfflineReport {
         params: idx.iter().map(|&i| Disturbance::ALL[i].name()).collect(),
         origin_s: solution.origin_s,
-        estimate: idx.iter().map(|&i| solution.estimate[i]).collect(),
-        sigma: idx.iter().map(|&i| sigma[i]).collect(),
-        covariance: idx.iter().map(|&i| idx.iter().map(|&j| solution.covariance[i][j]).collect()).collect(),
+        estimate,
+        sigma,
+        covariance,
         rank: solution.observability.rank,
         unobservable: solution
             .observability

@@ -126,18 +126,16 @@ fn time_panel(
     chart.configure_mesh().x_desc(x_label).y_desc("time to detect [cycles]: p50 (line), max (dots)").draw()?;
     for k in 0..faults {
         let color = COLORS[k % COLORS.len()];
-        let median: Vec<(f64, f64)> = file
-            .points
-            .iter()
-            .map(|p| (x(p.value), p.figures.faults[k].time_to_detect_cycles.p50))
-            .filter(|(_, y)| y.is_finite())
-            .collect();
-        let max: Vec<(f64, f64)> = file
-            .points
-            .iter()
-            .map(|p| (x(p.value), p.figures.faults[k].time_to_detect_cycles.max))
-            .filter(|(_, y)| y.is_finite())
-            .collect();
+        // One figure of fault k's time to detect at every swept value (the finite ones).
+        let series = |figure: fn(&crate::interval::Percentiles) -> f64| -> Vec<(f64, f64)> {
+            file.points
+                .iter()
+                .map(|p| (x(p.value), figure(&p.figures.faults[k].time_to_detect_cycles)))
+                .filter(|(_, y)| y.is_finite())
+                .collect()
+        };
+        let median = series(|t| t.p50);
+        let max = series(|t| t.max);
         chart.draw_series(LineSeries::new(median, color.stroke_width(2)))?;
         chart.draw_series(max.into_iter().map(|p| Circle::new(p, 3, color.filled())))?;
     }
